@@ -13,6 +13,7 @@ use crate::model::{CellRole, Model, ModelError};
 use crate::solver::{NewtonSettings, SolverError};
 use crate::voigt::{isotropic_tangent, Plane, Strain, Stress, Tangent};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 /// How the homogenized tangent is computed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,6 +117,7 @@ impl RveDefinition {
             settings: NewtonSettings::default(),
             last: None,
             last_trial: None,
+            timing: EvaluateTiming::default(),
         };
         for &n in &rve.boundary {
             rve.model.prescribe(dof(n, 0), 0.0);
@@ -165,6 +167,15 @@ pub struct Rve {
     /// of the next evaluation (the laws integrate from the committed state whatever the start,
     /// so this only saves iterations).
     last_trial: Option<(Strain, Vec<f64>)>,
+    timing: EvaluateTiming,
+}
+
+/// Wall time of the two phases of the last [`Rve::evaluate`] (for benchmarks and the FE²
+/// step-cost breakdown): the nonlinear solve at the macro strain, and the tangent.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EvaluateTiming {
+    pub solve: Duration,
+    pub tangent: Duration,
 }
 
 impl Rve {
@@ -186,6 +197,11 @@ impl Rve {
     /// Committed macro strain.
     pub fn committed_strain(&self) -> Strain {
         self.strain_committed
+    }
+
+    /// Phase timings of the last evaluation.
+    pub fn last_timing(&self) -> EvaluateTiming {
+        self.timing
     }
 
     /// Last trial response.
@@ -210,15 +226,18 @@ impl Rve {
         if self.snapshot.is_none() {
             self.save_committed();
         }
+        let start = Instant::now();
         self.restore_committed();
         let guess = self.initial_guess(strain);
         self.model.set_initial_guess(&guess);
         let stress = self.solve_to(strain, dt)?;
         self.last_trial = Some((*strain, self.model.u.clone()));
+        let solved = Instant::now();
         let tangent = match self.method {
             TangentMethod::Condensation => self.condensed_tangent()?,
             TangentMethod::Probing { size } => self.probed_tangent(strain, dt, &stress, size)?,
         };
+        self.timing = EvaluateTiming { solve: solved - start, tangent: solved.elapsed() };
         let response = BulkResponse { stress, szz: self.average_szz(), tangent };
         self.last = Some(response);
         Ok(response)
