@@ -14,6 +14,7 @@ use mpi::environment::Universe;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 use mpi::Threading;
+use multifrac::codec::{ByteReader, ByteWriter};
 use multifrac::material::BulkResponse;
 use multifrac::model::PointPool;
 use multifrac::multiscale::{LinkedPool, PointInfo, PointState, RvePool};
@@ -45,95 +46,71 @@ fn owned(n: usize, rank: usize, size: usize) -> impl Iterator<Item = usize> {
     (rank..n).step_by(size)
 }
 
-/// Little-endian message encoder (f64 bits travel unchanged).
+/// An outgoing message: a command or status tag followed by its payload.
 #[derive(Default)]
-struct Writer(Vec<u8>);
+struct Writer(ByteWriter);
 
 impl Writer {
     fn new(tag: u64) -> Writer {
         let mut w = Writer::default();
-        w.u64(tag);
+        w.0.u64(tag);
         w
     }
-    fn u64(&mut self, v: u64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn f64(&mut self, v: f64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn f64s(&mut self, v: &[f64]) {
-        self.u64(v.len() as u64);
-        v.iter().for_each(|&x| self.f64(x));
-    }
-    fn str(&mut self, s: &str) {
-        self.u64(s.len() as u64);
-        self.0.extend_from_slice(s.as_bytes());
-    }
-    fn strain(&mut self, e: &Strain) {
-        e.iter().for_each(|&x| self.f64(x));
-    }
-    fn tangent(&mut self, c: &Tangent) {
-        c.iter().for_each(|&x| self.f64(x));
-    }
-    fn response(&mut self, r: &BulkResponse) {
-        r.stress.iter().for_each(|&x| self.f64(x));
-        self.f64(r.szz);
-        self.tangent(&r.tangent);
-    }
-    fn state(&mut self, s: &PointState) {
-        self.f64s(&s.u);
-        self.f64s(&s.history);
-        self.f64(s.time);
-        self.strain(&s.strain);
-        self.response(&s.committed);
-        self.u64(s.localized as u64);
+    fn bytes(&self) -> &[u8] {
+        &self.0 .0
     }
 }
 
-/// Decoder of [`Writer`] messages; a short or malformed message names the sending rank.
+impl std::ops::Deref for Writer {
+    type Target = ByteWriter;
+    fn deref(&self) -> &ByteWriter {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Writer {
+    fn deref_mut(&mut self) -> &mut ByteWriter {
+        &mut self.0
+    }
+}
+
+/// An incoming message; a short or malformed one is an error naming the sending rank.
 struct Reader {
-    buf: Vec<u8>,
-    pos: usize,
+    bytes: ByteReader<Vec<u8>>,
     from: usize,
 }
 
 impl Reader {
+    fn new(buf: Vec<u8>, from: usize) -> Reader {
+        Reader { bytes: ByteReader::new(buf, 0), from }
+    }
+    fn read<T>(&mut self, what: &str, f: impl FnOnce(&mut ByteReader<Vec<u8>>) -> Option<T>) -> Result<T, String> {
+        let len = self.bytes.input_len();
+        f(&mut self.bytes).ok_or_else(|| format!("MPI rank {}: truncated or malformed message ({len} bytes) where {what} was expected", self.from))
+    }
     fn u64(&mut self) -> Result<u64, String> {
-        let b = self.buf.get(self.pos..self.pos + 8).ok_or_else(|| format!("MPI rank {}: truncated message ({} bytes)", self.from, self.buf.len()))?;
-        self.pos += 8;
-        Ok(u64::from_le_bytes(b.try_into().expect("8 bytes")))
+        self.read("an integer", |r| r.u64())
     }
     fn f64(&mut self) -> Result<f64, String> {
-        self.u64().map(f64::from_bits)
+        self.read("a number", |r| r.f64())
     }
     fn usize(&mut self) -> Result<usize, String> {
-        let v = self.u64()?;
-        usize::try_from(v).ok().filter(|&v| v <= self.buf.len()).ok_or_else(|| format!("MPI rank {}: count {v} exceeds the message", self.from))
-    }
-    fn f64s(&mut self) -> Result<Vec<f64>, String> {
-        let n = self.usize()?;
-        (0..n).map(|_| self.f64()).collect()
+        self.read("a count", |r| r.len())
     }
     fn str(&mut self) -> Result<String, String> {
-        let n = self.usize()?;
-        let b = self.buf.get(self.pos..self.pos + n).ok_or_else(|| format!("MPI rank {}: truncated text", self.from))?;
-        self.pos += n;
-        Ok(String::from_utf8_lossy(b).into_owned())
+        self.read("a text", |r| r.string())
     }
     fn strain(&mut self) -> Result<Strain, String> {
-        Ok(Strain::new(self.f64()?, self.f64()?, self.f64()?))
+        self.read("a strain", |r| r.strain())
     }
     fn tangent(&mut self) -> Result<Tangent, String> {
-        let v = (0..9).map(|_| self.f64()).collect::<Result<Vec<_>, _>>()?;
-        Ok(Tangent::from_column_slice(&v))
+        self.read("a tangent", |r| r.tangent())
     }
     fn response(&mut self) -> Result<BulkResponse, String> {
-        let stress = Stress::new(self.f64()?, self.f64()?, self.f64()?);
-        let szz = self.f64()?;
-        Ok(BulkResponse { stress, szz, tangent: self.tangent()? })
+        self.read("a response", |r| r.response())
     }
     fn state(&mut self) -> Result<PointState, String> {
-        Ok(PointState { u: self.f64s()?, history: self.f64s()?, time: self.f64()?, strain: self.strain()?, committed: self.response()?, localized: self.u64()? != 0 })
+        self.read("a point state", |r| r.point_state())
     }
     /// Reads the OK/FAILED word of a reply; a failure carries its message.
     fn status(&mut self) -> Result<(), String> {
@@ -154,7 +131,7 @@ pub struct Link {
 
 impl Link {
     fn send(&self, rank: usize, msg: Writer, reply: bool) {
-        self.world.process_at_rank(rank as i32).send(&msg.0[..]);
+        self.world.process_at_rank(rank as i32).send(msg.bytes());
         if reply {
             self.owed.borrow_mut()[rank] += 1;
         }
@@ -164,7 +141,7 @@ impl Link {
         let (buf, _) = self.world.process_at_rank(rank as i32).receive_vec::<u8>();
         let mut owed = self.owed.borrow_mut();
         owed[rank] = owed[rank].saturating_sub(1);
-        Reader { buf, pos: 0, from: rank }
+        Reader::new(buf, rank)
     }
 
     /// Ranks 1..P.
@@ -255,15 +232,15 @@ impl Cluster {
             }
             Err(e) => {
                 ready.u64(FAILED);
-                ready.str(e);
+                ready.string(e);
             }
         }
         let root = self.world.process_at_rank(0);
-        root.send(&ready.0[..]);
+        root.send(ready.bytes());
         let mut local = pool.ok().flatten().map(|(p, _)| p);
         loop {
             let (buf, _) = root.receive_vec::<u8>();
-            let mut cmd = Reader { buf, pos: 0, from: 0 };
+            let mut cmd = Reader::new(buf, 0);
             let tag = cmd.u64().unwrap_or(STOP);
             if tag == STOP {
                 return Ok(ExitCode::SUCCESS);
@@ -271,7 +248,7 @@ impl Cluster {
             // Rank 0 sends nothing but Stop to a rank whose setup failed.
             let Some(pool) = local.as_mut() else { continue };
             if let Some(reply) = serve_command(pool, tag, &mut cmd) {
-                root.send(&reply.0[..]);
+                root.send(reply.bytes());
             }
         }
     }
@@ -282,7 +259,7 @@ fn serve_command(pool: &mut RvePool, tag: u64, cmd: &mut Reader) -> Option<Write
     let failed = |msg: String| {
         let mut w = Writer::default();
         w.u64(FAILED);
-        w.str(&msg);
+        w.string(&msg);
         w
     };
     let ok = || {
@@ -336,7 +313,7 @@ fn serve_command(pool: &mut RvePool, tag: u64, cmd: &mut Reader) -> Option<Write
             Ok(states) => {
                 let mut w = ok();
                 w.u64(states.len() as u64);
-                states.iter().for_each(|s| w.state(s));
+                states.iter().for_each(|s| w.point_state(s));
                 w
             }
             Err(e) => failed(e),
@@ -502,7 +479,7 @@ impl LinkedPool for MpiPool {
             (r, k) => {
                 let mut w = Writer::new(WRITE_VTU);
                 w.u64(k as u64);
-                w.str(&path.to_string_lossy());
+                w.string(&path.to_string_lossy());
                 self.link.send(r, w, true);
                 self.link.receive(r).status().map_err(|e| format!("MPI rank {r}: {e}"))
             }
@@ -541,7 +518,7 @@ impl LinkedPool for MpiPool {
             .map(|r| {
                 let mut w = Writer::new(RESTORE);
                 w.u64(owned(n, r, size).count() as u64);
-                owned(n, r, size).for_each(|i| w.state(&states[i]));
+                owned(n, r, size).for_each(|i| w.point_state(&states[i]));
                 w
             })
             .collect();

@@ -1,10 +1,9 @@
 //! Checkpoint files: the whole state of a run (global model, every RVE, eliminated set, BCs,
 //! summary so far, output cursor) in a versioned little-endian binary file, written to a
 //! temporary file and renamed so that a crash never leaves a half-written checkpoint.
-use crate::material::BulkResponse;
+use crate::codec::{ByteReader, ByteWriter};
 use crate::model::ModelState;
 use crate::multiscale::PointState;
-use crate::voigt::{Strain, Stress, Tangent};
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"MFRACCKP";
@@ -47,90 +46,9 @@ pub struct Checkpoint {
     pub rve_series: Vec<u64>,
 }
 
-struct Writer(Vec<u8>);
-
-impl Writer {
-    fn u64(&mut self, v: u64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn f64(&mut self, v: f64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn f64s(&mut self, v: &[f64]) {
-        self.u64(v.len() as u64);
-        v.iter().for_each(|x| self.f64(*x));
-    }
-    fn u64s(&mut self, v: impl ExactSizeIterator<Item = u64>) {
-        self.u64(v.len() as u64);
-        for x in v {
-            self.u64(x);
-        }
-    }
-    fn bools(&mut self, v: &[bool]) {
-        self.u64(v.len() as u64);
-        self.0.extend(v.iter().map(|b| *b as u8));
-    }
-    fn string(&mut self, s: &str) {
-        self.u64(s.len() as u64);
-        self.0.extend_from_slice(s.as_bytes());
-    }
-    fn response(&mut self, r: &BulkResponse) {
-        self.f64s(r.stress.as_slice());
-        self.f64(r.szz);
-        self.f64s(r.tangent.as_slice());
-    }
-}
-
-struct Reader<'a> {
-    data: &'a [u8],
-    pos: usize,
-}
-
-impl Reader<'_> {
-    fn take(&mut self, n: usize) -> Option<&[u8]> {
-        let end = self.pos.checked_add(n)?;
-        let s = self.data.get(self.pos..end)?;
-        self.pos = end;
-        Some(s)
-    }
-    fn u64(&mut self) -> Option<u64> {
-        Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?))
-    }
-    fn len(&mut self) -> Option<usize> {
-        let n = self.u64()? as usize;
-        // Every element takes at least one byte: a corrupt length cannot allocate wildly.
-        (n <= self.data.len() - self.pos).then_some(n)
-    }
-    fn f64(&mut self) -> Option<f64> {
-        Some(f64::from_le_bytes(self.take(8)?.try_into().ok()?))
-    }
-    fn f64s(&mut self) -> Option<Vec<f64>> {
-        let n = self.len()?;
-        (0..n).map(|_| self.f64()).collect()
-    }
-    fn u64s(&mut self) -> Option<Vec<u64>> {
-        let n = self.len()?;
-        (0..n).map(|_| self.u64()).collect()
-    }
-    fn bools(&mut self) -> Option<Vec<bool>> {
-        let n = self.len()?;
-        Some(self.take(n)?.iter().map(|b| *b != 0).collect())
-    }
-    fn string(&mut self) -> Option<String> {
-        let n = self.len()?;
-        String::from_utf8(self.take(n)?.to_vec()).ok()
-    }
-    fn response(&mut self) -> Option<BulkResponse> {
-        let s = self.f64s()?;
-        let szz = self.f64()?;
-        let t = self.f64s()?;
-        (s.len() == 3 && t.len() == 9).then(|| BulkResponse { stress: Stress::from_column_slice(&s), szz, tangent: Tangent::from_column_slice(&t) })
-    }
-}
-
 impl Checkpoint {
     fn encode(&self) -> Vec<u8> {
-        let mut w = Writer(MAGIC.to_vec());
+        let mut w = ByteWriter(MAGIC.to_vec());
         w.0.extend_from_slice(&VERSION.to_le_bytes());
         w.u64(self.config_hash);
         w.u64(self.step as u64);
@@ -151,14 +69,7 @@ impl Checkpoint {
             Some(points) => {
                 w.u64(1);
                 w.u64(points.len() as u64);
-                for p in points {
-                    w.f64s(&p.u);
-                    w.f64s(&p.history);
-                    w.f64(p.time);
-                    w.f64s(p.strain.as_slice());
-                    w.response(&p.committed);
-                    w.0.push(p.localized as u8);
-                }
+                points.iter().for_each(|p| w.point_state(p));
             }
         }
         w.f64(self.peak_load);
@@ -179,7 +90,7 @@ impl Checkpoint {
         if data.get(..8)? != MAGIC || u32::from_le_bytes(data.get(8..12)?.try_into().ok()?) != VERSION {
             return None;
         }
-        let mut r = Reader { data, pos: 12 };
+        let mut r = ByteReader::new(data, 12);
         let config_hash = r.u64()?;
         let step = r.u64()? as usize;
         let model = ModelState { u: r.f64s()?, history: r.f64s()?, active: r.bools()?, fixed: r.bools()?, target: r.f64s()?, f_ext: r.f64s()?, time: r.f64()? };
@@ -189,18 +100,7 @@ impl Checkpoint {
             0 => None,
             _ => {
                 let n = r.len()?;
-                let mut v = Vec::with_capacity(n);
-                for _ in 0..n {
-                    let (u, history, time) = (r.f64s()?, r.f64s()?, r.f64()?);
-                    let s = r.f64s()?;
-                    if s.len() != 3 {
-                        return None;
-                    }
-                    let committed = r.response()?;
-                    let localized = r.take(1)?[0] != 0;
-                    v.push(PointState { u, history, time, strain: Strain::from_column_slice(&s), committed, localized });
-                }
-                Some(v)
+                Some((0..n).map(|_| r.point_state()).collect::<Option<Vec<_>>>()?)
             }
         };
         let peak_load = r.f64()?;
@@ -212,7 +112,7 @@ impl Checkpoint {
         let messages = (0..nm).map(|_| r.string()).collect::<Option<Vec<_>>>()?;
         let csv_lengths = r.u64s()?;
         let rve_series = r.u64s()?;
-        (r.pos == data.len()).then_some(Checkpoint {
+        r.at_end().then_some(Checkpoint {
             config_hash,
             step,
             model,

@@ -15,5 +15,6 @@ pub mod io;
 pub mod homogenize;
 pub mod bifurcation;
 pub mod multiscale;
+pub mod codec;
 pub mod checkpoint;
 pub mod simulation;
