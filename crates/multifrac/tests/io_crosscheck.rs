@@ -1,5 +1,6 @@
 //! Cross-check against an independent reader: Python `meshio` reads our `.msh` and `.vtu`.
 //! Runs when meshio is importable; with MULTIFRAC_CROSSCHECK=1 a missing meshio is a failure.
+mod common_io;
 use std::path::Path;
 use std::process::Command;
 
@@ -7,17 +8,7 @@ use multifrac::io::{write_msh_file, write_vtu, Field};
 use multifrac::mesh::{Cell, Mesh};
 
 fn sample_mesh() -> Mesh {
-    let mut m = Mesh {
-        nodes: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.5, 1.0 / 3.0], [0.5, -0.1], [1e-7, 12.5]],
-        node_labels: vec![1001, 5, 77, 3, 900, 12, 4],
-        cells: vec![Cell::Tri3([3, 2, 4]), Cell::Cohesive4([0, 1, 2, 3]), Cell::Tri3([0, 5, 1]), Cell::Tri3([4, 2, 6])],
-        cell_labels: vec![40, 2, 1_000_000, 8],
-        ..Mesh::default()
-    };
-    m.node_sets.insert("Bottom".into(), vec![0, 1, 5]);
-    m.element_sets.insert("Phase1".into(), vec![0, 2, 3]);
-    m.element_sets.insert("Cohesive".into(), vec![1]);
-    m
+    common_io::sample_mesh(12.5)
 }
 
 fn meshio_available() -> bool {

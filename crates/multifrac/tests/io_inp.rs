@@ -1,5 +1,6 @@
 //! Abaqus `.inp` reader and writer: syntax features, validation errors (each message must name
 //! file:line, the label and what was expected), reorientation, round trips, no panics.
+mod common_io;
 use multifrac::io::{parse_inp, read_inp, write_inp, write_inp_file, Warning};
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::voigt::Plane;
@@ -247,17 +248,8 @@ fn huge_generate_range_fails_fast() {
 }
 
 fn sample_mesh() -> Mesh {
-    let mut m = Mesh {
-        nodes: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.5, 1.0 / 3.0], [0.5, -0.1], [1e-7, 12345.678]],
-        node_labels: vec![1001, 5, 77, 3, 900, 12, 4],
-        cells: vec![Cell::Tri3([3, 2, 4]), Cell::Cohesive4([0, 1, 2, 3]), Cell::Tri3([0, 5, 1]), Cell::Tri3([4, 2, 6])],
-        cell_labels: vec![40, 2, 1_000_000, 8],
-        ..Mesh::default()
-    };
-    m.node_sets.insert("Bottom".into(), vec![0, 1, 5]);
+    let mut m = common_io::sample_mesh(12345.678);
     m.node_sets.insert("Top Row".into(), vec![4]);
-    m.element_sets.insert("Phase1".into(), vec![0, 2, 3]);
-    m.element_sets.insert("Cohesive".into(), vec![1]);
     m.element_sets.insert("All".into(), vec![0, 1, 2, 3]);
     m
 }

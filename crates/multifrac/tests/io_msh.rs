@@ -1,5 +1,6 @@
 //! Gmsh `.msh` 4.1 ASCII reader and writer: a Gmsh-style fixture, round trips, errors with
 //! file:line and label, no panics on malformed input.
+mod common_io;
 use std::path::Path;
 
 use multifrac::io::{parse_msh, read_mesh, read_msh, write_mesh, write_msh, Warning};
@@ -44,18 +45,9 @@ fn reads_gmsh_style_file() {
 }
 
 fn sample_mesh() -> Mesh {
-    let mut m = Mesh {
-        nodes: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.5, 1.0 / 3.0], [0.5, -0.1], [1e-7, 12345.678]],
-        node_labels: vec![1001, 5, 77, 3, 900, 12, 4],
-        cells: vec![Cell::Tri3([3, 2, 4]), Cell::Cohesive4([0, 1, 2, 3]), Cell::Tri3([0, 5, 1]), Cell::Tri3([4, 2, 6])],
-        cell_labels: vec![40, 2, 1_000_000, 8],
-        ..Mesh::default()
-    };
-    m.node_sets.insert("Bottom".into(), vec![0, 1, 5]);
+    let mut m = common_io::sample_mesh(12345.678);
     m.node_sets.insert("Left".into(), vec![0, 3]);
     m.node_sets.insert("Top Row".into(), vec![4]);
-    m.element_sets.insert("Phase1".into(), vec![0, 2, 3]);
-    m.element_sets.insert("Cohesive".into(), vec![1]);
     m.element_sets.insert("All".into(), vec![0, 1, 2, 3]);
     m
 }

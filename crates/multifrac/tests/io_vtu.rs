@@ -1,9 +1,10 @@
 //! VTK `.vtu` writer/reader and `.pvd` collections: well-formed output (parsed back by our
 //! reader), counts, padding of 2-vectors, labels and sets, errors, no panics.
+mod common_io;
 use std::path::{Path, PathBuf};
 
 use multifrac::io::{parse_vtu, read_mesh, read_pvd, read_vtu, write_mesh, write_pvd, write_vtu, Field, PvdSeries};
-use multifrac::mesh::{Cell, Mesh};
+use multifrac::mesh::Mesh;
 use multifrac::voigt::Plane;
 
 fn tmp(name: &str) -> PathBuf {
@@ -17,17 +18,8 @@ fn assert_has(message: &str, parts: &[&str]) {
 }
 
 fn sample_mesh() -> Mesh {
-    let mut m = Mesh {
-        nodes: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.5, 1.0 / 3.0], [0.5, -0.1], [1e-7, 12345.678]],
-        node_labels: vec![1001, 5, 77, 3, 900, 12, 4],
-        cells: vec![Cell::Tri3([3, 2, 4]), Cell::Cohesive4([0, 1, 2, 3]), Cell::Tri3([0, 5, 1]), Cell::Tri3([4, 2, 6])],
-        cell_labels: vec![40, 2, 1_000_000, 8],
-        ..Mesh::default()
-    };
-    m.node_sets.insert("Bottom".into(), vec![0, 1, 5]);
+    let mut m = common_io::sample_mesh(12345.678);
     m.node_sets.insert("A&B <x>".into(), vec![4]);
-    m.element_sets.insert("Phase1".into(), vec![0, 2, 3]);
-    m.element_sets.insert("Cohesive".into(), vec![1]);
     m
 }
 
