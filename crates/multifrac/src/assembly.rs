@@ -3,6 +3,10 @@
 //! factorization never change); each element owns a precomputed list of value slots.
 //! Dirichlet DOFs are imposed by zeroing their rows and columns and putting a scaled one on the
 //! diagonal, which keeps the pattern fixed too.
+//!
+//! A pattern may carry a node map (periodic ties: a slave node moves with its master): cells
+//! then assemble into the rows and columns of the mapped nodes, so the assembled matrix is the
+//! reduced `PᵀKP` directly, and slave nodes keep only their diagonal (they are constrained).
 use crate::dof::{dof, Constraints};
 use crate::mesh::Mesh;
 use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering};
@@ -21,6 +25,8 @@ pub struct Pattern {
     transpose: Vec<u32>,
     llt: OnceLock<Option<SymbolicCholesky<usize>>>,
     lu: OnceLock<Option<SymbolicLu<usize>>>,
+    /// Node → node whose DOFs it assembles into (`None`: every node into its own).
+    node_map: Option<Vec<usize>>,
 }
 
 impl std::fmt::Debug for Pattern {
@@ -34,8 +40,20 @@ impl Pattern {
     /// adjacency search per node pair (not per matrix entry): at 1e6 DOFs this phase was as
     /// costly as the assembly itself.
     pub fn new(mesh: &Mesh) -> Pattern {
+        Pattern::build(mesh, None)
+    }
+
+    /// Pattern in which node `n` assembles into the DOFs of node `map[n]` (a map with
+    /// `map[map[n]] == map[n]`, one entry per node).
+    pub fn with_node_map(mesh: &Mesh, map: Vec<usize>) -> Pattern {
+        assert_eq!(map.len(), mesh.num_nodes(), "one node-map entry per node");
+        Pattern::build(mesh, Some(map))
+    }
+
+    fn build(mesh: &Mesh, node_map: Option<Vec<usize>>) -> Pattern {
         let n_nodes = mesh.num_nodes();
-        let (adj_ptr, adj) = node_adjacency(mesh);
+        let mapped = |n: usize| node_map.as_ref().map_or(n, |m| m[n]);
+        let (adj_ptr, adj) = node_adjacency(mesh, &mapped);
         let adjacency = |a: usize| &adj[adj_ptr[a]..adj_ptr[a + 1]];
         // Position of node `a` in the (sorted) adjacency of node `b`.
         let position = |a: usize, b: usize| -> usize { adjacency(b).binary_search(&(a as u32)).expect("adjacency is symmetric") };
@@ -62,7 +80,8 @@ impl Pattern {
         }
         let mut slots = vec![0u32; slot_offsets.last().copied().unwrap_or(0)];
         for (c, cell) in mesh.cells.iter().enumerate() {
-            let nodes = cell.nodes();
+            let mut buf = [0usize; 4];
+            let nodes = mapped_nodes(cell.nodes(), &mapped, &mut buf);
             let nd = 2 * nodes.len();
             let block = &mut slots[slot_offsets[c]..slot_offsets[c + 1]];
             for (lb, &b) in nodes.iter().enumerate() {
@@ -96,7 +115,12 @@ impl Pattern {
             }
         }
         let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
-        Pattern { symbolic, slot_offsets, slots, diagonal, transpose, llt: OnceLock::new(), lu: OnceLock::new() }
+        Pattern { symbolic, slot_offsets, slots, diagonal, transpose, llt: OnceLock::new(), lu: OnceLock::new(), node_map }
+    }
+
+    /// The node map, if the pattern was built with one.
+    pub fn node_map(&self) -> Option<&[usize]> {
+        self.node_map.as_deref()
     }
 
     /// Number of DOFs.
@@ -217,9 +241,19 @@ pub fn scatter_vector(global: &mut [f64], nodes: &[usize], f_e: &[f64]) {
     }
 }
 
-/// Node adjacency of `mesh` (each node with itself and every node it shares a cell with),
-/// sorted and unique, as compressed rows `(row pointers, neighbours)`.
-fn node_adjacency(mesh: &Mesh) -> (Vec<usize>, Vec<u32>) {
+/// A cell's nodes (at most 4) through `mapped`, in `buf`.
+#[inline]
+fn mapped_nodes<'a>(nodes: &[usize], mapped: &dyn Fn(usize) -> usize, buf: &'a mut [usize; 4]) -> &'a [usize] {
+    for (b, &n) in buf.iter_mut().zip(nodes) {
+        *b = mapped(n);
+    }
+    &buf[..nodes.len()]
+}
+
+/// Node adjacency of `mesh` with cell nodes taken through `mapped` (each node with itself and
+/// every node it shares a cell with), sorted and unique, as compressed rows
+/// `(row pointers, neighbours)`.
+fn node_adjacency(mesh: &Mesh, mapped: &dyn Fn(usize) -> usize) -> (Vec<usize>, Vec<u32>) {
     let n_nodes = mesh.num_nodes();
     // start[a + 1] counts node a itself plus its entries from every cell, then is summed up.
     let mut start = vec![1usize; n_nodes + 1];
@@ -227,7 +261,7 @@ fn node_adjacency(mesh: &Mesh) -> (Vec<usize>, Vec<u32>) {
     for cell in &mesh.cells {
         let nodes = cell.nodes();
         for &a in nodes {
-            start[a + 1] += nodes.len() - 1;
+            start[mapped(a) + 1] += nodes.len() - 1;
         }
     }
     for a in 0..n_nodes {
@@ -240,9 +274,10 @@ fn node_adjacency(mesh: &Mesh) -> (Vec<usize>, Vec<u32>) {
         *f += 1;
     }
     for cell in &mesh.cells {
-        let nodes = cell.nodes();
-        for &a in nodes {
-            for &b in nodes {
+        let mut buf = [0usize; 4];
+        let nodes = mapped_nodes(cell.nodes(), mapped, &mut buf);
+        for &a in nodes.iter() {
+            for &b in nodes.iter() {
                 if a != b {
                     raw[fill[a]] = b as u32;
                     fill[a] += 1;

@@ -5,11 +5,16 @@
 //!
 //! Positions x are measured from the centre of the RVE's bounding box, so ε̄ = 0 leaves the
 //! RVE in place; the homogenized quantities do not depend on that origin.
+//!
+//! Periodic boundary conditions ([`BoundaryCondition::Periodic`], see [`crate::periodic`]) are
+//! the second option: the same machinery with the tied nodes' offsets in place of the boundary
+//! values; the stresses, condensation and probes then work unchanged.
 use crate::assembly::Pattern;
 use crate::dof::dof;
 use crate::material::{BulkLaw, BulkResponse, CohesiveLaw};
 use crate::mesh::Mesh;
 use crate::model::{CellRole, Model, ModelError};
+use crate::periodic::periodic_ties;
 use crate::solver::{NewtonSettings, SolverError};
 use crate::voigt::{isotropic_tangent, Plane, Strain, Stress, Tangent};
 use std::sync::Arc;
@@ -29,6 +34,15 @@ impl TangentMethod {
     pub const DEFAULT_PROBE: f64 = 1e-7;
 }
 
+/// How the macro strain is imposed on the RVE.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BoundaryCondition {
+    /// u = ε̄·x on the whole boundary (eq. 3.2).
+    Affine,
+    /// Periodic fluctuations between opposite edges, corners on ε̄·x.
+    Periodic,
+}
+
 /// Everything needed to instantiate RVEs of one microstructure; all RVEs built from one
 /// definition share its sparsity pattern and symbolic factorization.
 #[derive(Clone)]
@@ -41,7 +55,13 @@ pub struct RveDefinition {
     pub roles: Vec<CellRole>,
     pattern: Arc<Pattern>,
     origin: [f64; 2],
+    lo: [f64; 2],
+    hi: [f64; 2],
     boundary: Vec<usize>,
+    /// Prescribed nodes and the vector ε̄ multiplies at each (its position from the origin, or
+    /// for a periodic tie its offset from its master).
+    levers: Vec<(usize, [f64; 2])>,
+    bc: BoundaryCondition,
     area: f64,
 }
 
@@ -74,7 +94,31 @@ impl RveDefinition {
         let origin = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
         let probe = Model::new(mesh.clone(), plane, thickness, bulk_laws.clone(), cohesive_laws.clone(), roles.clone(), Some(pattern.clone()))?;
         let area: f64 = (0..mesh.num_cells()).map(|c| probe.cell_area(c)).sum();
-        Ok(RveDefinition { mesh, plane, thickness, bulk_laws, cohesive_laws, roles, pattern, origin, boundary, area })
+        let levers = boundary.iter().map(|&n| (n, [mesh.nodes[n][0] - origin[0], mesh.nodes[n][1] - origin[1]])).collect();
+        Ok(RveDefinition { mesh, plane, thickness, bulk_laws, cohesive_laws, roles, pattern, origin, lo, hi, boundary, levers, bc: BoundaryCondition::Affine, area })
+    }
+
+    /// The same RVE with boundary condition `bc` (a periodic BC needs matching opposite edges;
+    /// the error names the first node without a partner).
+    pub fn with_boundary_condition(mut self, bc: BoundaryCondition) -> Result<RveDefinition, ModelError> {
+        match bc {
+            BoundaryCondition::Affine => {
+                self.pattern = Arc::new(Pattern::new(&self.mesh));
+                self.levers = self.boundary.iter().map(|&n| (n, [self.mesh.nodes[n][0] - self.origin[0], self.mesh.nodes[n][1] - self.origin[1]])).collect();
+            }
+            BoundaryCondition::Periodic => {
+                let ties = periodic_ties(&self.mesh, self.lo, self.hi, self.origin).map_err(|e| ModelError::Invalid(e.to_string()))?;
+                self.pattern = Arc::new(Pattern::with_node_map(&self.mesh, ties.node_map));
+                self.levers = ties.levers;
+            }
+        }
+        self.bc = bc;
+        Ok(self)
+    }
+
+    /// The boundary condition.
+    pub fn boundary_condition(&self) -> BoundaryCondition {
+        self.bc
     }
 
     /// RVE area (sum of triangle areas; cohesive elements have none).
@@ -82,7 +126,7 @@ impl RveDefinition {
         self.area
     }
 
-    /// Boundary nodes that carry the affine displacement.
+    /// Nodes on the bounding box (all carry ε̄·x under the affine BC).
     pub fn boundary(&self) -> &[usize] {
         &self.boundary
     }
@@ -104,10 +148,10 @@ impl RveDefinition {
     pub fn instantiate(&self) -> Rve {
         let model = Model::new(self.mesh.clone(), self.plane, self.thickness, self.bulk_laws.clone(), self.cohesive_laws.clone(), self.roles.clone(), Some(self.pattern.clone()))
             .expect("validated in RveDefinition::new");
-        let modes = affine_modes(&self.mesh, &self.boundary, self.origin);
+        let modes = strain_modes(self.mesh.num_nodes(), &self.levers);
         let mut rve = Rve {
             model,
-            boundary: self.boundary.clone(),
+            levers: self.levers.clone(),
             origin: self.origin,
             volume: self.area * self.thickness,
             modes,
@@ -119,20 +163,20 @@ impl RveDefinition {
             last_trial: None,
             timing: EvaluateTiming::default(),
         };
-        for &n in &rve.boundary {
-            rve.model.prescribe(dof(n, 0), 0.0);
-            rve.model.prescribe(dof(n, 1), 0.0);
+        if self.bc == BoundaryCondition::Periodic {
+            rve.model.set_condensation_modes(rve.modes.clone());
         }
+        rve.prescribe(&Strain::zeros());
         rve
     }
 }
 
-/// Full-DOF vectors of the affine boundary displacements for unit ε̄ = e_xx, e_yy, γ_xy.
-fn affine_modes(mesh: &Mesh, boundary: &[usize], origin: [f64; 2]) -> Vec<Vec<f64>> {
-    let n = 2 * mesh.num_nodes();
+/// Full-DOF vectors of the prescribed values for unit ε̄ = e_xx, e_yy, γ_xy: `ε̄·lever` at every
+/// prescribed node (the affine boundary field, or the periodic offsets and corners).
+fn strain_modes(num_nodes: usize, levers: &[(usize, [f64; 2])]) -> Vec<Vec<f64>> {
+    let n = 2 * num_nodes;
     let mut modes = vec![vec![0.0; n]; 3];
-    for &node in boundary {
-        let (x, y) = (mesh.nodes[node][0] - origin[0], mesh.nodes[node][1] - origin[1]);
+    for &(node, [x, y]) in levers {
         modes[0][dof(node, 0)] = x;
         modes[1][dof(node, 1)] = y;
         modes[2][dof(node, 0)] = 0.5 * y;
@@ -154,7 +198,7 @@ struct Snapshot {
 /// evaluate (trial) / commit / revert.
 pub struct Rve {
     model: Model,
-    boundary: Vec<usize>,
+    levers: Vec<(usize, [f64; 2])>,
     origin: [f64; 2],
     volume: f64,
     modes: Vec<Vec<f64>>,
@@ -258,13 +302,16 @@ impl Rve {
         u
     }
 
-    fn solve_to(&mut self, strain: &Strain, dt: f64) -> Result<Stress, SolverError> {
-        for &n in &self.boundary {
-            let p = self.model.mesh.nodes[n];
-            let (x, y) = (p[0] - self.origin[0], p[1] - self.origin[1]);
+    /// Prescribes `ε̄·lever` at every prescribed node for the next solve.
+    fn prescribe(&mut self, strain: &Strain) {
+        for &(n, [x, y]) in &self.levers {
             self.model.prescribe(dof(n, 0), strain[0] * x + 0.5 * strain[2] * y);
             self.model.prescribe(dof(n, 1), 0.5 * strain[2] * x + strain[1] * y);
         }
+    }
+
+    fn solve_to(&mut self, strain: &Strain, dt: f64) -> Result<Stress, SolverError> {
+        self.prescribe(strain);
         self.model.advance(dt, &self.settings, None)?;
         Ok(self.boundary_stress())
     }
@@ -313,12 +360,7 @@ impl Rve {
         // Back to the trial state at `strain` (the probes overwrote the model's state), with the
         // model's own committed state at the end of the step, as after a plain solve.
         self.model.restore_state(&u_trial, &hist_step, time_step);
-        for &n in &self.boundary {
-            let p = self.model.mesh.nodes[n];
-            let (x, y) = (p[0] - self.origin[0], p[1] - self.origin[1]);
-            self.model.prescribe(dof(n, 0), strain[0] * x + 0.5 * strain[2] * y);
-            self.model.prescribe(dof(n, 1), 0.5 * strain[2] * x + strain[1] * y);
-        }
+        self.prescribe(strain);
         self.model.restore_trial(&u_trial, &hist_trial, &outputs_trial, &f_trial);
         Ok(c)
     }

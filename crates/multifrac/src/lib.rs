@@ -12,6 +12,7 @@ pub mod assembly;
 pub mod solver;
 pub mod model;
 pub mod io;
+pub mod periodic;
 pub mod homogenize;
 pub mod bifurcation;
 pub mod multiscale;

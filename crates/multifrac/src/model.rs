@@ -142,6 +142,22 @@ pub struct Model {
     factor_fresh: bool,
     /// Committed time.
     pub time: f64,
+    /// Periodic ties `(slave, master)` from the pattern's node map: a slave node moves with its
+    /// master plus an offset, which is what `target` holds for its (prescribed) DOFs.
+    ties: Vec<(usize, usize)>,
+    /// Slave − master offsets of the current sub-step, per tie and component.
+    tie_offsets: Vec<[f64; 2]>,
+    /// With ties, the modes to condense on and their products with the unreduced tangent.
+    tie_modes: Option<TieModes>,
+}
+
+/// Condensation modes `g` of a tied model with `K g` and `Kᵀ g` over the unreduced DOFs,
+/// accumulated at every assembly (the assembled matrix is the reduced `PᵀKP`, which cannot
+/// give them).
+struct TieModes {
+    modes: Vec<Vec<f64>>,
+    k_g: Vec<Vec<f64>>,
+    kt_g: Vec<Vec<f64>>,
 }
 
 impl Model {
@@ -198,6 +214,12 @@ impl Model {
             return Err(ModelError::Invalid("shared pattern belongs to another mesh".into()));
         }
         let cells = mesh.num_cells();
+        let ties: Vec<(usize, usize)> = pattern.node_map().map(|m| m.iter().enumerate().filter(|(s, m)| s != *m).map(|(s, &m)| (s, m)).collect()).unwrap_or_default();
+        let mut constraints = Constraints::new(n);
+        for &(slave, _) in &ties {
+            constraints.fix(dof(slave, 0));
+            constraints.fix(dof(slave, 1));
+        }
         let cohesive_regularization = cohesive_laws
             .iter()
             .map(|law| {
@@ -221,7 +243,7 @@ impl Model {
             num_external,
             u: vec![0.0; n],
             u_committed: vec![0.0; n],
-            constraints: Constraints::new(n),
+            constraints,
             target: vec![0.0; n],
             f_ext_committed: vec![0.0; n],
             f_ext_target: vec![0.0; n],
@@ -235,6 +257,9 @@ impl Model {
             tangent_fresh: false,
             factor_fresh: false,
             time: 0.0,
+            tie_offsets: vec![[0.0; 2]; ties.len()],
+            ties,
+            tie_modes: None,
             mesh,
         })
     }
@@ -284,10 +309,40 @@ impl Model {
         }
     }
 
-    /// Prescribes `dof` with the value it must reach at the end of the next step.
+    /// Prescribes `dof` with the value it must reach at the end of the next step; for a DOF of
+    /// a tied (slave) node, the value is its offset from its master.
     pub fn prescribe(&mut self, dof: usize, end_value: f64) {
         self.constraints.fix(dof);
         self.target[dof] = end_value;
+    }
+
+    /// Modes to condense on in a tied model (see [`Model::condense`]); their tangent products
+    /// are accumulated from the next assembly on.
+    pub fn set_condensation_modes(&mut self, modes: Vec<Vec<f64>>) {
+        let zeros = vec![vec![0.0; self.num_dofs()]; modes.len()];
+        self.tie_modes = Some(TieModes { modes, k_g: zeros.clone(), kt_g: zeros });
+    }
+
+    /// Offsets of the ties at fraction `s` of the step that starts from `start_u`, and the
+    /// slave displacements that follow from them.
+    fn ramp_ties(&mut self, start_u: &[f64], s: f64) {
+        for (t, &(slave, master)) in self.ties.iter().enumerate() {
+            for comp in 0..2 {
+                let (ds, dm) = (dof(slave, comp), dof(master, comp));
+                let start = start_u[ds] - start_u[dm];
+                self.tie_offsets[t][comp] = start + s * (self.target[ds] - start);
+            }
+        }
+        self.apply_ties();
+    }
+
+    /// Moves every slave node with its master.
+    fn apply_ties(&mut self) {
+        for (t, &(slave, master)) in self.ties.iter().enumerate() {
+            for comp in 0..2 {
+                self.u[dof(slave, comp)] = self.u[dof(master, comp)] + self.tie_offsets[t][comp];
+            }
+        }
     }
 
     /// Releases a prescribed DOF (it becomes free from the next step on).
@@ -364,6 +419,7 @@ impl Model {
                     self.u[d] = start_u[d] + s * (self.target[d] - start_u[d]);
                 }
             }
+            self.ramp_ties(&start_u, s);
             let f_s: Vec<f64> = start_f.iter().zip(&end_f).map(|(a, b)| a + s * (b - a)).collect();
             let sub_dt = (s - done) * dt;
             match self.newton(sub_dt, &f_s, settings, &mut pool) {
@@ -394,7 +450,18 @@ impl Model {
         let mut r2 = 0.0;
         for d in 0..rhs.len() {
             rhs[d] = if self.constraints.is_fixed(d) { 0.0 } else { f_ext[d] - self.f_int[d] };
-            r2 += rhs[d] * rhs[d];
+        }
+        // A slave's forces act on its master (the reduced system PᵀKP).
+        for &(slave, master) in &self.ties {
+            for comp in 0..2 {
+                let dm = dof(master, comp);
+                if !self.constraints.is_fixed(dm) {
+                    rhs[dm] += f_ext[dof(slave, comp)] - self.f_int[dof(slave, comp)];
+                }
+            }
+        }
+        for r in rhs.iter() {
+            r2 += r * r;
         }
         // The load level, with a floor for states that carry (almost) no force — a fully
         // separated crack — where a relative residual would otherwise be round-off over
@@ -441,6 +508,7 @@ impl Model {
                         self.u[d] = u0[d] + alpha * du[d];
                     }
                 }
+                self.apply_ties();
                 self.assemble(dt, pool)?;
                 let trial = self.residual(f_ext, &mut rhs);
                 let accept = !damped || halving == LINE_SEARCH_HALVINGS || (trial.is_finite() && trial < rel);
@@ -478,6 +546,9 @@ impl Model {
         }
         self.values.fill(0.0);
         self.f_int.fill(0.0);
+        if let Some(t) = self.tie_modes.as_mut() {
+            t.k_g.iter_mut().chain(t.kt_g.iter_mut()).for_each(|v| v.fill(0.0));
+        }
         let ncells = self.mesh.num_cells();
         let (kbuf, fbuf) = (&mut self.kernel_matrices, &mut self.kernel_forces);
         let (committed, mut trial, hist_offsets) = self.history.trial_chunks();
@@ -515,8 +586,12 @@ impl Model {
                 let i = c - start;
                 let nodes = self.mesh.cells[c].nodes();
                 let nd = 2 * nodes.len();
-                scatter_matrix(&mut self.values, self.pattern.cell_slots(c), &kbuf[64 * i..64 * i + nd * nd]);
+                let k_e = &kbuf[64 * i..64 * i + nd * nd];
+                scatter_matrix(&mut self.values, self.pattern.cell_slots(c), k_e);
                 scatter_vector(&mut self.f_int, nodes, &fbuf[8 * i..8 * i + nd]);
+                if let Some(t) = self.tie_modes.as_mut() {
+                    t.accumulate(nodes, k_e);
+                }
             }
         }
         self.tangent_fresh = true;
@@ -541,12 +616,35 @@ impl Model {
         }
         let n = self.num_dofs();
         let m = modes.len();
-        let mut y = vec![vec![0.0; n]; m];
-        let mut z = vec![vec![0.0; n]; m];
-        for k in 0..m {
-            self.pattern.multiply(&self.values, &modes[k], &mut y[k]);
-            self.pattern.multiply_transpose(&self.values, &modes[k], &mut z[k]);
-        }
+        let (y, z) = match &self.tie_modes {
+            Some(t) if !self.ties.is_empty() => {
+                if t.modes.as_slice() != modes {
+                    return Err(SolverError::Singular("a tied model condenses only on the modes given to set_condensation_modes".into()));
+                }
+                (t.k_g.clone(), t.kt_g.clone())
+            }
+            _ if !self.ties.is_empty() => return Err(SolverError::Singular("a tied model needs set_condensation_modes before condensing".into())),
+            _ => {
+                let mut y = vec![vec![0.0; n]; m];
+                let mut z = vec![vec![0.0; n]; m];
+                for k in 0..m {
+                    self.pattern.multiply(&self.values, &modes[k], &mut y[k]);
+                    self.pattern.multiply_transpose(&self.values, &modes[k], &mut z[k]);
+                }
+                (y, z)
+            }
+        };
+        // Onto the reduced DOFs: a slave's rows act on its master.
+        let reduce = |v: &[f64]| -> Vec<f64> {
+            let mut r = v.to_vec();
+            for &(slave, master) in &self.ties {
+                for comp in 0..2 {
+                    r[dof(master, comp)] += v[dof(slave, comp)];
+                }
+            }
+            r
+        };
+        let (y_red, z_red): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (y.iter().map(|v| reduce(v)).collect(), z.iter().map(|v| reduce(v)).collect());
         if !self.factor_fresh {
             self.pattern.apply_dirichlet(&mut self.values, &self.constraints);
             self.tangent_fresh = false;
@@ -555,11 +653,11 @@ impl Model {
         }
         let mut result = vec![vec![0.0; m]; m];
         for k in 0..m {
-            let mut x: Vec<f64> = (0..n).map(|d| if self.constraints.is_fixed(d) { 0.0 } else { -y[k][d] }).collect();
+            let mut x: Vec<f64> = (0..n).map(|d| if self.constraints.is_fixed(d) { 0.0 } else { -y_red[k][d] }).collect();
             self.solver.solve_in_place(&mut x)?;
             for j in 0..m {
                 let direct: f64 = modes[j].iter().zip(&y[k]).map(|(a, b)| a * b).sum();
-                let coupled: f64 = (0..n).filter(|&d| !self.constraints.is_fixed(d)).map(|d| x[d] * z[j][d]).sum();
+                let coupled: f64 = (0..n).filter(|&d| !self.constraints.is_fixed(d)).map(|d| x[d] * z_red[j][d]).sum();
                 result[j][k] = direct + coupled;
             }
         }
@@ -653,6 +751,28 @@ impl Model {
     /// Sum of internal forces over `dofs` (a reaction).
     pub fn reaction(&self, dofs: &[usize]) -> f64 {
         dofs.iter().map(|&d| self.f_int[d]).sum()
+    }
+}
+
+impl TieModes {
+    /// Adds one cell's `k_e g_e` and `k_eᵀ g_e` (`k_e` row-major over the cell's node DOFs).
+    fn accumulate(&mut self, nodes: &[usize], k_e: &[f64]) {
+        let nd = 2 * nodes.len();
+        let gdof = |a: usize| dof(nodes[a / 2], a % 2);
+        for ((g, kg), ktg) in self.modes.iter().zip(&mut self.k_g).zip(&mut self.kt_g) {
+            if (0..nd).all(|a| g[gdof(a)] == 0.0) {
+                continue;
+            }
+            for r in 0..nd {
+                let (mut row, mut col) = (0.0, 0.0);
+                for c in 0..nd {
+                    row += k_e[r * nd + c] * g[gdof(c)];
+                    col += k_e[c * nd + r] * g[gdof(c)];
+                }
+                kg[gdof(r)] += row;
+                ktg[gdof(r)] += col;
+            }
+        }
     }
 }
 
