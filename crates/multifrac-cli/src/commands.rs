@@ -1,10 +1,10 @@
 //! The subcommands.
-use crate::config::read_rve_file;
+use crate::config::{parse_boundary_condition, read_rve_file};
 use crate::input::{BadInput, Source};
 use crate::run_config::build_run;
 use anyhow::{Context, Result};
 use multifrac::bifurcation::{det_q_curve, det_q_minimum};
-use multifrac::homogenize::TangentMethod;
+use multifrac::homogenize::{BoundaryCondition, TangentMethod};
 use multifrac::simulation::Status;
 use multifrac::voigt::{Plane, Strain, Tangent};
 use std::path::{Path, PathBuf};
@@ -108,16 +108,17 @@ pub fn check(config: &Path) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn homogenize(rve: &Path, tangent: &str, bc: &str) -> Result<ExitCode> {
+pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCode> {
     let method = match tangent {
         "condensation" => TangentMethod::Condensation,
         "probing" => TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE },
         other => return Err(BadInput(format!("--tangent {other}: expected condensation or probing")).into()),
     };
-    if bc != "affine" {
-        return Err(BadInput(format!("--bc {bc}: expected affine (periodic boundary conditions are not available yet)")).into());
+    let bc = bc.map(|b| parse_boundary_condition(b).ok_or_else(|| BadInput(format!("--bc {b}: expected affine or periodic")))).transpose()?;
+    let mut def = read_rve_file(rve)?;
+    if let Some(bc) = bc {
+        def = def.with_boundary_condition(bc).map_err(|e| BadInput(format!("{}: --bc: {e}", rve.display())))?;
     }
-    let def = read_rve_file(rve)?;
     let mut r = def.instantiate();
     r.set_tangent_method(method);
     let resp = r.evaluate(&Strain::zeros(), 1.0).map_err(|e| anyhow::anyhow!("{}: RVE solve failed: {e}", rve.display()))?;
@@ -129,6 +130,7 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: &str) -> Result<ExitCode> {
         "volume_fractions": fractions,
         "plane": if def.plane == Plane::Strain { "strain" } else { "stress" },
         "tangent": tangent,
+        "bc": match def.boundary_condition() { BoundaryCondition::Affine => "affine", BoundaryCondition::Periodic => "periodic" },
     });
     println!("{}", serde_json::to_string_pretty(&json)?);
     Ok(ExitCode::SUCCESS)

@@ -1,7 +1,7 @@
 //! Configuration files: raw serde structs (unknown keys rejected) validated into library
 //! objects. Validation errors name the file, the line and the key.
 use crate::input::{BadInput, Source};
-use multifrac::homogenize::RveDefinition;
+use multifrac::homogenize::{BoundaryCondition, RveDefinition};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw, Material, MaterialError, RateIndependent, Softening, Viscoelastic};
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::CellRole;
@@ -97,8 +97,24 @@ pub struct RawRve {
     pub plane: String,
     #[serde(default = "unit")]
     pub thickness: f64,
+    /// `"affine"` (default, eq. 3.2) or `"periodic"` (needs matching opposite edges).
+    #[serde(default = "affine")]
+    pub bc: String,
     pub materials: BTreeMap<String, RawMaterial>,
     pub assign: BTreeMap<String, String>,
+}
+
+fn affine() -> String {
+    "affine".into()
+}
+
+/// Parses `"affine"`/`"periodic"`.
+pub fn parse_boundary_condition(value: &str) -> Option<BoundaryCondition> {
+    match value {
+        "affine" => Some(BoundaryCondition::Affine),
+        "periodic" => Some(BoundaryCondition::Periodic),
+        _ => None,
+    }
 }
 
 fn strain() -> String {
@@ -205,7 +221,10 @@ pub fn build_rve(src: &Source, base: &Path, prefix: &str, raw: &RawRve) -> Resul
     let assign: Vec<(String, String)> = raw.assign.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
     let a = assign_materials(src, &mesh, &materials, &assign)?;
     let roles = check_all_assigned(src, &mesh, &a.roles)?;
-    RveDefinition::new(mesh, plane, raw.thickness, a.bulk, a.cohesive, roles).map_err(|e| BadInput(format!("{}: {e}", src.path)))
+    let table = prefix.trim_end_matches('.');
+    let bc = parse_boundary_condition(&raw.bc).ok_or_else(|| src.error(table, "bc", format!("\"{}\": expected \"affine\" or \"periodic\"", raw.bc)))?;
+    let def = RveDefinition::new(mesh, plane, raw.thickness, a.bulk, a.cohesive, roles).map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
+    def.with_boundary_condition(bc).map_err(|e| src.error(table, "bc", format!("{e} (mesh {})", raw.mesh)))
 }
 
 /// Reads an RVE file (`multifrac homogenize RVE.toml`, or `file = …` in `[rve.NAME]`).

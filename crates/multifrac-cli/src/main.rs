@@ -44,8 +44,9 @@ enum Command {
         rve: PathBuf,
         #[arg(long, default_value = "condensation")]
         tangent: String,
-        #[arg(long, default_value = "affine")]
-        bc: String,
+        /// `affine` or `periodic`; overrides the RVE file's `bc` key.
+        #[arg(long)]
+        bc: Option<String>,
     },
     /// Acoustic tensor analysis of a tangent given as JSON with key "C".
     Bifurcation {
@@ -84,7 +85,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run { config, out, threads, no_plots, resume } => commands::run(&config, out, threads, no_plots, resume),
-        Command::Homogenize { rve, tangent, bc } => commands::homogenize(&rve, &tangent, &bc),
+        Command::Homogenize { rve, tangent, bc } => commands::homogenize(&rve, &tangent, bc.as_deref()),
         Command::Bifurcation { tangent, step_deg } => commands::bifurcation(&tangent, step_deg),
         Command::Drive { config, out } => drive::drive(&config, out),
         Command::Check { config } => commands::check(&config),

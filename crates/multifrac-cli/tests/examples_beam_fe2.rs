@@ -8,21 +8,47 @@
 //! step numbers (38, 46) — its RVE size is not given and the Allen–Searcy damage is driven by
 //! time more than by strain, so all band points fail within a few steps of each other here —
 //! and "C11 falls faster than C22": here both fall to 0.66 of their initial value by step 21.
+//!
+//! The damage-rate study (reference §5.4, Figure 5.19) runs examples/damage_rate/beam_A15.toml
+//! (the same job with A = 1.5 instead of 2.0) against the main job's result.
 mod common;
 use common::{bin, tmpdir};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 fn csv(path: &Path) -> Vec<Vec<f64>> {
     std::fs::read_to_string(path).unwrap().lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect()
 }
 
+fn example(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples").join(rel)
+}
+
+/// Runs `cfg` into a fresh directory `name/out`; returns the output directory and summary.json.
+fn run(cfg: &Path, name: &str) -> (PathBuf, serde_json::Value) {
+    let out = tmpdir(name).join("out");
+    let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
+    assert!(o.status.success(), "{}: {}", cfg.display(), String::from_utf8_lossy(&o.stderr));
+    let s = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    (out, s)
+}
+
+/// The main job, run once for both tests (the damage-rate test compares against it).
+fn main_job() -> &'static (PathBuf, serde_json::Value) {
+    static RUN: OnceLock<(PathBuf, serde_json::Value)> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let out = tmpdir("main-job").join("out");
+        let cfg = example("beam_fe2/beam.toml");
+        let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        (out, s)
+    })
+}
+
 #[test]
 fn main_job_localizes_eliminates_and_stops() {
-    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/beam_fe2/beam.toml");
-    let out = tmpdir("main-job").join("out");
-    let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let (out, s) = main_job();
     assert_eq!(s["status"], "stopped_global_failure", "{s}");
     assert_eq!(s["linked_points"], 40);
     let first = s["first_localization_step"].as_u64().expect("localization") as usize;
@@ -43,4 +69,42 @@ fn main_job_localizes_eliminates_and_stops() {
     assert!(out.join("report.html").exists());
     assert!(out.join("figures/load_displacement.png").exists());
     assert!(out.join("vtk/rve_44_00005.vtu").exists(), "the watched RVE is written every vtk_every steps");
+}
+
+/// Reference §5.4 / Figure 5.19: lowering the damage evolution factor A from 2.0 to 1.5 leaves
+/// the load–displacement curve unchanged until the beam starts to fail and raises the maximum
+/// load (the reference reports +25 %). The A = 1.5 run is cut at t = 3.0 s (30 of 50 steps,
+/// same Δt), past its peak (t ≈ 2.7 s in full runs), to keep CI short.
+/// Tolerances: the first five steps are essentially elastic (damage ≤ a few %, equal in both
+/// runs up to the rate) so the loads agree within 2 %; the peak must rise by at least 10 % (we
+/// measure +28 %; the reference's 25 % is a single published pair, so only the direction and a
+/// clear margin are asserted) and by less than 60 % (a lower A cannot more than undo the damage).
+#[test]
+fn lower_damage_rate_raises_the_peak_load() {
+    let full = std::fs::read_to_string(example("damage_rate/beam_A15.toml")).unwrap();
+    assert!(full.contains("time = 5.0") && full.contains("steps = 50"), "beam_A15.toml changed: update this test");
+    let dir = tmpdir("damage-rate");
+    let cfg = dir.join("beam_A15_short.toml");
+    let rve = example("damage_rate/rve_circle_A15.toml");
+    let mesh = example("meshes/beam_3pb_midline.inp");
+    let short = full
+        .replace("time = 5.0", "time = 3.0")
+        .replace("steps = 50", "steps = 30")
+        .replace("\"rve_circle_A15.toml\"", &format!("{:?}", rve.to_str().unwrap()))
+        .replace("\"../meshes/beam_3pb_midline.inp\"", &format!("{:?}", mesh.to_str().unwrap()));
+    std::fs::write(&cfg, short).unwrap();
+    let (out15, s15) = run(&cfg, "damage-rate-run");
+    let (out20, s20) = main_job();
+    let (p15, p20) = (s15["peak_load"].as_f64().unwrap(), s20["peak_load"].as_f64().unwrap());
+    let rise = p15 / p20 - 1.0;
+    assert!((0.10..0.60).contains(&rise), "peak load A=1.5 {p15} vs A=2.0 {p20}: rise {rise:.3}");
+    let (l15, l20) = (csv(&out15.join("load_displacement.csv")), csv(&out20.join("load_displacement.csv")));
+    for (a, b) in l15.iter().zip(&l20).skip(1).take(5) {
+        assert!((a[3] / b[3] - 1.0).abs() < 0.02, "early loads differ: {} vs {}", a[3], b[3]);
+    }
+    // The A = 1.5 beam reached its peak within the shortened run and fails later than the
+    // A = 2.0 beam.
+    let first15 = s15["first_localization_step"].as_u64().expect("A = 1.5 localizes by t = 3.0");
+    let first20 = s20["first_localization_step"].as_u64().unwrap();
+    assert!(first15 > first20, "A = 1.5 localized at step {first15}, A = 2.0 at {first20}");
 }

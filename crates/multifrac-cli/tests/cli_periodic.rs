@@ -1,0 +1,149 @@
+//! Periodic RVE boundary conditions from the command line: the RVE file's `bc` key, the
+//! `homogenize --bc` override, and the errors for a non-periodic mesh and a bad value.
+//!
+//! Mesh: a structured 12 × 12 unit cell (so opposite edges match) with a staircase particle
+//! (Phase2: triangles whose centroid lies within 0.3 of the centre), imported as Case II with
+//! cohesive elements inserted in the whole matrix (CZ = Phase1), which duplicates the nodes on
+//! every edge.
+mod common;
+use common::{bin, tmpdir};
+use std::path::{Path, PathBuf};
+
+fn examples() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples")
+}
+
+/// The structured cell as an Abaqus file with sets Phase1, Phase2 and CZ.
+fn structured_cell(n: usize) -> String {
+    let id = |i: usize, j: usize| j * (n + 1) + i + 1;
+    let mut s = String::from("*Node\n");
+    for j in 0..=n {
+        for i in 0..=n {
+            s += &format!("{}, {}, {}\n", id(i, j), i as f64 / n as f64, j as f64 / n as f64);
+        }
+    }
+    s += "*Element, type=CPE3\n";
+    let (mut phase1, mut phase2) = (Vec::new(), Vec::new());
+    let mut label = 0;
+    for j in 0..n {
+        for i in 0..n {
+            for tri in [[id(i, j), id(i + 1, j), id(i + 1, j + 1)], [id(i, j), id(i + 1, j + 1), id(i, j + 1)]] {
+                label += 1;
+                s += &format!("{label}, {}, {}, {}\n", tri[0], tri[1], tri[2]);
+                let c = |k: usize| ((tri[k] - 1) % (n + 1), (tri[k] - 1) / (n + 1));
+                let (x, y) = ((0..3).map(|k| c(k).0 as f64).sum::<f64>() / (3.0 * n as f64), (0..3).map(|k| c(k).1 as f64).sum::<f64>() / (3.0 * n as f64));
+                if (x - 0.5).hypot(y - 0.5) < 0.3 { phase2.push(label) } else { phase1.push(label) }
+            }
+        }
+    }
+    let list = |v: &[usize]| v.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(",\n");
+    s += &format!("*Elset, elset=Phase1\n{}\n*Elset, elset=Phase2\n{}\n*Elset, elset=CZ\n{}\n", list(&phase1), list(&phase2), list(&phase1));
+    s
+}
+
+/// Meshes the structured cell with cohesive elements into `dir` (once) and writes an RVE file
+/// with boundary condition `bc`.
+fn rve_file(dir: &Path, bc: &str) -> PathBuf {
+    let mesh = dir.join("cell.inp");
+    if !mesh.exists() {
+        std::fs::write(dir.join("cell_input.inp"), structured_cell(12)).unwrap();
+        let prep = dir.join("cell.toml");
+        std::fs::write(&prep, "[geometry]\nkind = \"import\"\nfile = \"cell_input.inp\"\n[cohesive]\nzone_sets = [\"CZ\"]\n[output]\nplane = \"strain\"\n").unwrap();
+        let o = bin().args(["mesh", prep.to_str().unwrap(), "--out", mesh.to_str().unwrap()]).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let rve = dir.join(format!("rve_{bc}.toml"));
+    std::fs::write(
+        &rve,
+        format!(
+            r#"mesh = "cell.inp"
+plane = "strain"
+bc = "{bc}"
+[materials.matrix]
+model = "elastic"
+E = 5000.0
+nu = 0.2
+[materials.particle]
+model = "elastic"
+E = 20000.0
+nu = 0.2
+[materials.czm]
+model = "bilinear"
+sigma_c = 3.0
+G_c = 0.01
+K0 = 1.0e5
+[assign]
+Phase1 = "matrix"
+Phase2 = "particle"
+Cohesive = "czm"
+Adhesive = "czm"
+"#
+        ),
+    )
+    .unwrap();
+    rve
+}
+
+fn homogenize(args: &[&str]) -> (Vec<Vec<f64>>, serde_json::Value) {
+    let o = bin().arg("homogenize").args(args).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let c = v["C"].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()).collect();
+    (c, v)
+}
+
+fn quadratic(c: &[Vec<f64>], e: [f64; 3]) -> f64 {
+    (0..3).map(|i| (0..3).map(|j| e[i] * c[i][j] * e[j]).sum::<f64>()).sum()
+}
+
+/// Source: minimum potential energy — the periodic space contains the affine field, so the
+/// periodic energy is ≤ the affine one for every ε̄ (VERIFICATION.md energy ordering).
+/// Setup: the cohesive structured RVE, virgin (cohesive elements at their elastic stiffness K0),
+/// C* from `bc = "periodic"` in the file and from `--bc affine` on the same file.
+/// Expected: ε̄·(C_aff − C_per)·ε̄ ≥ −1e-9 |C| for 64 directions ε̄ on the unit sphere, > 0 for
+/// some (the fluctuation is not zero); C_per symmetric to 1e-9 |C| (elastic virgin RVE; the
+/// tolerance allows the 1e-10-level round-off of a solve through the stiff cohesive penalty).
+#[test]
+fn periodic_rve_is_softer_than_affine_and_symmetric() {
+    let dir = tmpdir("periodic");
+    let rve = rve_file(&dir, "periodic");
+    let (c_per, v) = homogenize(&[rve.to_str().unwrap()]);
+    assert_eq!(v["bc"], "periodic");
+    let (c_aff, v) = homogenize(&[rve.to_str().unwrap(), "--bc", "affine"]);
+    assert_eq!(v["bc"], "affine");
+    let scale = c_aff[0][0].abs();
+    let mut max_gap = 0.0f64;
+    for k in 0..64 {
+        let (theta, phi) = (std::f64::consts::PI * (k as f64 + 0.5) / 64.0, 2.399963 * k as f64);
+        let e = [theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()];
+        let gap = quadratic(&c_aff, e) - quadratic(&c_per, e);
+        assert!(gap >= -1e-9 * scale, "direction {e:?}: affine {c_aff:?} periodic {c_per:?}");
+        max_gap = max_gap.max(gap);
+    }
+    assert!(max_gap > 1e-4 * scale, "no difference between affine and periodic: {c_aff:?} {c_per:?}");
+    for i in 0..3 {
+        for j in 0..3 {
+            assert!((c_per[i][j] - c_per[j][i]).abs() <= 1e-9 * scale, "C_per not symmetric: {c_per:?}");
+        }
+    }
+}
+
+/// Source: crate::periodic's ordering requirement and the config contract (located errors,
+/// exit code 2). Setup: `--bc periodic` on examples/beam_fe2/rve_circle.toml (its graded
+/// border has nodes at different heights on Left and Right), and `bc = "perodic"` in a file.
+/// Expected: exit 2 with a message naming the file, the unpaired node and the requirement; and
+/// the file, line and key with the accepted values.
+#[test]
+fn non_periodic_mesh_and_bad_value_are_clear_errors() {
+    let o = bin().args(["homogenize", examples().join("beam_fe2/rve_circle.toml").to_str().unwrap(), "--bc", "periodic"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("rve_circle.toml") && err.contains("has no partner on the") && err.contains("same positions"), "{err}");
+
+    let dir = tmpdir("periodic-bad");
+    let rve = rve_file(&dir, "perodic");
+    let o = bin().args(["homogenize", rve.to_str().unwrap()]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("rve_perodic.toml:3: `bc`") && err.contains("expected \"affine\" or \"periodic\""), "{err}");
+}
