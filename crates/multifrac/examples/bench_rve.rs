@@ -1,5 +1,6 @@
-//! RVE benchmark (issue 5): cost of one RVE step, tangent by condensation vs probing, and the
-//! FE²-style pool evaluation of N linked points on 1 and 2 threads, plus memory per point.
+//! RVE benchmark (issue 5): cost of one RVE step split into its solve and tangent phases, tangent
+//! by condensation vs probing over a damaging step sequence, and the FE²-style pool evaluation of
+//! N linked points on 1 and 2 threads, plus memory per point.
 //!
 //! Run: `cargo run --release -p multifrac --example bench_rve -- [RVE.inp] [--points 8,32]`
 //! (default mesh: examples/meshes/rve_circle.inp with the Table 5.2 materials).
@@ -7,8 +8,8 @@ use multifrac::homogenize::{RveDefinition, TangentMethod};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};
 use multifrac::mesh::Cell;
 use multifrac::model::CellRole;
-use multifrac::voigt::{Plane, Strain};
-use std::time::Instant;
+use multifrac::voigt::{Plane, Strain, Tangent};
+use std::time::{Duration, Instant};
 
 fn definition(path: &str) -> RveDefinition {
     let mesh = multifrac::io::read_mesh(std::path::Path::new(path)).expect("RVE mesh").mesh;
@@ -32,6 +33,53 @@ fn definition(path: &str) -> RveDefinition {
     .unwrap()
 }
 
+/// Solve and tangent phases ([`Rve::last_timing`]) of one RVE per method driven through the same
+/// damaging step sequence (condensation, then probing with the default probe size), the
+/// difference of the two tangents and the damage reached at each step. Wall times per phase;
+/// CPU seconds of the process over each pass (load-independent).
+fn tangent_costs(def: &RveDefinition, strain: &dyn Fn(usize) -> Strain) {
+    let n = 20;
+    let methods = [("condensation", TangentMethod::Condensation), ("probing (h = 1e-7)", TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE })];
+    let mut tangents = vec![vec![Tangent::zeros(); n]; 2];
+    let mut damage = vec![0.0; n];
+    let mut phases = Vec::new();
+    for (i, (_, method)) in methods.iter().enumerate() {
+        let mut rve = def.instantiate();
+        rve.set_tangent_method(*method);
+        let (mut solve, mut tangent) = (Duration::ZERO, Duration::ZERO);
+        let (t, cpu) = (Instant::now(), cpu_seconds());
+        for k in 0..n {
+            tangents[i][k] = rve.evaluate(&strain(k + 1), 0.1).unwrap().tangent;
+            rve.commit(&strain(k + 1));
+            let timing = rve.last_timing();
+            solve += timing.solve;
+            tangent += timing.tangent;
+            damage[k] = rve.model().outputs().iter().map(|o| o.damage).fold(0.0, f64::max);
+        }
+        phases.push((t.elapsed(), cpu_seconds().zip(cpu).map(|(b, a)| b - a), solve, tangent));
+    }
+    println!("step | max damage | |C_probe - C_cond| / |C_cond|");
+    for k in 0..n {
+        println!("{:4} | {:10.4} | {:.3e}", k + 1, damage[k], (tangents[1][k] - tangents[0][k]).norm() / tangents[0][k].norm());
+    }
+    let ms = |d: Duration| d.as_secs_f64() * 1e3 / n as f64;
+    println!("| tangent | RVE step (wall ms) | solve phase | tangent phase | CPU ms per step |");
+    for ((name, _), (step, cpu, solve, tangent)) in methods.iter().zip(&phases) {
+        let cpu = cpu.map_or("n/a".into(), |c| format!("{:.1}", c * 1e3 / n as f64));
+        println!("| {name} | {:.2} | {:.2} | {:.3} | {cpu} |", ms(*step), ms(*solve), ms(*tangent));
+    }
+    println!("tangent phase, probing / condensation: {:.1}x (wall)", phases[1].3.as_secs_f64() / phases[0].3.as_secs_f64());
+}
+
+/// CPU time of this process (all threads, user + system) in seconds, from /proc/self/stat
+/// (USER_HZ = 100 ticks per second on Linux, so 10 ms resolution).
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
 fn vm_hwm_kb() -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
@@ -48,17 +96,7 @@ fn main() {
     let def = definition(&path);
     println!("RVE {path}: {} DOFs, {} cells; definition (pattern) {:.1} ms", 2 * def.mesh.num_nodes(), def.mesh.num_cells(), t.elapsed().as_secs_f64() * 1e3);
     let strain = |k: usize| Strain::new(2e-4 * k as f64, -0.5e-4 * k as f64, 1e-4 * k as f64);
-    for (name, method) in [("condensation", TangentMethod::Condensation), ("probing", TangentMethod::Probing { size: 1e-7 })] {
-        let mut rve = def.instantiate();
-        rve.set_tangent_method(method);
-        let n = 20;
-        let t = Instant::now();
-        for k in 1..=n {
-            rve.evaluate(&strain(k), 0.1).unwrap();
-            rve.commit(&strain(k));
-        }
-        println!("one RVE step with tangent by {name}: {:.2} ms", t.elapsed().as_secs_f64() * 1e3 / n as f64);
-    }
+    tangent_costs(&def, &strain);
     let before = vm_hwm_kb();
     for &np in &points {
         for threads in [1, 2] {
