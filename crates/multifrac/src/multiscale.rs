@@ -1,7 +1,7 @@
 //! FE² coupling: the pool of RVEs attached to linked macro integration points, the two
 //! coupling schemes, and the localization check that drives element elimination.
 use crate::bifurcation::localization_ratio;
-use crate::homogenize::{Rve, RveDefinition, TangentMethod};
+use crate::homogenize::{EvaluateTiming, Rve, RveDefinition, TangentMethod};
 use crate::io::write_model_vtu;
 use crate::material::BulkResponse;
 use crate::model::PointPool;
@@ -10,6 +10,7 @@ use crate::voigt::{Strain, Tangent};
 use rayon::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
+use std::time::Duration;
 
 /// How the macro and micro problems are coupled within a step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,6 +62,32 @@ pub trait LinkedPool: PointPool {
     fn save_states(&mut self) -> Result<Vec<PointState>, String>;
     /// Restores states saved by [`LinkedPool::save_states`].
     fn restore_states(&mut self, states: &[PointState]) -> Result<(), String>;
+    /// Summed cost of the RVE evaluations so far, if this process ran them all (a pool spread
+    /// over ranks has only its own share and reports `None`).
+    fn rve_cost(&self) -> Option<RveCost> {
+        None
+    }
+}
+
+/// Cost of the RVE evaluations of a pool: [`Rve::last_timing`] summed over every successful
+/// evaluation of every point. Points run in parallel, so these sums are thread time (what one
+/// thread would spend) and exceed the wall time of the pool calls on several threads.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RveCost {
+    /// Nonlinear RVE solves at the macro strains.
+    pub solve: Duration,
+    /// Homogenized tangents (condensation or probing).
+    pub tangent: Duration,
+    /// Number of RVE evaluations summed.
+    pub evaluations: usize,
+}
+
+impl RveCost {
+    fn add(&mut self, t: EvaluateTiming) {
+        self.solve += t.solve;
+        self.tangent += t.tangent;
+        self.evaluations += 1;
+    }
 }
 
 /// One linked macro point: the macro cell it belongs to and its RVE.
@@ -104,6 +131,7 @@ pub struct RvePool {
     points: Vec<LinkedPoint>,
     coupling: Coupling,
     trial_dt: f64,
+    cost: RveCost,
 }
 
 impl RvePool {
@@ -121,7 +149,7 @@ impl RvePool {
                 Ok(LinkedPoint { cell, label, rve, initial_tangent: r.tangent, committed: BulkResponse { stress: r.stress, szz: r.szz, tangent: r.tangent }, trial_strain: Strain::zeros(), localized: false, failed: false })
             })
             .collect::<Result<Vec<_>, String>>()?;
-        Ok(RvePool { points, coupling, trial_dt: 0.0 })
+        Ok(RvePool { points, coupling, trial_dt: 0.0, cost: RveCost::default() })
     }
 
     /// The linked points, in pool order (the order of the model's external points).
@@ -139,33 +167,45 @@ impl RvePool {
         self.coupling
     }
 
+    /// Evaluates every live point; the cost of each successful RVE evaluation is added to
+    /// the pool's [`RveCost`] in point order after the parallel loop.
     fn solve_all(&mut self, strains: &[Strain], dt: f64) -> Result<Vec<BulkResponse>, String> {
-        self.points
+        let results = self
+            .points
             .par_iter_mut()
             .zip(strains.par_iter())
             .map(|(p, e)| {
                 p.trial_strain = *e;
                 if p.localized {
-                    return Ok(p.committed);
+                    return Ok((p.committed, None));
                 }
                 if p.failed {
-                    return Ok(p.failed_response());
+                    return Ok((p.failed_response(), None));
                 }
                 match p.rve.evaluate(e, dt) {
-                    Ok(r) => Ok(r),
+                    Ok(r) => Ok((r, Some(p.rve.last_timing()))),
                     Err(err) => {
                         let ratio = localization_ratio(&p.committed.tangent, &p.initial_tangent).map(|r| r.ratio).unwrap_or(1.0);
                         if ratio < FAILED_RVE_RATIO {
                             eprintln!("warning: RVE of element {} failed to converge with det Q ratio {ratio:.3} ({err}); it is taken as failed and its element will be eliminated", p.label);
                             p.failed = true;
-                            Ok(p.failed_response())
+                            Ok((p.failed_response(), None))
                         } else {
                             Err(format!("RVE of element {}: {err}", p.label))
                         }
                     }
                 }
             })
-            .collect()
+            .collect::<Result<Vec<_>, String>>()?;
+        Ok(results
+            .into_iter()
+            .map(|(r, timing)| {
+                if let Some(t) = timing {
+                    self.cost.add(t);
+                }
+                r
+            })
+            .collect())
     }
 }
 
@@ -260,5 +300,9 @@ impl LinkedPool for RvePool {
             p.trial_strain = s.strain;
         }
         Ok(())
+    }
+
+    fn rve_cost(&self) -> Option<RveCost> {
+        Some(self.cost)
     }
 }

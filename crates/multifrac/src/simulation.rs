@@ -5,13 +5,15 @@ use crate::bifurcation::{det_q_curve, LocalizationCheck};
 use crate::checkpoint::{Checkpoint, CheckpointError};
 use crate::dof::dof;
 use crate::io::{write_model_vtu, PvdSeries};
+use crate::material::BulkResponse;
 use crate::model::{Model, PointPool, StepInfo};
-use crate::multiscale::LinkedPool;
+use crate::multiscale::{LinkedPool, RveCost};
 use crate::solver::NewtonSettings;
+use crate::voigt::Strain;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// A prescribed displacement component on a node set, ramped linearly from 0 at t = 0 to
 /// `end_value` at the end time.
@@ -90,6 +92,104 @@ pub struct Summary {
     pub dofs: usize,
     pub linked_points: usize,
     pub messages: Vec<String>,
+    pub timing: RunTiming,
+}
+
+/// Where the wall time of a run went (`summary.json` → `"timing"`, seconds). The wall parts
+/// (`global_solve`, `rve_pool`, `localization`, `vtu`, `csv`, `checkpoint`) are disjoint
+/// intervals of the run, so their sum never exceeds `total`; the RVE sums are thread time.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RunTiming {
+    /// Wall time of the run (= `wall_seconds`).
+    pub total: f64,
+    /// Global Newton outside the RVE pool: macro assembly, factorization and solve.
+    pub global_solve: f64,
+    /// Wall time inside the RVE pool's evaluate, commit and revert calls.
+    pub rve_pool: f64,
+    /// RVE nonlinear solves summed over points (thread time; `None` on MPI ranks).
+    pub rve_solve_summed: Option<f64>,
+    /// RVE tangents summed over points (thread time; `None` on MPI ranks).
+    pub rve_tangent_summed: Option<f64>,
+    /// Number of RVE evaluations in those sums.
+    pub rve_evaluations: Option<usize>,
+    /// Bifurcation checks and elimination, without the RVE VTU written for eliminated points.
+    pub localization: f64,
+    /// Global and RVE VTU/PVD files.
+    pub vtu: f64,
+    /// Flushing the CSV files once per step (the rows are buffered).
+    pub csv: f64,
+    /// Writing checkpoints.
+    pub checkpoint: f64,
+}
+
+/// The pool handed to the global Newton, timed: every call's wall time is added to `wall`.
+struct TimedPool<'a> {
+    inner: &'a mut dyn PointPool,
+    wall: &'a mut Duration,
+}
+
+impl PointPool for TimedPool<'_> {
+    fn evaluate(&mut self, strains: &[Strain], dt: f64, out: &mut [BulkResponse]) -> Result<(), String> {
+        let t = Instant::now();
+        let r = self.inner.evaluate(strains, dt, out);
+        *self.wall += t.elapsed();
+        r
+    }
+
+    fn commit(&mut self) -> Result<(), String> {
+        let t = Instant::now();
+        let r = self.inner.commit();
+        *self.wall += t.elapsed();
+        r
+    }
+
+    fn revert(&mut self) {
+        let t = Instant::now();
+        self.inner.revert();
+        *self.wall += t.elapsed();
+    }
+}
+
+/// Wall-time accumulators of one run (see [`RunTiming`]).
+#[derive(Default)]
+struct Clocks {
+    advance: Duration,
+    rve_pool: Duration,
+    localization: Duration,
+    vtu: Duration,
+    csv: Duration,
+    checkpoint: Duration,
+}
+
+impl Clocks {
+    /// The run's [`RunTiming`]: the global solve is the time in `Model::advance` less the pool
+    /// calls inside it; the RVE sums are the pool's cost accrued since `before`.
+    fn timing(&self, total: f64, before: Option<RveCost>, after: Option<RveCost>) -> RunTiming {
+        let cost = after.map(|a| {
+            let b = before.unwrap_or_default();
+            (a.solve.saturating_sub(b.solve).as_secs_f64(), a.tangent.saturating_sub(b.tangent).as_secs_f64(), a.evaluations.saturating_sub(b.evaluations))
+        });
+        RunTiming {
+            total,
+            global_solve: self.advance.saturating_sub(self.rve_pool).as_secs_f64(),
+            rve_pool: self.rve_pool.as_secs_f64(),
+            rve_solve_summed: cost.map(|c| c.0),
+            rve_tangent_summed: cost.map(|c| c.1),
+            rve_evaluations: cost.map(|c| c.2),
+            localization: self.localization.as_secs_f64(),
+            vtu: self.vtu.as_secs_f64(),
+            csv: self.csv.as_secs_f64(),
+            checkpoint: self.checkpoint.as_secs_f64(),
+        }
+    }
+}
+
+/// Runs `f`, adding its wall time to `slot`.
+fn timed<T>(slot: &mut Duration, f: impl FnOnce() -> T) -> T {
+    let t = Instant::now();
+    let r = f();
+    *slot += t.elapsed();
+    r
 }
 
 /// Progress report after each step.
@@ -249,7 +349,10 @@ impl Simulation {
             dofs: self.model.num_dofs(),
             linked_points: self.pool.as_ref().map_or(0, |p| p.infos().len()),
             messages: Vec::new(),
+            timing: RunTiming::default(),
         };
+        let mut clocks = Clocks::default();
+        let cost_before = self.pool.as_ref().and_then(|p| p.rve_cost());
         let load_dofs: Vec<usize> = self.load_bc().map(|b| b.nodes.iter().map(|&n| dof(n, b.component)).collect()).unwrap_or_default();
         let load_end = self.load_bc().map_or(0.0, |b| b.end_value);
         let checkpoint_path = s.out_dir.join("checkpoint.bin");
@@ -259,7 +362,7 @@ impl Simulation {
             (ck.step + 1, Outputs::resume(&s.out_dir, &ck)?)
         } else {
             let mut out = Outputs::create(&s.out_dir)?;
-            self.write_global_vtu(&mut out, 0, 0.0)?;
+            timed(&mut clocks.vtu, || self.write_global_vtu(&mut out, 0, 0.0))?;
             writeln!(out.load_displacement, "0,0,0,0").map_err(io_err(&s.out_dir))?;
             (1, out)
         };
@@ -273,8 +376,10 @@ impl Simulation {
             }
             let f: Vec<f64> = self.forces_end.iter().map(|v| v * frac).collect();
             self.model.set_external_forces(&f);
-            let pool = self.pool.as_mut().map(|p| p.as_mut() as &mut dyn PointPool);
-            let info = match self.model.advance(dt, &s.newton, pool) {
+            let mut timed_pool = self.pool.as_mut().map(|p| TimedPool { inner: p.as_mut() as &mut dyn PointPool, wall: &mut clocks.rve_pool });
+            let pool = timed_pool.as_mut().map(|p| p as &mut dyn PointPool);
+            let advanced = timed(&mut clocks.advance, || self.model.advance(dt, &s.newton, pool));
+            let info = match advanced {
                 Ok(info) => info,
                 Err(e) => {
                     summary.status = Status::NotConverged;
@@ -290,14 +395,16 @@ impl Simulation {
                 summary.peak_load = load;
             }
             writeln!(out.load_displacement, "{step},{t},{},{load}", frac * load_end).map_err(io_err(&s.out_dir))?;
-            let newly = self.localize_and_eliminate(&mut out, step, t, &mut summary)?;
+            let (started, vtu_before) = (Instant::now(), clocks.vtu);
+            let newly = self.localize_and_eliminate(&mut out, step, t, &mut summary, &mut clocks.vtu)?;
+            clocks.localization += started.elapsed().saturating_sub(clocks.vtu - vtu_before);
             let last = step == s.steps;
             if step % s.vtk_every.max(1) == 0 || last || !newly.is_empty() {
-                self.write_global_vtu(&mut out, step, t)?;
+                timed(&mut clocks.vtu, || self.write_global_vtu(&mut out, step, t))?;
             }
-            out.flush()?;
+            timed(&mut clocks.csv, || out.flush())?;
             if s.checkpoint_every.is_some_and(|k| k > 0 && step % k == 0) {
-                self.checkpoint(&out, step, &summary)?.write(&checkpoint_path)?;
+                timed(&mut clocks.checkpoint, || -> Result<(), RunError> { Ok(self.checkpoint(&out, step, &summary)?.write(&checkpoint_path)?) })?;
             }
             progress(&Progress {
                 step,
@@ -325,13 +432,15 @@ impl Simulation {
         }
         summary.peak_load = summary.peak_load.abs();
         summary.wall_seconds = start.elapsed().as_secs_f64();
+        summary.timing = clocks.timing(summary.wall_seconds, cost_before, self.pool.as_ref().and_then(|p| p.rve_cost()));
         write_summary(&s.out_dir.join("summary.json"), &summary)?;
         Ok(summary)
     }
 
     /// Writes tangents and bifurcation rows of every live linked point, eliminates the cells of
     /// the localized ones, and drops prescribed BCs on nodes left without elements.
-    fn localize_and_eliminate(&mut self, out: &mut Outputs, step: usize, t: f64, summary: &mut Summary) -> Result<Vec<u64>, RunError> {
+    /// The RVE VTU files it writes are timed into `vtu`.
+    fn localize_and_eliminate(&mut self, out: &mut Outputs, step: usize, t: f64, summary: &mut Summary, vtu: &mut Duration) -> Result<Vec<u64>, RunError> {
         let Some(pool) = self.pool.as_mut() else { return Ok(Vec::new()) };
         let path = self.settings.out_dir.clone();
         let infos = pool.infos();
@@ -366,7 +475,7 @@ impl Simulation {
         for &i in &newly {
             pool.mark_localized(i);
             let (cell, label) = (infos[i].cell, infos[i].label);
-            write_rve_vtu(out, pool.as_mut(), i, label, step, t)?;
+            timed(vtu, || write_rve_vtu(out, pool.as_mut(), i, label, step, t))?;
             let orphans = self.model.eliminate(cell);
             for bc in &mut self.dirichlet {
                 let before = bc.nodes.len();
@@ -384,7 +493,7 @@ impl Simulation {
         }
         if step % every == 0 {
             for (i, p) in infos.iter().enumerate().filter(|(_, p)| self.settings.watch.contains(&p.label) && !p.localized) {
-                write_rve_vtu(out, pool.as_mut(), i, p.label, step, t)?;
+                timed(vtu, || write_rve_vtu(out, pool.as_mut(), i, p.label, step, t))?;
             }
         }
         Ok(labels)
@@ -477,6 +586,18 @@ pub fn write_summary(path: &Path, s: &Summary) -> Result<(), RunError> {
         "dofs": s.dofs,
         "linked_points": s.linked_points,
         "messages": s.messages,
+        "timing": {
+            "total": s.timing.total,
+            "global_solve": s.timing.global_solve,
+            "rve_pool": s.timing.rve_pool,
+            "rve_solve_summed": s.timing.rve_solve_summed,
+            "rve_tangent_summed": s.timing.rve_tangent_summed,
+            "rve_evaluations": s.timing.rve_evaluations,
+            "localization": s.timing.localization,
+            "vtu": s.timing.vtu,
+            "csv": s.timing.csv,
+            "checkpoint": s.timing.checkpoint,
+        },
     });
     let tmp = path.with_extension("json.tmp");
     std::fs::write(&tmp, serde_json::to_string_pretty(&json).unwrap_or_default()).map_err(io_err(&tmp))?;

@@ -1,0 +1,79 @@
+//! The step-cost breakdown in summary.json (`"timing"`): present, non-negative, and consistent
+//! with the run's wall time.
+mod common;
+use common::{beam, bin, tmpdir};
+use multifrac::io::write_inp_file;
+use multifrac::voigt::Plane;
+use std::path::Path;
+
+/// Beam with four bottom mid-span elements linked to damaging Allen–Searcy RVEs (Table 5.2
+/// materials), 6 steps, checkpoint every 2 steps, VTU every 3 steps, one watched RVE: every
+/// timed phase occurs.
+fn case(dir: &Path) -> std::path::PathBuf {
+    let mut m = beam(20, 4, 100.0, 20.0);
+    let linked: Vec<usize> = [18, 19, 20, 21].to_vec();
+    let rest: Vec<usize> = (0..m.cells.len()).filter(|c| !linked.contains(c)).collect();
+    m.element_sets.insert("Link".into(), linked);
+    m.element_sets.insert("Rest".into(), rest);
+    m.element_sets.remove("Beam");
+    write_inp_file(&dir.join("beam.inp"), &m, Plane::Strain).unwrap();
+    let rve_mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/meshes/rve_circle.inp");
+    std::fs::write(
+        dir.join("rve.toml"),
+        format!(
+            "mesh = {:?}\nplane = \"strain\"\n[materials.matrix]\nmodel = \"elastic\"\nE = 5000.0\nnu = 0.2\n[materials.particle]\nmodel = \"elastic\"\nE = 2000.0\nnu = 0.2\n\
+             [materials.czm]\nmodel = \"allen_searcy\"\ndelta_n = 1.0\ndelta_t = 1.0\nE_inf = 5000.0\nprony = [[5000.0, 1.0]]\nA = 2.0\nm = 0.2\npenalty = 1e6\n\
+             [assign]\nPhase1 = \"matrix\"\nPhase2 = \"particle\"\nCohesive = \"czm\"\nAdhesive = \"czm\"\n",
+            rve_mesh.display().to_string()
+        ),
+    )
+    .unwrap();
+    let cfg = dir.join("beam.toml");
+    std::fs::write(
+        &cfg,
+        "[analysis]\nkind = \"fe2\"\nplane = \"strain\"\ntime = 0.6\nsteps = 6\n[mesh]\nfile = \"beam.inp\"\n[materials.beam]\nmodel = \"elastic\"\nE = 5000.0\nnu = 0.2\n\
+         [assign]\nRest = \"beam\"\nLink = { rve = \"c\" }\n[rve.c]\nfile = \"rve.toml\"\n\
+         [[bc]]\nnset = \"Supports\"\nuy = 0.0\n[[bc]]\nnset = \"Pin\"\nux = 0.0\n[[bc]]\nnset = \"Load\"\nuy = -0.15\n\
+         [output]\nvtk_every = 3\nwatch = [19]\n[checkpoint]\nevery_steps = 2\n",
+    )
+    .unwrap();
+    cfg
+}
+
+/// Source: the run times disjoint intervals of itself (global Newton less the pool calls inside
+/// it, the pool calls, localization, VTU, CSV flushes, checkpoints), so their sum cannot exceed
+/// the wall time of the run; on one thread the RVE evaluations run one after another inside the
+/// pool calls, so their summed solve + tangent time cannot exceed the pool's wall time; each
+/// step evaluates every live point at least once (the first residual of its Newton).
+/// Setup: the 6-step FE² beam above, `--threads 1`, no element is eliminated.
+/// Expected: all entries finite and ≥ 0; total = wall_seconds; Σ wall parts ≤ total;
+/// rve_solve_summed + rve_tangent_summed ≤ rve_pool; rve_evaluations ≥ 4 × 6; vtu, checkpoint
+/// and the global solve > 0 (they happen). Exact inequalities: no tolerance.
+#[test]
+fn summary_timing_parts_fit_in_the_wall_time() {
+    let dir = tmpdir("timing");
+    let cfg = case(&dir);
+    let out = dir.join("out");
+    let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots", "--threads", "1"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "completed");
+    assert!(s["eliminated"].as_array().unwrap().is_empty(), "setup must not eliminate: {}", s["eliminated"]);
+    let timing = s["timing"].as_object().expect("summary.json has a timing object");
+    let get = |k: &str| {
+        let v = timing.get(k).and_then(|v| v.as_f64()).unwrap_or_else(|| panic!("timing.{k} missing or not a number: {timing:?}"));
+        assert!(v.is_finite() && v >= 0.0, "timing.{k} = {v}");
+        v
+    };
+    let total = get("total");
+    assert_eq!(total, s["wall_seconds"].as_f64().unwrap());
+    let parts: f64 = ["global_solve", "rve_pool", "localization", "vtu", "csv", "checkpoint"].iter().map(|k| get(k)).sum();
+    eprintln!("timing: {timing:?}");
+    assert!(parts <= total, "parts {parts} exceed the wall time {total}: {timing:?}");
+    let summed = get("rve_solve_summed") + get("rve_tangent_summed");
+    assert!(summed <= get("rve_pool"), "one thread: RVE sums {summed} exceed the pool wall time {}", get("rve_pool"));
+    assert!(get("rve_evaluations") >= 24.0, "{} RVE evaluations for 4 points × 6 steps", get("rve_evaluations"));
+    for k in ["vtu", "checkpoint", "global_solve", "rve_solve_summed", "rve_tangent_summed"] {
+        assert!(get(k) > 0.0, "timing.{k} is 0");
+    }
+}
