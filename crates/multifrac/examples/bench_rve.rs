@@ -2,8 +2,9 @@
 //! by condensation vs probing over a damaging step sequence, and the FE²-style pool evaluation of
 //! N linked points on 1 and 2 threads, plus memory per point.
 //!
-//! Run: `cargo run --release -p multifrac --example bench_rve -- [RVE.inp] [--points 8,32]`
-//! (default mesh: examples/meshes/rve_circle.inp with the Table 5.2 materials).
+//! Run: `cargo run --release -p multifrac --example bench_rve -- [RVE.inp] [--points 8,32]
+//! [--threads 1,2] [--pool-only]` (default mesh: examples/meshes/rve_circle.inp with the
+//! Table 5.2 materials; `--pool-only` skips the single-RVE tangent comparison).
 use multifrac::homogenize::{RveDefinition, TangentMethod};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};
 use multifrac::mesh::Cell;
@@ -92,17 +93,20 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let path = args.iter().find(|a| a.ends_with(".inp")).cloned().unwrap_or_else(|| "examples/meshes/rve_circle.inp".into());
     let points: Vec<usize> = args.iter().position(|a| a == "--points").and_then(|i| args.get(i + 1)).map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect()).unwrap_or(vec![8, 32]);
+    let thread_counts: Vec<usize> = args.iter().position(|a| a == "--threads").and_then(|i| args.get(i + 1)).map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect()).unwrap_or(vec![1, 2]);
     let t = Instant::now();
     let def = definition(&path);
     println!("RVE {path}: {} DOFs, {} cells; definition (pattern) {:.1} ms", 2 * def.mesh.num_nodes(), def.mesh.num_cells(), t.elapsed().as_secs_f64() * 1e3);
     let strain = |k: usize| Strain::new(2e-4 * k as f64, -0.5e-4 * k as f64, 1e-4 * k as f64);
-    tangent_costs(&def, &strain);
+    if !args.iter().any(|a| a == "--pool-only") {
+        tangent_costs(&def, &strain);
+    }
     let before = vm_hwm_kb();
     for &np in &points {
-        for threads in [1, 2] {
+        for &threads in &thread_counts {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let mut rves: Vec<_> = (0..np).map(|_| def.instantiate()).collect();
-            let t = Instant::now();
+            let (t, cpu) = (Instant::now(), cpu_seconds());
             let steps = 5;
             pool.install(|| {
                 use rayon::prelude::*;
@@ -113,7 +117,8 @@ fn main() {
                     });
                 }
             });
-            println!("{np} linked points, {threads} thread(s): {:.1} ms per step", t.elapsed().as_secs_f64() * 1e3 / steps as f64);
+            let cpu = cpu_seconds().zip(cpu).map_or("n/a".into(), |(b, a)| format!("{:.1}", (b - a) * 1e3 / steps as f64));
+            println!("{np} linked points, {threads} thread(s): {:.1} ms per step (CPU {cpu} ms)", t.elapsed().as_secs_f64() * 1e3 / steps as f64);
         }
     }
     let after = vm_hwm_kb();
