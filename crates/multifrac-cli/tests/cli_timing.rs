@@ -47,7 +47,7 @@ fn case(dir: &Path) -> std::path::PathBuf {
 /// step evaluates every live point at least once (the first residual of its Newton).
 /// Setup: the 6-step FE² beam above, `--threads 1`, no element is eliminated.
 /// Expected: all entries finite and ≥ 0; total = wall_seconds; Σ wall parts ≤ total;
-/// rve_solve_summed + rve_tangent_summed ≤ rve_pool; rve_evaluations ≥ 4 × 6; vtu, checkpoint
+/// rve_solve_summed + rve_tangent_summed + rve_failed_summed ≤ rve_pool; rve_evaluations ≥ 4 × 6; vtu, checkpoint
 /// and the global solve > 0 (they happen). Exact inequalities: no tolerance.
 #[test]
 fn summary_timing_parts_fit_in_the_wall_time() {
@@ -70,7 +70,7 @@ fn summary_timing_parts_fit_in_the_wall_time() {
     let parts: f64 = ["global_solve", "rve_pool", "localization", "vtu", "csv", "checkpoint"].iter().map(|k| get(k)).sum();
     eprintln!("timing: {timing:?}");
     assert!(parts <= total, "parts {parts} exceed the wall time {total}: {timing:?}");
-    let summed = get("rve_solve_summed") + get("rve_tangent_summed");
+    let summed = get("rve_solve_summed") + get("rve_tangent_summed") + get("rve_failed_summed");
     assert!(summed <= get("rve_pool"), "one thread: RVE sums {summed} exceed the pool wall time {}", get("rve_pool"));
     assert!(get("rve_evaluations") >= 24.0, "{} RVE evaluations for 4 points × 6 steps", get("rve_evaluations"));
     for k in ["vtu", "checkpoint", "global_solve", "rve_solve_summed", "rve_tangent_summed"] {

@@ -10,7 +10,7 @@ use crate::voigt::{Strain, Tangent};
 use rayon::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// How the macro and micro problems are coupled within a step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,7 +70,7 @@ pub trait LinkedPool: PointPool {
 }
 
 /// Cost of the RVE evaluations of a pool: [`Rve::last_timing`] summed over every successful
-/// evaluation of every point. Points run in parallel, so these sums are thread time (what one
+/// evaluation of every point, and the time of the failed ones. Points run in parallel, so these sums are thread time (what one
 /// thread would spend) and exceed the wall time of the pool calls on several threads.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RveCost {
@@ -78,15 +78,30 @@ pub struct RveCost {
     pub solve: Duration,
     /// Homogenized tangents (condensation or probing).
     pub tangent: Duration,
-    /// Number of RVE evaluations summed.
+    /// Number of successful RVE evaluations summed in `solve` and `tangent`.
     pub evaluations: usize,
+    /// Evaluations that failed (Newton gave up after its cut-backs), whole call.
+    pub failed: Duration,
+}
+
+/// What one point's evaluation cost: the phases of a successful one, or a failed one's time.
+enum PointCost {
+    Skipped,
+    Done(EvaluateTiming),
+    Failed(Duration),
 }
 
 impl RveCost {
-    fn add(&mut self, t: EvaluateTiming) {
-        self.solve += t.solve;
-        self.tangent += t.tangent;
-        self.evaluations += 1;
+    fn add(&mut self, c: PointCost) {
+        match c {
+            PointCost::Skipped => {}
+            PointCost::Done(t) => {
+                self.solve += t.solve;
+                self.tangent += t.tangent;
+                self.evaluations += 1;
+            }
+            PointCost::Failed(d) => self.failed += d,
+        }
     }
 }
 
@@ -177,19 +192,20 @@ impl RvePool {
             .map(|(p, e)| {
                 p.trial_strain = *e;
                 if p.localized {
-                    return Ok((p.committed, None));
+                    return Ok((p.committed, PointCost::Skipped));
                 }
                 if p.failed {
-                    return Ok((p.failed_response(), None));
+                    return Ok((p.failed_response(), PointCost::Skipped));
                 }
+                let started = Instant::now();
                 match p.rve.evaluate(e, dt) {
-                    Ok(r) => Ok((r, Some(p.rve.last_timing()))),
+                    Ok(r) => Ok((r, PointCost::Done(p.rve.last_timing()))),
                     Err(err) => {
                         let ratio = localization_ratio(&p.committed.tangent, &p.initial_tangent).map(|r| r.ratio).unwrap_or(1.0);
                         if ratio < FAILED_RVE_RATIO {
                             eprintln!("warning: RVE of element {} failed to converge with det Q ratio {ratio:.3} ({err}); it is taken as failed and its element will be eliminated", p.label);
                             p.failed = true;
-                            Ok((p.failed_response(), None))
+                            Ok((p.failed_response(), PointCost::Failed(started.elapsed())))
                         } else {
                             Err(format!("RVE of element {}: {err}", p.label))
                         }
@@ -199,10 +215,8 @@ impl RvePool {
             .collect::<Result<Vec<_>, String>>()?;
         Ok(results
             .into_iter()
-            .map(|(r, timing)| {
-                if let Some(t) = timing {
-                    self.cost.add(t);
-                }
+            .map(|(r, cost)| {
+                self.cost.add(cost);
                 r
             })
             .collect())

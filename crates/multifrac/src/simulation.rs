@@ -112,6 +112,8 @@ pub struct RunTiming {
     pub rve_tangent_summed: Option<f64>,
     /// Number of RVE evaluations in those sums.
     pub rve_evaluations: Option<usize>,
+    /// RVE evaluations that failed (a point taken as failed), summed (thread time).
+    pub rve_failed_summed: Option<f64>,
     /// Bifurcation checks and elimination, without the RVE VTU written for eliminated points.
     pub localization: f64,
     /// Global and RVE VTU/PVD files.
@@ -167,7 +169,7 @@ impl Clocks {
     fn timing(&self, total: f64, before: Option<RveCost>, after: Option<RveCost>) -> RunTiming {
         let cost = after.map(|a| {
             let b = before.unwrap_or_default();
-            (a.solve.saturating_sub(b.solve).as_secs_f64(), a.tangent.saturating_sub(b.tangent).as_secs_f64(), a.evaluations.saturating_sub(b.evaluations))
+            (a.solve.saturating_sub(b.solve).as_secs_f64(), a.tangent.saturating_sub(b.tangent).as_secs_f64(), a.evaluations.saturating_sub(b.evaluations), a.failed.saturating_sub(b.failed).as_secs_f64())
         });
         RunTiming {
             total,
@@ -176,6 +178,7 @@ impl Clocks {
             rve_solve_summed: cost.map(|c| c.0),
             rve_tangent_summed: cost.map(|c| c.1),
             rve_evaluations: cost.map(|c| c.2),
+            rve_failed_summed: cost.map(|c| c.3),
             localization: self.localization.as_secs_f64(),
             vtu: self.vtu.as_secs_f64(),
             csv: self.csv.as_secs_f64(),
@@ -593,6 +596,7 @@ pub fn write_summary(path: &Path, s: &Summary) -> Result<(), RunError> {
             "rve_solve_summed": s.timing.rve_solve_summed,
             "rve_tangent_summed": s.timing.rve_tangent_summed,
             "rve_evaluations": s.timing.rve_evaluations,
+            "rve_failed_summed": s.timing.rve_failed_summed,
             "localization": s.timing.localization,
             "vtu": s.timing.vtu,
             "csv": s.timing.csv,
