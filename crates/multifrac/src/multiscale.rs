@@ -92,6 +92,16 @@ enum PointCost {
 }
 
 impl RveCost {
+    /// The cost accrued since `earlier` (a snapshot of the same pool).
+    pub fn since(&self, earlier: &RveCost) -> RveCost {
+        RveCost {
+            solve: self.solve.saturating_sub(earlier.solve),
+            tangent: self.tangent.saturating_sub(earlier.tangent),
+            evaluations: self.evaluations.saturating_sub(earlier.evaluations),
+            failed: self.failed.saturating_sub(earlier.failed),
+        }
+    }
+
     fn add(&mut self, c: PointCost) {
         match c {
             PointCost::Skipped => {}

@@ -167,18 +167,15 @@ impl Clocks {
     /// The run's [`RunTiming`]: the global solve is the time in `Model::advance` less the pool
     /// calls inside it; the RVE sums are the pool's cost accrued since `before`.
     fn timing(&self, total: f64, before: Option<RveCost>, after: Option<RveCost>) -> RunTiming {
-        let cost = after.map(|a| {
-            let b = before.unwrap_or_default();
-            (a.solve.saturating_sub(b.solve).as_secs_f64(), a.tangent.saturating_sub(b.tangent).as_secs_f64(), a.evaluations.saturating_sub(b.evaluations), a.failed.saturating_sub(b.failed).as_secs_f64())
-        });
+        let cost = after.map(|a| a.since(&before.unwrap_or_default()));
         RunTiming {
             total,
             global_solve: self.advance.saturating_sub(self.rve_pool).as_secs_f64(),
             rve_pool: self.rve_pool.as_secs_f64(),
-            rve_solve_summed: cost.map(|c| c.0),
-            rve_tangent_summed: cost.map(|c| c.1),
-            rve_evaluations: cost.map(|c| c.2),
-            rve_failed_summed: cost.map(|c| c.3),
+            rve_solve_summed: cost.map(|c| c.solve.as_secs_f64()),
+            rve_tangent_summed: cost.map(|c| c.tangent.as_secs_f64()),
+            rve_evaluations: cost.map(|c| c.evaluations),
+            rve_failed_summed: cost.map(|c| c.failed.as_secs_f64()),
             localization: self.localization.as_secs_f64(),
             vtu: self.vtu.as_secs_f64(),
             csv: self.csv.as_secs_f64(),
