@@ -107,6 +107,7 @@ fn compare_dirs(single: &Path, mpi: &Path, tol: f64) -> (usize, f64) {
                 let strip = |p: &Path| {
                     let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
                     v.as_object_mut().unwrap().remove("wall_seconds");
+                    v.as_object_mut().unwrap().remove("timing");
                     v
                 };
                 assert_eq!(strip(&a), strip(&b), "summary.json differs (wall_seconds excluded)");

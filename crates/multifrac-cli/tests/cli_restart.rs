@@ -78,6 +78,7 @@ fn killed_run_resumes_to_identical_outputs() {
     let summary = |p: &Path| {
         let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(p.join("summary.json")).unwrap()).unwrap();
         v.as_object_mut().unwrap().remove("wall_seconds");
+        v.as_object_mut().unwrap().remove("timing");
         v
     };
     assert_eq!(summary(&reference), summary(&killed));

@@ -73,8 +73,9 @@ fn main_job_localizes_eliminates_and_stops() {
 
 /// Reference §5.4 / Figure 5.19: lowering the damage evolution factor A from 2.0 to 1.5 leaves
 /// the load–displacement curve unchanged until the beam starts to fail and raises the maximum
-/// load (the reference reports +25 %). The A = 1.5 run is cut at t = 3.0 s (30 of 50 steps,
-/// same Δt), past its peak (t ≈ 2.7 s in full runs), to keep CI short.
+/// load (the reference reports +25 %). The A = 1.5 run is cut at t = 2.8 s (28 of 50 steps,
+/// same Δt), one step past its peak (t = 2.7 s in the full run; its first eliminations come at
+/// step 28), to keep CI short: the later steps, with failing RVEs, cost most of the full run.
 /// Tolerances: the first five steps are essentially elastic (damage ≤ a few %, equal in both
 /// runs up to the rate) so the loads agree within 2 %; the peak must rise by at least 10 % (we
 /// measure +28 %; the reference's 25 % is a single published pair, so only the direction and a
@@ -82,14 +83,16 @@ fn main_job_localizes_eliminates_and_stops() {
 #[test]
 fn lower_damage_rate_raises_the_peak_load() {
     let full = std::fs::read_to_string(example("damage_rate/beam_A15.toml")).unwrap();
-    assert!(full.contains("time = 5.0") && full.contains("steps = 50"), "beam_A15.toml changed: update this test");
+    assert!(full.contains("time = 5.0") && full.contains("steps = 50") && full.matches("uy = -0.5").count() == 1, "beam_A15.toml changed: update this test");
     let dir = tmpdir("damage-rate");
     let cfg = dir.join("beam_A15_short.toml");
     let rve = example("damage_rate/rve_circle_A15.toml");
     let mesh = example("meshes/beam_3pb_midline.inp");
     let short = full
-        .replace("time = 5.0", "time = 3.0")
-        .replace("steps = 50", "steps = 30")
+        .replace("time = 5.0", "time = 2.8")
+        .replace("steps = 50", "steps = 28")
+        // The BC ramps to its value at `time`: the same loading rate needs 0.5 · 2.8/5.
+        .replace("uy = -0.5", "uy = -0.28")
         .replace("\"rve_circle_A15.toml\"", &format!("{:?}", rve.to_str().unwrap()))
         .replace("\"../meshes/beam_3pb_midline.inp\"", &format!("{:?}", mesh.to_str().unwrap()));
     std::fs::write(&cfg, short).unwrap();
@@ -104,7 +107,7 @@ fn lower_damage_rate_raises_the_peak_load() {
     }
     // The A = 1.5 beam reached its peak within the shortened run and fails later than the
     // A = 2.0 beam.
-    let first15 = s15["first_localization_step"].as_u64().expect("A = 1.5 localizes by t = 3.0");
+    let first15 = s15["first_localization_step"].as_u64().expect("A = 1.5 localizes by t = 2.8");
     let first20 = s20["first_localization_step"].as_u64().unwrap();
     assert!(first15 > first20, "A = 1.5 localized at step {first15}, A = 2.0 at {first20}");
 }
