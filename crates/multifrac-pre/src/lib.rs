@@ -10,6 +10,7 @@
 //! - [`cohesive`]: Algorithm 1 — node duplication and `Cohesive4` on every zone edge.
 //! - [`sets`], [`renumber`]: boundary node sets, Reverse Cuthill–McKee.
 //! - [`templates`]: tension, shear, 3- and 4-point bending specimens for the global scale.
+//! - [`band`]: a specimen whose mid-span band holds the tiled microstructure (DNS of FE²).
 //! - [`figure`]: PNGs of microstructures, found boundaries and meshes.
 //! - [`pipeline`]: [`pipeline::PrepConfig`] → [`pipeline::run`] → export.
 pub mod error;
@@ -20,6 +21,7 @@ pub mod cohesive;
 pub mod sets;
 pub mod renumber;
 pub mod templates;
+pub mod band;
 pub mod segment;
 pub mod figure;
 pub mod pipeline;
