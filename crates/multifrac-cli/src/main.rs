@@ -1,6 +1,7 @@
 //! `multifrac`: the command-line front end. Exit codes: 0 success, 2 bad input (the message
 //! names the file, line or key and what was expected), 1 a run that could not finish.
 mod commands;
+mod compare;
 mod config;
 mod drive;
 mod input;
@@ -70,6 +71,17 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Compare finished runs (e.g. FE² and DNS): load–displacement curves on one chart,
+    /// compare.json with peak loads, differences, wall times and DOFs.
+    Compare {
+        #[arg(required = true, num_args = 2..)]
+        runs: Vec<PathBuf>,
+        /// Comma-separated labels, one per run (default: the directory names).
+        #[arg(long)]
+        labels: Option<String>,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Convert meshes between .inp, .msh and .vtu (by extension).
     Convert {
         input: PathBuf,
@@ -90,6 +102,7 @@ fn main() -> ExitCode {
         Command::Check { config } => commands::check(&config),
         Command::Plot { dir } => commands::plot(&dir),
         Command::Mesh { config, out } => prep::mesh(&config, out),
+        Command::Compare { runs, labels, out } => compare::compare(&runs, labels.as_deref(), &out),
         Command::Convert { input, output, plane } => commands::convert(&input, &output, &plane),
     };
     match result {

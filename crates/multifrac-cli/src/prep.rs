@@ -28,9 +28,21 @@
 //! min_angle_deg = 25.0       # in [20, 33]
 //! min_boundary_segments = 24
 //!
+//! [band]                     # specimens with band_width only: fill the band with the actual
+//!                            # microstructure (a DNS of what FE² links to RVEs)
+//! cell_size = 2.5            # square cell side; divides band_width and the specimen height
+//! shape = "circle"           # one centred particle per cell, as kind = "single"
+//! fraction = 0.2             # particle area fraction per cell
+//! aspect = 2.0               # ellipses only
+//! max_size = 0.625           # band mesher settings, as [mesh] of the RVE (copy them)
+//! growth_rate = 1.3
+//! min_angle_deg = 25.0
+//! min_boundary_segments = 24
+//!
 //! [cohesive]
-//! enabled = true             # default: true, false for specimens
+//! enabled = true             # default: true, false for specimens (true with [band])
 //! zone_sets = ["Phase1"]     # default ["Phase1"], ["CZ"] for import; required for specimens
+//!                            # without [band]; with [band] the band/grid interfaces go to BandEdge
 //! particle_particle = false  # also crack the particles (set ParticleCohesive)
 //! core = [x0, y0, x1, y1]    # only zone elements with the centroid in this box
 //!
@@ -46,6 +58,7 @@ use crate::input::{BadInput, Source};
 use anyhow::Result;
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::voigt::Plane;
+use multifrac_pre::band::{build_band_specimen, BandConfig, BandReport};
 use multifrac_pre::cohesive::{insert_cohesive, CohesiveConfig, PARTICLE_COHESIVE_SET};
 use multifrac_pre::generate::{GeneratorConfig, Orientation, Shape, SingleCell};
 use multifrac_pre::geometry::Rect;
@@ -65,10 +78,25 @@ use std::process::ExitCode;
 struct RawPrep {
     geometry: RawGeometry,
     mesh: Option<RawMesh>,
+    band: Option<RawBand>,
     #[serde(default)]
     cohesive: RawCohesive,
     #[serde(default)]
     output: RawOutput,
+}
+
+/// `[band]`: the microstructure band of a specimen.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBand {
+    cell_size: f64,
+    shape: Option<String>,
+    fraction: f64,
+    aspect: Option<f64>,
+    max_size: f64,
+    growth_rate: Option<f64>,
+    min_angle_deg: Option<f64>,
+    min_boundary_segments: Option<usize>,
 }
 
 /// `[geometry]`: one flat table for every kind (so unknown keys get toml's exact line); the
@@ -203,6 +231,7 @@ fn pre_error(src: &Source, e: PreError) -> BadInput {
                 ("mesh", k) => ("mesh", k),
                 ("template", "element_size") => ("mesh", "max_size"),
                 ("cohesive", _) => ("cohesive", "zone_sets"),
+                ("band", k) => ("band", k),
                 ("rect", k) => ("geometry", k),
                 (_, k) => ("geometry", k),
             };
@@ -224,6 +253,8 @@ fn need<T: Copy>(src: &Source, v: Option<T>, key: &str, what: &str) -> Result<T,
 enum Job {
     Pipeline(PrepConfig),
     Specimen(TemplateConfig, Option<CohesiveConfig>),
+    /// A specimen whose band holds the microstructure.
+    Band(Box<BandConfig>),
 }
 
 /// Mesher settings from `[mesh]` (required for the kinds that mesh).
@@ -355,12 +386,18 @@ fn build_job(src: &Source, base: &Path, raw: &RawPrep, cohesive: Option<Cohesive
             let path = input_file(src, base, g.file.as_ref(), kind)?;
             return Ok(Job::Pipeline(PrepConfig { source: PrepSource::Import { path }, mesh: MeshConfig::new(1.0), cohesive, renumber: raw.output.rcm }));
         }
-        "specimen" => return Ok(Job::Specimen(specimen_job(src, raw)?, cohesive)),
+        "specimen" => {
+            let template = specimen_job(src, raw)?;
+            return Ok(match &raw.band {
+                Some(b) => Job::Band(Box::new(band_job(src, template, b, cohesive)?)),
+                None => Job::Specimen(template, cohesive),
+            });
+        }
         other => return Err(src.error("geometry", "kind", format!("\"{other}\" is not a geometry kind"))),
     };
     let mesh = mesh_config(src, raw.mesh.as_ref())?;
     let width = raw.geometry.width.unwrap_or(1.0);
-    check_element_budget(src, width * raw.geometry.height.unwrap_or(width), mesh.max_size)?;
+    check_element_budget(src, "mesh", width * raw.geometry.height.unwrap_or(width), mesh.max_size)?;
     Ok(Job::Pipeline(PrepConfig { source, mesh, cohesive, renumber: raw.output.rcm }))
 }
 
@@ -371,10 +408,10 @@ const MAX_ELEMENTS: f64 = 5e6;
 /// Rejects a `max_size` whose estimated triangle count (2 · area / max_size², the structured
 /// grid's count) exceeds [`MAX_ELEMENTS`]. Non-positive or non-finite inputs are left to the
 /// range checks that follow.
-fn check_element_budget(src: &Source, area: f64, max_size: f64) -> Result<(), BadInput> {
+fn check_element_budget(src: &Source, table: &str, area: f64, max_size: f64) -> Result<(), BadInput> {
     let estimate = 2.0 * area / (max_size * max_size);
     if area > 0.0 && area.is_finite() && max_size > 0.0 && estimate > MAX_ELEMENTS {
-        return Err(src.error("mesh", "max_size", format!("{max_size} gives about {estimate:.1e} triangles on a domain of area {area}: expected at most {MAX_ELEMENTS:.0e} (a larger max_size)")));
+        return Err(src.error(table, "max_size", format!("{max_size} gives about {estimate:.1e} triangles on a domain of area {area}: expected at most {MAX_ELEMENTS:.0e} (a larger max_size)")));
     }
     Ok(())
 }
@@ -417,13 +454,63 @@ fn specimen_job(src: &Source, raw: &RawPrep) -> Result<TemplateConfig, BadInput>
         Specimen::ThreePointBending { span, height, overhang, .. } => (span + 2.0 * overhang) * height,
         Specimen::FourPointBending { w, h, .. } => w * h,
     };
-    check_element_budget(src, area, m.max_size)?;
+    check_element_budget(src, "mesh", area, m.max_size)?;
     let mut cfg = TemplateConfig::new(specimen, m.max_size);
     cfg.band_width = g.band_width;
     if let Some(s) = &g.band_set {
         cfg.band_set = s.clone();
     }
     Ok(cfg)
+}
+
+/// The `[band]` table of a specimen: cell, particle and band mesher settings (errors name
+/// `band.<key>`).
+fn band_job(src: &Source, template: TemplateConfig, b: &RawBand, cohesive: Option<CohesiveConfig>) -> Result<BandConfig, BadInput> {
+    let Some(bw) = template.band_width else {
+        return Err(src.error("band", "", "needs `band_width` in [geometry] (the band to fill with the microstructure)"));
+    };
+    let aspect = || b.aspect.ok_or_else(|| src.error("band", "", "`aspect` is required for elliptical shapes"));
+    let shape = match b.shape.as_deref().unwrap_or("circle") {
+        "circle" => {
+            if b.aspect.is_some() {
+                return Err(src.error("band", "aspect", "not used by shape = \"circle\""));
+            }
+            SingleCell::Circle
+        }
+        "horizontal_ellipse" => SingleCell::HorizontalEllipse { aspect: aspect()? },
+        "vertical_ellipse" => SingleCell::VerticalEllipse { aspect: aspect()? },
+        other => return Err(src.error("band", "shape", format!("\"{other}\": expected \"circle\", \"horizontal_ellipse\" or \"vertical_ellipse\""))),
+    };
+    let mut mesh = MeshConfig::new(b.max_size);
+    if let Some(g) = b.growth_rate {
+        mesh.growth_rate = g;
+    }
+    if let Some(a) = b.min_angle_deg {
+        mesh.min_angle_deg = a;
+    }
+    if let Some(n) = b.min_boundary_segments {
+        mesh.min_boundary_segments = n;
+    }
+    let height = match template.specimen {
+        Specimen::Tension { height, .. } | Specimen::Shear { height, .. } | Specimen::ThreePointBending { height, .. } => height,
+        Specimen::FourPointBending { h, .. } => h,
+    };
+    check_element_budget(src, "band", bw * height, b.max_size)?;
+    let cfg = BandConfig { template, cell_size: b.cell_size, fraction: b.fraction, shape, mesh, cohesive };
+    // The band mesher's settings live in [band]: report them there, not under [mesh].
+    cfg.mesh.validate().map_err(|e| match e {
+        PreError::InvalidParameter { key, value, expected } => pre_error(src, PreError::InvalidParameter { key: key.replace("mesh.", "band."), value, expected }),
+        e => pre_error(src, e),
+    })?;
+    Ok(cfg)
+}
+
+/// Builds a band specimen, then RCM.
+fn run_band(cfg: &BandConfig, renumber: bool) -> Result<(PrepOutput, BandReport), PreError> {
+    let (mut mesh, band) = build_band_specimen(cfg)?;
+    let rcm = renumber.then(|| renumber_rcm(&mut mesh));
+    let stats = mesh_stats(&mesh);
+    Ok((PrepOutput { mesh, stats, cohesive: band.cohesive, rcm, microstructure: None, segmentation: None }, band))
 }
 
 /// Builds a specimen: template mesh, optional interfaces (node sets follow every copy), RCM.
@@ -531,7 +618,12 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
     let raw: RawPrep = src.parse()?;
     check_kind_keys(&src, &raw.geometry.kind)?;
     let plane = Plane::from_name(&raw.output.plane).ok_or_else(|| src.error("output", "plane", format!("\"{}\": expected \"strain\" or \"stress\"", raw.output.plane)))?;
-    let cohesive = cohesive_config(&src, &raw.cohesive, &raw.geometry.kind)?;
+    if raw.band.is_some() && raw.geometry.kind != "specimen" {
+        return Err(src.error("band", "", format!("only used by kind = \"specimen\" (with band_width), not kind = \"{}\"", raw.geometry.kind)).into());
+    }
+    // A band specimen cracks its band matrix by default, like an RVE.
+    let cohesive_kind = if raw.band.is_some() { "band" } else { raw.geometry.kind.as_str() };
+    let cohesive = cohesive_config(&src, &raw.cohesive, cohesive_kind)?;
     let base = base_dir(config);
     let out = out.unwrap_or_else(|| default_out(config));
     if !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("inp")) {
@@ -539,6 +631,7 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
     }
     let job = build_job(&src, &base, &raw, cohesive)?;
     let micro_png = microstructure_png(&src, &base, &raw.geometry)?;
+    let mut band_report = None;
     let (result, target) = match &job {
         Job::Pipeline(cfg) => {
             let target = match &cfg.source {
@@ -549,6 +642,13 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
             (pipeline::run(cfg), target)
         }
         Job::Specimen(cfg, cohesive) => (run_specimen(cfg, cohesive.as_ref(), raw.output.rcm), None),
+        Job::Band(cfg) => {
+            let r = run_band(cfg, raw.output.rcm).map(|(out, band)| {
+                band_report = Some(band);
+                out
+            });
+            (r, Some(cfg.fraction))
+        }
     };
     let res = result.map_err(|e| pre_error(&src, e))?;
     let mut written: Vec<String> = Vec::new();
@@ -585,7 +685,13 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
     if let Some(seg) = &res.segmentation {
         eprintln!("  image: {}×{} px, threshold {:.3}, {} particles kept, {} specks removed", seg.image_size[0], seg.image_size[1], seg.threshold, seg.particles_found, seg.specks_removed);
     }
-    if raw.geometry.kind != "specimen" {
+    if let Some(b) = &band_report {
+        let band_fraction = b.particles.iter().map(|p| p.area()).sum::<f64>() / b.band.area();
+        eprintln!(
+            "  band: {}×{} cells in [{}, {}]×[{}, {}], {particles} particles, area fraction {band_fraction:.4} (target {}); {} band triangles; {} grid triangles split into fans; {} BandEdge interfaces",
+            b.cells[0], b.cells[1], b.band.x0, b.band.x1, b.band.y0, b.band.y1, target.unwrap_or(0.0), b.band_triangles, b.split_outside, b.band_edge
+        );
+    } else if raw.geometry.kind != "specimen" {
         let t = target.map(|t| format!(" (target {t})")).unwrap_or_default();
         eprintln!("  particles: {particles}, area fraction {fraction:.4}{t}");
     }

@@ -2,6 +2,7 @@
 //! (layout: DESIGN.md §4, "Output directory"), plus drawing helpers other crates reuse.
 //! Text is rendered with an embedded font, so figures need no system font.
 
+mod compare;
 mod contour;
 mod csv;
 mod draw;
@@ -12,6 +13,7 @@ mod report;
 mod results;
 mod vtu;
 
+pub use compare::{plot_load_comparison, read_load_curve};
 pub use contour::{plot_contour, TriContour};
 pub use draw::{plot_panels, plot_xy, Figure, Panel, Series, SeriesStyle, PALETTE};
 pub use error::PlotError;
