@@ -112,3 +112,35 @@ fn fe2_and_dns_of_the_same_microstructure_compare() {
     }
     assert!(!svg.contains("stroke=\"#2CA02C\""), "a third series was drawn");
 }
+
+/// Bad `[band]` input exits with code 2 and names the file, the line and the key (source: the
+/// PREP error contract, DESIGN.md §4). Setup: mesh_dns_small.toml with one edit each.
+/// Expected: the message contains `FILE:LINE` of the offending key and the key's name.
+#[test]
+fn bad_band_keys_are_located() {
+    let text = std::fs::read_to_string(example_dir().join("mesh_dns_small.toml")).unwrap();
+    let work = tmpdir("dns-bad");
+    let cases: [(&str, String, &str); 5] = [
+        ("cell", text.replace("cell_size = 5.0", "cell_size = 2.0"), "band.cell_size"),
+        ("unknown", text.replace("cell_size = 5.0", "cell_size = 5.0\ncell = 5.0"), "unknown field `cell`"),
+        ("fraction", text.replace("fraction = 0.2", "fraction = 0.9"), "band.fraction"),
+        ("segments", text.replace("min_boundary_segments = 8", "min_boundary_segments = 2"), "band.min_boundary_segments"),
+        ("no_band_width", text.replace("band_width = 5.0\n", ""), "`band`"),
+    ];
+    for (name, body, expect) in cases {
+        let path = work.join(format!("{name}.toml"));
+        std::fs::write(&path, &body).unwrap();
+        let o = bin().args(["mesh", path.to_str().unwrap(), "--out", work.join(format!("{name}.inp")).to_str().unwrap()]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(expect), "{name}: expected `{expect}` in: {err}");
+        assert!(err.contains(&format!("{}:", path.display())), "{name}: no file:line in: {err}");
+    }
+    // [band] with a kind other than specimen.
+    let path = work.join("single.toml");
+    std::fs::write(&path, "[geometry]\nkind = \"single\"\nwidth = 1.0\nfraction = 0.2\n\n[mesh]\nmax_size = 0.25\n\n[band]\ncell_size = 1.0\nfraction = 0.2\nmax_size = 0.25\n").unwrap();
+    let o = bin().args(["mesh", path.to_str().unwrap(), "--out", work.join("single.inp").to_str().unwrap()]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(&format!("{}:9: `band`", path.display())), "{err}");
+}
