@@ -85,7 +85,10 @@ pub fn build_band_specimen(cfg: &BandConfig) -> Result<(Mesh, BandReport), PreEr
     let band_nodes: Vec<Point> = band_cells.iter().flat_map(|&e| template.cells[e].nodes().iter().map(|&v| template.nodes[v]).collect::<Vec<_>>()).collect();
     let b = crate::geometry::bbox(&band_nodes);
     let band = Rect { x0: b[0], y0: b[1], x1: b[2], y1: b[3] };
-    let cells = [tile_count("band.cell_size", band.width(), cfg.cell_size, bw)?, tile_count("band.cell_size", band.height(), cfg.cell_size, band.height())?];
+    let cells = match (tile_count(band.width(), cfg.cell_size), tile_count(band.height(), cfg.cell_size)) {
+        (Some(nx), Some(ny)) => [nx, ny],
+        _ => return Err(invalid("band.cell_size", cfg.cell_size, &format!("a divisor of the band width {bw} and height {} (the band holds whole cells)", band.height()))),
+    };
     let p0 = cell.particles[0];
     let particles: Vec<Particle> = (0..cells[1])
         .flat_map(|j| (0..cells[0]).map(move |i| (i, j)))
@@ -113,13 +116,10 @@ pub fn build_band_specimen(cfg: &BandConfig) -> Result<(Mesh, BandReport), PreEr
     Ok((mesh, BandReport { cells, band, particles, band_triangles, split_outside, cohesive, band_edge }))
 }
 
-/// Number of cells of side `c` in `len`; an error unless `c` divides it.
-fn tile_count(key: &str, len: f64, c: f64, shown: f64) -> Result<usize, PreError> {
+/// Number of cells of side `c` in `len`, if `c` divides it.
+fn tile_count(len: f64, c: f64) -> Option<usize> {
     let n = (len / c).round();
-    if n < 1.0 || (n * c - len).abs() > 1e-6 * c {
-        return Err(invalid(key, c, &format!("a divisor of the band's width and height ({shown} and the specimen height) so the band holds whole cells")));
-    }
-    Ok(n as usize)
+    (n >= 1.0 && (n * c - len).abs() <= 1e-6 * c).then_some(n as usize)
 }
 
 /// Outside template cells plus the band mesh, conforming: grid nodes on the band outline are
