@@ -1,4 +1,5 @@
 //! The subcommands.
+use crate::output::out;
 use crate::config::{parse_boundary_condition, read_rve_file};
 use crate::input::{BadInput, Source};
 use crate::run_config::build_run;
@@ -95,7 +96,7 @@ pub fn check(config: &Path) -> Result<ExitCode> {
     let tmp = std::env::temp_dir().join(format!("multifrac-check-{}", std::process::id()));
     let plan = build_run(config, &tmp, false)?;
     let sim = &plan.simulation;
-    println!(
+    out!(
         "{}: OK ({} analysis, {} nodes, {} elements, {} DOFs, {} linked RVE points, {} boundary conditions)",
         config.display(),
         plan.kind,
@@ -132,7 +133,7 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCod
         "tangent": tangent,
         "bc": match def.boundary_condition() { BoundaryCondition::Affine => "affine", BoundaryCondition::Periodic => "periodic" },
     });
-    println!("{}", serde_json::to_string_pretty(&json)?);
+    out!("{}", serde_json::to_string_pretty(&json)?);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -159,7 +160,7 @@ pub fn bifurcation(path: &Path, step_deg: f64) -> Result<ExitCode> {
         "band_angle_deg": min.band_angle_deg(),
         "curve": curve.iter().map(|(t, d)| [*t, *d]).collect::<Vec<_>>(),
     });
-    println!("{}", serde_json::to_string_pretty(&json)?);
+    out!("{}", serde_json::to_string_pretty(&json)?);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -191,6 +192,6 @@ pub fn plot(dir: &Path) -> Result<ExitCode> {
     for n in &r.notes {
         eprintln!("note: {n}");
     }
-    println!("{}", r.report.display());
+    out!("{}", r.report.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -8,6 +8,7 @@
 //! DOFs, linked points), `load_displacement.csv` (peak load, its displacement, the secant
 //! stiffness of the first step; whether the load fell after its maximum) and, for FE² runs, the DOFs of one RVE from the point count
 //! of a watched RVE's `vtk/rve_*.vtu` (2 per node; null when no RVE was watched).
+use crate::output::out;
 use crate::input::BadInput;
 use anyhow::Result;
 use serde_json::{json, Value};
@@ -191,7 +192,7 @@ pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<Exi
     });
     let path = out.join("compare.json");
     std::fs::write(&path, serde_json::to_string_pretty(&doc)?).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
-    println!("{:<12} {:>12} {:>10} {:>12} {:>10} {:>10} {:>22}", "run", "peak load", "at disp.", "init. stiff.", "wall s", "DOFs", "status");
+    out!("{:<12} {:>12} {:>10} {:>12} {:>10} {:>10} {:>22}", "run", "peak load", "at disp.", "init. stiff.", "wall s", "DOFs", "status");
     for f in &facts {
         let dofs = match f.dofs_total() {
             Some(d) if f.linked_points > 0 => format!("{d} ({}+{}×{})", f.dofs_global, f.linked_points, f.rve_dofs.unwrap_or(0)),
@@ -199,10 +200,10 @@ pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<Exi
             None => format!("{}+{}×?", f.dofs_global, f.linked_points),
         };
         let peak = format!("{:.5}{}", f.peak_load, if f.peak_reached { "" } else { "*" });
-        println!("{:<12} {:>12} {:>10.4} {:>12.5} {:>10.1} {:>10} {:>22}", f.label, peak, f.displacement_at_peak, f.initial_stiffness, f.wall_seconds, dofs, f.status);
+        out!("{:<12} {:>12} {:>10.4} {:>12.5} {:>10.1} {:>10} {:>22}", f.label, peak, f.displacement_at_peak, f.initial_stiffness, f.wall_seconds, dofs, f.status);
     }
     for f in &facts[1..] {
-        println!(
+        out!(
             "{} vs {}: peak load {:+.2} %, initial stiffness {:+.2} %, largest pre-peak load gap {:.2} % of the {} peak",
             f.label,
             reference.label,
@@ -213,7 +214,7 @@ pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<Exi
         );
     }
     if facts.iter().any(|f| !f.peak_reached) {
-        println!("* the load had not fallen after its largest value: the run ended before (or at) its peak");
+        out!("* the load had not fallen after its largest value: the run ended before (or at) its peak");
     }
     if facts.iter().any(|f| f.linked_points > 0 && f.rve_dofs.is_none()) {
         eprintln!("note: RVE DOFs unknown for runs without a watched RVE (add [output] watch = [ELEMENT]); dofs_total is null there");

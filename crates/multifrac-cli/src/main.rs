@@ -5,6 +5,7 @@ mod compare;
 mod config;
 mod drive;
 mod input;
+mod output;
 #[cfg(feature = "mpi")]
 mod mpi_pool;
 mod prep;

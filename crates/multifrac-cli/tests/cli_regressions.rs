@@ -104,3 +104,20 @@ fn rve_mesh_that_is_a_directory_or_unknown_format_is_located() {
         }
     }
 }
+
+// Source: found while using `multifrac homogenize RVE.toml | head` (println! panics with
+// "failed printing to stdout: Broken pipe" once the reader has gone).
+// Setup: homogenize the main job's RVE with stdout a pipe whose read end is closed before the
+// JSON is written (the RVE solve takes longer than closing the pipe).
+// Expected: the process ends normally (exit 0, as `head` users expect), no panic message.
+#[test]
+fn closed_stdout_pipe_is_not_a_panic() {
+    use std::process::Stdio;
+    let rve = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/beam_fe2/rve_circle.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_multifrac")).args(["homogenize", rve.to_str().unwrap()]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(o.status.code(), Some(0), "{err}");
+}
