@@ -272,3 +272,75 @@ pub fn perimeter(poly: &[Point]) -> f64 {
     let n = poly.len();
     (0..n).map(|i| dist2(poly[i], poly[(i + 1) % n]).sqrt()).sum()
 }
+
+/// Where a polygon's boundary leaves a border line of `r` (a vertex on the line, its
+/// neighbour off it) at less than `min_deg` from the line, the neighbour is projected onto
+/// the line; repeated until every such contact angle is ≥ `min_deg`. A shallow contact is an
+/// input angle of the mesh (in the particle for a grazing cap, in the matrix for a nearly
+/// tangent particle) that no triangle at that vertex can exceed, so it is flattened instead:
+/// the sliver between the boundary and the border changes phase. Vertices must lie exactly on
+/// the line to count as on it.
+pub fn flatten_border_contacts(poly: &mut [Point], r: &Rect, min_deg: f64) {
+    let tan_min = min_deg.to_radians().tan();
+    let n = poly.len();
+    for _pass in 0..=n {
+        let mut changed = false;
+        for k in 0..n {
+            for (axis, line) in [(1, r.y0), (1, r.y1), (0, r.x0), (0, r.x1)] {
+                if poly[k][axis] != line {
+                    continue;
+                }
+                for nb in [(k + 1) % n, (k + n - 1) % n] {
+                    let q = poly[nb];
+                    let (off, along) = ((q[axis] - line).abs(), (q[1 - axis] - poly[k][1 - axis]).abs());
+                    if off > 0.0 && off < tan_min * along {
+                        poly[nb][axis] = line;
+                        changed = true;
+                    }
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+}
+
+/// Angle (degrees, in [0°, 180°]) between the edges from `v` to `a` and to `b`.
+pub fn vertex_angle(a: Point, v: Point, b: Point) -> f64 {
+    let (u, w) = ([a[0] - v[0], a[1] - v[1]], [b[0] - v[0], b[1] - v[1]]);
+    (u[0] * w[1] - u[1] * w[0]).abs().atan2(u[0] * w[0] + u[1] * w[1]).to_degrees()
+}
+
+/// Cuts every vertex whose two edges meet at less than `min_deg` (a spike of the particle or
+/// a crack of the matrix into it): the vertex is replaced by two points at the same distance
+/// along both edges (half the shorter edge), whose angles are 90° + α/2. Returns the cut
+/// polygon; the area changes by the cut-off triangles only.
+pub fn cut_sharp_vertices(poly: &[Point], min_deg: f64) -> Vec<Point> {
+    let mut p = poly.to_vec();
+    for _pass in 0..8 {
+        let n = p.len();
+        if n < 3 {
+            break;
+        }
+        let mut out = Vec::with_capacity(n + 4);
+        let mut changed = false;
+        for k in 0..n {
+            let (a, v, b) = (p[(k + n - 1) % n], p[k], p[(k + 1) % n]);
+            let (la, lb) = (dist2(a, v).sqrt(), dist2(b, v).sqrt());
+            if la > 0.0 && lb > 0.0 && vertex_angle(a, v, b) < min_deg {
+                let t = 0.5 * la.min(lb);
+                out.push([v[0] + t * (a[0] - v[0]) / la, v[1] + t * (a[1] - v[1]) / la]);
+                out.push([v[0] + t * (b[0] - v[0]) / lb, v[1] + t * (b[1] - v[1]) / lb]);
+                changed = true;
+            } else {
+                out.push(v);
+            }
+        }
+        p = out;
+        if !changed {
+            break;
+        }
+    }
+    p
+}

@@ -3,7 +3,7 @@
 //! by a size field `h(x) = min(h_max, h_i + (g − 1)·d_i(x))` that grows with rate `g` away from
 //! each particle boundary (`h_i` its boundary segment length, `d_i` the graph distance).
 use crate::error::{check_positive, check_range, invalid, PreError};
-use crate::geometry::{bbox, contains, make_ccw, perimeter, resample, Point, Rect};
+use crate::geometry::{bbox, contains, cut_sharp_vertices, flatten_border_contacts, make_ccw, perimeter, polygon_distance, resample, signed_area, Point, Rect};
 use multifrac::mesh::{Cell, Mesh};
 use spade::{AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation};
 use std::cmp::Reverse;
@@ -82,6 +82,13 @@ pub struct MeshStats {
     pub min_size: f64,
     pub mean_size: f64,
     pub max_size: f64,
+    /// Largest and mean ratio of the sizes of two edge-adjacent triangles (triangles whose
+    /// edges have the same end coordinates, so duplicated nodes count as shared).
+    pub max_neighbour_ratio: f64,
+    pub mean_neighbour_ratio: f64,
+    /// Changes made to the particle geometry before meshing (zero when the stats are
+    /// computed from a mesh alone, [`mesh_stats`]).
+    pub conditioning: ConditionReport,
 }
 
 /// Angles (degrees) of a triangle.
@@ -125,6 +132,7 @@ pub fn mesh_stats(mesh: &Mesh) -> MeshStats {
         }
     }
     let nf = n.max(1) as f64;
+    let (rmax, rsum, nr) = neighbour_ratios(mesh);
     MeshStats {
         num_nodes: mesh.num_nodes(),
         num_triangles: n,
@@ -133,7 +141,37 @@ pub fn mesh_stats(mesh: &Mesh) -> MeshStats {
         min_size: smin,
         mean_size: ssum / nf,
         max_size: smax,
+        max_neighbour_ratio: rmax,
+        mean_neighbour_ratio: if nr > 0 { rsum / nr as f64 } else { 1.0 },
+        conditioning: ConditionReport::default(),
     }
+}
+
+/// Max, sum and count of the size ratio (larger / smaller) over pairs of `Tri3` cells that
+/// share an edge, edges matched by end coordinates.
+fn neighbour_ratios(mesh: &Mesh) -> (f64, f64, usize) {
+    let mut first: std::collections::HashMap<[u64; 4], f64> = std::collections::HashMap::new();
+    let (mut rmax, mut rsum, mut n) = (1.0f64, 0.0, 0usize);
+    for c in &mesh.cells {
+        if let Cell::Tri3(t) = c {
+            let p = t.map(|i| mesh.nodes[i]);
+            let s = triangle_size(p);
+            for k in 0..3 {
+                let (a, b) = (p[k], p[(k + 1) % 3]);
+                let (a, b) = if (a[0], a[1]) < (b[0], b[1]) { (a, b) } else { (b, a) };
+                let key = [a[0].to_bits(), a[1].to_bits(), b[0].to_bits(), b[1].to_bits()];
+                if let Some(o) = first.remove(&key) {
+                    let r = s.max(o) / s.min(o);
+                    rmax = rmax.max(r);
+                    rsum += r;
+                    n += 1;
+                } else {
+                    first.insert(key, s);
+                }
+            }
+        }
+    }
+    (rmax, rsum, n)
 }
 
 type Cdt = ConstrainedDelaunayTriangulation<Point2<f64>>;
@@ -159,6 +197,7 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
     // Initial size at each inserted vertex (particle boundary: its segment length).
     let mut h0: Vec<(usize, f64)> = Vec::new();
     let mut polys: Vec<Vec<Point>> = Vec::with_capacity(geo.particles.len());
+    let mut conditioned: Vec<Vec<Point>> = Vec::with_capacity(geo.particles.len());
     let mut border_pts: Vec<Point> = vec![[r.x0, r.y0], [r.x1, r.y0], [r.x1, r.y1], [r.x0, r.y1]];
     border_pts.extend(extra.iter().copied().filter(|p| on_border(p, &r)));
     for (k, poly) in geo.particles.iter().enumerate() {
@@ -180,7 +219,11 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
                 }
             }
         }
-        let h = cfg.max_size.min(perimeter(&poly) / cfg.min_boundary_segments as f64);
+        conditioned.push(poly);
+    }
+    let (conditioned, report) = condition_particles(conditioned, &r, cfg)?;
+    for poly in conditioned {
+        let h = boundary_segment(&poly, cfg);
         let poly = resample(&poly, h);
         border_pts.extend(poly.iter().copied().filter(|p| on_border(p, &r)));
         polys.push(poly);
@@ -241,13 +284,99 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
             }
         }
         if add.is_empty() {
-            return Ok(extract(&cdt, &polys));
+            let (mesh, mut stats) = extract(&cdt, &polys);
+            if stats.min_angle_deg < cfg.min_angle_deg - 1e-6 {
+                return Err(PreError::Mesh(format!("a triangle has a {:.2}° angle, below mesh.min_angle_deg = {}", stats.min_angle_deg, cfg.min_angle_deg)));
+            }
+            stats.conditioning = report;
+            return Ok((mesh, stats));
         }
         for p in add {
             ins(&mut cdt, p)?;
         }
     }
     Err(PreError::Mesh("size field not met after 60 refinement passes".into()))
+}
+
+/// Target boundary segment length of a particle: `min(max_size, perimeter / min_segments)`.
+fn boundary_segment(poly: &[Point], cfg: &MeshConfig) -> f64 {
+    cfg.max_size.min(perimeter(poly) / cfg.min_boundary_segments as f64)
+}
+
+/// Smallest angle the conditioned geometry has between two constraint edges: 5° above the
+/// refinement target, so Delaunay refinement can meet the target at every input corner.
+pub fn input_angle_bound(cfg: &MeshConfig) -> f64 {
+    cfg.min_angle_deg + 5.0
+}
+
+/// Snap distance to the border, as a fraction of the particle's boundary segment length: a
+/// vertex closer than this would force triangles far below the local size.
+pub const BORDER_SNAP_FRACTION: f64 = 0.1;
+
+/// What [`condition_particles`] changed in the particle geometry before meshing.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ConditionReport {
+    /// Particle vertices moved (snapped or flattened onto the border, or cut at a sharp corner).
+    pub vertices_moved: usize,
+    /// Particles removed because conditioning left no area (a cap grazing the border).
+    pub particles_dropped: usize,
+    /// Total particle area after conditioning minus before.
+    pub area_change: f64,
+}
+
+/// Makes every input angle of the geometry ≥ [`input_angle_bound`], so that every triangle
+/// can meet `mesh.min_angle_deg`: vertices within [`BORDER_SNAP_FRACTION`] of a segment length
+/// from the border are put onto it, shallow border contacts are flattened
+/// ([`flatten_border_contacts`]) and sharp corners cut ([`cut_sharp_vertices`]). Polygons must be
+/// counter-clockwise and inside `r`. Fails when a conditioned particle crosses another one.
+pub fn condition_particles(polys: Vec<Vec<Point>>, r: &Rect, cfg: &MeshConfig) -> Result<(Vec<Vec<Point>>, ConditionReport), PreError> {
+    let phi = input_angle_bound(cfg);
+    let mut report = ConditionReport::default();
+    let mut out: Vec<Vec<Point>> = Vec::with_capacity(polys.len());
+    for poly in polys {
+        let a0 = signed_area(&poly);
+        let snap = BORDER_SNAP_FRACTION * boundary_segment(&poly, cfg);
+        let mut p = poly.clone();
+        for q in p.iter_mut() {
+            for (axis, lo, hi) in [(0, r.x0, r.x1), (1, r.y0, r.y1)] {
+                if q[axis] != lo && (q[axis] - lo).abs() < snap {
+                    q[axis] = lo;
+                } else if q[axis] != hi && (q[axis] - hi).abs() < snap {
+                    q[axis] = hi;
+                }
+            }
+        }
+        flatten_border_contacts(&mut p, r, phi);
+        let mut p = cut_sharp_vertices(&p, phi);
+        p.dedup_by(|a, b| dist(*a, *b) <= 1e-12 * r.width().max(r.height()));
+        while p.len() > 1 && dist(p[0], p[p.len() - 1]) <= 1e-12 * r.width().max(r.height()) {
+            p.pop();
+        }
+        let moved = if p.len() == poly.len() { p.iter().zip(&poly).filter(|(a, b)| a != b).count() } else { poly.len().max(p.len()) };
+        report.vertices_moved += moved;
+        let a1 = if p.len() >= 3 { signed_area(&p) } else { 0.0 };
+        if a1 <= 1e-12 * r.area() {
+            report.particles_dropped += 1;
+            report.area_change -= a0;
+            continue;
+        }
+        report.area_change += a1 - a0;
+        out.push(p);
+    }
+    let boxes: Vec<[f64; 4]> = out.iter().map(|p| bbox(p)).collect();
+    for i in 0..out.len() {
+        for j in i + 1..out.len() {
+            let (a, b) = (boxes[i], boxes[j]);
+            if a[0] > b[2] || b[0] > a[2] || a[1] > b[3] || b[1] > a[3] {
+                continue;
+            }
+            if polygon_distance(&out[i], &out[j]) == 0.0 {
+                let c = out[i][0];
+                return Err(PreError::Mesh(format!("particles near ({:.6}, {:.6}) overlap after flattening their border contacts; increase the gap", c[0], c[1])));
+            }
+        }
+    }
+    Ok((out, report))
 }
 
 fn on_border(p: &Point, r: &Rect) -> bool {
