@@ -16,7 +16,15 @@ pub fn render_microstructure(m: &Microstructure, px_width: u32) -> GrayImage {
     let s = px_width as f64 / m.rect.width();
     let px_height = (m.rect.height() * s).round().max(1.0) as u32;
     let mut img = GrayImage::from_pixel(px_width, px_height, Luma([MATRIX_GRAY]));
-    for p in &m.particles {
+    // Each particle and its periodic images (generated microstructures are periodic).
+    let images = m.particles.iter().flat_map(|p| {
+        crate::generate::IMAGE_OFFSETS.iter().map(move |o| crate::generate::Particle {
+            center: [p.center[0] + o[0] * m.rect.width(), p.center[1] + o[1] * m.rect.height()],
+            ..*p
+        })
+    });
+    for p in images {
+        let p = &p;
         let [ex, ey] = p.half_extent();
         let (cx, cy) = ((p.center[0] - m.rect.x0) * s, (m.rect.y1 - p.center[1]) * s);
         let i0 = ((cx - ex * s).floor().max(0.0)) as u32;

@@ -7,6 +7,15 @@
 //! separation test uses the support function of each ellipse along the centre line, which is a
 //! sufficient condition for the gap (the two projections on that line are `gap` apart), exact for
 //! circles and conservative for ellipses. The walk is deterministic for a given seed.
+//!
+//! The packing is *periodic*: distances are taken between nearest periodic images, so the RVE
+//! border is not a wall and the layout is statistically uniform up to the border (hard walls
+//! order the particles into layers along them). Particles may cross the border; the mesher and
+//! the renderer use their periodic images clipped to the RVE, so the area fraction inside the
+//! RVE is exactly the target. A particle either keeps `border_gap` from the border lines or
+//! crosses them at ≥ [`BORDER_CROSSING_MIN_DEG`], so clipped pieces meet the border cleanly
+//! (best effort: where this band traps a particle the stage finishes without it, and the
+//! mesher flattens the shallow contact, see `mesher::condition_particles`).
 use crate::error::{check_positive, check_range, invalid, PreError};
 use crate::geometry::{Point, Rect};
 use rand::{Rng, SeedableRng};
@@ -85,7 +94,12 @@ impl Particle {
 /// vertices, pushed out < 0.6 %) still respects the gap.
 pub const POLYGON_MARGIN: f64 = 0.01;
 
-/// A two-phase microstructure: particles in a rectangular matrix.
+/// Smallest angle at which a generated particle's outline crosses the RVE border (circles:
+/// the centre is at most `r·cos(40°)` from the border line when it crosses it).
+pub const BORDER_CROSSING_MIN_DEG: f64 = 40.0;
+
+/// A two-phase microstructure: particles in a rectangular matrix, periodic (a particle
+/// crossing the border continues on the opposite side; centres lie in the RVE).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Microstructure {
     pub rect: Rect,
@@ -93,7 +107,8 @@ pub struct Microstructure {
 }
 
 impl Microstructure {
-    /// Particle area over RVE area (exact ellipse areas).
+    /// Particle area over RVE area (exact ellipse areas; periodic images make up the parts
+    /// outside the RVE).
     pub fn area_fraction(&self) -> f64 {
         self.particles.iter().map(Particle::area).sum::<f64>() / self.rect.area()
     }
@@ -130,7 +145,8 @@ pub struct GeneratorConfig {
     pub shape: Shape,
     /// Minimum distance between two particles (≥ 0).
     pub min_gap: f64,
-    /// Minimum distance between a particle and the RVE border (≥ 0).
+    /// Minimum distance between a particle that does not cross a border line and that line
+    /// (≥ 0).
     pub border_gap: f64,
     pub seed: u64,
 }
@@ -205,6 +221,9 @@ pub fn generate(cfg: &GeneratorConfig) -> Result<Microstructure, PreError> {
     Ok(Microstructure { rect, particles })
 }
 
+/// Relaxation sweeps per growth stage during which the border band is enforced.
+const BAND_SWEEPS: usize = 2_000;
+
 /// Growth stages and relaxation of overlaps (see the module doc).
 fn pack(ps: &mut [Particle], rect: &Rect, cfg: &GeneratorConfig) -> Result<(), PreError> {
     let fail = |reason: String| PreError::PackingFailed {
@@ -213,66 +232,81 @@ fn pack(ps: &mut [Particle], rect: &Rect, cfg: &GeneratorConfig) -> Result<(), P
         gap: cfg.min_gap,
         reason,
     };
+    let (w, h) = (rect.width(), rect.height());
     let full: Vec<(f64, f64)> = ps.iter().map(|p| (p.a, p.b)).collect();
     let max_ext = ps.iter().map(|p| p.a.max(p.b)).fold(0.0, f64::max) * (1.0 + POLYGON_MARGIN);
-    for &(a, b) in &full {
-        let e = a.max(b) * (1.0 + POLYGON_MARGIN) + cfg.border_gap;
-        if 2.0 * e > rect.width() || 2.0 * e > rect.height() {
-            return Err(fail(format!("a particle of semi-axis {a:.4} does not fit in the RVE")));
-        }
+    if 2.0 * max_ext + cfg.min_gap > w.min(h) {
+        return Err(fail(format!("a particle of semi-axis {:.4} overlaps its own periodic image", max_ext / (1.0 + POLYGON_MARGIN))));
     }
     let stages = [0.5, 0.7, 0.85, 0.95, 1.0];
     let cell = 2.0 * max_ext + cfg.min_gap;
-    let (nx, ny) = (((rect.width() / cell).floor() as usize).max(1), ((rect.height() / cell).floor() as usize).max(1));
+    let (nx, ny) = (((w / cell).floor() as usize).max(1), ((h / cell).floor() as usize).max(1));
     let mut grid: Vec<Vec<usize>> = vec![Vec::new(); nx * ny];
+    // Neighbour cells of each cell, periodic, without repeats (fewer than 3 cells wrap onto
+    // themselves).
+    let neighbours: Vec<Vec<usize>> = (0..nx * ny)
+        .map(|c| {
+            let (i, j) = (c % nx, c / nx);
+            let mut v: Vec<usize> = (0..9).map(|k| ((j + ny + k / 3 - 1) % ny) * nx + (i + nx + k % 3 - 1) % nx).collect();
+            v.sort_unstable();
+            v.dedup();
+            v
+        })
+        .collect();
+    let small_box = 2.0 * cell > w.min(h);
+    // The band is set for the true (uninflated) extents at the last stage.
+    let cos_cross = BORDER_CROSSING_MIN_DEG.to_radians().cos() / (1.0 + POLYGON_MARGIN);
     for &lambda in &stages {
         let inflate = lambda * (1.0 + POLYGON_MARGIN);
-        let sized: Vec<Particle> = ps
+        let mut work: Vec<Particle> = ps
             .iter()
             .zip(&full)
             .map(|(p, &(a, b))| Particle { a: a * inflate, b: b * inflate, ..*p })
             .collect();
-        let mut work = sized;
         let mut converged = false;
-        for _sweep in 0..20_000 {
+        for sweep in 0..20_000 {
+            // The band can trap a particle between it and a neighbour (a 2-cycle of pushes):
+            // then it is dropped for the rest of the stage and the mesher flattens that contact.
+            let band = sweep < BAND_SWEEPS;
             for p in work.iter_mut() {
-                clamp_into(p, rect, cfg.border_gap);
+                wrap_and_keep_off_band(p, rect, cfg.border_gap, if band { cos_cross } else { f64::INFINITY });
             }
             for g in grid.iter_mut() {
                 g.clear();
             }
             let cell_of = |p: &Point| {
-                let i = ((p[0] - rect.x0) / rect.width() * nx as f64).floor().clamp(0.0, nx as f64 - 1.0) as usize;
-                let j = ((p[1] - rect.y0) / rect.height() * ny as f64).floor().clamp(0.0, ny as f64 - 1.0) as usize;
-                (i, j)
+                let i = ((p[0] - rect.x0) / w * nx as f64).floor().clamp(0.0, nx as f64 - 1.0) as usize;
+                let j = ((p[1] - rect.y0) / h * ny as f64).floor().clamp(0.0, ny as f64 - 1.0) as usize;
+                j * nx + i
             };
             for (k, p) in work.iter().enumerate() {
-                let (i, j) = cell_of(&p.center);
-                grid[j * nx + i].push(k);
+                grid[cell_of(&p.center)].push(k);
             }
             let mut worst: f64 = 0.0;
             for k in 0..work.len() {
-                let (i, j) = cell_of(&work[k].center);
-                for jj in j.saturating_sub(1)..=(j + 1).min(ny - 1) {
-                    for ii in i.saturating_sub(1)..=(i + 1).min(nx - 1) {
-                        for &m in &grid[jj * nx + ii] {
-                            if m <= k {
-                                continue;
-                            }
-                            let (pk, pm) = (work[k], work[m]);
-                            let d = [pm.center[0] - pk.center[0], pm.center[1] - pk.center[1]];
-                            let dist = (d[0] * d[0] + d[1] * d[1]).sqrt();
-                            let u = if dist > 1e-14 { [d[0] / dist, d[1] / dist] } else { [1.0, 0.0] };
-                            let need = pk.support(u) + pm.support(u) + cfg.min_gap;
-                            if dist < need {
-                                // Push slightly past contact so the relaxation makes progress.
-                                let push = 0.5 * (need - dist) * 1.05 + 1e-12 * need;
-                                worst = worst.max((need - dist) / need);
-                                work[k].center[0] -= push * u[0];
-                                work[k].center[1] -= push * u[1];
-                                work[m].center[0] += push * u[0];
-                                work[m].center[1] += push * u[1];
-                            }
+                for &c in &neighbours[cell_of(&work[k].center)] {
+                    for &m in &grid[c] {
+                        if m <= k {
+                            continue;
+                        }
+                        let (pk, pm) = (work[k], work[m]);
+                        let d0 = nearest_image([pm.center[0] - pk.center[0], pm.center[1] - pk.center[1]], w, h);
+                        // In a box under two interaction ranges wide, farther images can touch too.
+                        let offsets: &[Point] = if small_box { &IMAGE_OFFSETS } else { &IMAGE_OFFSETS[..1] };
+                        for o in offsets {
+                        let d = [d0[0] + o[0] * w, d0[1] + o[1] * h];
+                        let dist = (d[0] * d[0] + d[1] * d[1]).sqrt();
+                        let u = if dist > 1e-14 { [d[0] / dist, d[1] / dist] } else { [1.0, 0.0] };
+                        let need = pk.support(u) + pm.support(u) + cfg.min_gap;
+                        if dist < need {
+                            // Push slightly past contact so the relaxation makes progress.
+                            let push = 0.5 * (need - dist) * 1.05 + 1e-12 * need;
+                            worst = worst.max((need - dist) / need);
+                            work[k].center[0] -= push * u[0];
+                            work[k].center[1] -= push * u[1];
+                            work[m].center[0] += push * u[0];
+                            work[m].center[1] += push * u[1];
+                        }
                         }
                     }
                 }
@@ -292,11 +326,31 @@ fn pack(ps: &mut [Particle], rect: &Rect, cfg: &GeneratorConfig) -> Result<(), P
     Ok(())
 }
 
-/// Moves a (possibly inflated) particle so its bounding box stays `gap` inside the RVE.
-fn clamp_into(p: &mut Particle, rect: &Rect, gap: f64) {
-    let [ex, ey] = p.half_extent();
-    p.center[0] = p.center[0].clamp(rect.x0 + ex + gap, rect.x1 - ex - gap);
-    p.center[1] = p.center[1].clamp(rect.y0 + ey + gap, rect.y1 - ey - gap);
+/// Offsets (in box lengths) of the periodic images of a particle, the identity first.
+pub const IMAGE_OFFSETS: [Point; 9] = [[0.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0], [-1.0, -1.0], [1.0, -1.0], [-1.0, 1.0], [1.0, 1.0]];
+
+/// The periodic image of displacement `d` with the smallest components (|dx| ≤ w/2, |dy| ≤ h/2).
+pub fn nearest_image(d: Point, w: f64, h: f64) -> Point {
+    [d[0] - w * (d[0] / w).round(), d[1] - h * (d[1] / h).round()]
+}
+
+/// Wraps the centre into the RVE and moves it out of the band where the particle would
+/// graze a border line: its distance δ to the nearest line (along x and along y) must be
+/// ≥ half-extent + `gap` (clear) or ≤ half-extent·cos(crossing angle) (crossing cleanly); a
+/// centre in between goes to the nearer of the two. An infinite `cos_cross` only wraps.
+fn wrap_and_keep_off_band(p: &mut Particle, rect: &Rect, gap: f64, cos_cross: f64) {
+    let ext = p.half_extent();
+    for (axis, lo, len) in [(0, rect.x0, rect.width()), (1, rect.y0, rect.height())] {
+        let mut t = (p.center[axis] - lo).rem_euclid(len);
+        let (clear, cross) = (ext[axis] + gap, ext[axis] * cos_cross);
+        // Distance to the nearer line and the direction away from it.
+        let (delta, sign) = if t <= 0.5 * len { (t, 1.0) } else { (len - t, -1.0) };
+        if cos_cross.is_finite() && delta > cross && delta < clear {
+            let target = if delta - cross < clear - delta { cross } else { clear };
+            t += sign * (target - delta);
+        }
+        p.center[axis] = lo + t.rem_euclid(len);
+    }
 }
 
 /// Single-particle cells of the reference's chapter 5.

@@ -314,9 +314,9 @@ pub fn vertex_angle(a: Point, v: Point, b: Point) -> f64 {
 
 /// Cuts every vertex whose two edges meet at less than `min_deg` (a spike of the particle or
 /// a crack of the matrix into it): the vertex is replaced by two points at the same distance
-/// along both edges (half the shorter edge), whose angles are 90° + α/2. Returns the cut
-/// polygon; the area changes by the cut-off triangles only.
-pub fn cut_sharp_vertices(poly: &[Point], min_deg: f64) -> Vec<Point> {
+/// along both edges (half the shorter edge, at most `max_cut`), whose angles are 90° + α/2.
+/// Returns the cut polygon; the area changes by the cut-off triangles only.
+pub fn cut_sharp_vertices(poly: &[Point], min_deg: f64, max_cut: f64) -> Vec<Point> {
     let mut p = poly.to_vec();
     for _pass in 0..8 {
         let n = p.len();
@@ -329,7 +329,7 @@ pub fn cut_sharp_vertices(poly: &[Point], min_deg: f64) -> Vec<Point> {
             let (a, v, b) = (p[(k + n - 1) % n], p[k], p[(k + 1) % n]);
             let (la, lb) = (dist2(a, v).sqrt(), dist2(b, v).sqrt());
             if la > 0.0 && lb > 0.0 && vertex_angle(a, v, b) < min_deg {
-                let t = 0.5 * la.min(lb);
+                let t = (0.5 * la.min(lb)).min(max_cut);
                 out.push([v[0] + t * (a[0] - v[0]) / la, v[1] + t * (a[1] - v[1]) / la]);
                 out.push([v[0] + t * (b[0] - v[0]) / lb, v[1] + t * (b[1] - v[1]) / lb]);
                 changed = true;

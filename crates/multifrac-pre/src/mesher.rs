@@ -3,7 +3,7 @@
 //! by a size field `h(x) = min(h_max, h_i + (g − 1)·d_i(x))` that grows with rate `g` away from
 //! each particle boundary (`h_i` its boundary segment length, `d_i` the graph distance).
 use crate::error::{check_positive, check_range, invalid, PreError};
-use crate::geometry::{bbox, contains, cut_sharp_vertices, flatten_border_contacts, make_ccw, perimeter, polygon_distance, resample, signed_area, Point, Rect};
+use crate::geometry::{bbox, clip_to_rect, contains, cut_sharp_vertices, flatten_border_contacts, make_ccw, perimeter, polygon_distance, resample, signed_area, Point, Rect};
 use multifrac::mesh::{Cell, Mesh};
 use spade::{AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation};
 use std::cmp::Reverse;
@@ -58,17 +58,32 @@ pub struct Geometry {
 
 impl Geometry {
     /// Polygons of generated particles with `max(24, min_segments, ⌈perimeter / max_size⌉)`
-    /// vertices each (24 keeps the area-preserving polygon within the packing margin).
+    /// vertices each (24 keeps the area-preserving polygon within the packing margin); a
+    /// particle crossing the border gives the pieces of its periodic images clipped to the RVE.
     pub fn from_microstructure(m: &crate::generate::Microstructure, cfg: &MeshConfig) -> Self {
-        let particles = m
-            .particles
-            .iter()
-            .map(|p| {
-                let n = ((p.perimeter() / cfg.max_size).ceil() as usize).max(cfg.min_boundary_segments).max(24);
-                p.polygon(n)
-            })
-            .collect();
-        Geometry { rect: m.rect, particles }
+        let r = m.rect;
+        let mut particles = Vec::new();
+        for p in &m.particles {
+            let n = ((p.perimeter() / cfg.max_size).ceil() as usize).max(cfg.min_boundary_segments).max(24);
+            let poly = p.polygon(n);
+            let b = bbox(&poly);
+            if b[0] >= r.x0 && b[1] >= r.y0 && b[2] <= r.x1 && b[3] <= r.y1 {
+                particles.push(poly);
+                continue;
+            }
+            for o in crate::generate::IMAGE_OFFSETS {
+                let (dx, dy) = (o[0] * r.width(), o[1] * r.height());
+                if b[2] + dx <= r.x0 || b[0] + dx >= r.x1 || b[3] + dy <= r.y0 || b[1] + dy >= r.y1 {
+                    continue;
+                }
+                let shifted: Vec<Point> = poly.iter().map(|q| [q[0] + dx, q[1] + dy]).collect();
+                let piece = clip_to_rect(&shifted, &r);
+                if piece.len() >= 3 {
+                    particles.push(piece);
+                }
+            }
+        }
+        Geometry { rect: r, particles }
     }
 }
 
@@ -347,7 +362,7 @@ pub fn condition_particles(polys: Vec<Vec<Point>>, r: &Rect, cfg: &MeshConfig) -
             }
         }
         flatten_border_contacts(&mut p, r, phi);
-        let mut p = cut_sharp_vertices(&p, phi);
+        let mut p = cut_sharp_vertices(&p, phi, boundary_segment(&poly, cfg));
         p.dedup_by(|a, b| dist(*a, *b) <= 1e-12 * r.width().max(r.height()));
         while p.len() > 1 && dist(p[0], p[p.len() - 1]) <= 1e-12 * r.width().max(r.height()) {
             p.pop();

@@ -3,7 +3,7 @@ mod common;
 use common::*;
 use multifrac::mesh::Cell;
 use multifrac_pre::generate::*;
-use multifrac_pre::geometry::{point_segment_distance, signed_area, perimeter};
+use multifrac_pre::geometry::{perimeter, point_segment_distance, signed_area};
 use multifrac_pre::mesher::*;
 use std::collections::HashMap;
 
@@ -13,7 +13,8 @@ fn rve(count: usize, frac: f64, seed: u64) -> (Geometry, MeshConfig) {
     (Geometry::from_microstructure(&m, &cfg), cfg)
 }
 
-/// Source: definition of a conforming mesh. Setup: 30 circles at fraction 0.4.
+/// Source: definition of a conforming mesh. Setup: 30 circles at fraction 0.4 (periodic, so
+/// some are clipped by the border); the polygons compared are the conditioned ones.
 /// Expected: (a) a valid triangulation (every directed edge once, all CCW) whose outer
 /// boundary is the unit square and whose area is 1 (1e-12); (b) every edge between a Phase1
 /// and a Phase2 triangle lies on a particle polygon (distance < 1e-9), and these edges add
@@ -22,6 +23,7 @@ fn rve(count: usize, frac: f64, seed: u64) -> (Geometry, MeshConfig) {
 #[test]
 fn conforming_and_phase_labels() {
     let (geo, cfg) = rve(30, 0.4, 5);
+    assert!(geo.particles.len() > 30, "no particle crosses the border");
     let (mesh, _) = mesh_geometry(&geo, &cfg).unwrap();
     assert_conforming(&mesh);
     assert_boundary_on_rect(&mesh, [0.0, 0.0, 1.0, 1.0], 1e-12);
@@ -35,6 +37,10 @@ fn conforming_and_phase_labels() {
         phase[e] = 1;
     }
     assert!(phase.iter().all(|&p| p > 0), "unlabelled element");
+    // The mesher conditions border contacts first (a no-op unless a contact is shallow).
+    let (polys, report) = condition_particles(geo.particles.clone(), &geo.rect, &cfg).unwrap();
+    let geo = Geometry { rect: geo.rect, particles: polys };
+    assert!(report.area_change.abs() < 0.01, "conditioning changed the particle area by {}", report.area_change);
     let mut iface_len = 0.0;
     for (&(a, b), ts) in &edge_map(&mesh) {
         if ts.len() == 2 && phase[ts[0]] != phase[ts[1]] {
@@ -44,20 +50,30 @@ fn conforming_and_phase_labels() {
             iface_len += ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
         }
     }
-    let per: f64 = geo.particles.iter().map(|p| perimeter(p)).sum();
+    // Perimeter without the pieces of clipped particles that lie along the RVE border.
+    let along_border = |a: [f64; 2], b: [f64; 2]| (0..2).any(|ax| (a[ax] == 0.0 && b[ax] == 0.0) || (a[ax] == 1.0 && b[ax] == 1.0));
+    let per: f64 = geo.particles.iter().map(|p| {
+        (0..p.len()).filter(|&i| !along_border(p[i], p[(i + 1) % p.len()])).map(|i| {
+            let (a, b) = (p[i], p[(i + 1) % p.len()]);
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+        }).sum::<f64>()
+    }).sum();
     assert!((iface_len - per).abs() < 1e-9 * per, "interface length {iface_len} vs perimeter {per}");
     let parea: f64 = geo.particles.iter().map(|p| signed_area(p).abs()).sum();
     assert!((set_area(&mesh, "Phase2") - parea).abs() < 1e-9 * parea);
 }
 
-/// Source: issue 4 (min angle ≥ 20°, max size, growth rate). Setup: 100 circles at 0.55
-/// (the dense fibre RVE), max size 0.08, growth 1.3, 25° refinement target.
-/// Expected: min angle ≥ 25° − 1e-6 (spade's Delaunay refinement target; input angles of
-/// the 24+-gons are ≥ 165°, so nothing prevents it); every longest edge ≤ max size; the
-/// mesh fraction is 0.55 ± 0.01 (area-preserving polygons). Grading: Delaunay refinement
-/// bounds sizes from above only, so single neighbour pairs can exceed g (measured max ≈ 2.4);
-/// the growth the user asks for shows in the ratio of neighbouring triangle sizes averaged
-/// over all interior edges, which must be ≤ g (measured ≈ 1.20 for g = 1.3).
+/// Source: issue 4 (min angle ≥ 20°, max size, growth rate between neighbours). Setup: 100
+/// circles at 0.55 (the dense fibre RVE, periodic), max size 0.08, growth 1.3, 25° target.
+/// Expected: every angle ≥ 25° − 1e-6 (the refinement target; conditioning keeps every input
+/// angle ≥ 30°); every longest edge ≤ max size; the mesh fraction is 0.55 ± 0.01.
+/// Growth, pair by pair over every two edge-adjacent triangles (size = longest edge): the
+/// ratio is ≤ 1/sin(25°) = 2.366 (1e-9). That is the bound the mesher guarantees: two triangles
+/// with angles ≥ θ sharing an edge e both have longest edges in [e, e/sin θ], and Delaunay
+/// refinement only bounds sizes from above, so a pair ≤ g cannot be enforced (splitting the
+/// larger triangle of every pair above 2.0 did not terminate on the bench image). The grading
+/// itself shows in the mean ratio, ≤ g (measured ≈ 1.20 for g = 1.3), and MeshStats reports
+/// the same max and mean, checked here against the independent count.
 #[test]
 fn quality_size_and_grading() {
     let (geo, cfg) = rve(100, 0.55, 11);
@@ -70,11 +86,13 @@ fn quality_size_and_grading() {
         Cell::Tri3(t) => (i, triangle_size(t.map(|v| mesh.nodes[v]))),
         _ => unreachable!(),
     }).collect();
+    let bound = 1.0 / 25f64.to_radians().sin();
     let (mut sum, mut n, mut worst) = (0.0, 0, 0.0f64);
     for ts in edge_map(&mesh).values() {
         if ts.len() == 2 {
             let (a, b) = (size[&ts[0]], size[&ts[1]]);
             let r = a.max(b) / a.min(b);
+            assert!(r <= bound * (1.0 + 1e-9), "neighbour size ratio {r} above 1/sin 25°");
             sum += r;
             worst = worst.max(r);
             n += 1;
@@ -82,6 +100,7 @@ fn quality_size_and_grading() {
     }
     eprintln!("neighbour size ratio: mean {} max {}", sum / n as f64, worst);
     assert!(sum / n as f64 <= cfg.growth_rate, "mean neighbour ratio {}", sum / n as f64);
+    assert!((st.max_neighbour_ratio - worst).abs() < 1e-12 && (st.mean_neighbour_ratio - sum / n as f64).abs() < 1e-9);
 }
 
 /// Source: the grading definition h(x) = min(h_max, h_b + (g − 1) d). Setup: one small

@@ -19,9 +19,10 @@ fn tmp(name: &str) -> std::path::PathBuf {
 
 /// Source: issue 4 ("same seed → identical file"; "write the microstructure as a PNG so
 /// the image pipeline can be run on it"). Setup: 25 circles at 0.35, gap 0.02, rendered at
-/// 600 px, written twice; then segmented. Expected: identical bytes; 25 particles found;
-/// recovered fraction within 1 % of the generated one (sub-pixel boundary of a 4×4
-/// supersampled rendering).
+/// 600 px, written twice; then segmented. Expected: identical bytes; one particle found per
+/// piece of the periodic circles inside the RVE larger than the 20 px speck limit; recovered
+/// fraction within 1 % of the generated one (sub-pixel boundary of a 4×4 supersampled
+/// rendering).
 #[test]
 fn generated_png_is_reproducible_and_segments_back() {
     let g = GeneratorConfig::circles(1.0, 25, 0.35, 0.02, 17);
@@ -37,7 +38,11 @@ fn generated_png_is_reproducible_and_segments_back() {
     };
     let out = run(&cfg).unwrap();
     let seg = out.segmentation.as_ref().unwrap();
-    assert_eq!(seg.particles_found, 25);
+    let geo = multifrac_pre::mesher::Geometry::from_microstructure(&generate(&g).unwrap(), &MeshConfig::new(0.05));
+    let px_area = 1.0 / (600.0f64 * 600.0);
+    let pieces = geo.particles.iter().filter(|p| multifrac_pre::geometry::signed_area(p).abs() > 20.0 * px_area).count();
+    assert!(pieces > 25, "no circle crosses the border");
+    assert_eq!(seg.particles_found, pieces);
     let frac = set_area(&out.mesh, "Phase2") / total_area(&out.mesh);
     assert!((frac - 0.35).abs() < 0.01 * 0.35, "fraction {frac}");
     write_segmentation_png(&tmp("seg.png"), &a, seg).unwrap();
