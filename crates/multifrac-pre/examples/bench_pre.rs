@@ -37,7 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dt = t.elapsed().as_secs_f64();
     let c = out.cohesive.ok_or("no cohesive report")?;
     println!(
-        "image 1024x1024, {} particles: {:.3} s ({} nodes, {} triangles, {} cohesive, {} adhesive, min angle {:.1}°, bandwidth {:?})",
+        "image 1024x1024, {} particles: {:.3} s ({} nodes, {} triangles, {} cohesive, {} adhesive, angle min {:.2}° mean per-triangle min {:.2}°, neighbour size ratio max {:.3} mean {:.3}, bandwidth {:?})",
         out.segmentation.as_ref().map_or(0, |s| s.particles_found),
         dt,
         out.mesh.nodes.len(),
@@ -45,6 +45,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         c.cohesive,
         c.adhesive,
         out.stats.min_angle_deg,
+        out.stats.mean_min_angle_deg,
+        out.stats.max_neighbour_ratio,
+        out.stats.mean_neighbour_ratio,
         out.rcm.map(|r| (r.bandwidth_before, r.bandwidth_after)),
     );
     // 2. Generated fibre RVE.
@@ -58,13 +61,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dt = t.elapsed().as_secs_f64();
     let c = out.cohesive.ok_or("no cohesive report")?;
     println!(
-        "generated 0.55 RVE, 100 fibres: {:.3} s ({} nodes, {} triangles, {} cohesive, {} adhesive, min angle {:.1}°, bandwidth {:?})",
+        "generated 0.55 RVE, 100 fibres: {:.3} s ({} nodes, {} triangles, {} cohesive, {} adhesive, angle min {:.2}° mean per-triangle min {:.2}°, neighbour size ratio max {:.3} mean {:.3}, bandwidth {:?})",
         dt,
         out.mesh.nodes.len(),
         out.stats.num_triangles,
         c.cohesive,
         c.adhesive,
         out.stats.min_angle_deg,
+        out.stats.mean_min_angle_deg,
+        out.stats.max_neighbour_ratio,
+        out.stats.mean_neighbour_ratio,
         out.rcm.map(|r| (r.bandwidth_before, r.bandwidth_after)),
     );
     Ok(())

@@ -94,6 +94,8 @@ pub struct MeshStats {
     pub num_triangles: usize,
     pub min_angle_deg: f64,
     pub mean_angle_deg: f64,
+    /// Mean over triangles of each triangle's smallest angle (the mean of all angles is 60°).
+    pub mean_min_angle_deg: f64,
     pub min_size: f64,
     pub mean_size: f64,
     pub max_size: f64,
@@ -132,13 +134,16 @@ fn dist(a: Point, b: Point) -> f64 {
 /// Stats of the `Tri3` cells of a mesh.
 pub fn mesh_stats(mesh: &Mesh) -> MeshStats {
     let (mut amin, mut asum, mut smin, mut ssum, mut smax, mut n) = (f64::MAX, 0.0, f64::MAX, 0.0, 0.0f64, 0usize);
+    let mut tmin_sum = 0.0;
     for c in &mesh.cells {
         if let Cell::Tri3(t) = c {
             let p = t.map(|i| mesh.nodes[i]);
-            for a in triangle_angles(p) {
+            let angles = triangle_angles(p);
+            for a in angles {
                 amin = amin.min(a);
                 asum += a;
             }
+            tmin_sum += angles.iter().copied().fold(180.0, f64::min);
             let s = triangle_size(p);
             smin = smin.min(s);
             smax = smax.max(s);
@@ -153,6 +158,7 @@ pub fn mesh_stats(mesh: &Mesh) -> MeshStats {
         num_triangles: n,
         min_angle_deg: amin,
         mean_angle_deg: asum / (3.0 * nf),
+        mean_min_angle_deg: tmin_sum / nf,
         min_size: smin,
         mean_size: ssum / nf,
         max_size: smax,
