@@ -171,8 +171,8 @@ pub fn mesh_stats(mesh: &Mesh) -> MeshStats {
 /// Max, sum and count of the size ratio (larger / smaller) over pairs of `Tri3` cells that
 /// share an edge, edges matched by end coordinates.
 fn neighbour_ratios(mesh: &Mesh) -> (f64, f64, usize) {
-    let mut first: std::collections::HashMap<[u64; 4], f64> = std::collections::HashMap::new();
-    let (mut rmax, mut rsum, mut n) = (1.0f64, 0.0, 0usize);
+    // (edge key, triangle size) for every triangle edge, sorted so shared edges are adjacent.
+    let mut edges: Vec<([u64; 4], f64)> = Vec::with_capacity(3 * mesh.cells.len());
     for c in &mesh.cells {
         if let Cell::Tri3(t) = c {
             let p = t.map(|i| mesh.nodes[i]);
@@ -180,16 +180,18 @@ fn neighbour_ratios(mesh: &Mesh) -> (f64, f64, usize) {
             for k in 0..3 {
                 let (a, b) = (p[k], p[(k + 1) % 3]);
                 let (a, b) = if (a[0], a[1]) < (b[0], b[1]) { (a, b) } else { (b, a) };
-                let key = [a[0].to_bits(), a[1].to_bits(), b[0].to_bits(), b[1].to_bits()];
-                if let Some(o) = first.remove(&key) {
-                    let r = s.max(o) / s.min(o);
-                    rmax = rmax.max(r);
-                    rsum += r;
-                    n += 1;
-                } else {
-                    first.insert(key, s);
-                }
+                edges.push(([a[0].to_bits(), a[1].to_bits(), b[0].to_bits(), b[1].to_bits()], s));
             }
+        }
+    }
+    edges.sort_unstable_by(|x, y| x.0.cmp(&y.0));
+    let (mut rmax, mut rsum, mut n) = (1.0f64, 0.0, 0usize);
+    for w in edges.windows(2) {
+        if w[0].0 == w[1].0 {
+            let r = w[0].1.max(w[1].1) / w[0].1.min(w[1].1);
+            rmax = rmax.max(r);
+            rsum += r;
+            n += 1;
         }
     }
     (rmax, rsum, n)
