@@ -144,3 +144,82 @@ fn invalid_mesh_parameters() {
     let e = mesh_geometry(&geo, &cfg).unwrap_err().to_string();
     assert!(e.contains("mesh.min_angle_deg"), "{e}");
 }
+
+/// The graded size field of the mesher's documentation, computed here on the final mesh:
+/// h = (boundary segment length of the particle, after resampling) at every particle boundary
+/// node, then h(v) = min(h_max, min over mesh paths of h(source) + (g − 1)·path length)
+/// (Dijkstra over the mesh edges).
+fn documented_size_field(mesh: &multifrac::mesh::Mesh, geo: &Geometry, cfg: &MeshConfig) -> Vec<f64> {
+    use multifrac_pre::geometry::resample;
+    let (polys, _) = condition_particles(geo.particles.clone(), &geo.rect, cfg).unwrap();
+    let index: HashMap<(u64, u64), usize> = mesh.nodes.iter().enumerate().map(|(i, p)| ((p[0].to_bits(), p[1].to_bits()), i)).collect();
+    let mut h = vec![cfg.max_size; mesh.nodes.len()];
+    for p in &polys {
+        let seg = cfg.max_size.min(perimeter(p) / cfg.min_boundary_segments as f64);
+        let rs = resample(p, seg);
+        let h0 = perimeter(&rs) / rs.len() as f64;
+        for q in &rs {
+            let v = index[&(q[0].to_bits(), q[1].to_bits())];
+            h[v] = h[v].min(h0);
+        }
+    }
+    let mut adj: Vec<Vec<usize>> = vec![Vec::new(); mesh.nodes.len()];
+    for &(a, b) in edge_map(mesh).keys() {
+        adj[a].push(b);
+        adj[b].push(a);
+    }
+    // Dijkstra by repeated relaxation from the smallest unsettled value (binary heap on bits:
+    // non-negative f64 order equals their bit order).
+    let mut heap: std::collections::BinaryHeap<std::cmp::Reverse<(u64, usize)>> = (0..h.len()).map(|v| std::cmp::Reverse((h[v].to_bits(), v))).collect();
+    let g = cfg.growth_rate - 1.0;
+    while let Some(std::cmp::Reverse((bits, v))) = heap.pop() {
+        if f64::from_bits(bits) > h[v] {
+            continue;
+        }
+        for &w in &adj[v] {
+            let (a, b) = (mesh.nodes[v], mesh.nodes[w]);
+            let c = h[v] + g * ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+            if c < h[w] {
+                h[w] = c;
+                heap.push(std::cmp::Reverse((c.to_bits(), w)));
+            }
+        }
+    }
+    h
+}
+
+/// Source: the grading the mesher documents (examples/meshes/README.md): every triangle's
+/// longest edge s_T ≤ h_T = min of the size field h over its vertices, h growing by at most
+/// (g − 1)·|uv| along every edge. Pair by pair this gives, for every two edge-adjacent
+/// triangles T, T' (shared vertex a, the vertex of T with the smallest h at most s_T from a):
+/// s_T' ≤ h(a) ≤ h_T + (g − 1)·s_T ≤ g·h_T — a neighbour of T is at most g times T's target
+/// size. Setup: the 100-circle RVE (g = 1.3, max size 0.08) and the 30-circle one with g = 1.6;
+/// h recomputed here from the definition. Expected: both inequalities for every triangle and
+/// every pair, with the mesher's 1e-4 acceptance slack (its test is s_T > 1.0001·h_T).
+#[test]
+fn growth_rate_holds_pair_by_pair_against_the_target_size() {
+    for (count, frac, seed, g) in [(100, 0.55, 11, 1.3), (30, 0.4, 5, 1.6)] {
+        let (geo, mut cfg) = rve(count, frac, seed);
+        cfg.growth_rate = g;
+        let (mesh, _) = mesh_geometry(&geo, &cfg).unwrap();
+        let h = documented_size_field(&mesh, &geo, &cfg);
+        let t = tris(&mesh);
+        let size: HashMap<usize, (f64, f64)> = t.iter().map(|&(i, tri)| (i, (triangle_size(tri.map(|v| mesh.nodes[v])), tri.iter().map(|&v| h[v]).fold(f64::MAX, f64::min)))).collect();
+        for &(s, ht) in size.values() {
+            assert!(s <= 1.0001 * ht * (1.0 + 1e-12), "g={g}: size {s} above target {ht}");
+        }
+        let mut worst = 0.0f64;
+        for ts in edge_map(&mesh).values() {
+            if ts.len() == 2 {
+                for (a, b) in [(ts[0], ts[1]), (ts[1], ts[0])] {
+                    let ((sa, ha), (sb, _)) = (size[&a], size[&b]);
+                    let bound = 1.0001 * (ha + (g - 1.0) * sa);
+                    assert!(sb <= bound * (1.0 + 1e-12), "g={g}: neighbour size {sb} above {bound} (size {sa}, target {ha})");
+                    worst = worst.max(sb / ha);
+                }
+            }
+        }
+        eprintln!("g = {g}: max neighbour size / target size = {worst:.4}");
+        assert!(worst <= 1.0001 * (1.0 + (g - 1.0) * 1.0001) + 1e-12);
+    }
+}
