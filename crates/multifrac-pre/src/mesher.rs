@@ -2,6 +2,9 @@
 //! every particle boundary as constraint edges, Delaunay-refined to a minimum angle, and graded
 //! by a size field `h(x) = min(h_max, h_i + (g − 1)·d_i(x))` that grows with rate `g` away from
 //! each particle boundary (`h_i` its boundary segment length, `d_i` the graph distance).
+//! Before meshing, the particle outlines are conditioned ([`condition_particles`]) so that no
+//! two constraint edges meet below the angle target: refinement cannot split an input angle,
+//! so this is what makes the minimum angle hold for every triangle.
 use crate::error::{check_positive, check_range, invalid, PreError};
 use crate::geometry::{bbox, clip_to_rect, contains, cut_sharp_vertices, flatten_border_contacts, make_ccw, perimeter, polygon_distance, resample, signed_area, Point, Rect};
 use multifrac::mesh::{Cell, Mesh};
