@@ -342,7 +342,8 @@ pub const BORDER_SNAP_FRACTION: f64 = 0.1;
 /// What [`condition_particles`] changed in the particle geometry before meshing.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ConditionReport {
-    /// Particle vertices moved (snapped or flattened onto the border, or cut at a sharp corner).
+    /// Input vertices no longer in the outline (snapped or flattened onto the border, or cut
+    /// at a sharp corner).
     pub vertices_moved: usize,
     /// Particles removed because conditioning left no area (a cap grazing the border).
     pub particles_dropped: usize,
@@ -378,8 +379,8 @@ pub fn condition_particles(polys: Vec<Vec<Point>>, r: &Rect, cfg: &MeshConfig) -
         while p.len() > 1 && dist(p[0], p[p.len() - 1]) <= 1e-12 * r.width().max(r.height()) {
             p.pop();
         }
-        let moved = if p.len() == poly.len() { p.iter().zip(&poly).filter(|(a, b)| a != b).count() } else { poly.len().max(p.len()) };
-        report.vertices_moved += moved;
+        let kept: std::collections::HashSet<[u64; 2]> = p.iter().map(|q| q.map(f64::to_bits)).collect();
+        report.vertices_moved += poly.iter().filter(|q| !kept.contains(&q.map(f64::to_bits))).count();
         let a1 = if p.len() >= 3 { signed_area(&p) } else { 0.0 };
         if a1 <= 1e-12 * r.area() {
             report.particles_dropped += 1;
