@@ -2,8 +2,11 @@
 //! every particle boundary as constraint edges, Delaunay-refined to a minimum angle, and graded
 //! by a size field `h(x) = min(h_max, h_i + (g − 1)·d_i(x))` that grows with rate `g` away from
 //! each particle boundary (`h_i` its boundary segment length, `d_i` the graph distance).
+//! Before meshing, the particle outlines are conditioned ([`condition_particles`]) so that no
+//! two constraint edges meet below the angle target: refinement cannot split an input angle,
+//! so this is what makes the minimum angle hold for every triangle.
 use crate::error::{check_positive, check_range, invalid, PreError};
-use crate::geometry::{bbox, contains, make_ccw, perimeter, resample, Point, Rect};
+use crate::geometry::{bbox, clip_to_rect, contains, cut_sharp_vertices, flatten_border_contacts, make_ccw, perimeter, polygon_distance, resample, signed_area, Point, Rect};
 use multifrac::mesh::{Cell, Mesh};
 use spade::{AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation};
 use std::cmp::Reverse;
@@ -58,17 +61,32 @@ pub struct Geometry {
 
 impl Geometry {
     /// Polygons of generated particles with `max(24, min_segments, ⌈perimeter / max_size⌉)`
-    /// vertices each (24 keeps the area-preserving polygon within the packing margin).
+    /// vertices each (24 keeps the area-preserving polygon within the packing margin); a
+    /// particle crossing the border gives the pieces of its periodic images clipped to the RVE.
     pub fn from_microstructure(m: &crate::generate::Microstructure, cfg: &MeshConfig) -> Self {
-        let particles = m
-            .particles
-            .iter()
-            .map(|p| {
-                let n = ((p.perimeter() / cfg.max_size).ceil() as usize).max(cfg.min_boundary_segments).max(24);
-                p.polygon(n)
-            })
-            .collect();
-        Geometry { rect: m.rect, particles }
+        let r = m.rect;
+        let mut particles = Vec::new();
+        for p in &m.particles {
+            let n = ((p.perimeter() / cfg.max_size).ceil() as usize).max(cfg.min_boundary_segments).max(24);
+            let poly = p.polygon(n);
+            let b = bbox(&poly);
+            if b[0] >= r.x0 && b[1] >= r.y0 && b[2] <= r.x1 && b[3] <= r.y1 {
+                particles.push(poly);
+                continue;
+            }
+            for o in crate::generate::IMAGE_OFFSETS {
+                let (dx, dy) = (o[0] * r.width(), o[1] * r.height());
+                if b[2] + dx <= r.x0 || b[0] + dx >= r.x1 || b[3] + dy <= r.y0 || b[1] + dy >= r.y1 {
+                    continue;
+                }
+                let shifted: Vec<Point> = poly.iter().map(|q| [q[0] + dx, q[1] + dy]).collect();
+                let piece = clip_to_rect(&shifted, &r);
+                if piece.len() >= 3 {
+                    particles.push(piece);
+                }
+            }
+        }
+        Geometry { rect: r, particles }
     }
 }
 
@@ -79,9 +97,18 @@ pub struct MeshStats {
     pub num_triangles: usize,
     pub min_angle_deg: f64,
     pub mean_angle_deg: f64,
+    /// Mean over triangles of each triangle's smallest angle (the mean of all angles is 60°).
+    pub mean_min_angle_deg: f64,
     pub min_size: f64,
     pub mean_size: f64,
     pub max_size: f64,
+    /// Largest and mean ratio of the sizes of two edge-adjacent triangles (triangles whose
+    /// edges have the same end coordinates, so duplicated nodes count as shared).
+    pub max_neighbour_ratio: f64,
+    pub mean_neighbour_ratio: f64,
+    /// Changes made to the particle geometry before meshing (zero when the stats are
+    /// computed from a mesh alone, [`mesh_stats`]).
+    pub conditioning: ConditionReport,
 }
 
 /// Angles (degrees) of a triangle.
@@ -110,13 +137,16 @@ fn dist(a: Point, b: Point) -> f64 {
 /// Stats of the `Tri3` cells of a mesh.
 pub fn mesh_stats(mesh: &Mesh) -> MeshStats {
     let (mut amin, mut asum, mut smin, mut ssum, mut smax, mut n) = (f64::MAX, 0.0, f64::MAX, 0.0, 0.0f64, 0usize);
+    let mut tmin_sum = 0.0;
     for c in &mesh.cells {
         if let Cell::Tri3(t) = c {
             let p = t.map(|i| mesh.nodes[i]);
-            for a in triangle_angles(p) {
+            let angles = triangle_angles(p);
+            for a in angles {
                 amin = amin.min(a);
                 asum += a;
             }
+            tmin_sum += angles.iter().copied().fold(180.0, f64::min);
             let s = triangle_size(p);
             smin = smin.min(s);
             smax = smax.max(s);
@@ -125,15 +155,49 @@ pub fn mesh_stats(mesh: &Mesh) -> MeshStats {
         }
     }
     let nf = n.max(1) as f64;
+    let (rmax, rsum, nr) = neighbour_ratios(mesh);
     MeshStats {
         num_nodes: mesh.num_nodes(),
         num_triangles: n,
         min_angle_deg: amin,
         mean_angle_deg: asum / (3.0 * nf),
+        mean_min_angle_deg: tmin_sum / nf,
         min_size: smin,
         mean_size: ssum / nf,
         max_size: smax,
+        max_neighbour_ratio: rmax,
+        mean_neighbour_ratio: if nr > 0 { rsum / nr as f64 } else { 1.0 },
+        conditioning: ConditionReport::default(),
     }
+}
+
+/// Max, sum and count of the size ratio (larger / smaller) over pairs of `Tri3` cells that
+/// share an edge, edges matched by end coordinates.
+fn neighbour_ratios(mesh: &Mesh) -> (f64, f64, usize) {
+    // (edge key, triangle size) for every triangle edge, sorted so shared edges are adjacent.
+    let mut edges: Vec<([u64; 4], f64)> = Vec::with_capacity(3 * mesh.cells.len());
+    for c in &mesh.cells {
+        if let Cell::Tri3(t) = c {
+            let p = t.map(|i| mesh.nodes[i]);
+            let s = triangle_size(p);
+            for k in 0..3 {
+                let (a, b) = (p[k], p[(k + 1) % 3]);
+                let (a, b) = if (a[0], a[1]) < (b[0], b[1]) { (a, b) } else { (b, a) };
+                edges.push(([a[0].to_bits(), a[1].to_bits(), b[0].to_bits(), b[1].to_bits()], s));
+            }
+        }
+    }
+    edges.sort_unstable_by(|x, y| x.0.cmp(&y.0));
+    let (mut rmax, mut rsum, mut n) = (1.0f64, 0.0, 0usize);
+    for w in edges.windows(2) {
+        if w[0].0 == w[1].0 {
+            let r = w[0].1.max(w[1].1) / w[0].1.min(w[1].1);
+            rmax = rmax.max(r);
+            rsum += r;
+            n += 1;
+        }
+    }
+    (rmax, rsum, n)
 }
 
 type Cdt = ConstrainedDelaunayTriangulation<Point2<f64>>;
@@ -159,6 +223,7 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
     // Initial size at each inserted vertex (particle boundary: its segment length).
     let mut h0: Vec<(usize, f64)> = Vec::new();
     let mut polys: Vec<Vec<Point>> = Vec::with_capacity(geo.particles.len());
+    let mut conditioned: Vec<Vec<Point>> = Vec::with_capacity(geo.particles.len());
     let mut border_pts: Vec<Point> = vec![[r.x0, r.y0], [r.x1, r.y0], [r.x1, r.y1], [r.x0, r.y1]];
     border_pts.extend(extra.iter().copied().filter(|p| on_border(p, &r)));
     for (k, poly) in geo.particles.iter().enumerate() {
@@ -180,7 +245,11 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
                 }
             }
         }
-        let h = cfg.max_size.min(perimeter(&poly) / cfg.min_boundary_segments as f64);
+        conditioned.push(poly);
+    }
+    let (conditioned, report) = condition_particles(conditioned, &r, cfg)?;
+    for poly in conditioned {
+        let h = boundary_segment(&poly, cfg);
         let poly = resample(&poly, h);
         border_pts.extend(poly.iter().copied().filter(|p| on_border(p, &r)));
         polys.push(poly);
@@ -241,13 +310,100 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
             }
         }
         if add.is_empty() {
-            return Ok(extract(&cdt, &polys));
+            let (mesh, mut stats) = extract(&cdt, &polys);
+            if stats.min_angle_deg < cfg.min_angle_deg - 1e-6 {
+                return Err(PreError::Mesh(format!("a triangle has a {:.2}° angle, below mesh.min_angle_deg = {}", stats.min_angle_deg, cfg.min_angle_deg)));
+            }
+            stats.conditioning = report;
+            return Ok((mesh, stats));
         }
         for p in add {
             ins(&mut cdt, p)?;
         }
     }
     Err(PreError::Mesh("size field not met after 60 refinement passes".into()))
+}
+
+/// Target boundary segment length of a particle: `min(max_size, perimeter / min_segments)`.
+fn boundary_segment(poly: &[Point], cfg: &MeshConfig) -> f64 {
+    cfg.max_size.min(perimeter(poly) / cfg.min_boundary_segments as f64)
+}
+
+/// Smallest angle the conditioned geometry has between two constraint edges: 5° above the
+/// refinement target, so Delaunay refinement can meet the target at every input corner.
+pub fn input_angle_bound(cfg: &MeshConfig) -> f64 {
+    cfg.min_angle_deg + 5.0
+}
+
+/// Snap distance to the border, as a fraction of the particle's boundary segment length: a
+/// vertex closer than this would force triangles far below the local size.
+pub const BORDER_SNAP_FRACTION: f64 = 0.1;
+
+/// What [`condition_particles`] changed in the particle geometry before meshing.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ConditionReport {
+    /// Input vertices no longer in the outline (snapped or flattened onto the border, or cut
+    /// at a sharp corner).
+    pub vertices_moved: usize,
+    /// Particles removed because conditioning left no area (a cap grazing the border).
+    pub particles_dropped: usize,
+    /// Total particle area after conditioning minus before.
+    pub area_change: f64,
+}
+
+/// Makes every input angle of the geometry ≥ [`input_angle_bound`], so that every triangle
+/// can meet `mesh.min_angle_deg`: vertices within [`BORDER_SNAP_FRACTION`] of a segment length
+/// from the border are put onto it, shallow border contacts are flattened
+/// ([`flatten_border_contacts`]) and sharp corners cut ([`cut_sharp_vertices`]). Polygons must be
+/// counter-clockwise and inside `r`. Fails when a conditioned particle crosses another one.
+pub fn condition_particles(polys: Vec<Vec<Point>>, r: &Rect, cfg: &MeshConfig) -> Result<(Vec<Vec<Point>>, ConditionReport), PreError> {
+    let phi = input_angle_bound(cfg);
+    let mut report = ConditionReport::default();
+    let mut out: Vec<Vec<Point>> = Vec::with_capacity(polys.len());
+    for poly in polys {
+        let a0 = signed_area(&poly);
+        let snap = BORDER_SNAP_FRACTION * boundary_segment(&poly, cfg);
+        let mut p = poly.clone();
+        for q in p.iter_mut() {
+            for (axis, lo, hi) in [(0, r.x0, r.x1), (1, r.y0, r.y1)] {
+                if q[axis] != lo && (q[axis] - lo).abs() < snap {
+                    q[axis] = lo;
+                } else if q[axis] != hi && (q[axis] - hi).abs() < snap {
+                    q[axis] = hi;
+                }
+            }
+        }
+        flatten_border_contacts(&mut p, r, phi);
+        let mut p = cut_sharp_vertices(&p, phi, boundary_segment(&poly, cfg));
+        p.dedup_by(|a, b| dist(*a, *b) <= 1e-12 * r.width().max(r.height()));
+        while p.len() > 1 && dist(p[0], p[p.len() - 1]) <= 1e-12 * r.width().max(r.height()) {
+            p.pop();
+        }
+        let kept: std::collections::HashSet<[u64; 2]> = p.iter().map(|q| q.map(f64::to_bits)).collect();
+        report.vertices_moved += poly.iter().filter(|q| !kept.contains(&q.map(f64::to_bits))).count();
+        let a1 = if p.len() >= 3 { signed_area(&p) } else { 0.0 };
+        if a1 <= 1e-12 * r.area() {
+            report.particles_dropped += 1;
+            report.area_change -= a0;
+            continue;
+        }
+        report.area_change += a1 - a0;
+        out.push(p);
+    }
+    let boxes: Vec<[f64; 4]> = out.iter().map(|p| bbox(p)).collect();
+    for i in 0..out.len() {
+        for j in i + 1..out.len() {
+            let (a, b) = (boxes[i], boxes[j]);
+            if a[0] > b[2] || b[0] > a[2] || a[1] > b[3] || b[1] > a[3] {
+                continue;
+            }
+            if polygon_distance(&out[i], &out[j]) == 0.0 {
+                let c = out[i][0];
+                return Err(PreError::Mesh(format!("particles near ({:.6}, {:.6}) overlap after flattening their border contacts; increase the gap", c[0], c[1])));
+            }
+        }
+    }
+    Ok((out, report))
 }
 
 fn on_border(p: &Point, r: &Rect) -> bool {
