@@ -11,7 +11,8 @@
 //! #   width, fraction, aspect (ellipses only)
 //! # generate: width, height (= width), count, target_fraction, radius_spread (0),
 //! #   shape = "circle" | "ellipse", aspect, orientation_deg (0) or random_orientation = true,
-//! #   min_gap (0), border_gap (= min_gap), seed (0),
+//! #   min_gap (0), border_gap (= min_gap; kept by particles that do not cross the RVE border —
+//! #   the packing is periodic, crossing particles are clipped), seed (0),
 //! #   image = "micro.png" (write the microstructure), image_pixel_size (= width / 512)
 //! # image (Case I): file, width, height (= width), threshold (Otsu), invert (false),
 //! #   min_area_px (20) or min_area (physical units), convexing (0.2), simplify_tol_px (0.5),
@@ -726,9 +727,13 @@ fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
 fn report(res: &PrepOutput, written: &[String]) {
     let s = &res.stats;
     eprintln!(
-        "  mesh: {} triangles; angle min {:.1}° mean {:.1}°; size min {:.4} mean {:.4} max {:.4}",
-        s.num_triangles, s.min_angle_deg, s.mean_angle_deg, s.min_size, s.mean_size, s.max_size
+        "  mesh: {} triangles; angle min {:.1}°, smallest angle per triangle mean {:.1}°; size min {:.4} mean {:.4} max {:.4}; neighbour size ratio max {:.2} mean {:.2}",
+        s.num_triangles, s.min_angle_deg, s.mean_min_angle_deg, s.min_size, s.mean_size, s.max_size, s.max_neighbour_ratio, s.mean_neighbour_ratio
     );
+    let c = &s.conditioning;
+    if c.vertices_moved > 0 || c.particles_dropped > 0 {
+        eprintln!("  outline conditioning (angles ≥ min_angle_deg at the border): {} vertices moved, {} particles dropped, particle area change {:+.3e}", c.vertices_moved, c.particles_dropped, c.area_change);
+    }
     match &res.cohesive {
         Some(c) => eprintln!(
             "  cohesive: {} Cohesive, {} Adhesive, {} ParticleCohesive ({} zone elements; nodes {} → {})",

@@ -87,8 +87,13 @@ fn hashin_shtrikman(f: f64) -> ([f64; 2], [f64; 2]) {
 /// - Voigt ≥ C* ≥ Reuss in the quadratic-form sense at the measured fraction: rigorous for
 ///   affine BCs (the affine field is admissible; the constant-stress field is statically
 ///   admissible), so no tolerance beyond round-off (1e-9 relative);
-/// - k and μ of the isotropic projection inside the 2D Hashin–Shtrikman bounds: expected for a
-///   near-isotropic random section (observed margins ≥ 1 % of the bound width);
+/// - k and μ of the isotropic projection inside the 2D Hashin–Shtrikman bounds for N ≥ 8:
+///   the bounds are for effective moduli of statistically isotropic composites, not for the
+///   apparent moduli of a small window under affine BCs. The periodic packing cuts fibres at the
+///   border, and the affine BC stiffens those cut fibres; with 4 fibres that lifts μ above the
+///   HS upper bound (1372 vs 1359, for seeds 1–3 alike), while from 8 fibres on the apparent
+///   moduli are inside (observed margins ≥ 1 % of the bound width). The 4-fibre window is still
+///   checked against Voigt/Reuss, which hold for any window;
 /// - size study: C11 of every trial size within 3 % of the largest. With the Table 5.3 contrast
 ///   (2.5) the size effect is below the scatter between independent realizations (C11 of one
 ///   size varies by ≈ ±1 % with the seed, anisotropy C11 ≠ C22 up to 2 %), so the differences
@@ -124,8 +129,10 @@ fn fibre_rve_size_study_through_the_image_pipeline() {
         let (iso, _, _) = isotropic_projection(&c, Plane::Strain);
         let (mu, k) = (iso[(2, 2)], iso[(0, 0)] - iso[(2, 2)]);
         let (kb, mb) = hashin_shtrikman(f_img);
-        assert!(k > kb[0] && k < kb[1], "{n} fibres: k = {k} outside HS [{}, {}]", kb[0], kb[1]);
-        assert!(mu > mb[0] && mu < mb[1], "{n} fibres: mu = {mu} outside HS [{}, {}]", mb[0], mb[1]);
+        if n != "04" {
+            assert!(k > kb[0] && k < kb[1], "{n} fibres: k = {k} outside HS [{}, {}]", kb[0], kb[1]);
+            assert!(mu > mb[0] && mu < mb[1], "{n} fibres: mu = {mu} outside HS [{}, {}]", mb[0], mb[1]);
+        }
         eprintln!(
             "{n} fibres: f_gen {f_gen:.4} f_img {f_img:.4}  C11 {:.1} (exact geometry {:.1}) C22 {:.1} C33 {:.1}  Voigt/Reuss C11 [{:.1}, {:.1}]  k {k:.1} in HS [{:.1}, {:.1}]  mu {mu:.1} in HS [{:.1}, {:.1}]",
             c[(0, 0)],

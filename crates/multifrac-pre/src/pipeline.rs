@@ -118,11 +118,14 @@ pub fn run(cfg: &PrepConfig) -> Result<PrepOutput, PreError> {
         }
         Source::Homogeneous { width, height } => Built::Geometry(Geometry { rect: Rect::new(*width, *height), particles: Vec::new() }),
     };
-    let (mesh, rect, default_zone) = match geometry {
-        Built::Geometry(geo) => (mesh_geometry(&geo, &cfg.mesh)?.0, geo.rect, MATRIX_SET),
+    let (mesh, rect, default_zone, conditioning) = match geometry {
+        Built::Geometry(geo) => {
+            let (mesh, stats) = mesh_geometry(&geo, &cfg.mesh)?;
+            (mesh, geo.rect, MATRIX_SET, stats.conditioning)
+        }
         Built::Imported(mesh) => {
             let rect = bounding_rect(&mesh);
-            (mesh, rect, IMPORT_ZONE_SET)
+            (mesh, rect, IMPORT_ZONE_SET, Default::default())
         }
     };
     let (mut mesh, report) = match &cfg.cohesive {
@@ -139,7 +142,8 @@ pub fn run(cfg: &PrepConfig) -> Result<PrepOutput, PreError> {
     let tol = 1e-9 * rect.width().max(rect.height());
     add_boundary_sets(&mut mesh, &rect, tol);
     let rcm = cfg.renumber.then(|| renumber_rcm(&mut mesh));
-    let stats = mesh_stats(&mesh);
+    // Statistics of the final mesh; the outline conditioning happened before meshing.
+    let stats = MeshStats { conditioning, ..mesh_stats(&mesh) };
     Ok(PrepOutput { mesh, stats, cohesive: report, rcm, microstructure, segmentation })
 }
 
