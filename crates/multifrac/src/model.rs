@@ -100,6 +100,11 @@ pub const LINE_SEARCH_HALVINGS: usize = 4;
 /// Cells per parallel block of element kernels (bounds the kernel buffer to a few MB).
 const BLOCK: usize = 8192;
 
+/// Fewest cells per parallel task of element kernels. An RVE (about a thousand cells) then
+/// assembles on its own thread: its pool already runs RVEs in parallel, and splitting their
+/// small assemblies across threads only moved their data between caches (bench/scaling.sh).
+const KERNEL_MIN_CELLS: usize = 1024;
+
 /// A 2D finite element model.
 pub struct Model {
     pub mesh: Mesh,
@@ -572,6 +577,7 @@ impl Model {
                 .zip(block_trial.par_iter_mut())
                 .zip(self.outputs[start..end].par_iter_mut())
                 .enumerate()
+                .with_min_len(KERNEL_MIN_CELLS)
                 .for_each(|(i, (((k, f), tr), out))| {
                     let c = start + i;
                     if self.active[c] {

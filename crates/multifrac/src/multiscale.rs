@@ -199,6 +199,10 @@ impl RvePool {
             .points
             .par_iter_mut()
             .zip(strains.par_iter())
+            // One task per point: costs differ by point (the damaging ones iterate more) and
+            // cluster along the point order, so rayon's default chunks of several points left a
+            // thread idle (157 % CPU on 2 threads in bench/scaling.sh before this).
+            .with_max_len(1)
             .map(|(p, e)| {
                 p.trial_strain = *e;
                 if p.localized {

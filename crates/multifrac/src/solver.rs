@@ -1,6 +1,6 @@
 //! Sparse linear solves (faer) with symbolic reuse, and Newton settings/errors.
 use crate::assembly::Pattern;
-use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::cholesky::LltRef;
 use faer::sparse::linalg::solvers::Lu;
@@ -56,12 +56,15 @@ pub struct LinearSolver {
     pattern: Arc<Pattern>,
     factor: Option<Factor>,
     use_lu: bool,
+    /// Cholesky workspace, kept across factorizations: allocating it per call (hundreds of kB
+    /// for an RVE, so mmap'd) made RVE solves 20 % slower on two threads than on one.
+    scratch: Option<(StackReq, MemBuffer)>,
 }
 
 impl LinearSolver {
     /// Solver for matrices in `pattern`.
     pub fn new(pattern: Arc<Pattern>) -> LinearSolver {
-        LinearSolver { pattern, factor: None, use_lu: false }
+        LinearSolver { pattern, factor: None, use_lu: false, scratch: None }
     }
 
     /// The shared pattern.
@@ -81,8 +84,12 @@ impl LinearSolver {
                     Some(Factor::Llt(v)) if v.len() == sym.len_val() => v,
                     _ => vec![0.0; sym.len_val()],
                 };
-                let mut mem = MemBuffer::new(sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
-                let ok = sym.factorize_numeric_llt(&mut l, mat, faer::Side::Lower, Default::default(), Par::Seq, MemStack::new(&mut mem), Default::default()).is_ok();
+                let req = sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(sym.solve_in_place_scratch::<f64>(1, Par::Seq));
+                let mem = match &mut self.scratch {
+                    Some((have, mem)) if *have == req => mem,
+                    slot => &mut slot.insert((req, MemBuffer::new(req))).1,
+                };
+                let ok = sym.factorize_numeric_llt(&mut l, mat, faer::Side::Lower, Default::default(), Par::Seq, MemStack::new(mem), Default::default()).is_ok();
                 if ok {
                     self.factor = Some(Factor::Llt(l));
                     return Ok(());
@@ -97,14 +104,14 @@ impl LinearSolver {
     }
 
     /// Solves `K x = rhs` in place with the last factorization.
-    pub fn solve_in_place(&self, rhs: &mut [f64]) -> Result<(), SolverError> {
+    pub fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
         let n = rhs.len();
         let view = MatMut::from_column_major_slice_mut(rhs, n, 1);
         match &self.factor {
             Some(Factor::Llt(l)) => {
                 let sym = self.pattern.symbolic_llt().ok_or_else(|| SolverError::Singular("no symbolic factorization".into()))?;
-                let mut mem = MemBuffer::new(sym.solve_in_place_scratch::<f64>(1, Par::Seq));
-                LltRef::new(sym, l).solve_in_place_with_conj(Conj::No, view, Par::Seq, MemStack::new(&mut mem));
+                let (_, mem) = self.scratch.as_mut().ok_or_else(|| SolverError::Singular("no factorization workspace".into()))?;
+                LltRef::new(sym, l).solve_in_place_with_conj(Conj::No, view, Par::Seq, MemStack::new(mem));
             }
             Some(Factor::Lu(f)) => f.solve_in_place(view),
             None => return Err(SolverError::Singular("no factorization".into())),
