@@ -2,34 +2,14 @@
 //! with the same result files as an uninterrupted run (byte for byte; summary.json apart from
 //! its wall time), and a checkpoint of other inputs must be refused.
 mod common;
-use common::{beam, bin, tmpdir};
-use multifrac::io::write_inp_file;
-use multifrac::voigt::Plane;
+use common::{bin, tmpdir, write_linked_beam_and_damaging_rve};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// Beam with four bottom mid-span elements linked to damaging Allen–Searcy RVEs (Table 5.2
 /// materials), checkpoint every 2 steps.
 fn case(dir: &Path, e_beam: f64) -> std::path::PathBuf {
-    let mut m = beam(20, 4, 100.0, 20.0);
-    // Cells 2·(j·nx + i) and +1; bottom row j = 0, columns 9 and 10 (mid-span).
-    let linked: Vec<usize> = [18, 19, 20, 21].to_vec();
-    let rest: Vec<usize> = (0..m.cells.len()).filter(|c| !linked.contains(c)).collect();
-    m.element_sets.insert("Link".into(), linked);
-    m.element_sets.insert("Rest".into(), rest);
-    m.element_sets.remove("Beam");
-    write_inp_file(&dir.join("beam.inp"), &m, Plane::Strain).unwrap();
-    let rve_mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/meshes/rve_circle.inp");
-    std::fs::write(
-        dir.join("rve.toml"),
-        format!(
-            "mesh = {:?}\nplane = \"strain\"\n[materials.matrix]\nmodel = \"elastic\"\nE = 5000.0\nnu = 0.2\n[materials.particle]\nmodel = \"elastic\"\nE = 2000.0\nnu = 0.2\n\
-             [materials.czm]\nmodel = \"allen_searcy\"\ndelta_n = 1.0\ndelta_t = 1.0\nE_inf = 5000.0\nprony = [[5000.0, 1.0]]\nA = 2.0\nm = 0.2\npenalty = 1e6\n\
-             [assign]\nPhase1 = \"matrix\"\nPhase2 = \"particle\"\nCohesive = \"czm\"\nAdhesive = \"czm\"\n",
-            rve_mesh.display().to_string()
-        ),
-    )
-    .unwrap();
+    write_linked_beam_and_damaging_rve(dir);
     let cfg = dir.join("beam.toml");
     std::fs::write(
         &cfg,

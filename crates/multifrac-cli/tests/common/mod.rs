@@ -44,3 +44,28 @@ pub fn beam(nx: usize, ny: usize, lx: f64, ly: f64) -> Mesh {
     m
 }
 
+
+/// Writes `dir/beam.inp` — a 20 × 4 beam of 100 × 20 whose four bottom mid-span triangles are in
+/// set `Link` (labels 19–22) and the rest in `Rest` — and `dir/rve.toml`, the damaging
+/// circular-particle RVE with the Table 5.2 materials (Allen–Searcy cohesive elements).
+pub fn write_linked_beam_and_damaging_rve(dir: &std::path::Path) {
+    let mut m = beam(20, 4, 100.0, 20.0);
+    // Cells 2·(j·nx + i) and +1; bottom row j = 0, columns 9 and 10 (mid-span).
+    let linked: Vec<usize> = [18, 19, 20, 21].to_vec();
+    let rest: Vec<usize> = (0..m.cells.len()).filter(|c| !linked.contains(c)).collect();
+    m.element_sets.insert("Link".into(), linked);
+    m.element_sets.insert("Rest".into(), rest);
+    m.element_sets.remove("Beam");
+    multifrac::io::write_inp_file(&dir.join("beam.inp"), &m, multifrac::voigt::Plane::Strain).unwrap();
+    let rve_mesh = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/meshes/rve_circle.inp");
+    std::fs::write(
+        dir.join("rve.toml"),
+        format!(
+            "mesh = {:?}\nplane = \"strain\"\n[materials.matrix]\nmodel = \"elastic\"\nE = 5000.0\nnu = 0.2\n[materials.particle]\nmodel = \"elastic\"\nE = 2000.0\nnu = 0.2\n\
+             [materials.czm]\nmodel = \"allen_searcy\"\ndelta_n = 1.0\ndelta_t = 1.0\nE_inf = 5000.0\nprony = [[5000.0, 1.0]]\nA = 2.0\nm = 0.2\npenalty = 1e6\n\
+             [assign]\nPhase1 = \"matrix\"\nPhase2 = \"particle\"\nCohesive = \"czm\"\nAdhesive = \"czm\"\n",
+            rve_mesh.display().to_string()
+        ),
+    )
+    .unwrap();
+}
