@@ -23,19 +23,10 @@ from skfem import Basis, ElementTriP1, ElementVector, Functional, MeshTri, asm, 
 from skfem.helpers import sym_grad, trace
 from skfem.models.elasticity import lame_parameters, linear_elasticity
 
+from skfem_elastic import read_problem  # same problem.txt format (this script's folder is on sys.path)
+
 # Agreement required between the two codes (same mesh, same linear problem, direct solves).
 SAME_PROBLEM_TOL = 1e-8
-
-
-def read_problem(folder: Path) -> dict:
-    out = {}
-    for line in (folder / "problem.txt").read_text().splitlines():
-        key, value = line.split(maxsplit=1)
-        try:
-            out[key] = float(value)
-        except ValueError:
-            out[key] = value
-    return out
 
 
 def stress_component(i: int, j: int, lam: float, mu: float) -> Functional:
@@ -121,6 +112,10 @@ def main() -> int:
     print(f"RATIO dofs={full.N} skfem_total={times['total']:.3f} multifrac_total={rust['total']:.3f} "
           f"speedup={times['total'] / rust['total']:.1f} skfem_cpu={cpu:.2f} multifrac_cpu={rust['cpu']:.2f} "
           f"cpu_speedup={cpu_ratio:.1f} rel_diff_C={rel:.1e}")
+    if "condensed" in rust:
+        # multifrac's own way (`multifrac homogenize`): one solve, C* by condensation.
+        print(f"multifrac one-solve homogenization (condensation): {rust['condensed']:.3f} s, "
+              f"scikit-fem's three load cases {times['total'] / rust['condensed']:.1f}x slower")
     return 0 if ok else 1
 
 

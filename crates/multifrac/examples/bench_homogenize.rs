@@ -33,6 +33,10 @@ struct Timed {
     cpu: Option<f64>,
     c: Tangent,
     self_check: f64,
+    /// What `multifrac homogenize` does instead of three load cases: a new definition (pattern,
+    /// symbolic analysis), one solve at ε̄ = 0 and C* by condensation (one factorization, three
+    /// back-substitutions), wall s.
+    condensed: f64,
 }
 
 fn main() {
@@ -48,7 +52,7 @@ fn main() {
         std::process::exit(2);
     }
     println!("elastic RVE homogenization, plane strain, affine BC, 3 load cases of {AMPLITUDE:e}; {} threads; wall s", rayon::current_num_threads());
-    println!("{:>8} {:>8} {:>8} {:>8} {:>8} {:>6} {:>10}", "dofs", "read", "setup", "solves", "total", "cpu", "vs cond");
+    println!("{:>8} {:>8} {:>8} {:>8} {:>8} {:>6} {:>10} {:>10}", "dofs", "read", "setup", "solves", "total", "cpu", "vs cond", "condensed");
     let mut failed = false;
     for path in meshes {
         let (r, mesh, def) = match homogenize(Path::new(path)) {
@@ -59,7 +63,7 @@ fn main() {
             }
         };
         let cpu = r.cpu.map_or("n/a".into(), |c| format!("{c:.2}"));
-        println!("{:>8} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {cpu:>6} {:>10.1e}", r.dofs, r.read, r.setup, r.solves, r.total, r.self_check);
+        println!("{:>8} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {cpu:>6} {:>10.1e} {:>10.3}", r.dofs, r.read, r.setup, r.solves, r.total, r.self_check, r.condensed);
         println!("C* = {:?}", (0..3).map(|j| (0..3).map(|k| r.c[(j, k)]).collect::<Vec<_>>()).collect::<Vec<_>>());
         failed |= !(r.self_check <= SELF_CHECK_TOL);
         if let Some(dir) = &write_dir {
@@ -105,7 +109,12 @@ fn homogenize(path: &Path) -> Result<(Timed, Mesh, RveDefinition), String> {
     let total = start.elapsed().as_secs_f64();
     let cpu = cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
     let self_check = (c - condensed).abs().max() / condensed.abs().max();
-    Ok((Timed { dofs: 2 * mesh.num_nodes(), read, setup, solves: total - setup, total, cpu, c, self_check }, mesh, def))
+    // From scratch (a new definition: its own pattern and symbolic analysis), as a user's run.
+    let t = Instant::now();
+    let fresh = RveDefinition::new(def.mesh.clone(), def.plane, def.thickness, def.bulk_laws.clone(), vec![], def.roles.clone()).map_err(|e| e.to_string())?;
+    fresh.instantiate().evaluate(&Strain::zeros(), 1.0).map_err(|e| e.to_string())?;
+    let condensed = t.elapsed().as_secs_f64();
+    Ok((Timed { dofs: 2 * mesh.num_nodes(), read, setup, solves: total - setup, total, cpu, c, self_check, condensed }, mesh, def))
 }
 
 fn write_case(dir: &Path, mesh: &Mesh, def: &RveDefinition, r: &Timed) -> std::io::Result<()> {
@@ -137,7 +146,7 @@ fn write_case(dir: &Path, mesh: &Mesh, def: &RveDefinition, r: &Timed) -> std::i
     std::fs::write(dir.join("rust_C.txt"), cf)?;
     std::fs::write(
         dir.join("rust_result.txt"),
-        format!("dofs {}\nsetup {}\nsolves {}\ntotal {}\ncpu {}\n", r.dofs, r.setup, r.solves, r.total, r.cpu.unwrap_or(f64::NAN)),
+        format!("dofs {}\nsetup {}\nsolves {}\ntotal {}\ncpu {}\ncondensed {}\n", r.dofs, r.setup, r.solves, r.total, r.cpu.unwrap_or(f64::NAN), r.condensed),
     )
 }
 
