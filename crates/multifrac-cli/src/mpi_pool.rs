@@ -95,7 +95,7 @@ impl Reader {
         self.read("a number", |r| r.f64())
     }
     fn usize(&mut self) -> Result<usize, String> {
-        self.read("a count", |r| r.len())
+        self.read("a count", |r| r.count())
     }
     fn str(&mut self) -> Result<String, String> {
         self.read("a text", |r| r.string())

@@ -94,12 +94,12 @@ impl Checkpoint {
         let config_hash = r.u64()?;
         let step = r.u64()? as usize;
         let model = ModelState { u: r.f64s()?, history: r.f64s()?, active: r.bools()?, fixed: r.bools()?, target: r.f64s()?, f_ext: r.f64s()?, time: r.f64()? };
-        let nbc = r.len()?;
+        let nbc = r.count()?;
         let dirichlet_nodes = (0..nbc).map(|_| r.u64s().map(|v| v.into_iter().map(|n| n as usize).collect())).collect::<Option<Vec<_>>>()?;
         let points = match r.u64()? {
             0 => None,
             _ => {
-                let n = r.len()?;
+                let n = r.count()?;
                 Some((0..n).map(|_| r.point_state()).collect::<Option<Vec<_>>>()?)
             }
         };
@@ -108,7 +108,7 @@ impl Checkpoint {
         let first = r.u64()?;
         let iterations = r.u64s()?.into_iter().map(|i| i as usize).collect();
         let cutbacks = r.u64()? as usize;
-        let nm = r.len()?;
+        let nm = r.count()?;
         let messages = (0..nm).map(|_| r.string()).collect::<Option<Vec<_>>>()?;
         let csv_lengths = r.u64s()?;
         let rve_series = r.u64s()?;

@@ -84,7 +84,7 @@ impl<B: AsRef<[u8]>> ByteReader<B> {
     }
     /// A sequence length; every element takes at least one byte, so a corrupt length cannot
     /// make the caller allocate wildly.
-    pub fn len(&mut self) -> Option<usize> {
+    pub fn count(&mut self) -> Option<usize> {
         let n = usize::try_from(self.u64()?).ok()?;
         (n <= self.data.as_ref().len() - self.pos).then_some(n)
     }
@@ -92,19 +92,19 @@ impl<B: AsRef<[u8]>> ByteReader<B> {
         self.u64().map(f64::from_bits)
     }
     pub fn f64s(&mut self) -> Option<Vec<f64>> {
-        let n = self.len()?;
+        let n = self.count()?;
         (0..n).map(|_| self.f64()).collect()
     }
     pub fn u64s(&mut self) -> Option<Vec<u64>> {
-        let n = self.len()?;
+        let n = self.count()?;
         (0..n).map(|_| self.u64()).collect()
     }
     pub fn bools(&mut self) -> Option<Vec<bool>> {
-        let n = self.len()?;
+        let n = self.count()?;
         Some(self.take(n)?.iter().map(|&b| b != 0).collect())
     }
     pub fn string(&mut self) -> Option<String> {
-        let n = self.len()?;
+        let n = self.count()?;
         String::from_utf8(self.take(n)?.to_vec()).ok()
     }
     pub fn strain(&mut self) -> Option<Strain> {
