@@ -81,13 +81,9 @@ fn packing_is_uniform_up_to_the_border() {
     assert!((strip - inner).abs() < 0.025, "strip fraction {strip} vs interior {inner}");
 }
 
-/// Source: definition of the gap on the polygons the mesher receives. Setup: 40 random
-/// ellipses, aspect 2.5, random orientation, radius spread 0.3, fraction 0.4, gap 0.01.
-/// Expected: the 32-gon of every pair (area-preserving, slightly outside the ellipse) is at
-/// least the gap apart (exact segment distances; tolerance 1e-12 is rounding only).
-#[test]
-fn ellipses_polygons_respect_gap() {
-    let cfg = GeneratorConfig {
+/// 40 random ellipses (aspect 2.5, sizes ±30 %) at fraction 0.4 with gap 0.01, seed 3.
+fn forty_ellipses() -> GeneratorConfig {
+    GeneratorConfig {
         width: 1.0,
         height: 1.0,
         count: 40,
@@ -97,7 +93,16 @@ fn ellipses_polygons_respect_gap() {
         min_gap: 0.01,
         border_gap: 0.0,
         seed: 3,
-    };
+    }
+}
+
+/// Source: definition of the gap on the polygons the mesher receives. Setup: 40 random
+/// ellipses, aspect 2.5, random orientation, radius spread 0.3, fraction 0.4, gap 0.01.
+/// Expected: the 32-gon of every pair (area-preserving, slightly outside the ellipse) is at
+/// least the gap apart (exact segment distances; tolerance 1e-12 is rounding only).
+#[test]
+fn ellipses_polygons_respect_gap() {
+    let cfg = forty_ellipses();
     let m = generate(&cfg).expect("packing");
     assert!((m.area_fraction() - 0.4).abs() < 1e-9);
     let polys: Vec<_> = m.particles.iter().map(|p| p.polygon(32)).collect();
@@ -120,17 +125,7 @@ fn ellipses_polygons_respect_gap() {
 /// the area fraction of the unclipped polygons (1e-9: clipping only redistributes area).
 #[test]
 fn clipped_periodic_images_keep_the_fraction() {
-    let cfg = GeneratorConfig {
-        width: 1.0,
-        height: 1.0,
-        count: 40,
-        target_fraction: 0.4,
-        radius_spread: 0.3,
-        shape: Shape::Ellipse { aspect: 2.5, orientation: Orientation::Random },
-        min_gap: 0.01,
-        border_gap: 0.0,
-        seed: 3,
-    };
+    let cfg = forty_ellipses();
     let m = generate(&cfg).unwrap();
     let mc = multifrac_pre::mesher::MeshConfig::new(0.05);
     let geo = multifrac_pre::mesher::Geometry::from_microstructure(&m, &mc);

@@ -94,7 +94,7 @@ impl RveDefinition {
         let origin = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
         let probe = Model::new(mesh.clone(), plane, thickness, bulk_laws.clone(), cohesive_laws.clone(), roles.clone(), Some(pattern.clone()))?;
         let area: f64 = (0..mesh.num_cells()).map(|c| probe.cell_area(c)).sum();
-        let levers = boundary.iter().map(|&n| (n, [mesh.nodes[n][0] - origin[0], mesh.nodes[n][1] - origin[1]])).collect();
+        let levers = affine_levers(&mesh, &boundary, origin);
         Ok(RveDefinition { mesh, plane, thickness, bulk_laws, cohesive_laws, roles, pattern, origin, lo, hi, boundary, levers, bc: BoundaryCondition::Affine, area })
     }
 
@@ -104,7 +104,7 @@ impl RveDefinition {
         match bc {
             BoundaryCondition::Affine => {
                 self.pattern = Arc::new(Pattern::new(&self.mesh));
-                self.levers = self.boundary.iter().map(|&n| (n, [self.mesh.nodes[n][0] - self.origin[0], self.mesh.nodes[n][1] - self.origin[1]])).collect();
+                self.levers = affine_levers(&self.mesh, &self.boundary, self.origin);
             }
             BoundaryCondition::Periodic => {
                 let ties = periodic_ties(&self.mesh, self.lo, self.hi, self.origin).map_err(|e| ModelError::Invalid(e.to_string()))?;
@@ -169,6 +169,11 @@ impl RveDefinition {
         rve.prescribe(&Strain::zeros());
         rve
     }
+}
+
+/// The affine BC's prescribed nodes: every boundary node, with its position from `origin`.
+fn affine_levers(mesh: &Mesh, boundary: &[usize], origin: [f64; 2]) -> Vec<(usize, [f64; 2])> {
+    boundary.iter().map(|&n| (n, [mesh.nodes[n][0] - origin[0], mesh.nodes[n][1] - origin[1]])).collect()
 }
 
 /// Full-DOF vectors of the prescribed values for unit ε̄ = e_xx, e_yy, γ_xy: `ε̄·lever` at every

@@ -5,7 +5,7 @@
 //! The O-grid inclusion cell of `common_rve` has the same node heights on its Left and Right
 //! edges and the same abscissae on Bottom and Top, so it accepts periodic ties.
 mod common_rve;
-use common_rve::{debonding_definition, inclusion_cell, inclusion_roles, max_damage, min_sym_eig, rel_diff, tight_newton, unit};
+use common_rve::{debonding_definition, load_past_debonding, inclusion_cell, inclusion_roles, max_damage, min_sym_eig, rel_diff, tight_newton, unit};
 use multifrac::dof::dof;
 use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
@@ -129,12 +129,7 @@ fn periodic_condensation_equals_probing_for_an_elastic_rve() {
 fn periodic_condensation_matches_central_differences_when_damaged() {
     let mut rve = periodic(debonding_definition()).instantiate();
     rve.set_newton(tight_newton());
-    for i in 1..=9 {
-        let e = Strain::new(5e-4 * i as f64, 0.0, 0.0);
-        rve.evaluate(&e, 1.0).unwrap();
-        rve.commit(&e);
-    }
-    let e = Strain::new(4.8e-3, 0.2e-3, 0.3e-3);
+    let e = load_past_debonding(&mut rve);
     let cond = rve.evaluate(&e, 1.0).unwrap().tangent;
     let damage = max_damage(&rve);
     assert!(damage > 0.05, "interface not damaged ({damage})");

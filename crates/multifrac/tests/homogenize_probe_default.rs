@@ -2,9 +2,9 @@
 //! must be the equilibrium derivative of σ̄, not the stiffer response of a boundary layer whose
 //! interior was left where the trial solve put it.
 mod common_rve;
-use common_rve::{debonding_definition, max_damage, rel_diff};
+use common_rve::{debonding_definition, load_past_debonding, max_damage, rel_diff};
 use multifrac::homogenize::TangentMethod;
-use multifrac::voigt::{Strain, Tangent};
+use multifrac::voigt::Tangent;
 
 /// Source: a probe ε̄ + h·e_k started from the converged trial solution moves only the boundary
 /// DOFs; if its Newton accepted that start at iteration 0 (perturbation below the residual
@@ -21,12 +21,7 @@ use multifrac::voigt::{Strain, Tangent};
 fn default_probes_reach_equilibrium_on_a_damaged_rve() {
     let def = debonding_definition();
     let mut rve = def.instantiate();
-    for i in 1..=9 {
-        let e = Strain::new(5e-4 * i as f64, 0.0, 0.0);
-        rve.evaluate(&e, 1.0).unwrap();
-        rve.commit(&e);
-    }
-    let e = Strain::new(4.8e-3, 0.2e-3, 0.3e-3);
+    let e = load_past_debonding(&mut rve);
     let cond = rve.evaluate(&e, 1.0).unwrap().tangent;
     assert!(max_damage(&rve) > 0.5, "setup must be damaged: {}", max_damage(&rve));
     let frozen = frozen_interior_tangent(&rve, &def);

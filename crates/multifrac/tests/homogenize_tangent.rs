@@ -1,7 +1,7 @@
 //! The homogenized tangent C*: static condensation against probing and against central finite
 //! differences of σ̄(ε̄) by full nonlinear re-solves.
 mod common_rve;
-use common_rve::{debonding_definition, inclusion_cell, inclusion_roles, max_damage, rel_diff, tight_newton, unit};
+use common_rve::{debonding_definition, load_past_debonding, inclusion_cell, inclusion_roles, max_damage, rel_diff, tight_newton, unit};
 use multifrac::homogenize::{Rve, RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
 use multifrac::voigt::{Plane, Strain, Tangent};
@@ -11,12 +11,8 @@ use multifrac::voigt::{Plane, Strain, Tangent};
 fn damaged() -> (Rve, Strain) {
     let mut rve = debonding_definition().instantiate();
     rve.set_newton(tight_newton());
-    for i in 1..=9 {
-        let e = Strain::new(5e-4 * i as f64, 0.0, 0.0);
-        rve.evaluate(&e, 1.0).unwrap();
-        rve.commit(&e);
-    }
-    (rve, Strain::new(4.8e-3, 0.2e-3, 0.3e-3))
+    let e = load_past_debonding(&mut rve);
+    (rve, e)
 }
 
 /// Central differences (σ̄(ε̄ + h e_k) − σ̄(ε̄ − h e_k))/2h, each a full nonlinear solve from the

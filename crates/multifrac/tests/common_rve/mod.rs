@@ -229,3 +229,15 @@ pub fn tight_newton() -> NewtonSettings {
 pub fn max_damage(rve: &Rve) -> f64 {
     rve.model().outputs().iter().map(|o| o.damage).fold(0.0, f64::max)
 }
+
+/// Loads `rve` (built from [`debonding_definition`]) along x to ε̄_xx = 4.5e-3 in nine committed
+/// steps, past the interface strength at the poles, and returns the mixed trial strain beyond
+/// it at which the damaged-RVE tangent tests evaluate.
+pub fn load_past_debonding(rve: &mut Rve) -> Strain {
+    for i in 1..=9 {
+        let e = Strain::new(5e-4 * i as f64, 0.0, 0.0);
+        rve.evaluate(&e, 1.0).unwrap();
+        rve.commit(&e);
+    }
+    Strain::new(4.8e-3, 0.2e-3, 0.3e-3)
+}
