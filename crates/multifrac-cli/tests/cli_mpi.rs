@@ -142,7 +142,7 @@ fn two_ranks_match_single_process_nested() {
     assert!(o.status.success(), "mpirun -n 2 failed:\n{}", String::from_utf8_lossy(&o.stderr));
     let (n, worst) = compare_dirs(&single, &mpi, 1e-12);
     assert!(single.join("vtk/rve_45_00003.vtu").exists() && single.join("vtk/rve_222_00003.vtu").exists());
-    assert_eq!(rows(&single.join("tangents.csv")), 3 * 80);
+    assert_eq!(rows(&single.join("tangents.csv")), 4 * 80, "the virgin row (step 0) and 3 steps of 80 points");
     eprintln!("{n} files compared, largest relative difference {worst:e}");
 }
 

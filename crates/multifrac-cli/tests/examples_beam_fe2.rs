@@ -1,13 +1,20 @@
 //! The main job, examples/beam_fe2/beam.toml (the reference's §5.3, Table 5.2), run in full:
 //! 40 mid-span triangles linked to damaging circular-particle RVEs.
 //!
-//! Expected (reference §5.3 and Figure 5.10, qualitatively): the RVEs soften (C11 and C22 of
-//! the most stressed, bottom mid-span point fall over time), the bottom band elements localize
-//! first and are eliminated, the load drops, and the run stops by its global failure
-//! criterion (more than 6 eliminations at once). Deliberately not asserted: the reference's
-//! step numbers (38, 46) — its RVE size is not given and the Allen–Searcy damage is driven by
-//! time more than by strain, so all band points fail within a few steps of each other here —
-//! and "C11 falls faster than C22": here both fall to 0.66 of their initial value by step 21.
+//! Expected (reference §5.3, Figures 5.10 and 5.11, qualitatively): the RVEs soften, and at the
+//! most stressed, bottom mid-span point (σ11 dominant) C11 falls faster than C22 (Fig. 5.11);
+//! the bottom band elements localize first and are eliminated, the load drops, and the run
+//! stops by its global failure criterion (more than 6 eliminations at once). Deliberately not
+//! asserted: the reference's step numbers (38, 46) — its RVE size is not given and the
+//! Allen–Searcy damage is driven by time more than by strain (m = 0.2), so all band points fail
+//! within a few steps of each other here.
+//!
+//! "Falls faster" is read against the virgin C* (step 0 of tangents.csv), as in Fig. 5.11 where
+//! both start equal: C11/C11⁰ < C22/C22⁰ at every step. Against step 1 instead, C22 falls
+//! faster — because C22 first *rises* above its virgin value: the Poisson contraction closes
+//! the y-normal microcracks, whose contact penalty (10⁶) is 100× the cohesive stiffness E/δ, and
+//! that gain relaxes over the next steps. `damage_softens_c11_more_than_c22` separates the
+//! two effects on a uniaxial case: damage alone also lowers C11 more than C22.
 //!
 //! The damage-rate study (reference §5.4, Figure 5.19) runs examples/damage_rate/beam_A15.toml
 //! (the same job with A = 1.5 instead of 2.0) against the main job's result.
@@ -61,10 +68,23 @@ fn main_job_localizes_eliminates_and_stops() {
     let peak = s["peak_load"].as_f64().unwrap();
     let last = rows.last().unwrap()[3].abs();
     assert!(last < 0.95 * peak, "load {last} did not drop below the peak {peak}");
-    // The watched bottom point (element 44) softens before it fails.
+    // The watched bottom point (element 44) softens before it fails, C11 faster than C22.
+    // Rows of element 44 by step, step 0 the virgin C*. Tolerances: the virgin circle RVE is
+    // isotropic up to its unstructured mesh (C22⁰/C11⁰ = 1.023 measured, 5 % allowed); C11/C11⁰
+    // must be below C22/C22⁰ at every step, and by at least 0.03 the step before localization
+    // (0.067 measured, 0.06–0.10 over the run): well clear of step-to-step noise (< 0.005).
     let t: Vec<Vec<f64>> = csv(&out.join("tangents.csv")).into_iter().filter(|r| r[2] == 44.0).collect();
-    let before = &t[first - 2];
-    assert!(before[3] < 0.8 * t[0][3] && before[7] < 0.8 * t[0][7], "C11/C22 of element 44 did not soften: {:?} → {:?}", &t[0][3..], &before[3..]);
+    assert_eq!(t[0][0], 0.0, "tangents.csv starts with the virgin row");
+    let (c11, c22) = (t[0][3], t[0][7]);
+    assert!((c22 / c11 - 1.0).abs() < 0.05, "virgin circle RVE not isotropic: C11 {c11}, C22 {c22}");
+    for r in &t[1..first] {
+        assert!(r[3] / c11 < r[7] / c22, "step {}: C11/C11⁰ = {:.3} not below C22/C22⁰ = {:.3}", r[0], r[3] / c11, r[7] / c22);
+    }
+    let before = &t[first - 1];
+    assert_eq!(before[0] as usize, first - 1);
+    let (r11, r22) = (before[3] / c11, before[7] / c22);
+    assert!(r11 < 0.8, "C11 of element 44 did not soften: {r11:.3} of virgin");
+    assert!(r22 - r11 > 0.03, "C11 ({r11:.3}) barely falls faster than C22 ({r22:.3})");
     // The report and its figures exist.
     assert!(out.join("report.html").exists());
     assert!(out.join("figures/load_displacement.png").exists());
@@ -110,4 +130,60 @@ fn lower_damage_rate_raises_the_peak_load() {
     let first15 = s15["first_localization_step"].as_u64().expect("A = 1.5 localizes by t = 2.8");
     let first20 = s20["first_localization_step"].as_u64().unwrap();
     assert!(first15 > first20, "A = 1.5 localized at step {first15}, A = 2.0 at {first20}");
+}
+
+/// Source: reference §5.3 (Fig. 5.11: "damage grew faster in the direction perpendicular to the
+/// highest principal stress. Consequently, the reduction of C1111 was faster"). Setup: a
+/// 10 × 10 square of two triangles, both linked to the main job's circle RVE, stretched in x
+/// (left edge ux = 0, right edge ux = 0.02 over 2 s in 10 steps, y free: uniaxial stress), run
+/// with the RVE's A = 2.0 and again with A = 0 (no damage, same history). The ratio
+/// D_ii = C_ii(A = 2)/C_ii(A = 0) isolates what damage does to each stiffness, removing the
+/// contact and relaxation effects both runs share. Expected: without damage C11 stays at its
+/// virgin value (cracks normal to x open at the instantaneous modulus, as in the virgin
+/// tangent; 0.2 % measured, 1 % allowed); with damage D11 ≈ D22 in the first steps (measured
+/// gap below 0.005 up to step 4, either sign; not asserted) and then, as in Fig. 5.11, a
+/// discrepancy that grows:
+/// D11 < D22 from step 5 on, the gap at t = 2 larger than at step 5 (0.0105 → 0.030 measured)
+/// and above 0.015 (half the measured value; a step moves it by < 0.007).
+#[test]
+fn damage_softens_c11_more_than_c22() {
+    let dir = tmpdir("uniaxial-damage");
+    std::fs::write(
+        dir.join("square.inp"),
+        "*Node\n1, 0, 0\n2, 10, 0\n3, 10, 10\n4, 0, 10\n*Element, type=CPE3\n1, 1, 2, 3\n2, 1, 3, 4\n\
+         *Nset, nset=Left\n1, 4\n*Nset, nset=Right\n2, 3\n*Nset, nset=Pin\n1\n*Elset, elset=Square\n1, 2\n",
+    )
+    .unwrap();
+    let rve = std::fs::read_to_string(example("beam_fe2/rve_circle.toml")).unwrap();
+    let mesh = example("meshes/rve_circle.inp");
+    let rve = rve.replace("\"../meshes/rve_circle.inp\"", &format!("{:?}", mesh.to_str().unwrap()));
+    assert!(rve.contains("A = 2.0"), "rve_circle.toml changed: update this test");
+    let run_with = |name: &str, rve: &str| {
+        std::fs::write(dir.join(format!("rve_{name}.toml")), rve).unwrap();
+        let cfg = dir.join(format!("{name}.toml"));
+        std::fs::write(
+            &cfg,
+            format!(
+                "[analysis]\nkind = \"fe2\"\nplane = \"strain\"\ntime = 2.0\nsteps = 10\n[mesh]\nfile = \"square.inp\"\n\
+                 [assign]\nSquare = {{ rve = \"c\" }}\n[rve.c]\nfile = \"rve_{name}.toml\"\n\
+                 [[bc]]\nnset = \"Left\"\nux = 0.0\n[[bc]]\nnset = \"Pin\"\nuy = 0.0\n[[bc]]\nnset = \"Right\"\nux = 0.02\n"
+            ),
+        )
+        .unwrap();
+        let (out, s) = run(&cfg, &format!("uniaxial-{name}"));
+        assert_eq!(s["status"], "completed", "{name}: {s}");
+        csv(&out.join("tangents.csv")).into_iter().filter(|r| r[2] == 1.0).collect::<Vec<_>>()
+    };
+    let damaged = run_with("damaged", &rve);
+    let intact = run_with("intact", &rve.replace("A = 2.0", "A = 0.0"));
+    assert_eq!((damaged.len(), intact.len()), (11, 11), "virgin row and 10 steps");
+    for r in &intact {
+        assert!((r[3] / intact[0][3] - 1.0).abs() < 0.01, "step {}: undamaged C11 moved: {} vs {}", r[0], r[3], intact[0][3]);
+    }
+    let ratio = |k: usize, c: usize| damaged[k][c] / intact[k][c];
+    let gap = |k: usize| ratio(k, 7) - ratio(k, 3);
+    for k in 5..=10 {
+        assert!(gap(k) > 0.0, "step {k}: damage left C11 at {:.4}, C22 at {:.4}", ratio(k, 3), ratio(k, 7));
+    }
+    assert!(ratio(10, 3) < 0.9 && gap(10) > 0.015 && gap(10) > gap(5), "D11 = {:.4}, D22 = {:.4} at t = 2; gap at step 5 {:.4}", ratio(10, 3), ratio(10, 7), gap(5));
 }

@@ -160,8 +160,9 @@ fn tangents_constant(dir: &Path, c: &Tangent) -> usize {
 /// Source: reference §5.2 (Figures 5.4, 5.7, 5.8), Table 5.1; setup: the committed beam
 /// configs (span 100, height 25, 80 Midline triangles linked, 0.5 mm at mid-span) cut to 3
 /// steps, curves written every step. Expected, with tolerances:
-/// - C* of every linked point at every step equals the virgin C* of `multifrac homogenize` to
-///   1e-9 relative: the RVE is linear, so only solver round-off can change it;
+/// - C* of every linked point at every step (steps 0–3, step 0 being the virgin row) equals the
+///   virgin C* of `multifrac homogenize` to 1e-9 relative: the RVE is linear, so only solver
+///   round-off can change it;
 /// - FE² (nested) reproduces the hierarchical run (C* computed once, used as an anisotropic
 ///   material) in load–displacement to 1e-8 relative: for a linear RVE σ̄ = C*ε̄ exactly, both
 ///   global problems are the same linear system, and the RVE solve is exact up to round-off;
@@ -189,15 +190,15 @@ fn beam_fe2_with_undamaged_rves() {
         assert!((ln[k] - ln[3] * k as f64 / 3.0).abs() <= 1e-9 * peak, "step {k}: load not linear in displacement: {ln:?}");
     }
     let (cc, _) = homogenize("rve_circle.toml", "condensation");
-    assert_eq!(tangents_constant(&nested, &cc), 3 * 80);
-    assert_eq!(tangents_constant(&staggered, &cc), 3 * 80);
+    assert_eq!(tangents_constant(&nested, &cc), 4 * 80);
+    assert_eq!(tangents_constant(&staggered, &cc), 4 * 80);
 
     let (ch, _) = homogenize("rve_hellipse.toml", "condensation");
     let h = run(&variant(&dir, "beam_hellipse.toml", "hellipse_nested", &short));
-    assert_eq!(tangents_constant(&h, &ch), 3 * 80);
+    assert_eq!(tangents_constant(&h, &ch), 4 * 80);
     let (cv, _) = homogenize("rve_vellipse.toml", "condensation");
     let v = run(&variant(&dir, "beam_vellipse.toml", "vellipse_staggered", &[short[0], short[1], ("coupling = \"nested\"", "coupling = \"staggered\"")]));
-    assert_eq!(tangents_constant(&v, &cv), 3 * 80);
+    assert_eq!(tangents_constant(&v, &cv), 4 * 80);
     for (res, expect) in [(&h, 90.0), (&v, 0.0)] {
         let bif = csv(&res.join("bifurcation.csv"));
         assert_eq!(bif.len(), 3 * 80);

@@ -9,7 +9,7 @@ use crate::material::BulkResponse;
 use crate::model::{Model, PointPool, StepInfo};
 use crate::multiscale::{LinkedPool, RveCost};
 use crate::solver::NewtonSettings;
-use crate::voigt::Strain;
+use crate::voigt::{Strain, Tangent};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -242,6 +242,11 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     move |source| RunError::Io { path: path.display().to_string(), source }
 }
 
+/// One `tangents.csv` row: step, time, element label and C* row-major.
+fn write_tangent_row(w: &mut impl Write, step: usize, t: f64, label: u64, c: &Tangent) -> std::io::Result<()> {
+    writeln!(w, "{step},{t},{label},{},{},{},{},{},{},{},{},{}", c[(0, 0)], c[(0, 1)], c[(0, 2)], c[(1, 0)], c[(1, 1)], c[(1, 2)], c[(2, 0)], c[(2, 1)], c[(2, 2)])
+}
+
 fn csv(dir: &Path, name: &str, header: &str) -> Result<BufWriter<File>, RunError> {
     let path = dir.join(name);
     let mut w = BufWriter::new(File::create(&path).map_err(io_err(&path))?);
@@ -364,6 +369,11 @@ impl Simulation {
             let mut out = Outputs::create(&s.out_dir)?;
             timed(&mut clocks.vtu, || self.write_global_vtu(&mut out, 0, 0.0))?;
             writeln!(out.load_displacement, "0,0,0,0").map_err(io_err(&s.out_dir))?;
+            // Step 0 of tangents.csv is the virgin C* of every linked point: the baseline against
+            // which softening (and its anisotropy) is read.
+            for p in self.pool.as_ref().map(|p| p.infos()).unwrap_or_default() {
+                write_tangent_row(&mut out.tangents, 0, 0.0, p.label, &p.initial_tangent).map_err(io_err(&s.out_dir))?;
+            }
             (1, out)
         };
         for step in first_step..=s.steps {
@@ -445,9 +455,7 @@ impl Simulation {
         let path = self.settings.out_dir.clone();
         let infos = pool.infos();
         for p in infos.iter().filter(|p| !p.localized) {
-            let c = p.committed.tangent;
-            writeln!(out.tangents, "{step},{t},{},{},{},{},{},{},{},{},{},{}", p.label, c[(0, 0)], c[(0, 1)], c[(0, 2)], c[(1, 0)], c[(1, 1)], c[(1, 2)], c[(2, 0)], c[(2, 1)], c[(2, 2)])
-                .map_err(io_err(&path))?;
+            write_tangent_row(&mut out.tangents, step, t, p.label, &p.committed.tangent).map_err(io_err(&path))?;
         }
         let every = self.settings.vtk_every.max(1);
         let Some(check) = self.settings.localization else { return Ok(Vec::new()) };
