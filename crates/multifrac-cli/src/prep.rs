@@ -28,6 +28,8 @@
 //! growth_rate = 1.3          # in (1, 2)
 //! min_angle_deg = 25.0       # in [20, 33]
 //! min_boundary_segments = 24
+//! periodic = false           # true: opposite edges get nodes at the same positions, for
+//!                            # bc = "periodic" (particle crossings are paired with their image)
 //!
 //! [band]                     # specimens with band_width only: fill the band with the actual
 //!                            # microstructure (a DNS of what FE² links to RVEs)
@@ -150,6 +152,7 @@ struct RawMesh {
     growth_rate: Option<f64>,
     min_angle_deg: Option<f64>,
     min_boundary_segments: Option<usize>,
+    periodic: Option<bool>,
 }
 
 /// `[cohesive]`.
@@ -271,6 +274,7 @@ fn mesh_config(src: &Source, raw: Option<&RawMesh>) -> Result<MeshConfig, BadInp
     if let Some(n) = m.min_boundary_segments {
         cfg.min_boundary_segments = n;
     }
+    cfg.periodic = m.periodic.unwrap_or(false);
     cfg.validate().map_err(|e| pre_error(src, e))?;
     Ok(cfg)
 }
@@ -421,7 +425,7 @@ fn check_element_budget(src: &Source, table: &str, area: f64, max_size: f64) -> 
 fn specimen_job(src: &Source, raw: &RawPrep) -> Result<TemplateConfig, BadInput> {
     let g = &raw.geometry;
     let m = raw.mesh.as_ref().ok_or_else(|| src.error("mesh", "", "a [mesh] table with max_size (the grid spacing) is required for specimens"))?;
-    for (key, set) in [("growth_rate", m.growth_rate.is_some()), ("min_angle_deg", m.min_angle_deg.is_some()), ("min_boundary_segments", m.min_boundary_segments.is_some())] {
+    for (key, set) in [("growth_rate", m.growth_rate.is_some()), ("min_angle_deg", m.min_angle_deg.is_some()), ("min_boundary_segments", m.min_boundary_segments.is_some()), ("periodic", m.periodic.is_some())] {
         if set {
             return Err(src.error("mesh", key, "not used by kind = \"specimen\" (a structured grid; only max_size)"));
         }
@@ -696,7 +700,7 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
         let t = target.map(|t| format!(" (target {t})")).unwrap_or_default();
         eprintln!("  particles: {particles}, area fraction {fraction:.4}{t}");
     }
-    report(&res, &written);
+    report(&res, &written, raw.mesh.as_ref().and_then(|m| m.periodic).unwrap_or(false));
     Ok(ExitCode::SUCCESS)
 }
 
@@ -724,7 +728,7 @@ fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
 }
 
 /// Mesh, interface and renumbering summary on stderr.
-fn report(res: &PrepOutput, written: &[String]) {
+fn report(res: &PrepOutput, written: &[String], periodic: bool) {
     let s = &res.stats;
     eprintln!(
         "  mesh: {} triangles; angle min {:.1}°, smallest angle per triangle mean {:.1}°; size min {:.4} mean {:.4} max {:.4}; neighbour size ratio max {:.2} mean {:.2}",
@@ -733,6 +737,12 @@ fn report(res: &PrepOutput, written: &[String]) {
     let c = &s.conditioning;
     if c.vertices_moved > 0 || c.particles_dropped > 0 {
         eprintln!("  outline conditioning (angles ≥ min_angle_deg at the border): {} vertices moved, {} particles dropped, particle area change {:+.3e}", c.vertices_moved, c.particles_dropped, c.area_change);
+    }
+    if periodic {
+        eprintln!("  periodic: opposite edges carry matching nodes; {} particle border vertices moved onto their image's", c.border_vertices_paired);
+        if c.border_vertices_unpaired > 0 {
+            eprintln!("  periodic: warning: {} particle border vertices have no partner on the opposite edge (the microstructure is not periodic there)", c.border_vertices_unpaired);
+        }
     }
     match &res.cohesive {
         Some(c) => eprintln!(

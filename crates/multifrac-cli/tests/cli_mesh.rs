@@ -321,7 +321,8 @@ fn uniform_png(w: u32, h: u32, gray: u8) -> Vec<u8> {
 // Setup: small PREP files, each with one defect: unknown key, fraction 1.5, growth_rate 2.5,
 // unknown kind, a key of another kind, missing image file, uniform (particle-free) image,
 // unknown [output] plane, an import whose zone set does not exist, a missing required key, a
-// negative pixel size, and a specimen with interfaces but no zone.
+// negative pixel size, a specimen with interfaces but no zone, `periodic` not a boolean, and
+// `periodic` on a specimen (a structured grid, not an RVE).
 // Expected: exit code 2, the file path and the defect's line in the message, the key named,
 // and no mesh written.
 #[test]
@@ -331,6 +332,7 @@ fn bad_inputs_exit_2_naming_file_line_and_key() {
     expect_bad(&dir, "unknown_key", &single("0.2", "colour = \"red\"\n"), Some(9), &["colour"]);
     expect_bad(&dir, "fraction", &single("1.5", ""), Some(5), &["geometry.fraction", "1.5"]);
     expect_bad(&dir, "growth", &single("0.2", "growth_rate = 2.5\n"), Some(9), &["mesh.growth_rate", "2.5"]);
+    expect_bad(&dir, "periodic_type", &single("0.2", "periodic = \"yes\"\n"), Some(9), &["periodic", "bool"]);
     expect_bad(&dir, "kind", "[geometry]\nkind = \"sphere\"\n", Some(2), &["geometry.kind", "sphere"]);
     expect_bad(&dir, "other_kind_key", "[geometry]\nkind = \"single\"\nwidth = 1.0\nfraction = 0.2\ncount = 3\n[mesh]\nmax_size = 0.2\n", Some(5), &["geometry.count", "single"]);
     expect_bad(&dir, "plane", &format!("{}\n[output]\nplane = \"axisymmetric\"\n", single("0.2", "")), Some(11), &["output.plane", "axisymmetric"]);
@@ -342,6 +344,7 @@ fn bad_inputs_exit_2_naming_file_line_and_key() {
     expect_bad(&dir, "missing_key", "[geometry]\nkind = \"generate\"\nwidth = 1.0\ntarget_fraction = 0.3\n[mesh]\nmax_size = 0.1\n", Some(1), &["count", "kind = \"generate\""]);
     expect_bad(&dir, "pixel", "[geometry]\nkind = \"generate\"\nwidth = 1.0\ncount = 2\ntarget_fraction = 0.3\nimage = \"m.png\"\nimage_pixel_size = -1.0\n[mesh]\nmax_size = 0.1\n", Some(7), &["geometry.image_pixel_size"]);
     assert!(!dir.join("m.png").exists(), "the image was written despite the error");
+    expect_bad(&dir, "specimen_periodic", "[geometry]\nkind = \"specimen\"\nspecimen = \"tension\"\nwidth = 10.0\nheight = 10.0\n[mesh]\nmax_size = 2.0\nperiodic = true\n", None, &["mesh.periodic", "specimen"]);
     expect_bad(&dir, "beam_zone", "[geometry]\nkind = \"specimen\"\nspecimen = \"tension\"\nwidth = 10.0\nheight = 10.0\n[mesh]\nmax_size = 2.0\n[cohesive]\nenabled = true\n", Some(8), &["cohesive", "zone_sets"]);
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -6,7 +6,8 @@
 //! - [`generate`]: random circles/ellipses at a target fraction with a gap (force-biased
 //!   packing, reaches 0.55 for monodisperse circles), single-particle cells.
 //! - [`segment`]: Case I image → particle polygons (Otsu, marching squares, convexing).
-//! - [`mesher`]: conforming constrained-Delaunay triangles, `Phase1`/`Phase2`, graded.
+//! - [`mesher`]: conforming constrained-Delaunay triangles, `Phase1`/`Phase2`, graded;
+//!   optionally with matching nodes on opposite edges (periodic BCs, `periodic_border`).
 //! - [`cohesive`]: Algorithm 1 — node duplication and `Cohesive4` on every zone edge.
 //! - [`sets`], [`renumber`]: boundary node sets, Reverse Cuthill–McKee.
 //! - [`templates`]: tension, shear, 3- and 4-point bending specimens for the global scale.
@@ -17,6 +18,7 @@ pub mod error;
 pub mod geometry;
 pub mod generate;
 pub mod mesher;
+mod periodic_border;
 pub mod cohesive;
 pub mod sets;
 pub mod renumber;

@@ -5,7 +5,10 @@
 //! Before meshing, the particle outlines are conditioned ([`condition_particles`]) so that no
 //! two constraint edges meet below the angle target: refinement cannot split an input angle,
 //! so this is what makes the minimum angle hold for every triangle.
+//! With `periodic`, opposite edges get nodes at the same positions (`crate::periodic_border`):
+//! the mesh is rebuilt with every border node mirrored until refinement adds none.
 use crate::error::{check_positive, check_range, invalid, PreError};
+use crate::periodic_border::{pair_border_vertices, BorderSides};
 use crate::geometry::{bbox, clip_to_rect, contains, cut_sharp_vertices, flatten_border_contacts, make_ccw, perimeter, polygon_distance, resample, signed_area, Point, Rect};
 use multifrac::mesh::{Cell, Mesh};
 use spade::{AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation};
@@ -31,12 +34,15 @@ pub struct MeshConfig {
     pub min_angle_deg: f64,
     /// Each particle boundary gets at least this many segments (≥ 3).
     pub min_boundary_segments: usize,
+    /// Give opposite edges nodes at the same positions, so that the mesh can carry periodic
+    /// boundary conditions ([`multifrac::periodic`]).
+    pub periodic: bool,
 }
 
 impl MeshConfig {
-    /// Defaults: growth 1.3, 25° minimum angle, 24 segments per particle.
+    /// Defaults: growth 1.3, 25° minimum angle, 24 segments per particle, not periodic.
     pub fn new(max_size: f64) -> Self {
-        MeshConfig { max_size, growth_rate: 1.3, min_angle_deg: 25.0, min_boundary_segments: 24 }
+        MeshConfig { max_size, growth_rate: 1.3, min_angle_deg: 25.0, min_boundary_segments: 24, periodic: false }
     }
 
     /// Checks every key; the error names it (`mesh.<key>`).
@@ -216,12 +222,6 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
     check_positive("rect.width", r.width())?;
     check_positive("rect.height", r.height())?;
     let tol = 1e-9 * r.width().max(r.height());
-    let mut cdt = Cdt::new();
-    let ins = |cdt: &mut Cdt, p: Point| {
-        cdt.insert(Point2::new(p[0], p[1])).map_err(|e| PreError::Mesh(format!("inserting ({}, {}): {e:?}", p[0], p[1])))
-    };
-    // Initial size at each inserted vertex (particle boundary: its segment length).
-    let mut h0: Vec<(usize, f64)> = Vec::new();
     let mut polys: Vec<Vec<Point>> = Vec::with_capacity(geo.particles.len());
     let mut conditioned: Vec<Vec<Point>> = Vec::with_capacity(geo.particles.len());
     let mut border_pts: Vec<Point> = vec![[r.x0, r.y0], [r.x1, r.y0], [r.x1, r.y1], [r.x0, r.y1]];
@@ -247,16 +247,56 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
         }
         conditioned.push(poly);
     }
-    let (conditioned, report) = condition_particles(conditioned, &r, cfg)?;
+    let (conditioned, mut report) = condition_particles(conditioned, &r, cfg)?;
     for poly in conditioned {
         let h = boundary_segment(&poly, cfg);
-        let poly = resample(&poly, h);
-        border_pts.extend(poly.iter().copied().filter(|p| on_border(p, &r)));
-        polys.push(poly);
+        polys.push(resample(&poly, h));
     }
+    if cfg.periodic {
+        let (paired, unpaired) = pair_border_vertices(&mut polys, &r);
+        report.border_vertices_paired = paired;
+        report.border_vertices_unpaired = unpaired;
+    }
+    for poly in &polys {
+        border_pts.extend(poly.iter().copied().filter(|p| on_border(p, &r)));
+    }
+    if !cfg.periodic {
+        return triangulate(&r, &polys, &border_pts, cfg, report);
+    }
+    // Refinement splits border segments where it needs to, on one edge only; mirror every
+    // border node onto the opposite edge and mesh again until the edges match (the mirrored
+    // points pre-split the other edge; 4 passes for a generated 100-fibre RVE, 7 for the
+    // 1024² bench image).
+    let crossings: Vec<Point> = polys.iter().flatten().copied().filter(|p| on_border(p, &r)).collect();
+    let fixed = BorderSides::of(&r, &crossings, tol);
+    let mut sides = BorderSides::of(&r, &border_pts, tol).mirrored(&fixed, tol);
+    for _pass in 0..PERIODIC_PASSES {
+        let (mesh, stats) = triangulate(&r, &polys, &sides.points(&r), cfg, report)?;
+        let found = BorderSides::of(&r, &mesh.nodes, tol);
+        if found.is_periodic(tol) {
+            return Ok((mesh, stats));
+        }
+        sides = found.mirrored(&fixed, tol);
+    }
+    Err(PreError::Mesh(format!("periodic border: opposite edges still differ after {PERIODIC_PASSES} meshing passes")))
+}
+
+/// Meshing passes a periodic mesh may take before giving up.
+const PERIODIC_PASSES: usize = 12;
+
+/// Constrained Delaunay triangulation of the border points and conditioned particle outlines,
+/// refined to the minimum angle and the graded size field.
+fn triangulate(r: &Rect, polys: &[Vec<Point>], border_pts: &[Point], cfg: &MeshConfig, report: ConditionReport) -> Result<(Mesh, MeshStats), PreError> {
+    let tol = 1e-9 * r.width().max(r.height());
+    let mut cdt = Cdt::new();
+    let ins = |cdt: &mut Cdt, p: Point| {
+        cdt.insert(Point2::new(p[0], p[1])).map_err(|e| PreError::Mesh(format!("inserting ({}, {}): {e:?}", p[0], p[1])))
+    };
     // Border: corners, particle vertices on it and a division at max_size, sorted per side.
-    let mut border = border_loop(&r, &border_pts, cfg.max_size);
+    let mut border = border_loop(r, border_pts, cfg.max_size);
     border.dedup_by(|a, b| dist(*a, *b) <= tol);
+    // Initial size at each inserted vertex (particle boundary: its segment length).
+    let mut h0: Vec<(usize, f64)> = Vec::new();
     let bh: Vec<_> = border.iter().map(|&p| ins(&mut cdt, p)).collect::<Result<_, _>>()?;
     for i in 0..bh.len() {
         let (a, b) = (bh[i], bh[(i + 1) % bh.len()]);
@@ -310,7 +350,7 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
             }
         }
         if add.is_empty() {
-            let (mesh, mut stats) = extract(&cdt, &polys);
+            let (mesh, mut stats) = extract(&cdt, polys);
             if stats.min_angle_deg < cfg.min_angle_deg - 1e-6 {
                 return Err(PreError::Mesh(format!("a triangle has a {:.2}° angle, below mesh.min_angle_deg = {}", stats.min_angle_deg, cfg.min_angle_deg)));
             }
@@ -349,6 +389,12 @@ pub struct ConditionReport {
     pub particles_dropped: usize,
     /// Total particle area after conditioning minus before.
     pub area_change: f64,
+    /// Periodic meshes: particle vertices on the border moved along it onto their partner on
+    /// the opposite edge (the two crossings of a particle and its periodic image).
+    pub border_vertices_paired: usize,
+    /// Periodic meshes: particle vertices on the border with no partner on the opposite edge
+    /// (the microstructure is not periodic there; the opposite edge gets a matrix node).
+    pub border_vertices_unpaired: usize,
 }
 
 /// Makes every input angle of the geometry ≥ [`input_angle_bound`], so that every triangle

@@ -33,7 +33,7 @@ pub enum Source {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PrepConfig {
     pub source: Source,
-    /// Ignored for [`Source::Import`].
+    /// Ignored for [`Source::Import`] (`periodic` included: an imported mesh is taken as it is).
     pub mesh: MeshConfig,
     /// `None` = no interface elements. A default [`CohesiveConfig`] means zone `Phase1`,
     /// except for imports, where it means zone `CZ` (appendix A.3.2).
@@ -141,6 +141,12 @@ pub fn run(cfg: &PrepConfig) -> Result<PrepOutput, PreError> {
     };
     let tol = 1e-9 * rect.width().max(rect.height());
     add_boundary_sets(&mut mesh, &rect, tol);
+    if cfg.mesh.periodic && !matches!(cfg.source, Source::Import { .. }) {
+        // The guarantee, checked by the pairing the solver itself will use.
+        let (lo, hi) = ([rect.x0, rect.y0], [rect.x1, rect.y1]);
+        let centre = [0.5 * (rect.x0 + rect.x1), 0.5 * (rect.y0 + rect.y1)];
+        multifrac::periodic::periodic_ties(&mesh, lo, hi, centre).map_err(|e| PreError::Mesh(format!("mesh.periodic = true, but the mesh cannot carry them: {e}")))?;
+    }
     let rcm = cfg.renumber.then(|| renumber_rcm(&mut mesh));
     // Statistics of the final mesh; the outline conditioning happened before meshing.
     let stats = MeshStats { conditioning, ..mesh_stats(&mesh) };

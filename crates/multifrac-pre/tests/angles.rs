@@ -55,7 +55,7 @@ fn shallow_border_contacts_meet_the_angle_bound() {
         for target in [20.0, 25.0] {
             let particles: Vec<Vec<Point>> = particles.iter().filter(|p| p.len() >= 3).cloned().collect();
             let geo = Geometry { rect: Rect::new(1.0, 1.0), particles };
-            let cfg = MeshConfig { max_size: 0.1, growth_rate: 1.3, min_angle_deg: target, min_boundary_segments: 24 };
+            let cfg = MeshConfig { max_size: 0.1, growth_rate: 1.3, min_angle_deg: target, min_boundary_segments: 24, periodic: false };
             let (mesh, st) = mesh_geometry(&geo, &cfg).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert_conforming(&mesh);
             let a = min_angle(&mesh);
@@ -80,9 +80,12 @@ fn shallow_border_contacts_meet_the_angle_bound() {
 
 /// Source: issue 4 benchmark image (200 random ellipses, fraction 0.4, rendered at 1024 px,
 /// segmented with the defaults) that had 19 triangles below 20° (min 12.7°) where particles
-/// meet the border. Setup: the bench's microstructure and mesh size 0.03, targets 20° and 25°.
+/// meet the border. Setup: the bench's microstructure and mesh size 0.03, targets 20° and 25°,
+/// and 25° with `periodic = true` (its border is re-meshed until the edges match: the hardest
+/// case for the angle bound, since mirrored nodes land next to the other edge's own).
 /// Expected: every angle (recomputed here) ≥ the target − 1e-6 and the conditioning changes
-/// the particle area by under 0.5 % of it (slivers of pixel width).
+/// the particle area by under 0.5 % of it (slivers of pixel width); the periodic mesh is
+/// accepted by the solver's `periodic_ties`.
 #[test]
 fn bench_image_meets_the_angle_bound() {
     let m = generate(&GeneratorConfig {
@@ -102,15 +105,17 @@ fn bench_image_meets_the_angle_bound() {
     let png = dir.join("bench.png");
     render_microstructure(&m, 1024).save(&png).unwrap();
     let seg = segment_file(&png, &SegmentConfig::new(1.0, 1.0)).unwrap();
-    for target in [20.0, 25.0] {
-        let mut cfg = MeshConfig::new(0.03);
-        cfg.min_angle_deg = target;
+    for (target, periodic) in [(20.0, false), (25.0, false), (25.0, true)] {
+        let cfg = MeshConfig { min_angle_deg: target, periodic, ..MeshConfig::new(0.03) };
         let (mesh, st) = mesh_geometry(&seg.geometry, &cfg).unwrap();
         let a = min_angle(&mesh);
         let area: f64 = seg.geometry.particles.iter().map(|p| signed_area(p).abs()).sum();
-        eprintln!("bench image, {target}°: {} triangles, min angle {a:.3}, mean {:.3}, area change {:.3e} of {area:.4}, neighbour ratio max {:.3} mean {:.3}", st.num_triangles, st.mean_angle_deg, st.conditioning.area_change, st.max_neighbour_ratio, st.mean_neighbour_ratio);
+        eprintln!("bench image, {target}° (periodic = {periodic}): {} triangles, min angle {a:.3}, mean {:.3}, area change {:.3e} of {area:.4}, neighbour ratio max {:.3} mean {:.3}", st.num_triangles, st.mean_angle_deg, st.conditioning.area_change, st.max_neighbour_ratio, st.mean_neighbour_ratio);
         assert!(a >= target - 1e-6, "target {target}: min angle {a}");
         assert!(st.conditioning.area_change.abs() < 0.005 * area);
+        if periodic {
+            multifrac::periodic::periodic_ties(&mesh, [0.0, 0.0], [1.0, 1.0], [0.5, 0.5]).unwrap();
+        }
     }
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -9,7 +9,7 @@ use std::collections::HashMap;
 
 fn rve(count: usize, frac: f64, seed: u64) -> (Geometry, MeshConfig) {
     let m = generate(&GeneratorConfig::circles(1.0, count, frac, 0.01, seed)).unwrap();
-    let cfg = MeshConfig { max_size: 0.08, growth_rate: 1.3, min_angle_deg: 25.0, min_boundary_segments: 24 };
+    let cfg = MeshConfig { max_size: 0.08, growth_rate: 1.3, min_angle_deg: 25.0, min_boundary_segments: 24, periodic: false };
     (Geometry::from_microstructure(&m, &cfg), cfg)
 }
 
@@ -113,7 +113,7 @@ fn growth_rate_controls_grading() {
     let m = Microstructure { rect: multifrac_pre::geometry::Rect::new(1.0, 1.0), particles: vec![Particle::circle([0.5, 0.5], 0.05)] };
     let mut counts = Vec::new();
     for g in [1.2, 1.8] {
-        let cfg = MeshConfig { max_size: 0.2, growth_rate: g, min_angle_deg: 25.0, min_boundary_segments: 24 };
+        let cfg = MeshConfig { max_size: 0.2, growth_rate: g, min_angle_deg: 25.0, min_boundary_segments: 24, periodic: false };
         let geo = Geometry::from_microstructure(&m, &cfg);
         let hb = perimeter(&geo.particles[0]) / geo.particles[0].len() as f64;
         let (mesh, _) = mesh_geometry(&geo, &cfg).unwrap();

@@ -4,7 +4,7 @@
 //!
 //! Ordering the mesh must satisfy: the nodes of the Left and Right edges sit at the same
 //! heights, and those of the Bottom and Top edges at the same abscissae (to 1e-9 of the RVE
-//! size), as a mesher with periodic boundary constraints produces (Gmsh `Periodic Curve`).
+//! size), as `multifrac mesh` with `[mesh] periodic = true` or Gmsh `Periodic Curve` produce.
 //!
 //! Decision for cohesive duplicates (several nodes at one boundary position): every node at a
 //! position moves as one with the paired position, i.e. a crack cannot open where it meets the
@@ -62,7 +62,7 @@ pub fn periodic_ties(mesh: &Mesh, lo: [f64; 2], hi: [f64; 2], origin: [f64; 2]) 
         let unmatched = |g: &[usize], side: &str, other: &str| {
             let p = mesh.nodes[g[0]];
             PeriodicError(format!(
-                "node {} at ({}, {}) on the {side} edge has no partner on the {other} edge; opposite edges need nodes at the same positions (mesh with periodic boundary constraints, e.g. Gmsh `Periodic Curve`)",
+                "node {} at ({}, {}) on the {side} edge has no partner on the {other} edge; opposite edges need nodes at the same positions (mesh it with `[mesh] periodic = true` in `multifrac mesh`, or with Gmsh `Periodic Curve`)",
                 mesh.node_labels.get(g[0]).copied().unwrap_or(g[0] as u64 + 1),
                 p[0],
                 p[1]
