@@ -1,7 +1,8 @@
 //! examples/fibre_rve: the reference's fibre composite (§5.4, Table 5.3, Figures 5.13–5.14) run
 //! through the built binary in a temporary copy of the example: four generated 0.55
-//! cross-section images (4, 8, 16, 32 fibres of radius 3.5 µm), the image pipeline on each, and
-//! the homogenized stiffness of the four trial RVEs against their size.
+//! cross-section images (4, 8, 16, 32 fibres of radius 3.5 µm), the image pipeline on each
+//! (periodic meshes), and the homogenized stiffness of the four trial RVEs against their size
+//! under affine and periodic boundary conditions.
 use multifrac::homogenize::isotropic_projection;
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::voigt::{isotropic_tangent, Plane, Tangent};
@@ -38,9 +39,9 @@ fn multifrac(dir: &Path, args: &[&str]) -> String {
     String::from_utf8(o.stdout).unwrap()
 }
 
-/// `multifrac homogenize` → (C*, fibre fraction measured on the mesh).
-fn homogenize(dir: &Path, rve: &str) -> (Tangent, f64) {
-    let v: serde_json::Value = serde_json::from_str(&multifrac(dir, &["homogenize", rve])).unwrap();
+/// `multifrac homogenize RVE ARGS…` → (C*, fibre fraction measured on the mesh).
+fn homogenize(dir: &Path, rve: &str, args: &[&str]) -> (Tangent, f64) {
+    let v: serde_json::Value = serde_json::from_str(&multifrac(dir, &[&["homogenize", rve], args].concat())).unwrap();
     let c = Tangent::from_fn(|i, j| v["C"][i][j].as_f64().unwrap());
     (c, v["volume_fractions"]["Phase2"].as_f64().unwrap())
 }
@@ -75,7 +76,8 @@ fn hashin_shtrikman(f: f64) -> ([f64; 2], [f64; 2]) {
 /// Setup: examples/fibre_rve, per size N ∈ {4, 8, 16, 32} fibres of radius 3.5 µm at 0.55
 /// (square side 3.5·√(Nπ/0.55) = 16.7 … 47.3 µm, seed 1): `mesh gen_N.toml` (generator, writes
 /// fibres_N.png at 0.1 µm/px), `mesh img_N.toml` (image pipeline on that PNG), `homogenize
-/// rve_N.toml` (affine BCs, plane strain). Expected and tolerances:
+/// rve_N.toml` (affine BCs, plane strain) and again with `--bc periodic` (the meshes are made
+/// with `periodic = true`; the generated packing is periodic). Expected and tolerances:
 /// - the committed fibres_N.png are byte-identical to the regenerated ones (the generator is
 ///   seeded and the PNG encoder pinned), so the example's images are reproducible;
 /// - generated fibre fraction 0.55 to 1e-3: the generator meshes equal-area polygons, so the
@@ -94,6 +96,13 @@ fn hashin_shtrikman(f: f64) -> ([f64; 2], [f64; 2]) {
 ///   HS upper bound (1372 vs 1359, for seeds 1–3 alike), while from 8 fibres on the apparent
 ///   moduli are inside (observed margins ≥ 1 % of the bound width). The 4-fibre window is still
 ///   checked against Voigt/Reuss, which hold for any window;
+/// - periodic BCs: C_aff − C_per ⪰ 0 at every size (energy ordering: the periodic space holds
+///   the affine field; 1e-9 round-off), and the periodic k, μ inside the HS bounds at every
+///   size, 4 fibres included: a periodic cell is a composite in its own right, with no cut
+///   fibres held by the border (observed margins ≥ 0.15 of the bound width);
+/// - periodic BCs converge faster with size (Kanit et al. 2003's observation for periodic
+///   media): k and μ of the four sizes within 0.6 % of each other (observed 0.27 %, 0.23 %),
+///   and their spread below the affine one (1.6 %, 2.4 %);
 /// - size study: C11 of every trial size within 3 % of the largest. With the Table 5.3 contrast
 ///   (2.5) the size effect is below the scatter between independent realizations (C11 of one
 ///   size varies by ≈ ±1 % with the seed, anisotropy C11 ≠ C22 up to 2 %), so the differences
@@ -103,6 +112,7 @@ fn hashin_shtrikman(f: f64) -> ([f64; 2], [f64; 2]) {
 fn fibre_rve_size_study_through_the_image_pipeline() {
     let dir = workdir();
     let mut c11 = Vec::new();
+    let (mut k_moduli, mut mu_moduli) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
     for n in SIZES {
         multifrac(&dir, &["mesh", &format!("gen_{n}.toml")]);
         let png = format!("fibres_{n}.png");
@@ -111,12 +121,13 @@ fn fibre_rve_size_study_through_the_image_pipeline() {
         assert!((f_gen - 0.55).abs() <= 1e-3, "{n} fibres: generated fraction {f_gen}");
 
         multifrac(&dir, &["mesh", &format!("img_{n}.toml")]);
-        let (c, f_img) = homogenize(&dir, &format!("rve_{n}.toml"));
+        let (c, f_img) = homogenize(&dir, &format!("rve_{n}.toml"), &[]);
+        let (c_per, _) = homogenize(&dir, &format!("rve_{n}.toml"), &["--bc", "periodic"]);
         assert!((f_img - f_gen).abs() <= 0.01, "{n} fibres: image pipeline fraction {f_img} vs generated {f_gen}");
 
         let rve_gen = std::fs::read_to_string(dir.join(format!("rve_{n}.toml"))).unwrap().replace(&format!("img_{n}.inp"), &format!("gen_{n}.inp"));
         std::fs::write(dir.join(format!("rve_gen_{n}.toml")), rve_gen).unwrap();
-        let (c_gen, _) = homogenize(&dir, &format!("rve_gen_{n}.toml"));
+        let (c_gen, _) = homogenize(&dir, &format!("rve_gen_{n}.toml"), &[]);
         assert!((c[(0, 0)] / c_gen[(0, 0)] - 1.0).abs() < 0.01, "{n} fibres: C11 image {} vs exact geometry {}", c[(0, 0)], c_gen[(0, 0)]);
 
         let (cf, cm) = (isotropic_tangent(Plane::Strain, E_FIBRE, NU), isotropic_tangent(Plane::Strain, E_MATRIX, NU));
@@ -126,15 +137,25 @@ fn fibre_rve_size_study_through_the_image_pipeline() {
         assert!(min_eig(&(voigt - c)) >= -1e-9 * scale, "{n} fibres: C* above Voigt: {c} vs {voigt}");
         assert!(min_eig(&(c - reuss)) >= -1e-9 * scale, "{n} fibres: C* below Reuss: {c} vs {reuss}");
 
-        let (iso, _, _) = isotropic_projection(&c, Plane::Strain);
-        let (mu, k) = (iso[(2, 2)], iso[(0, 0)] - iso[(2, 2)]);
+        assert!(min_eig(&(c - c_per)) >= -1e-9 * scale, "{n} fibres: periodic C* {c_per} not below affine {c}");
+        let moduli = |c: &Tangent| {
+            let (iso, _, _) = isotropic_projection(c, Plane::Strain);
+            (iso[(0, 0)] - iso[(2, 2)], iso[(2, 2)])
+        };
+        let ((k, mu), (k_per, mu_per)) = (moduli(&c), moduli(&c_per));
         let (kb, mb) = hashin_shtrikman(f_img);
+        assert!(k_per > kb[0] && k_per < kb[1], "{n} fibres, periodic: k = {k_per} outside HS [{}, {}]", kb[0], kb[1]);
+        assert!(mu_per > mb[0] && mu_per < mb[1], "{n} fibres, periodic: mu = {mu_per} outside HS [{}, {}]", mb[0], mb[1]);
+        k_moduli[0].push(k);
+        k_moduli[1].push(k_per);
+        mu_moduli[0].push(mu);
+        mu_moduli[1].push(mu_per);
         if n != "04" {
             assert!(k > kb[0] && k < kb[1], "{n} fibres: k = {k} outside HS [{}, {}]", kb[0], kb[1]);
             assert!(mu > mb[0] && mu < mb[1], "{n} fibres: mu = {mu} outside HS [{}, {}]", mb[0], mb[1]);
         }
         eprintln!(
-            "{n} fibres: f_gen {f_gen:.4} f_img {f_img:.4}  C11 {:.1} (exact geometry {:.1}) C22 {:.1} C33 {:.1}  Voigt/Reuss C11 [{:.1}, {:.1}]  k {k:.1} in HS [{:.1}, {:.1}]  mu {mu:.1} in HS [{:.1}, {:.1}]",
+            "{n} fibres: f_gen {f_gen:.4} f_img {f_img:.4}  C11 {:.1} (exact geometry {:.1}) C22 {:.1} C33 {:.1}  Voigt/Reuss C11 [{:.1}, {:.1}]  k {k:.1} in HS [{:.1}, {:.1}]  mu {mu:.1} in HS [{:.1}, {:.1}]  periodic C11 {:.1} C22 {:.1} C33 {:.1} k {k_per:.1} mu {mu_per:.1}",
             c[(0, 0)],
             c_gen[(0, 0)],
             c[(1, 1)],
@@ -144,7 +165,10 @@ fn fibre_rve_size_study_through_the_image_pipeline() {
             kb[0],
             kb[1],
             mb[0],
-            mb[1]
+            mb[1],
+            c_per[(0, 0)],
+            c_per[(1, 1)],
+            c_per[(2, 2)]
         );
         c11.push(c[(0, 0)]);
     }
@@ -153,4 +177,10 @@ fn fibre_rve_size_study_through_the_image_pipeline() {
         assert!((c / last - 1.0).abs() < 0.03, "{n} fibres: C11 {c} differs from the largest RVE's {last} by more than 3 %");
     }
     eprintln!("C11 vs size: {c11:?}; consecutive differences {:?}", c11.windows(2).map(|w| w[1] - w[0]).collect::<Vec<_>>());
+    let spread = |v: &[f64]| (v.iter().copied().fold(f64::MIN, f64::max) - v.iter().copied().fold(f64::MAX, f64::min)) / v[v.len() - 1];
+    for (name, [aff, per]) in [("k", &k_moduli), ("mu", &mu_moduli)] {
+        let (sa, sp) = (spread(aff), spread(per));
+        eprintln!("{name} vs size: affine {aff:?} (spread {sa:.4}), periodic {per:?} (spread {sp:.4})");
+        assert!(sp < 0.006 && sp < sa, "{name}: periodic spread {sp:.4} over the sizes (affine {sa:.4})");
+    }
 }
