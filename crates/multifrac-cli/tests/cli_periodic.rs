@@ -204,3 +204,41 @@ fn preprocessor_mesh_with_periodic_true_carries_periodic_bcs() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("has no partner on the"), "{err}");
 }
+
+/// Source: the energy ordering above, now inside an FE² run. Setup: the circle RVE of the main
+/// job (examples/beam_fe2/rve_circle.toml, Table 5.2, damaging Allen–Searcy cracks) re-meshed by
+/// `multifrac mesh` with `periodic = true`, linked to both triangles of a square stretched in x
+/// (common::uniaxial_square_config, 5 steps of 0.2 s at the main job's strain rate), once with
+/// `bc = "affine"` and once with `bc = "periodic"`. Expected: both runs complete; the virgin C*
+/// (step 0 of tangents.csv) obeys C_aff − C_per ⪰ 0 with a real gap; the periodic RVE softens
+/// under load (C11 at step 5 below 0.95 of its virgin value: damage grows from the first step,
+/// m = 0.2); and the reaction of the periodic run is below the affine one at every step (a
+/// softer RVE at the same imposed stretch; observed 6–7 % lower).
+#[test]
+fn fe2_run_with_periodic_rves() {
+    let dir = tmpdir("periodic-fe2");
+    let prep = std::fs::read_to_string(examples().join("meshes/rve_circle.toml")).unwrap();
+    assert!(prep.contains("min_boundary_segments = 16\n"), "rve_circle.toml changed: update this test");
+    mesh(&dir, "circle", &prep.replace("min_boundary_segments = 16\n", "min_boundary_segments = 16\nperiodic = true\n"));
+    let rve = std::fs::read_to_string(examples().join("beam_fe2/rve_circle.toml")).unwrap();
+    let run = |bc: &str| {
+        std::fs::write(dir.join(format!("rve_{bc}.toml")), rve.replace("mesh = \"../meshes/rve_circle.inp\"", &format!("mesh = \"circle.inp\"\nbc = \"{bc}\""))).unwrap();
+        let cfg = common::uniaxial_square_config(&dir, &format!("run_{bc}"), &format!("rve_{bc}.toml"), 1.0, 5, 0.01);
+        let out = dir.join(format!("out_{bc}"));
+        let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
+        assert!(o.status.success(), "{bc}: {}", String::from_utf8_lossy(&o.stderr));
+        let rows = |f: &str| -> Vec<Vec<f64>> { std::fs::read_to_string(out.join(f)).unwrap().lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect() };
+        let tangents: Vec<Vec<f64>> = rows("tangents.csv").into_iter().filter(|r| r[2] == 1.0).collect();
+        let loads: Vec<f64> = rows("load_displacement.csv").iter().map(|r| r[3]).collect();
+        (tangents, loads)
+    };
+    let ((t_aff, l_aff), (t_per, l_per)) = (run("affine"), run("periodic"));
+    let c = |t: &[Vec<f64>], k: usize| -> Vec<Vec<f64>> { (0..3).map(|i| (0..3).map(|j| t[k][3 + 3 * i + j]).collect()).collect() };
+    let gap = affine_minus_periodic(&c(&t_aff, 0), &c(&t_per, 0));
+    assert!(gap > 1e-3 * t_aff[0][3], "virgin affine {:?} periodic {:?}", c(&t_aff, 0), c(&t_per, 0));
+    assert!(t_per[5][3] < 0.95 * t_per[0][3], "periodic RVE did not soften: C11 {} → {}", t_per[0][3], t_per[5][3]);
+    for (k, (a, p)) in l_aff.iter().zip(&l_per).enumerate().skip(1) {
+        assert!(p.abs() < a.abs(), "step {k}: periodic load {p} not below affine {a}");
+    }
+    eprintln!("loads affine {l_aff:?}\n periodic {l_per:?}");
+}

@@ -19,7 +19,7 @@
 //! The damage-rate study (reference §5.4, Figure 5.19) runs examples/damage_rate/beam_A15.toml
 //! (the same job with A = 1.5 instead of 2.0) against the main job's result.
 mod common;
-use common::{bin, tmpdir};
+use common::{bin, tmpdir, uniaxial_square_config};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -148,28 +148,13 @@ fn lower_damage_rate_raises_the_peak_load() {
 #[test]
 fn damage_softens_c11_more_than_c22() {
     let dir = tmpdir("uniaxial-damage");
-    std::fs::write(
-        dir.join("square.inp"),
-        "*Node\n1, 0, 0\n2, 10, 0\n3, 10, 10\n4, 0, 10\n*Element, type=CPE3\n1, 1, 2, 3\n2, 1, 3, 4\n\
-         *Nset, nset=Left\n1, 4\n*Nset, nset=Right\n2, 3\n*Nset, nset=Pin\n1\n*Elset, elset=Square\n1, 2\n",
-    )
-    .unwrap();
     let rve = std::fs::read_to_string(example("beam_fe2/rve_circle.toml")).unwrap();
     let mesh = example("meshes/rve_circle.inp");
     let rve = rve.replace("\"../meshes/rve_circle.inp\"", &format!("{:?}", mesh.to_str().unwrap()));
     assert!(rve.contains("A = 2.0"), "rve_circle.toml changed: update this test");
     let run_with = |name: &str, rve: &str| {
         std::fs::write(dir.join(format!("rve_{name}.toml")), rve).unwrap();
-        let cfg = dir.join(format!("{name}.toml"));
-        std::fs::write(
-            &cfg,
-            format!(
-                "[analysis]\nkind = \"fe2\"\nplane = \"strain\"\ntime = 2.0\nsteps = 10\n[mesh]\nfile = \"square.inp\"\n\
-                 [assign]\nSquare = {{ rve = \"c\" }}\n[rve.c]\nfile = \"rve_{name}.toml\"\n\
-                 [[bc]]\nnset = \"Left\"\nux = 0.0\n[[bc]]\nnset = \"Pin\"\nuy = 0.0\n[[bc]]\nnset = \"Right\"\nux = 0.02\n"
-            ),
-        )
-        .unwrap();
+        let cfg = uniaxial_square_config(&dir, name, &format!("rve_{name}.toml"), 2.0, 10, 0.02);
         let (out, s) = run(&cfg, &format!("uniaxial-{name}"));
         assert_eq!(s["status"], "completed", "{name}: {s}");
         csv(&out.join("tangents.csv")).into_iter().filter(|r| r[2] == 1.0).collect::<Vec<_>>()

@@ -69,3 +69,27 @@ pub fn write_linked_beam_and_damaging_rve(dir: &std::path::Path) {
     )
     .unwrap();
 }
+
+/// Writes `dir/square.inp` — a 10 × 10 square of two triangles (set `Square`), node sets Left,
+/// Right and Pin (bottom-left) — and `dir/NAME.toml`, an FE² run linking both triangles to
+/// the RVE file `rve` and stretching the square in x (Left ux = 0, Pin uy = 0, Right ux = `ux`
+/// over `time` in `steps`; y free: uniaxial stress, uniform strain). Returns the config path.
+pub fn uniaxial_square_config(dir: &std::path::Path, name: &str, rve: &str, time: f64, steps: usize, ux: f64) -> PathBuf {
+    std::fs::write(
+        dir.join("square.inp"),
+        "*Node\n1, 0, 0\n2, 10, 0\n3, 10, 10\n4, 0, 10\n*Element, type=CPE3\n1, 1, 2, 3\n2, 1, 3, 4\n\
+         *Nset, nset=Left\n1, 4\n*Nset, nset=Right\n2, 3\n*Nset, nset=Pin\n1\n*Elset, elset=Square\n1, 2\n",
+    )
+    .unwrap();
+    let cfg = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &cfg,
+        format!(
+            "[analysis]\nkind = \"fe2\"\nplane = \"strain\"\ntime = {time:?}\nsteps = {steps}\n[mesh]\nfile = \"square.inp\"\n\
+             [assign]\nSquare = {{ rve = \"c\" }}\n[rve.c]\nfile = {rve:?}\n\
+             [[bc]]\nnset = \"Left\"\nux = 0.0\n[[bc]]\nnset = \"Pin\"\nuy = 0.0\n[[bc]]\nnset = \"Right\"\nux = {ux:?}\n"
+        ),
+    )
+    .unwrap();
+    cfg
+}
