@@ -72,7 +72,7 @@ fn main_job_localizes_eliminates_and_stops() {
     // Rows of element 44 by step, step 0 the virgin C*. Tolerances: the virgin circle RVE is
     // isotropic up to its unstructured mesh (C22⁰/C11⁰ = 1.023 measured, 5 % allowed); C11/C11⁰
     // must be below C22/C22⁰ at every step, and by at least 0.03 the step before localization
-    // (0.067 measured, 0.06–0.10 over the run): well clear of step-to-step noise (< 0.005).
+    // (0.067 measured, 0.05–0.11 over the run): well clear of step-to-step noise (< 0.005).
     let t: Vec<Vec<f64>> = csv(&out.join("tangents.csv")).into_iter().filter(|r| r[2] == 44.0).collect();
     assert_eq!(t[0][0], 0.0, "tangents.csv starts with the virgin row");
     let (c11, c22) = (t[0][3], t[0][7]);
