@@ -2,7 +2,7 @@
 //! damaging run localizes, eliminates elements and loses load, and results do not depend on
 //! the number of threads.
 mod common;
-use common::{beam, bin, tmpdir};
+use common::{beam, bin, csv, tmpdir};
 use multifrac::io::write_inp_file;
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::voigt::Plane;
@@ -50,10 +50,6 @@ fn run(dir: &Path, name: &str, text: &str, extra_args: &[&str]) -> std::path::Pa
     let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).args(extra_args).output().unwrap();
     assert!(o.status.code() == Some(0), "{name}: {}", String::from_utf8_lossy(&o.stderr));
     out
-}
-
-fn csv(path: &Path) -> Vec<Vec<f64>> {
-    std::fs::read_to_string(path).unwrap().lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect()
 }
 
 /// An RVE made of the macro material only must return that material's C exactly (affine BC on

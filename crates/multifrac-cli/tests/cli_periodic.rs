@@ -227,9 +227,8 @@ fn fe2_run_with_periodic_rves() {
         let out = dir.join(format!("out_{bc}"));
         let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
         assert!(o.status.success(), "{bc}: {}", String::from_utf8_lossy(&o.stderr));
-        let rows = |f: &str| -> Vec<Vec<f64>> { std::fs::read_to_string(out.join(f)).unwrap().lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect() };
-        let tangents: Vec<Vec<f64>> = rows("tangents.csv").into_iter().filter(|r| r[2] == 1.0).collect();
-        let loads: Vec<f64> = rows("load_displacement.csv").iter().map(|r| r[3]).collect();
+        let tangents: Vec<Vec<f64>> = common::csv(&out.join("tangents.csv")).into_iter().filter(|r| r[2] == 1.0).collect();
+        let loads: Vec<f64> = common::csv(&out.join("load_displacement.csv")).iter().map(|r| r[3]).collect();
         (tangents, loads)
     };
     let ((t_aff, l_aff), (t_per, l_per)) = (run("affine"), run("periodic"));

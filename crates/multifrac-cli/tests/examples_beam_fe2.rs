@@ -19,13 +19,9 @@
 //! The damage-rate study (reference §5.4, Figure 5.19) runs examples/damage_rate/beam_A15.toml
 //! (the same job with A = 1.5 instead of 2.0) against the main job's result.
 mod common;
-use common::{bin, tmpdir, uniaxial_square_config};
+use common::{bin, csv, tmpdir, uniaxial_square_config};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-
-fn csv(path: &Path) -> Vec<Vec<f64>> {
-    std::fs::read_to_string(path).unwrap().lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect()
-}
 
 fn example(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples").join(rel)

@@ -9,6 +9,11 @@ pub fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_multifrac"))
 }
 
+/// Data rows of a results CSV (header skipped) as numbers.
+pub fn csv(path: &std::path::Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path).unwrap().lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect()
+}
+
 /// A fresh scratch directory.
 pub fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("multifrac-cli-{name}-{}", std::process::id()));
