@@ -42,7 +42,8 @@ pub enum RawMaterial {
         #[serde(rename = "A")]
         a: f64,
         m: f64,
-        penalty: f64,
+        /// Default: the law's initial normal stiffness E(0)/δ_n (AllenSearcy::initial_normal_stiffness).
+        penalty: Option<f64>,
     },
     Bilinear(RawRateIndependent),
     Exponential(RawRateIndependent),
@@ -78,7 +79,8 @@ impl RawMaterial {
             RawMaterial::AnisotropicElastic { c } => Material::Bulk(BulkLaw::anisotropic(Tangent::from_fn(|i, j| c[i][j])).map_err(err)?),
             RawMaterial::Viscoelastic { e_inf, prony: p, nu } => Material::Bulk(BulkLaw::Viscoelastic(Viscoelastic::new(*e_inf, prony(p), *nu).map_err(err)?)),
             RawMaterial::AllenSearcy { delta_n, delta_t, sigma_f, e_inf, prony: p, a, m, penalty } => {
-                Material::Cohesive(CohesiveLaw::AllenSearcy(AllenSearcy::new(*delta_n, *delta_t, *sigma_f, *e_inf, prony(p), *a, *m, *penalty).map_err(err)?))
+                let penalty = penalty.unwrap_or_else(|| AllenSearcy::initial_normal_stiffness(*delta_n, *e_inf, &prony(p)));
+                Material::Cohesive(CohesiveLaw::AllenSearcy(AllenSearcy::new(*delta_n, *delta_t, *sigma_f, *e_inf, prony(p), *a, *m, penalty).map_err(err)?))
             }
             RawMaterial::Bilinear(r) | RawMaterial::Exponential(r) => {
                 let kind = if matches!(self, RawMaterial::Bilinear(_)) { Softening::Bilinear } else { Softening::Exponential };

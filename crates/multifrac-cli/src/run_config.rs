@@ -143,6 +143,7 @@ struct RawSolver {
     max_cutbacks: Option<usize>,
     rve_residual_tol: Option<f64>,
     rve_max_cutbacks: Option<usize>,
+    rve_max_iterations: Option<usize>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -153,8 +154,13 @@ struct RawOutput {
     watch: Vec<u64>,
 }
 
+/// Default `[solver] rve_max_iterations`: RVE Newton iterations are cheap next to a failed
+/// solve (continuation, then a global cut-back), and an RVE whose cracks close on contact may
+/// need a few iterations to settle its contact set (measured: 27 on the main job).
+const DEFAULT_RVE_ITERATIONS: usize = 50;
+
 /// Default `[solver] rve_max_cutbacks`.
-const DEFAULT_RVE_CUTBACKS: usize = 2;
+const DEFAULT_RVE_CUTBACKS: usize = 6;
 
 /// A validated run, ready to start.
 pub struct RunPlan {
@@ -214,10 +220,14 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         other => return Err(src.error("analysis", "tangent", format!("\"{other}\": expected \"condensation\" or \"probing\""))),
     };
     let newton = newton_settings(&src, raw.solver.as_ref())?;
-    // RVE solves get fewer cut-backs than the global step: an RVE near complete separation that
-    // cannot converge should be recognised as failed quickly (see multiscale::FAILED_RVE_RATIO),
-    // and the global cut-back already halves its time step.
-    let mut rve_newton = NewtonSettings { max_cutbacks: raw.solver.as_ref().and_then(|s| s.rve_max_cutbacks).unwrap_or(DEFAULT_RVE_CUTBACKS), ..newton };
+    // `rve_max_cutbacks` bounds the halvings of an RVE's continuation in its macro strain and time
+    // (homogenize::Rve::continue_to); an RVE that still fails makes the global step cut back.
+    let solver = raw.solver.as_ref();
+    let mut rve_newton = NewtonSettings {
+        max_cutbacks: solver.and_then(|s| s.rve_max_cutbacks).unwrap_or(DEFAULT_RVE_CUTBACKS),
+        max_iterations: solver.and_then(|s| s.rve_max_iterations).unwrap_or(DEFAULT_RVE_ITERATIONS),
+        ..newton
+    };
     if let Some(t) = raw.solver.as_ref().and_then(|s| s.rve_residual_tol) {
         rve_newton.residual_tol = t;
     }
@@ -350,10 +360,12 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
 fn newton_settings(src: &Source, s: Option<&RawSolver>) -> Result<NewtonSettings, BadInput> {
     let mut n = NewtonSettings::default();
     if let Some(s) = s {
-        if let Some(v) = s.max_iterations {
-            if v == 0 {
-                return Err(src.error("solver", "max_iterations", "0: expected at least 1"));
+        for (key, v) in [("max_iterations", s.max_iterations), ("rve_max_iterations", s.rve_max_iterations)] {
+            if v == Some(0) {
+                return Err(src.error("solver", key, "0: expected at least 1"));
             }
+        }
+        if let Some(v) = s.max_iterations {
             n.max_iterations = v;
         }
         for (key, v) in [("residual_tol", s.residual_tol), ("rve_residual_tol", s.rve_residual_tol)] {

@@ -298,13 +298,17 @@ impl Rve {
             Some((e, u)) => (*e, u.clone()),
             None => (self.strain_committed, self.model.committed_u().to_vec()),
         };
-        let de = strain - from_strain;
+        self.add_affine(&mut u, &(strain - from_strain));
+        u
+    }
+
+    /// Adds the affine field `de·(x − origin)` to every node of `u`.
+    fn add_affine(&self, u: &mut [f64], de: &Strain) {
         for (n, p) in self.model.mesh.nodes.iter().enumerate() {
             let (x, y) = (p[0] - self.origin[0], p[1] - self.origin[1]);
             u[dof(n, 0)] += de[0] * x + 0.5 * de[2] * y;
             u[dof(n, 1)] += 0.5 * de[2] * x + de[1] * y;
         }
-        u
     }
 
     /// Prescribes `ε̄·lever` at every prescribed node for the next solve.
@@ -315,10 +319,60 @@ impl Rve {
         }
     }
 
+    /// Solves the RVE at macro strain `strain`, `dt` after the committed state, from the current
+    /// `u` as Newton start, and commits the result inside the model (the RVE's own snapshot keeps
+    /// the committed state of the macro step).
+    ///
+    /// When Newton fails from that start, the step is reached by continuation
+    /// ([`Rve::continue_to`]): strain change and time step are both scaled by a fraction s → 1.
+    /// Each fraction is solved from the *committed* history and is only a Newton start for the
+    /// next, nothing is committed in between, so the end state is the solution of the single
+    /// step from the committed state to (`strain`, `dt`) whatever fractions were taken, and the
+    /// condensed tangent of that end state is the consistent tangent of the macro increment.
+    /// Why not commit sub-steps: the response would then depend on the sub-step path through the
+    /// history, and its consistent tangent would need the sensitivity of every history variable
+    /// to ε̄; the macro step's own cut-back subdivides the time for all points at once. The time
+    /// is scaled too because a point whose strain hardly changes still softens with time (the
+    /// damage rate A·λ^m), and only a smaller time step eases that problem.
     fn solve_to(&mut self, strain: &Strain, dt: f64) -> Result<Stress, SolverError> {
         self.prescribe(strain);
-        self.model.advance(dt, &self.settings, None)?;
+        if self.model.solve_trial(1.0, dt, &self.settings).is_err() {
+            self.continue_to(strain, dt)?;
+        }
+        self.model.commit_trial(dt)?;
         Ok(self.boundary_stress())
+    }
+
+    /// Continuation from the committed state: fractions s of the strain change and of `dt`, each
+    /// solved from the last converged one moved by the affine field of the further change;
+    /// a failed fraction is halved (at most `settings.max_cutbacks` times in all), a converged
+    /// one doubles the next. Leaves the converged trial state at s = 1, or returns the last
+    /// failure (iterations and residual).
+    fn continue_to(&mut self, strain: &Strain, dt: f64) -> Result<(), SolverError> {
+        let change = strain - self.strain_committed;
+        let mut u_done = self.model.committed_u().to_vec();
+        let (mut done, mut h, mut halvings) = (0.0f64, 0.5f64, 0);
+        while done < 1.0 {
+            let s = (done + h).min(1.0);
+            let mut start = u_done.clone();
+            self.add_affine(&mut start, &(change * (s - done)));
+            self.model.set_initial_guess(&start);
+            match self.model.solve_trial(s, s * dt, &self.settings) {
+                Ok(_) => {
+                    done = s;
+                    u_done.copy_from_slice(&self.model.u);
+                    h *= 2.0;
+                }
+                Err(e) => {
+                    halvings += 1;
+                    if halvings > self.settings.max_cutbacks {
+                        return Err(e);
+                    }
+                    h *= 0.5;
+                }
+            }
+        }
+        Ok(())
     }
 
     /// σ̄ = (1/V) Σ_boundary sym(f ⊗ x) from the reactions, i.e. σ̄_j = g_j·f / V.
@@ -349,7 +403,7 @@ impl Rve {
     /// restored afterwards, so probing never commits anything.
     fn probed_tangent(&mut self, strain: &Strain, dt: f64, stress: &Stress, h: f64) -> Result<Tangent, SolverError> {
         let (u_trial, hist_trial) = (self.model.u.clone(), self.model.history().trial_values().to_vec());
-        // `advance` committed the trial inside the model; `commit` reads it from there.
+        // `solve_to` committed the trial inside the model; `commit` reads it from there.
         let (hist_step, time_step) = (self.model.history().committed_values().to_vec(), self.model.time);
         let outputs_trial = self.model.outputs().to_vec();
         let f_trial = self.model.f_int.clone();

@@ -94,8 +94,13 @@ pub struct StepInfo {
 /// to keep the factorization regular.
 pub const TANGENT_REGULARIZATION: f64 = 1e-8;
 
-/// Most halvings of a Newton step in the backtracking line search.
+/// Most halvings of a Newton step in the backtracking line search (and, plus two, the most
+/// regula-falsi steps of the slope line search).
 pub const LINE_SEARCH_HALVINGS: usize = 4;
+
+/// Slope reduction that ends the line search: |R(α)·du| ≤ this × R(0)·du (Crisfield's 0.8 is
+/// the usual loose value; a tighter one finds contact kinks more exactly at little cost).
+pub const LINE_SEARCH_SLOPE: f64 = 0.25;
 
 /// Cells per parallel block of element kernels (bounds the kernel buffer to a few MB).
 const BLOCK: usize = 8192;
@@ -427,12 +432,16 @@ impl Model {
             self.ramp_ties(&start_u, s);
             let f_s: Vec<f64> = start_f.iter().zip(&end_f).map(|(a, b)| a + s * (b - a)).collect();
             let sub_dt = (s - done) * dt;
-            match self.newton(sub_dt, &f_s, settings, &mut pool) {
+            // A pool that fails while committing (the staggered scheme solves its RVEs there) is
+            // a failed attempt like a Newton failure: reverted and cut back, never half-committed.
+            let attempt = self.newton(sub_dt, &f_s, settings, &mut pool).and_then(|it| {
+                self.f_ext_target.copy_from_slice(&f_s);
+                self.commit_step(sub_dt, &mut pool).map(|()| it)
+            });
+            match attempt {
                 Ok(it) => {
                     info.iterations += it;
                     info.substeps += 1;
-                    self.f_ext_target.copy_from_slice(&f_s);
-                    self.commit_step(sub_dt, &mut pool)?;
                     done = s;
                 }
                 Err(e) => {
@@ -448,6 +457,29 @@ impl Model {
         }
         self.f_ext_target.copy_from_slice(&end_f);
         Ok(info)
+    }
+
+    /// Solves the step of length `dt` from the committed state with the prescribed DOFs (and tie
+    /// offsets) at fraction `s` of the way to their targets, starting Newton from the current
+    /// `u`, **without committing**: the trial state is left in place for the caller (an RVE's
+    /// continuation in its macro strain, see `homogenize::Rve`). No cut-back: the caller chooses
+    /// the fractions. External forces are taken at the committed level plus `s` of the change.
+    pub fn solve_trial(&mut self, s: f64, dt: f64, settings: &NewtonSettings) -> Result<usize, SolverError> {
+        let start_u = self.u_committed.clone();
+        for d in 0..self.num_dofs() {
+            if self.constraints.is_fixed(d) {
+                self.u[d] = start_u[d] + s * (self.target[d] - start_u[d]);
+            }
+        }
+        self.ramp_ties(&start_u, s);
+        let f_s: Vec<f64> = self.f_ext_committed.iter().zip(&self.f_ext_target).map(|(a, b)| a + s * (b - a)).collect();
+        self.newton(dt, &f_s, settings, &mut None)
+    }
+
+    /// Accepts the trial state left by [`Model::solve_trial`] at fraction 1 as the end of a step
+    /// of length `dt`.
+    pub fn commit_trial(&mut self, dt: f64) -> Result<(), SolverError> {
+        self.commit_step(dt, &mut None)
     }
 
     /// Free-DOF residual `f_ext − f_int` into `rhs`; returns its norm relative to the load level.
@@ -468,20 +500,26 @@ impl Model {
         for r in rhs.iter() {
             r2 += r * r;
         }
-        // The load level, with a floor for states that carry (almost) no force — a fully
-        // separated crack — where a relative residual would otherwise be round-off over
-        // round-off: a millionth of the elastic force scale of the current displacement.
+        // The load level: the larger of the external forces and the internal forces, which hold
+        // the reactions, so an RVE (no external force) is measured against its boundary forces.
+        // Round-off in the residual is ~1e-16 × the element force contributions, which these
+        // norms bound from below wherever the body carries force, so a tolerance ≥ 1e-13 cannot
+        // stagnate on round-off there. Where it carries (almost) none — a fully separated crack —
+        // a floor takes over: a millionth of the elastic force scale of the current displacement
+        // (the round-off of |f_int| there is ~1e-16 of that scale, ten orders below the floor).
         let floor = 1e-6 * self.pattern.diagonal_scale(&self.values, &self.constraints) * norm(&self.u);
         let fref = norm(f_ext).max(norm(&self.f_int)).max(floor);
         if fref > 0.0 { r2.sqrt() / fref } else { r2.sqrt() }
     }
 
-    /// Newton iterations for the current targets; returns the iteration count.
+    /// Newton iterations for the current targets; returns the iteration count. Converged only
+    /// when the relative residual (see [`Model::residual`]) meets `settings.residual_tol`: no
+    /// looser acceptance on small increments, so every accepted state is at the stated tolerance.
     ///
-    /// Without external points the step is damped by backtracking (halving up to
-    /// [`LINE_SEARCH_HALVINGS`] times while the residual does not decrease): cohesive laws whose
-    /// damage saturates within a step have a kink that makes undamped Newton cycle. With an RVE
-    /// pool every residual costs a full set of RVE solves, so the global step stays undamped.
+    /// Without external points the step length comes from [`Model::line_search`]: contact and
+    /// saturating damage make the step problem piecewise smooth, and undamped Newton cycles
+    /// there. With an RVE pool every residual costs a full set of RVE solves, so the global step
+    /// stays undamped.
     fn newton(&mut self, dt: f64, f_ext: &[f64], settings: &NewtonSettings, pool: &mut Option<&mut dyn PointPool>) -> Result<usize, SolverError> {
         let n = self.num_dofs();
         let mut rhs = vec![0.0; n];
@@ -502,33 +540,78 @@ impl Model {
             self.tangent_fresh = false;
             self.solver.factorize(&self.values)?;
             self.factor_fresh = true;
+            let r0 = rhs.clone();
             self.solver.solve_in_place(&mut rhs)?;
             let du = rhs.clone();
-            let u0 = self.u.clone();
-            let damped = pool.is_none();
-            let mut alpha = 1.0;
-            for halving in 0..=LINE_SEARCH_HALVINGS {
-                for d in 0..n {
-                    if !self.constraints.is_fixed(d) {
-                        self.u[d] = u0[d] + alpha * du[d];
-                    }
-                }
-                self.apply_ties();
-                self.assemble(dt, pool)?;
-                let trial = self.residual(f_ext, &mut rhs);
-                let accept = !damped || halving == LINE_SEARCH_HALVINGS || (trial.is_finite() && trial < rel);
-                if accept {
-                    rel = trial;
-                    break;
-                }
-                alpha *= 0.5;
-            }
-            let du_norm = alpha * norm(&du);
-            if du_norm <= settings.increment_tol * norm(&self.u) && rel <= 1e3 * settings.residual_tol {
-                return Ok(it + 1);
-            }
+            rel = if pool.is_none() { self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)? } else { self.try_step(&self.u.clone(), &du, 1.0, dt, f_ext, &mut rhs, pool)?.0 };
         }
         Err(SolverError::NotConverged { iterations: settings.max_iterations, residual: rel })
+    }
+
+    /// Moves the free DOFs to `u0 + alpha·du` (tied slaves follow), assembles, and returns the
+    /// relative residual (residual left in `rhs`) and the directional derivative `rhs·du`.
+    #[allow(clippy::too_many_arguments)]
+    fn try_step(&mut self, u0: &[f64], du: &[f64], alpha: f64, dt: f64, f_ext: &[f64], rhs: &mut [f64], pool: &mut Option<&mut dyn PointPool>) -> Result<(f64, f64), SolverError> {
+        for d in 0..self.num_dofs() {
+            if !self.constraints.is_fixed(d) {
+                self.u[d] = u0[d] + alpha * du[d];
+            }
+        }
+        self.apply_ties();
+        self.assemble(dt, pool)?;
+        let rel = self.residual(f_ext, rhs);
+        Ok((rel, rhs.iter().zip(du).map(|(r, d)| r * d).sum()))
+    }
+
+    /// Step length along the Newton direction `du` (residual `r0`, relative `rel0` at the start)
+    /// for a model without external points; returns the new relative residual.
+    ///
+    /// The step problems of our laws derive from an incremental energy Π (elastic and
+    /// viscoelastic bulk, contact penalty, cohesive tractions g(λ)·u_i/λ with δ_n = δ_t), whose
+    /// slope along the step is −R(α)·du. Contact switches and fully damaged interfaces make Π
+    /// only piecewise smooth: a full Newton step then overshoots the kink, and backtracking on
+    /// |R| stalls at tiny steps (measured: an RVE crack closing in compression crept from 1e-5
+    /// to 5e-6 over 16 iterations). So the step is chosen where the slope vanishes — Crisfield's
+    /// line search (Non-linear Finite Element Analysis of Solids and Structures, vol. 1, §9.3):
+    /// accept when |R(α)·du| ≤ [`LINE_SEARCH_SLOPE`]·R(0)·du, otherwise Illinois regula falsi on
+    /// the slope within [0, 1]. Where R(0)·du ≤ 0 (an indefinite, softening tangent) the slope
+    /// says nothing and the step is halved while |R| does not decrease.
+    fn line_search(&mut self, du: &[f64], r0: &[f64], rel0: f64, dt: f64, f_ext: &[f64], rhs: &mut [f64]) -> Result<f64, SolverError> {
+        let u0 = self.u.clone();
+        let g0: f64 = r0.iter().zip(du).map(|(r, d)| r * d).sum();
+        let (rel1, g1) = self.try_step(&u0, du, 1.0, dt, f_ext, rhs, &mut None)?;
+        if g0 > 0.0 && g0.is_finite() && rel1.is_finite() {
+            if g1 >= -LINE_SEARCH_SLOPE * g0 {
+                return Ok(rel1);
+            }
+            let (mut lo, mut hi) = ((0.0, g0), (1.0, g1));
+            let mut rel = rel1;
+            for _ in 0..LINE_SEARCH_HALVINGS + 2 {
+                let a = hi.0 - hi.1 * (hi.0 - lo.0) / (hi.1 - lo.1);
+                let (r, g) = self.try_step(&u0, du, a, dt, f_ext, rhs, &mut None)?;
+                rel = r;
+                if g.abs() <= LINE_SEARCH_SLOPE * g0 || !r.is_finite() {
+                    break;
+                }
+                if g < 0.0 {
+                    hi = (a, g);
+                    lo.1 *= 0.5;
+                } else {
+                    lo = (a, g);
+                    hi.1 *= 0.5;
+                }
+            }
+            return Ok(rel);
+        }
+        let (mut alpha, mut rel) = (1.0, rel1);
+        for _ in 0..LINE_SEARCH_HALVINGS {
+            if rel.is_finite() && rel < rel0 {
+                break;
+            }
+            alpha *= 0.5;
+            rel = self.try_step(&u0, du, alpha, dt, f_ext, rhs, &mut None)?.0;
+        }
+        Ok(rel)
     }
 
     /// Evaluates every active cell at the current `u`: internal forces, tangent values and cell

@@ -1,6 +1,5 @@
 //! FE² coupling: the pool of RVEs attached to linked macro integration points, the two
 //! coupling schemes, and the localization check that drives element elimination.
-use crate::bifurcation::localization_ratio;
 use crate::homogenize::{EvaluateTiming, Rve, RveDefinition, TangentMethod};
 use crate::io::write_model_vtu;
 use crate::material::BulkResponse;
@@ -130,24 +129,7 @@ pub struct LinkedPoint {
     trial_strain: Strain,
     /// True once the point has localized (its cell is eliminated).
     pub localized: bool,
-    /// True when the RVE failed to converge in the current step (see [`FAILED_RVE_RATIO`]).
-    failed: bool,
 }
-
-/// An RVE whose Newton solve fails after all its cut-backs, once its committed det Q ratio
-/// (see [`crate::bifurcation::localization_ratio`]) has fallen below this value — i.e. once it
-/// has softened at all; a virgin or elastic RVE always converges — is taken as failed: in a network of cohesive cracks close to complete separation the micro problem may
-/// have no nearby equilibrium (snap-back at the micro scale), which is the failure the
-/// bifurcation check is meant to detect. For the rest of the step the point carries no stress
-/// and a residual tangent [`FAILED_TANGENT_FRACTION`] × its virgin tangent; when the step is
-/// committed the point reports that residual tangent, its ratio is ≈ 1e-12, and the run
-/// driver eliminates its element as for any localized point; a global cut-back of that step
-/// does not revive it. Above the ratio the failure is a plain non-convergence (the global step
-/// is cut back).
-pub const FAILED_RVE_RATIO: f64 = 0.99;
-
-/// Residual tangent of a failed RVE relative to its virgin tangent.
-pub const FAILED_TANGENT_FRACTION: f64 = 1e-6;
 
 /// The RVE pool: all linked points of a macro model, solved in parallel with rayon. Each point
 /// is independent and reductions happen in point order, so results do not depend on the
@@ -171,7 +153,7 @@ impl RvePool {
                 rve.set_newton(settings);
                 let r = rve.evaluate(&Strain::zeros(), dt0).map_err(|e| format!("RVE of element {label}: {e}"))?;
                 rve.revert();
-                Ok(LinkedPoint { cell, label, rve, initial_tangent: r.tangent, committed: BulkResponse { stress: r.stress, szz: r.szz, tangent: r.tangent }, trial_strain: Strain::zeros(), localized: false, failed: false })
+                Ok(LinkedPoint { cell, label, rve, initial_tangent: r.tangent, committed: BulkResponse { stress: r.stress, szz: r.szz, tangent: r.tangent }, trial_strain: Strain::zeros(), localized: false })
             })
             .collect::<Result<Vec<_>, String>>()?;
         Ok(RvePool { points, coupling, trial_dt: 0.0, cost: RveCost::default() })
@@ -192,10 +174,13 @@ impl RvePool {
         self.coupling
     }
 
-    /// Evaluates every live point; the cost of each successful RVE evaluation is added to
-    /// the pool's [`RveCost`] in point order after the parallel loop.
+    /// Evaluates every live point; the cost of each evaluation is added to the pool's
+    /// [`RveCost`] in point order after the parallel loop. An RVE that cannot converge is a
+    /// solver failure of this global iteration (the global step is cut back, or the run ends
+    /// `not_converged`), never a localization: only the bifurcation criterion on a converged
+    /// tangent localizes a point. The first failing point (in point order) is reported.
     fn solve_all(&mut self, strains: &[Strain], dt: f64) -> Result<Vec<BulkResponse>, String> {
-        let results = self
+        let results: Vec<(Result<BulkResponse, String>, PointCost)> = self
             .points
             .par_iter_mut()
             .zip(strains.par_iter())
@@ -206,40 +191,30 @@ impl RvePool {
             .map(|(p, e)| {
                 p.trial_strain = *e;
                 if p.localized {
-                    return Ok((p.committed, PointCost::Skipped));
-                }
-                if p.failed {
-                    return Ok((p.failed_response(), PointCost::Skipped));
+                    return (Ok(p.committed), PointCost::Skipped);
                 }
                 let started = Instant::now();
                 match p.rve.evaluate(e, dt) {
-                    Ok(r) => Ok((r, PointCost::Done(p.rve.last_timing()))),
-                    Err(err) => {
-                        let ratio = localization_ratio(&p.committed.tangent, &p.initial_tangent).map(|r| r.ratio).unwrap_or(1.0);
-                        if ratio < FAILED_RVE_RATIO {
-                            eprintln!("warning: RVE of element {} failed to converge with det Q ratio {ratio:.3} ({err}); it is taken as failed and its element will be eliminated", p.label);
-                            p.failed = true;
-                            Ok((p.failed_response(), PointCost::Failed(started.elapsed())))
-                        } else {
-                            Err(format!("RVE of element {}: {err}", p.label))
-                        }
-                    }
+                    Ok(r) => (Ok(r), PointCost::Done(p.rve.last_timing())),
+                    Err(err) => (Err(format!("RVE of element {}: {err}", p.label)), PointCost::Failed(started.elapsed())),
                 }
             })
-            .collect::<Result<Vec<_>, String>>()?;
-        Ok(results
-            .into_iter()
-            .map(|(r, cost)| {
-                self.cost.add(cost);
-                r
-            })
-            .collect())
-    }
-}
-
-impl LinkedPoint {
-    fn failed_response(&self) -> BulkResponse {
-        BulkResponse { stress: Strain::zeros(), szz: 0.0, tangent: self.initial_tangent * FAILED_TANGENT_FRACTION }
+            .collect();
+        let mut responses = Vec::with_capacity(results.len());
+        let mut first_error = None;
+        for (r, cost) in results {
+            self.cost.add(cost);
+            match r {
+                Ok(r) => responses.push(r),
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        match first_error {
+            Some(e) => Err(e),
+            None => Ok(responses),
+        }
     }
 }
 
@@ -268,11 +243,6 @@ impl PointPool for RvePool {
             self.solve_all(&strains, self.trial_dt)?;
         }
         for p in self.points.iter_mut().filter(|p| !p.localized) {
-            if p.failed {
-                p.committed = p.failed_response();
-                p.rve.revert();
-                continue;
-            }
             if let Some(r) = p.rve.last_response() {
                 p.committed = r;
             }
@@ -283,8 +253,6 @@ impl PointPool for RvePool {
     }
 
     fn revert(&mut self) {
-        // A failed RVE stays failed through the global cut-backs of its step: re-solving it
-        // would only fail again, at the cost of all its own cut-backs.
         for p in self.points.iter_mut().filter(|p| !p.localized) {
             p.rve.revert();
         }

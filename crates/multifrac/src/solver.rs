@@ -31,15 +31,13 @@ pub struct NewtonSettings {
     pub max_iterations: usize,
     /// Residual tolerance relative to the force level of the step.
     pub residual_tol: f64,
-    /// Increment tolerance relative to the displacement level.
-    pub increment_tol: f64,
     /// How many times a step may be halved before the run stops.
     pub max_cutbacks: usize,
 }
 
 impl Default for NewtonSettings {
     fn default() -> Self {
-        NewtonSettings { max_iterations: 25, residual_tol: 1e-8, increment_tol: 1e-10, max_cutbacks: 6 }
+        NewtonSettings { max_iterations: 25, residual_tol: 1e-8, max_cutbacks: 6 }
     }
 }
 

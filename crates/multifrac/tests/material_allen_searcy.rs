@@ -123,20 +123,52 @@ fn mixed_mode_ratio_and_tractions() {
 }
 
 // Source: VERIFICATION.md, ramp then hold: λ̇ = 0 after t₁, damage frozen, traction relaxes like the Prony
-// ramp–hold: T = (1 − α(t₁))(σ_f + λ̇[E∞t₁ + Σ E_iρ_i(e^{−(t−t₁)/ρ_i} − e^{−t/ρ_i})]).
+// ramp–hold: T = (1 − α_h)(σ_f + λ̇[E∞t₁ + Σ E_iρ_i(e^{−(t−t₁)/ρ_i} − e^{−t/ρ_i})]).
+// The law lags the growth switch by one step (allen_searcy.rs module doc): the first hold step still grows
+// by A·Δt·λ(t₁)^m (the mean of λ^m over a constant λ), so α_h = α(t₁) + A·Δt·λ(t₁)^m — the O(Δt) price of
+// the lag, asserted here so that the lag cannot grow unnoticed — and from the second hold step on α is frozen.
 // Setup: mode I, λ̇ = 0.1 up to t₁ = 1.0 (α(t₁) ≈ 0.42), hold to t = 20; Δt = 0.01 (t₁ is a step end).
-// Expected: α constant during the hold, T per closed form; tolerance 1e-9 (exact scheme, round-off only).
+// Expected: α(t₁) closed form at t₁; α_h during the hold, T per closed form with α_h; tolerance 1e-9 (exact
+// scheme, round-off only).
 #[test]
 fn ramp_then_hold_freezes_damage_and_relaxes() {
     let l = law([0.2, 0.1], [0.5, 2.0]);
-    let (c, t1): (f64, f64) = (0.1, 1.0);
+    let (c, t1, dt): (f64, f64, f64) = (0.1, 1.0, 0.01);
     let rows = run(&l, |t| [0.05 * t.min(t1), 0.0], 20.0, 2000);
     let alpha1 = damage(c, t1);
-    for &(t, _, tr, a) in rows.iter().filter(|r| r.0 >= t1 - 1e-12) {
+    let at_t1 = rows.iter().find(|r| (r.0 - t1).abs() < 1e-9).expect("t1 is a step end");
+    assert!((at_t1.3 - alpha1).abs() < 1e-9, "α(t₁) = {} vs closed form {alpha1}", at_t1.3);
+    let alpha_hold = alpha1 + A * dt * (c * t1).powf(M);
+    for &(t, _, tr, a) in rows.iter().filter(|r| r.0 > t1 + 0.5 * dt) {
         let relax: f64 = TERMS.iter().map(|&(e, rho)| e * rho * ((-(t - t1) / rho).exp() - (-t / rho).exp())).sum();
-        let expected = (1.0 - alpha1) * (0.2 + c * (E_INF * t1 + relax));
-        assert!((a - alpha1).abs() < 1e-12, "t = {t}: damage grew during the hold ({a} vs {alpha1})");
+        let expected = (1.0 - alpha_hold) * (0.2 + c * (E_INF * t1 + relax));
+        assert!((a - alpha_hold).abs() < 1e-12, "t = {t}: damage {a}, expected {alpha_hold} (one lagged step, then frozen)");
         assert!((tr[0] - expected).abs() < 1e-9, "t = {t}: T = {}, closed form {expected}", tr[0]);
+    }
+}
+
+// Source: the lagged growth switch (allen_searcy.rs module doc). Within one step the traction must be a smooth
+// function of the opening — no jump where λ₁ crosses λ₀, which is what made RVE Newton stagnate.
+// Setup: 30 committed loading steps (α ≈ 0.2), then tractions at openings λ₀(1 ± ε) for ε = 1e-10 … 1e-4
+// around the committed λ₀, same Δt.
+// Expected: |T(λ₀(1+ε)) − T(λ₀(1−ε))| ≤ 2ε λ₀ δ_n · |∂T/∂δ| · 1.01 (Lipschitz with the tangent); with the old
+// switch the jump was ≈ A·Δt·λ₀^m·T ≈ 4e-3·T at every ε.
+#[test]
+fn traction_is_continuous_where_the_opening_returns_to_its_committed_value() {
+    let l = law([0.2, 0.1], [0.5, 2.0]);
+    let n = l.history_len();
+    let (mut committed, mut trial) = (vec![0.0; n], vec![0.0; n]);
+    let dt = 0.02;
+    for k in 1..=30 {
+        l.update([0.05 * dt * k as f64, 0.0], dt, &committed, &mut trial);
+        committed.copy_from_slice(&trial);
+    }
+    let d0 = 0.05 * dt * 30.0;
+    let tangent = l.update([d0, 0.0], dt, &committed, &mut trial).tangent[0][0];
+    for eps in [1e-10, 1e-8, 1e-6, 1e-4] {
+        let up = l.update([d0 * (1.0 + eps), 0.0], dt, &committed, &mut trial).traction[0];
+        let dn = l.update([d0 * (1.0 - eps), 0.0], dt, &committed, &mut trial).traction[0];
+        assert!((up - dn).abs() <= 1.01 * 2.0 * eps * d0 * tangent.abs() + 1e-15, "ε = {eps}: jump {} against the tangent bound {}", (up - dn).abs(), 2.0 * eps * d0 * tangent.abs());
     }
 }
 
@@ -288,4 +320,34 @@ fn bad_parameters_name_the_key() {
     assert_eq!(key(ok(0.5, 2.0, [0.0, 0.0], 1.0, p.clone(), -2.0, 0.5, 1e3)), "A");
     assert_eq!(key(ok(0.5, 2.0, [0.0, 0.0], 1.0, p.clone(), 2.0, f64::NAN, 1e3)), "m");
     assert_eq!(key(ok(0.5, 2.0, [0.0, 0.0], 1.0, p, 2.0, 0.5, -1.0)), "penalty");
+}
+
+// Source: the tension-only floor of the traction magnitude (allen_searcy.rs module doc). After a shear
+// opening is loaded and undone, the Prony branches hold negative memory r; the printed law's traction
+// u_t/λ·(1 − α)(E′λ + r) then jumps by 2(1 − α)|r| where δ_t changes sign, a set-valued response on which
+// Newton cycles. With the floor the traction is continuous (zero in |δ_t| < |r|δ_t/E′).
+// Setup: σ_f = 0; 20 loading steps of δ_t to 0.1, then one step of Δt = 0.02 back near zero; under
+// compression δ_n = −0.01 (so λ = |δ_t|/δ_t). Expected: the memory is negative (checked), T_t(±ε) → 0 for
+// ε = 1e-12 … 1e-6, and the FD tangent matches the analytic one (zero there) to 1e-6 of the scale.
+#[test]
+fn shear_traction_is_continuous_through_zero_after_unloading() {
+    let l = law([0.0, 0.0], [0.5, 2.0]);
+    let n = l.history_len();
+    let (mut committed, mut trial) = (vec![0.0; n], vec![0.0; n]);
+    for k in 1..=20 {
+        l.update([-0.01, 0.005 * k as f64], 0.02, &committed, &mut trial);
+        committed.copy_from_slice(&trial);
+    }
+    // The memory r = T at λ → 0 without the floor: E′·0 + Σ(decay h0 − k λ0) < 0 is what the floor guards.
+    let tiny = l.update([-0.01, 1e-9], 0.02, &committed, &mut trial);
+    assert_eq!(tiny.traction[1], 0.0, "negative memory: floored to zero near λ = 0, got {:?}", tiny.traction);
+    for eps in [1e-12, 1e-9, 1e-6] {
+        let up = l.update([-0.01, eps], 0.02, &committed, &mut trial).traction[1];
+        let dn = l.update([-0.01, -eps], 0.02, &committed, &mut trial).traction[1];
+        assert!((up - dn).abs() < 1e-12, "ε = {eps}: T_t jumps by {} across δ_t = 0", up - dn);
+    }
+    check_fd(&l, [-0.01, 1e-4], 0.02, &committed, "floored shear near zero");
+    // Far enough out the traction is the law's again (positive magnitude).
+    let far = l.update([-0.01, 0.09], 0.02, &committed, &mut trial);
+    assert!(far.traction[1] > 0.0, "reloaded shear carries traction: {:?}", far.traction);
 }

@@ -60,7 +60,8 @@ fn bulk_csv_columns_and_values() {
 // Setup: one-term E^C = 1 + 2e^{−t/0.5}, δ_n = 1, σ_f = 0, A = 1, m = 1; history δ_n: 0 → 0.1 at t = 1,
 // then held to t = 3; dt = 0.3 (t = 1 is reached by a shortened step).
 // Expected: header `time,delta_n,delta_t,T_n,T_t,damage`, 6 columns, T_n and damage per closed form
-// (λ̇ = 0.1, α(t₁) = A λ̇ t₁²/2) to 1e-9: the integration is exact for piecewise-linear opening.
+// (λ̇ = 0.1, α(t₁) = A λ̇ t₁²/2) to 1e-9: the integration is exact for piecewise-linear opening. The growth
+// switch lags one step (allen_searcy.rs): the first hold step (1.0 → 1.3) still adds A·0.3·λ(t₁)^m = 0.03.
 #[test]
 fn cohesive_csv_matches_ramp_hold_closed_form() {
     let l = CohesiveLaw::AllenSearcy(AllenSearcy::new(1.0, 1.0, [0.0, 0.0], 1.0, vec![(2.0, 0.5)], 1.0, 1.0, 1e3).unwrap());
@@ -80,7 +81,8 @@ fn cohesive_csv_matches_ramp_hold_closed_form() {
         let (alpha, hered) = if t <= t1 {
             (rate * t * t / 2.0, rate * (t + 2.0 * 0.5 * (1.0 - (-t / 0.5).exp())))
         } else {
-            (rate * t1 * t1 / 2.0, rate * (t1 + 2.0 * 0.5 * ((-(t - t1) / 0.5).exp() - (-t / 0.5).exp())))
+            let lagged = 1.0 * 0.3 * (rate * t1);
+            (rate * t1 * t1 / 2.0 + lagged, rate * (t1 + 2.0 * 0.5 * ((-(t - t1) / 0.5).exp() - (-t / 0.5).exp())))
         };
         assert!((p[5] - alpha).abs() < 1e-9, "t = {t}: α {} vs {alpha}", p[5]);
         assert!((p[3] - (1.0 - alpha) * hered).abs() < 1e-9, "t = {t}: T_n {} vs {}", p[3], (1.0 - alpha) * hered);

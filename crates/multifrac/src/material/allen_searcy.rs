@@ -12,18 +12,40 @@
 //! the step (fully implicit), so the first step from λ = 0 uses the direction of the increment.
 //!
 //! Decisions on points the dissertation leaves open (DESIGN.md §3):
-//! - damage grows only while λ̇ > 0 strictly (λ₁ > λ₀ over the step); α is capped at 1 and a fully
-//!   damaged interface carries no cohesive traction;
+//! - **the growth switch is lagged one step**: damage grows over a step when λ increased over the
+//!   last *committed* step (or λ is 0, from where any change is an increase), not when it
+//!   increases within the step itself. Why: deciding the switch on the trial λ₁ > λ₀ makes the
+//!   traction jump by ≈ A·Δt·λ₀^m·T between Newton iterates that straddle λ₁ = λ₀ (with m = 0.2
+//!   the increment hardly depends on Δλ), so a point whose equilibrium sits at λ₁ = λ₀ has no
+//!   solution and RVE Newton stagnates above any relative tolerance. With the switch fixed for
+//!   the step the residual is a smooth function of the opening (the reference's explicit
+//!   eq. 3.56 is smooth for the same reason), and the consistent tangent below is exact.
+//!   Accuracy kept: the magnitude is still the exact integral above, so for monotone λ (every
+//!   closed form of VERIFICATION.md) nothing changes. Accuracy given up: at each reversal of λ̇
+//!   one step of growth is added (loading → hold/unloading) or missed (unloading → loading), at
+//!   most A·Δt·λ^m, i.e. O(Δt) at the reversal instants only;
+//! - α is capped at 1 and a fully damaged interface carries no cohesive traction;
 //! - only the opening part ⟨δ_n⟩ enters λ; interpenetration δ_n < 0 adds the contact traction
 //!   `penalty·δ_n` to T_n (and `penalty` to ∂T_n/∂δ_n). The penalty is independent of damage, so
 //!   it also acts on a fully damaged interface;
+//! - **the magnitude σ_i^f + ∫E^C λ̇ dτ is floored at 0** (a tension-only interface): after an
+//!   opening is undone, the hereditary integral at λ → 0 is negative (the Maxwell branches hold
+//!   compressive memory), and with the direction u_i/λ flipping through λ = 0 the printed law
+//!   would then give a traction that jumps by 2(1 − α)|r| there — a set-valued, friction-like
+//!   response on which Newton cycles (measured: a compressed, sheared RVE crack stagnating at
+//!   δ_t ≈ 1e-6). Floored, the traction is continuous: zero until E′λ exceeds that memory, then
+//!   linear. The hereditary integrals themselves keep evolving with λ. On every monotone path
+//!   (the closed forms) the magnitude is positive and nothing changes. σ^f > 0 keeps the
+//!   law's own jump σ^f·u_i/λ at λ = 0;
 //! - at λ = 0 exactly the direction is undefined: the cohesive traction is zero (a closed crack
 //!   carries only the contact penalty, even when σ^f ≠ 0), and the tangent is the λ → 0 limit
-//!   without σ^f, `(1 − α)·E′/δ_i` on the diagonal, so that Newton can start from a closed crack.
+//!   without σ^f, `(1 − α)·E′/δ_i` on the diagonal (zero when the memory r is negative, where the
+//!   floored traction is flat), so that Newton can start from a closed crack.
 use super::{check_param, CohesiveResponse, MaterialError, Prony};
 
-/// Allen–Searcy law. History layout (length 2 + P): `[λ, α, h_1 … h_P]` with h_p the hereditary
-/// integral of Prony term p driven by λ.
+/// Allen–Searcy law. History layout (length 3 + P): `[λ, α, g, h_1 … h_P]` with g = 1 when the
+/// step that produced it increased λ (the lagged growth switch, see the module doc) and h_p the
+/// hereditary integral of Prony term p driven by λ.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AllenSearcy {
     delta: [f64; 2],
@@ -61,6 +83,15 @@ impl AllenSearcy {
         Ok(AllenSearcy { delta: [delta_n, delta_t], sigma_f, prony, a, m, penalty })
     }
 
+    /// Initial normal stiffness E^C(0)/δ_n = (E_∞ + Σ E_i)/δ_n: the default contact penalty, so
+    /// that the normal traction of a virgin interface has the same slope on both sides of
+    /// δ_n = 0 for an instantaneous (Δt → 0) load. At a finite Δt the opening side's step
+    /// stiffness is E′(Δt)/δ_n < E(0)/δ_n (Prony relaxation within the step), so a small kink
+    /// remains. A non-finite result (bad parameters) is rejected by [`AllenSearcy::new`].
+    pub fn initial_normal_stiffness(delta_n: f64, e_inf: f64, prony: &[(f64, f64)]) -> f64 {
+        (e_inf + prony.iter().map(|t| t.0).sum::<f64>()) / delta_n
+    }
+
     /// The cohesive relaxation modulus E^C(t).
     pub fn prony(&self) -> &Prony {
         &self.prony
@@ -68,7 +99,7 @@ impl AllenSearcy {
 
     /// Number of history values per integration point.
     pub fn history_len(&self) -> usize {
-        2 + self.prony.terms().len()
+        HEREDITARY + self.prony.terms().len()
     }
 
     /// Damage α stored in a history buffer.
@@ -91,15 +122,18 @@ impl AllenSearcy {
         let mut e_inc = self.prony.e_inf();
         for (p, (decay, k)) in self.prony.step_coefficients(dt).enumerate() {
             e_inc += k;
-            let h0 = committed[2 + p];
-            trial[2 + p] = decay * h0 + k * (lam1 - lam0);
+            let h0 = committed[HEREDITARY + p];
+            trial[HEREDITARY + p] = decay * h0 + k * (lam1 - lam0);
             r += decay * h0 - k * lam0;
         }
 
-        // Damage: exact integral of A λ^m for λ linear in the step, only while λ increases.
+        // Damage: exact integral of A λ^m for λ linear in the step, when the last committed step
+        // increased λ (lagged switch, module doc).
+        // A closed crack that stays closed does not damage (matters for m = 0, where λ^m = 1).
+        let grows = (committed[2] > 0.5 || lam0 == 0.0) && (lam0 > 0.0 || lam1 > 0.0);
         let (alpha1, dalpha) = if alpha0 >= 1.0 {
             (1.0, 0.0)
-        } else if lam1 > lam0 && self.a > 0.0 && dt > 0.0 {
+        } else if grows && self.a > 0.0 && dt > 0.0 {
             let (q, dq) = mean_power(lam0, lam1, self.m);
             let alpha = alpha0 + self.a * dt * q;
             if alpha >= 1.0 { (1.0, 0.0) } else { (alpha, self.a * dt * dq) }
@@ -108,6 +142,7 @@ impl AllenSearcy {
         };
         trial[0] = lam1;
         trial[1] = alpha1;
+        trial[2] = if lam1 > lam0 { 1.0 } else { 0.0 };
 
         let mut traction = [0.0; 2];
         let mut tangent = [[0.0; 2]; 2];
@@ -120,6 +155,9 @@ impl AllenSearcy {
                 let hered = e_inc * lam1 + r;
                 let s = [self.sigma_f[0] + hered, self.sigma_f[1] + hered];
                 for i in 0..2 {
+                    if s[i] <= 0.0 {
+                        continue; // tension-only magnitude (module doc): no traction, no stiffness
+                    }
                     traction[i] = dir[i] * keep * s[i];
                     for j in 0..2 {
                         let kron = if i == j { 1.0 } else { 0.0 };
@@ -127,7 +165,7 @@ impl AllenSearcy {
                         tangent[i][j] = act[j] * (keep * (ddir * s[i] + dir[i] * e_inc * dir[j]) - dir[i] * s[i] * dalpha * dir[j]);
                     }
                 }
-            } else {
+            } else if r >= 0.0 {
                 tangent[0][0] = keep * e_inc * act[0];
                 tangent[1][1] = keep * e_inc * act[1];
             }
@@ -140,8 +178,11 @@ impl AllenSearcy {
     }
 }
 
-/// Mean of λ^m over λ linear from `l0` to `l1` (> l0 ≥ 0), `(λ₁^{m+1} − λ₀^{m+1})/((m+1)(λ₁ − λ₀))`,
-/// and its derivative with respect to `l1`. For a short interval (relative length below 0.1)
+/// Index of the first hereditary integral in the history (after λ, α and the growth switch).
+const HEREDITARY: usize = 3;
+
+/// Mean of λ^m over λ linear from `l0` to `l1` (both ≥ 0, either order), `(λ₁^{m+1} − λ₀^{m+1})/((m+1)(λ₁ − λ₀))`,
+/// and its derivative with respect to `l1`. For a short interval (|λ₁ − λ₀| below 0.1 λ₀)
 /// both come from the binomial series `Σ C(m,k) r^k/(k+1)` in r = (λ₁ − λ₀)/λ₀, which avoids the
 /// cancellation of the closed form and gives the λ₁ → λ₀ limit λ₀^m.
 fn mean_power(l0: f64, l1: f64, m: f64) -> (f64, f64) {
@@ -150,7 +191,7 @@ fn mean_power(l0: f64, l1: f64, m: f64) -> (f64, f64) {
     }
     let d = l1 - l0;
     let r = d / l0;
-    if r < 0.1 {
+    if r.abs() < 0.1 {
         let (mut binom, mut f, mut fp, mut rk) = (1.0, 1.0, 0.0, 1.0);
         for k in 1..=24 {
             let kf = k as f64;

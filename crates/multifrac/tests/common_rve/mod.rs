@@ -222,7 +222,7 @@ pub fn debonding_definition() -> RveDefinition {
 /// Tight Newton settings: the tangent comparisons divide stress errors by small strain
 /// differences, so the solves are converged far below the default tolerance.
 pub fn tight_newton() -> NewtonSettings {
-    NewtonSettings { max_iterations: 40, residual_tol: 1e-13, increment_tol: 1e-15, max_cutbacks: 8 }
+    NewtonSettings { max_iterations: 40, residual_tol: 1e-13, max_cutbacks: 8 }
 }
 
 /// Largest damage over the cohesive cells of the last evaluation.
