@@ -9,12 +9,18 @@
 //! Periodic boundary conditions ([`BoundaryCondition::Periodic`], see [`crate::periodic`]) are
 //! the second option: the same machinery with the tied nodes' offsets in place of the boundary
 //! values; the stresses, condensation and probes then work unchanged.
+//!
+//! A periodic cell may also carry cohesive seams across its border
+//! ([`RveDefinition::with_border_cohesive`], see [`crate::seams`]): ghost nodes tied to the
+//! Left/Bottom nodes by the periods replace the edge ties, so the cell is exactly one tile of its
+//! tiling and cracks may cross the border.
 use crate::assembly::Pattern;
 use crate::dof::dof;
 use crate::material::{BulkLaw, BulkResponse, CohesiveLaw};
 use crate::mesh::Mesh;
 use crate::model::{CellRole, Model, ModelError};
 use crate::periodic::periodic_ties;
+use crate::seams::{border_seams, SEAM_SET};
 use crate::solver::{NewtonSettings, SolverError};
 use crate::voigt::{isotropic_tangent, Plane, Strain, Stress, Tangent};
 use std::sync::Arc;
@@ -63,6 +69,20 @@ pub struct RveDefinition {
     levers: Vec<(usize, [f64; 2])>,
     bc: BoundaryCondition,
     area: f64,
+    border: Option<BorderCohesive>,
+}
+
+/// The cohesive seams across the border of a periodic RVE (see [`crate::seams`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BorderCohesive {
+    /// Index of the seams' law in [`RveDefinition::cohesive_laws`] (role `CellRole::Cohesive(law)`).
+    pub law: usize,
+    /// The seam cells (also the element set [`SEAM_SET`]).
+    pub cells: Vec<usize>,
+    /// The ghost nodes (images of Left/Bottom nodes on the Right/Top side).
+    pub ghosts: Vec<usize>,
+    /// The node prescribed at ε̄·(x − origin), which removes the rigid translation.
+    pub anchor: usize,
 }
 
 impl RveDefinition {
@@ -95,12 +115,81 @@ impl RveDefinition {
         let probe = Model::new(mesh.clone(), plane, thickness, bulk_laws.clone(), cohesive_laws.clone(), roles.clone(), Some(pattern.clone()))?;
         let area: f64 = (0..mesh.num_cells()).map(|c| probe.cell_area(c)).sum();
         let levers = affine_levers(&mesh, &boundary, origin);
-        Ok(RveDefinition { mesh, plane, thickness, bulk_laws, cohesive_laws, roles, pattern, origin, lo, hi, boundary, levers, bc: BoundaryCondition::Affine, area })
+        Ok(RveDefinition { mesh, plane, thickness, bulk_laws, cohesive_laws, roles, pattern, origin, lo, hi, boundary, levers, bc: BoundaryCondition::Affine, area, border: None })
+    }
+
+    /// The same RVE as a periodic cell whose border carries cohesive elements of `law` to its
+    /// periodic images (`border_cohesive`; [`crate::seams`] explains the construction): one tile
+    /// of its tiling, in which cracks may cross the border. The boundary condition becomes
+    /// [`BoundaryCondition::Periodic`]; the edge ties of [`Self::with_boundary_condition`] are not
+    /// used (border duplicates are independent). The seams get `law` appended to the cohesive
+    /// laws, new node and cell labels after the largest ones, and the element set
+    /// `BorderCohesive`. The anchor is the node closest to the box centre that is not the master
+    /// of a ghost; σ̄ and C* do not depend on that choice. Errors: unmatched border edges (naming
+    /// the edge), a definition that already has seams or a set named `BorderCohesive`.
+    pub fn with_border_cohesive(self, law: CohesiveLaw) -> Result<RveDefinition, ModelError> {
+        self.border_cohesive_with(law, None)
+    }
+
+    /// As [`Self::with_border_cohesive`] with a chosen anchor node (0-based index of a node of
+    /// the mesh that a triangle uses and that is not on a Left/Bottom edge paired with a seam).
+    pub fn with_border_cohesive_anchored(self, law: CohesiveLaw, anchor: usize) -> Result<RveDefinition, ModelError> {
+        self.border_cohesive_with(law, Some(anchor))
+    }
+
+    fn border_cohesive_with(self, law: CohesiveLaw, anchor: Option<usize>) -> Result<RveDefinition, ModelError> {
+        if self.border.is_some() {
+            return Err(ModelError::Invalid("border cohesive: the RVE already has cohesive seams across its border".into()));
+        }
+        if self.mesh.element_set(SEAM_SET).is_some() {
+            return Err(ModelError::Invalid(format!("border cohesive: the mesh already has an element set `{SEAM_SET}`, the name of the seams' set; rename it")));
+        }
+        let seams = border_seams(&self.mesh, self.lo, self.hi).map_err(|e| ModelError::Invalid(format!("border cohesive: {e}")))?;
+        let label = |n: usize| self.mesh.node_labels.get(n).copied().unwrap_or(n as u64 + 1);
+        let anchor = match anchor {
+            Some(a) if seams.can_anchor(&self.mesh, a) => a,
+            Some(a) if a < self.mesh.num_nodes() => {
+                return Err(ModelError::Invalid(format!("border cohesive: node {} cannot be the anchor: it is the master of a ghost or used by no triangle", label(a))));
+            }
+            Some(a) => return Err(ModelError::Invalid(format!("border cohesive: anchor index {a} is not a node of the mesh ({} nodes)", self.mesh.num_nodes()))),
+            None => seams
+                .default_anchor(&self.mesh, self.origin)
+                .ok_or_else(|| ModelError::Invalid("border cohesive: no node can be the anchor (every triangle node is on a Left or Bottom edge)".into()))?,
+        };
+        let RveDefinition { mut mesh, plane, thickness, bulk_laws, mut cohesive_laws, mut roles, origin, lo, hi, .. } = self;
+        let cells = seams.add_to(&mut mesh);
+        cohesive_laws.push(law);
+        let k = cohesive_laws.len() - 1;
+        roles.extend(cells.iter().map(|_| CellRole::Cohesive(k)));
+        let mut def = RveDefinition::new(mesh, plane, thickness, bulk_laws, cohesive_laws, roles)?;
+        // The ghosts sit on the box (to round-off): keep the cell's own box and origin.
+        (def.lo, def.hi, def.origin) = (lo, hi, origin);
+        let ties = seams.ties(&def.mesh, anchor, origin);
+        def.pattern = Arc::new(Pattern::with_node_map(&def.mesh, ties.node_map));
+        def.levers = ties.levers;
+        def.bc = BoundaryCondition::Periodic;
+        def.border = Some(BorderCohesive { law: k, cells, ghosts: (seams.num_nodes..seams.num_nodes + seams.ghosts.len()).collect(), anchor });
+        Ok(def)
+    }
+
+    /// The cohesive seams across the border, if the RVE has them.
+    pub fn border_cohesive(&self) -> Option<&BorderCohesive> {
+        self.border.as_ref()
     }
 
     /// The same RVE with boundary condition `bc` (a periodic BC needs matching opposite edges;
-    /// the error names the first node without a partner).
+    /// the error names the first node without a partner). An RVE with seams across its border
+    /// ([`Self::with_border_cohesive`]) is periodic already: `Periodic` keeps it as it is,
+    /// `Affine` is an error.
     pub fn with_boundary_condition(mut self, bc: BoundaryCondition) -> Result<RveDefinition, ModelError> {
+        if self.border.is_some() {
+            return match bc {
+                BoundaryCondition::Periodic => Ok(self),
+                BoundaryCondition::Affine => {
+                    Err(ModelError::Invalid("cohesive seams across the border (border_cohesive) need the periodic boundary condition, not the affine one".into()))
+                }
+            };
+        }
         match bc {
             BoundaryCondition::Affine => {
                 self.pattern = Arc::new(Pattern::new(&self.mesh));

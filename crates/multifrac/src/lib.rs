@@ -13,6 +13,7 @@ pub mod solver;
 pub mod model;
 pub mod io;
 pub mod periodic;
+pub mod seams;
 pub mod homogenize;
 pub mod bifurcation;
 pub mod multiscale;

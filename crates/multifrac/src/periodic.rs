@@ -15,7 +15,7 @@ use crate::mesh::Mesh;
 /// Why the mesh cannot carry periodic boundary conditions.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("periodic boundary conditions: {0}")]
-pub struct PeriodicError(String);
+pub struct PeriodicError(pub(crate) String);
 
 /// The ties of a periodic RVE.
 #[derive(Debug, Clone, PartialEq)]
