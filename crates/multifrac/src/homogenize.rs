@@ -144,7 +144,7 @@ impl RveDefinition {
         if self.mesh.element_set(SEAM_SET).is_some() {
             return Err(ModelError::Invalid(format!("border cohesive: the mesh already has an element set `{SEAM_SET}`, the name of the seams' set; rename it")));
         }
-        let seams = border_seams(&self.mesh, self.lo, self.hi).map_err(|e| ModelError::Invalid(format!("border cohesive: {e}")))?;
+        let seams = border_seams(&self.mesh, self.lo, self.hi).map_err(|e| ModelError::Invalid(e.to_string()))?;
         let label = |n: usize| self.mesh.node_labels.get(n).copied().unwrap_or(n as u64 + 1);
         let anchor = match anchor {
             Some(a) if seams.can_anchor(&self.mesh, a) => a,
