@@ -132,6 +132,7 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCod
         "plane": if def.plane == Plane::Strain { "strain" } else { "stress" },
         "tangent": tangent,
         "bc": match def.boundary_condition() { BoundaryCondition::Affine => "affine", BoundaryCondition::Periodic => "periodic" },
+        "border_cohesive": def.border_cohesive().map(|b| serde_json::json!({ "seams": b.cells.len(), "ghost_nodes": b.ghosts.len(), "anchor_node": def.mesh.node_labels[b.anchor] })),
     });
     out!("{}", serde_json::to_string_pretty(&json)?);
     Ok(ExitCode::SUCCESS)

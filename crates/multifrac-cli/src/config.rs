@@ -100,6 +100,10 @@ pub struct RawRve {
     /// `"affine"` (default, eq. 3.2) or `"periodic"` (needs matching opposite edges).
     #[serde(default = "affine")]
     pub bc: String,
+    /// A cohesive material of `[materials]` for seams across the periodic border (only with
+    /// `bc = "periodic"`): the cell becomes one tile of its tiling and cracks may cross the border.
+    #[serde(default)]
+    pub border_cohesive: Option<String>,
     pub materials: BTreeMap<String, RawMaterial>,
     pub assign: BTreeMap<String, String>,
 }
@@ -223,8 +227,26 @@ pub fn build_rve(src: &Source, base: &Path, prefix: &str, raw: &RawRve) -> Resul
     let roles = check_all_assigned(src, &mesh, &a.roles)?;
     let table = prefix.trim_end_matches('.');
     let bc = parse_boundary_condition(&raw.bc).ok_or_else(|| src.error(table, "bc", format!("\"{}\": expected \"affine\" or \"periodic\"", raw.bc)))?;
+    let border = raw.border_cohesive.as_ref().map(|name| border_law(src, table, &materials, name, bc, &raw.bc)).transpose()?;
     let def = RveDefinition::new(mesh, plane, raw.thickness, a.bulk, a.cohesive, roles).map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
-    def.with_boundary_condition(bc).map_err(|e| src.error(table, "bc", format!("{e} (mesh {})", raw.mesh)))
+    match border {
+        // The seams replace the edge ties of the periodic BC (with_border_cohesive makes it periodic).
+        Some(law) => def.with_border_cohesive(law).map_err(|e| src.error(table, "border_cohesive", format!("{e} (mesh {})", raw.mesh))),
+        None => def.with_boundary_condition(bc).map_err(|e| src.error(table, "bc", format!("{e} (mesh {})", raw.mesh))),
+    }
+}
+
+/// The law named by `border_cohesive = "NAME"`: a cohesive material of `[materials]`, and only
+/// with the periodic boundary condition.
+fn border_law(src: &Source, table: &str, materials: &BTreeMap<String, Material>, name: &str, bc: BoundaryCondition, bc_name: &str) -> Result<CohesiveLaw, BadInput> {
+    if bc != BoundaryCondition::Periodic {
+        return Err(src.error(table, "border_cohesive", format!("needs bc = \"periodic\" (bc is \"{bc_name}\"): the seams join the border to its periodic images")));
+    }
+    match materials.get(name) {
+        Some(Material::Cohesive(law)) => Ok(law.clone()),
+        Some(Material::Bulk(_)) => Err(src.error(table, "border_cohesive", format!("material `{name}` is a bulk material: expected a cohesive law (model = \"exponential\", \"bilinear\" or \"allen_searcy\")"))),
+        None => Err(src.error(table, "border_cohesive", format!("material `{name}` is not defined under [materials] (defined: {})", materials.keys().cloned().collect::<Vec<_>>().join(", ")))),
+    }
 }
 
 /// Reads an RVE file (`multifrac homogenize RVE.toml`, or `file = …` in `[rve.NAME]`).
