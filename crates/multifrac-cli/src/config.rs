@@ -236,6 +236,9 @@ pub fn build_rve(src: &Source, base: &Path, prefix: &str, raw: &RawRve) -> Resul
     }
 }
 
+/// The `model` values of the cohesive laws, for messages.
+const COHESIVE_MODELS: &str = "model = \"exponential\", \"bilinear\" or \"allen_searcy\"";
+
 /// The law named by `border_cohesive = "NAME"`: a cohesive material of `[materials]`, and only
 /// with the periodic boundary condition.
 fn border_law(src: &Source, table: &str, materials: &BTreeMap<String, Material>, name: &str, bc: BoundaryCondition, bc_name: &str) -> Result<CohesiveLaw, BadInput> {
@@ -244,8 +247,11 @@ fn border_law(src: &Source, table: &str, materials: &BTreeMap<String, Material>,
     }
     match materials.get(name) {
         Some(Material::Cohesive(law)) => Ok(law.clone()),
-        Some(Material::Bulk(_)) => Err(src.error(table, "border_cohesive", format!("material `{name}` is a bulk material: expected a cohesive law (model = \"exponential\", \"bilinear\" or \"allen_searcy\")"))),
-        None => Err(src.error(table, "border_cohesive", format!("material `{name}` is not defined under [materials] (defined: {})", materials.keys().cloned().collect::<Vec<_>>().join(", ")))),
+        Some(Material::Bulk(_)) => Err(src.error(table, "border_cohesive", format!("material `{name}` is a bulk material: expected a cohesive law ({COHESIVE_MODELS})"))),
+        None => {
+            let defined = materials.keys().cloned().collect::<Vec<_>>().join(", ");
+            Err(src.error(table, "border_cohesive", format!("material `{name}` is not defined under [materials] (defined: {defined})")))
+        }
     }
 }
 

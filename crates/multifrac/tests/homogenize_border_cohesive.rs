@@ -22,17 +22,17 @@ fn bilinear(sigma_c: f64, g_c: f64, k0: f64) -> CohesiveLaw {
 /// bottom face on the left copies and normal +x. Element sets `Bulk`, `Weak`.
 fn grid_cell(nx: usize, ny: usize, lx: f64, ly: f64, weak: Option<usize>) -> Mesh {
     let mut m = Mesh::default();
-    let mut index = vec![[usize::MAX; 2]; (nx + 1) * (ny + 1)];
+    // Index of the left and right copy of each grid point (the same node off the weak line).
+    let mut index = Vec::with_capacity((nx + 1) * (ny + 1));
     for j in 0..=ny {
         for i in 0..=nx {
-            let copies = if weak == Some(i) { 2 } else { 1 };
-            for c in 0..copies {
-                m.nodes.push([lx * i as f64 / nx as f64, ly * j as f64 / ny as f64]);
-                index[j * (nx + 1) + i][c] = m.nodes.len() - 1;
+            let x = [lx * i as f64 / nx as f64, ly * j as f64 / ny as f64];
+            m.nodes.push(x);
+            let left = m.nodes.len() - 1;
+            if weak == Some(i) {
+                m.nodes.push(x);
             }
-            if copies == 1 {
-                index[j * (nx + 1) + i][1] = m.nodes.len() - 1;
-            }
+            index.push([left, m.nodes.len() - 1]);
         }
     }
     // Node at grid point (i, j) as seen from the square in column `square`.
@@ -113,14 +113,14 @@ fn tiling(cell: &Mesh, roles: &[CellRole], nt: usize, law: usize) -> (Mesh, Vec<
             r.extend_from_slice(roles);
         }
     }
-    for axis in 0..2 {
+    for (axis, [minus, plus]) in sides.iter().enumerate() {
         let along = 1 - axis;
         for q in 0..nt {
             for p in 0..nt - 1 {
                 // Lower tile `a` and its neighbour `b` along `axis`.
                 let (a, b) = if axis == 0 { (tile(p, q), tile(p + 1, q)) } else { (tile(q, p), tile(q, p + 1)) };
-                for e in &sides[axis][1] {
-                    let f = sides[axis][0]
+                for e in plus {
+                    let f = minus
                         .iter()
                         .find(|f| close(cell.nodes[f[0]][along], cell.nodes[e[0]][along]) && close(cell.nodes[f[1]][along], cell.nodes[e[1]][along]))
                         .expect("the cell's opposite sides match");
