@@ -80,15 +80,17 @@ fn damaging_rve(dir: &Path) {
     std::fs::write(
         dir.join("rve.toml"),
         format!(
-            "mesh = \"rve.inp\"\nplane = \"strain\"\n{MATRIX}[materials.czm]\nmodel = \"allen_searcy\"\ndelta_n = 0.05\ndelta_t = 0.05\n\
-             E_inf = 5000.0\nprony = [[5000.0, 1.0]]\nA = 2.0\nm = 0.2\npenalty = 1e6\n[assign]\nPhase1 = \"matrix\"\nCohesive = \"czm\"\n"
+            "mesh = \"rve.inp\"\nplane = \"strain\"\nbc = \"periodic\"\nborder_cohesive = \"czm\"\n{MATRIX}[materials.czm]\nmodel = \"allen_searcy\"\ndelta_n = 0.05\ndelta_t = 0.05\n\
+             E_inf = 5000.0\nprony = [[5000.0, 1.0]]\nA = 2.0\nm = 0.2\n[assign]\nPhase1 = \"matrix\"\nCohesive = \"czm\"\n"
         ),
     )
     .unwrap();
 }
 
-/// A band of damaging RVEs (Allen–Searcy cracks everywhere in the RVE) under increasing
-/// bending: RVEs localize (det Q ratio ≤ 0.01, or fail to converge once damaged), their
+/// A band of damaging RVEs (Allen–Searcy cracks everywhere in a periodic cell whose border
+/// carries cohesive elements too, so a crack can separate the cell) under increasing bending:
+/// RVEs localize by the criterion only (det Q ratio ≤ 0.01 of a converged tangent, checked for
+/// every eliminated element), their
 /// elements are eliminated and the structure softens — the load increment of the elimination
 /// step is smaller than the elastic increments before it (the band element is gone). A second
 /// run with `stop_after_simultaneous = 1` stops by that criterion at the first elimination.
@@ -107,8 +109,14 @@ fn damaging_band_localizes_eliminates_and_stops_identically_on_1_and_2_threads()
     let rows = csv(&one.join("load_displacement.csv"));
     let increment = |k: usize| (rows[k][3] - rows[k - 1][3]).abs();
     assert!(increment(first) < 0.9 * increment(2), "no softening at the elimination step {first}: {} vs {}", increment(first), increment(2));
+    let elim = csv(&one.join("eliminated.csv"));
+    let bif = csv(&one.join("bifurcation.csv"));
+    for e in &elim {
+        let ratio = bif.iter().find(|b| b[0] == e[0] && b[2] == e[2]).map(|b| b[5]).unwrap_or_else(|| panic!("no bifurcation row for element {}", e[2]));
+        assert!(ratio <= 0.01, "element {} eliminated at step {} with det Q ratio {ratio}", e[2], e[0]);
+    }
     // The first eliminated element is in the bottom (most stretched) row of the band.
-    let label = csv(&one.join("eliminated.csv"))[0][2] as u64;
+    let label = elim[0][2] as u64;
     assert!([19, 20, 21, 22].contains(&label), "first eliminated element {label} is not in the bottom row of the band");
 
     let two = run(&dir, "t2", &config("fe2", "{ rve = \"c\" }", extra), &["--threads", "2"]);

@@ -1,20 +1,24 @@
 //! The main job, examples/beam_fe2/beam.toml (the reference's §5.3, Table 5.2), run in full:
-//! 40 mid-span triangles linked to damaging circular-particle RVEs.
+//! 40 mid-span triangles linked to damaging circular-particle RVEs — periodic cells with
+//! cohesive elements across their border, so that their cracks can separate them.
 //!
-//! Expected (reference §5.3, Figures 5.10 and 5.11, qualitatively): the RVEs soften, and at the
-//! most stressed, bottom mid-span point (σ11 dominant) C11 falls faster than C22 (Fig. 5.11);
-//! the bottom band elements localize first and are eliminated, the load drops, and the run
-//! stops by its global failure criterion (more than 6 eliminations at once). Deliberately not
-//! asserted: the reference's step numbers (38, 46) — its RVE size is not given and the
-//! Allen–Searcy damage is driven by time more than by strain (m = 0.2), so all band points fail
-//! within a few steps of each other here.
+//! Expected (reference §5.3, Figures 5.10 and 5.11, qualitatively): the RVEs soften and the
+//! load passes its peak before any element is eliminated; the bottom band elements localize
+//! first — one or two in the first elimination step — and further eliminations follow in later
+//! steps as the crack climbs the midline; every elimination is by the bifurcation criterion
+//! on a converged tangent (det Q ratio ≤ the 0.01 tolerance in bifurcation.csv at its step);
+//! the run stops by its global failure criterion with the load below 20 % of its peak
+//! (`stop_below_peak_fraction = 0.2`; the issue asks for below 80 %). At the most stressed,
+//! bottom mid-span point C11 falls faster than C22 as it approaches localization (Fig. 5.11).
+//! Deliberately not asserted: the reference's step numbers (38, 46) — its RVE size is not
+//! given and the Allen–Searcy damage is driven by time more than by strain (m = 0.2).
 //!
 //! "Falls faster" is read against the virgin C* (step 0 of tangents.csv), as in Fig. 5.11 where
-//! both start equal: C11/C11⁰ < C22/C22⁰ at every step. Against step 1 instead, C22 falls
-//! faster — because C22 first *rises* above its virgin value: the Poisson contraction closes
-//! the y-normal microcracks, whose contact penalty (10⁶) is 100× the cohesive stiffness E/δ, and
-//! that gain relaxes over the next steps. `damage_softens_c11_more_than_c22` separates the
-//! two effects on a uniaxial case: damage alone also lowers C11 more than C22.
+//! both start equal. Measured on element 44: C22/C22⁰ is slightly *below* C11/C11⁰ over the
+//! first ~28 steps (0.937 vs 0.952 at step 5), the curves cross near step 29 and C11 falls
+//! faster from there (0.152 vs 0.257 at step 46, the step before the first localization; element
+//! 44 itself localizes at step 48).
+//! `damage_softens_c11_more_than_c22` separates damage from contact on a uniaxial case.
 //!
 //! The damage-rate study (reference §5.4, Figure 5.19) runs examples/damage_rate/beam_A15.toml
 //! (the same job with A = 1.5 instead of 2.0) against the main job's result.
@@ -56,59 +60,77 @@ fn main_job_localizes_eliminates_and_stops() {
     assert_eq!(s["linked_points"], 40);
     let first = s["first_localization_step"].as_u64().expect("localization") as usize;
     let eliminated: Vec<u64> = s["eliminated"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
-    assert!(eliminated.len() > 6, "stopped by more than 6 simultaneous eliminations");
+    assert!(eliminated.len() >= 10, "the crack should climb the midline: {eliminated:?}");
+    // Eliminations only by the criterion: the det Q ratio of each eliminated element's converged
+    // tangent at its elimination step is ≤ the 0.01 tolerance of beam.toml; over at least two
+    // steps, one or two elements in the first.
+    let elim = csv(&out.join("eliminated.csv"));
+    let bif = csv(&out.join("bifurcation.csv"));
+    for e in &elim {
+        let row = bif.iter().find(|b| b[0] == e[0] && b[2] == e[2]).unwrap_or_else(|| panic!("no bifurcation row for eliminated element {} at step {}", e[2], e[0]));
+        assert!(row[5] <= 0.01 && row[5] > 0.0, "element {} eliminated at step {} with det Q ratio {}", e[2], e[0], row[5]);
+    }
+    let first_step = elim[0][0];
+    let in_first = elim.iter().filter(|e| e[0] == first_step).count();
+    assert!((1..=2).contains(&in_first), "{in_first} elements eliminated in the first elimination step");
+    assert!(elim.iter().any(|e| e[0] > first_step), "eliminations in one step only");
+    assert_eq!(first_step as usize, first, "first_localization_step is the first elimination step");
     // Bottom row of the band (labels 43–46 in examples/meshes/beam_3pb_midline.inp).
     assert!(eliminated.iter().any(|e| (43..=46).contains(e)), "no bottom element eliminated: {eliminated:?}");
-    // The load falls at the elimination step.
+    // A post-peak branch: the peak comes before the first elimination, and the run ends with
+    // the load below 80 % of it (20 % by the stop criterion of beam.toml).
     let rows = csv(&out.join("load_displacement.csv"));
     let peak = s["peak_load"].as_f64().unwrap();
     let last = rows.last().unwrap()[3].abs();
-    assert!(last < 0.95 * peak, "load {last} did not drop below the peak {peak}");
-    // The watched bottom point (element 44) softens before it fails, C11 faster than C22.
-    // Rows of element 44 by step, step 0 the virgin C*. Tolerances: the virgin circle RVE is
-    // isotropic up to its unstructured mesh (C22⁰/C11⁰ = 1.023 measured, 5 % allowed); C11/C11⁰
-    // must be below C22/C22⁰ at every step, and by at least 0.03 the step before localization
-    // (0.067 measured, 0.05–0.11 over the run): well clear of step-to-step noise (< 0.005).
+    assert!(last < 0.8 * peak, "load {last} did not drop below 80 % of the peak {peak}");
+    let peak_step = rows.iter().max_by(|a, b| a[3].abs().total_cmp(&b[3].abs())).unwrap()[0];
+    assert!(peak_step < first_step, "peak at step {peak_step}, first elimination at {first_step}");
+    // The watched bottom point (element 44) softens before it fails, C11 faster than C22 as it
+    // approaches localization. Rows of element 44 by step, step 0 the virgin C*. Tolerances: the
+    // virgin periodic circle cell is isotropic up to its unstructured mesh (C22⁰/C11⁰ = 1.005
+    // measured, 5 % allowed); C11/C11⁰ below C22/C22⁰ over the ten steps before the first
+    // localization (gap 0.045–0.105 measured there), and by at least 0.05 the step before
+    // (0.105 measured at step 46): clear of step-to-step noise (< 0.01).
     let t: Vec<Vec<f64>> = csv(&out.join("tangents.csv")).into_iter().filter(|r| r[2] == 44.0).collect();
     assert_eq!(t[0][0], 0.0, "tangents.csv starts with the virgin row");
     let (c11, c22) = (t[0][3], t[0][7]);
     assert!((c22 / c11 - 1.0).abs() < 0.05, "virgin circle RVE not isotropic: C11 {c11}, C22 {c22}");
-    for r in &t[1..first] {
+    for r in &t[first - 10..first] {
         assert!(r[3] / c11 < r[7] / c22, "step {}: C11/C11⁰ = {:.3} not below C22/C22⁰ = {:.3}", r[0], r[3] / c11, r[7] / c22);
     }
     let before = &t[first - 1];
     assert_eq!(before[0] as usize, first - 1);
     let (r11, r22) = (before[3] / c11, before[7] / c22);
-    assert!(r11 < 0.8, "C11 of element 44 did not soften: {r11:.3} of virgin");
-    assert!(r22 - r11 > 0.03, "C11 ({r11:.3}) barely falls faster than C22 ({r22:.3})");
+    assert!(r11 < 0.5, "C11 of element 44 did not soften: {r11:.3} of virgin");
+    assert!(r22 - r11 > 0.05, "C11 ({r11:.3}) barely falls faster than C22 ({r22:.3})");
     // The report and its figures exist.
     assert!(out.join("report.html").exists());
     assert!(out.join("figures/load_displacement.png").exists());
-    assert!(out.join("vtk/rve_44_00005.vtu").exists(), "the watched RVE is written every vtk_every steps");
+    assert!(out.join("vtk/rve_44_00010.vtu").exists(), "the watched RVE is written every vtk_every steps");
 }
 
 /// Reference §5.4 / Figure 5.19: lowering the damage evolution factor A from 2.0 to 1.5 leaves
 /// the load–displacement curve unchanged until the beam starts to fail and raises the maximum
-/// load (the reference reports +25 %). The A = 1.5 run is cut at t = 2.8 s (28 of 50 steps,
-/// same Δt), one step past its peak (t = 2.7 s in the full run; its first eliminations come at
-/// step 28), to keep CI short: the later steps, with failing RVEs, cost most of the full run.
-/// Tolerances: the first five steps are essentially elastic (damage ≤ a few %, equal in both
-/// runs up to the rate) so the loads agree within 2 %; the peak must rise by at least 10 % (we
-/// measure +28 %; the reference's 25 % is a single published pair, so only the direction and a
-/// clear margin are asserted) and by less than 60 % (a lower A cannot more than undo the damage).
+/// load (the reference reports +25 %). The A = 1.5 run is cut at t = 3.0 s (60 of 100 steps,
+/// same Δt), past its peak (t = 2.35 s, step 47, in the full run) and its first eliminations (step 59),
+/// to keep CI short. Tolerances: the first five steps are essentially elastic (damage ≤ a few
+/// %, equal in both runs up to the rate) so the loads agree within 2 % (0.4 % measured at
+/// step 5); the peak must rise by at least 10 % (we measure +24.3 %; the reference's 25 % is a
+/// single published pair, so only the direction and a clear margin are asserted) and by less
+/// than 60 % (a lower A cannot more than undo the damage).
 #[test]
 fn lower_damage_rate_raises_the_peak_load() {
     let full = std::fs::read_to_string(example("damage_rate/beam_A15.toml")).unwrap();
-    assert!(full.contains("time = 5.0") && full.contains("steps = 50") && full.matches("uy = -0.5").count() == 1, "beam_A15.toml changed: update this test");
+    assert!(full.contains("time = 5.0") && full.contains("steps = 100") && full.matches("uy = -0.5").count() == 1, "beam_A15.toml changed: update this test");
     let dir = tmpdir("damage-rate");
     let cfg = dir.join("beam_A15_short.toml");
     let rve = example("damage_rate/rve_circle_A15.toml");
     let mesh = example("meshes/beam_3pb_midline.inp");
     let short = full
-        .replace("time = 5.0", "time = 2.8")
-        .replace("steps = 50", "steps = 28")
-        // The BC ramps to its value at `time`: the same loading rate needs 0.5 · 2.8/5.
-        .replace("uy = -0.5", "uy = -0.28")
+        .replace("time = 5.0", "time = 3.0")
+        .replace("steps = 100", "steps = 60")
+        // The BC ramps to its value at `time`: the same loading rate needs 0.5 · 3.0/5.
+        .replace("uy = -0.5", "uy = -0.3")
         .replace("\"rve_circle_A15.toml\"", &format!("{:?}", rve.to_str().unwrap()))
         .replace("\"../meshes/beam_3pb_midline.inp\"", &format!("{:?}", mesh.to_str().unwrap()));
     std::fs::write(&cfg, short).unwrap();
@@ -123,7 +145,7 @@ fn lower_damage_rate_raises_the_peak_load() {
     }
     // The A = 1.5 beam reached its peak within the shortened run and fails later than the
     // A = 2.0 beam.
-    let first15 = s15["first_localization_step"].as_u64().expect("A = 1.5 localizes by t = 2.8");
+    let first15 = s15["first_localization_step"].as_u64().expect("A = 1.5 localizes by t = 3.0");
     let first20 = s20["first_localization_step"].as_u64().unwrap();
     assert!(first15 > first20, "A = 1.5 localized at step {first15}, A = 2.0 at {first20}");
 }

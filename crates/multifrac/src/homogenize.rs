@@ -251,6 +251,7 @@ impl RveDefinition {
             last: None,
             last_trial: None,
             timing: EvaluateTiming::default(),
+            continuation_solves: 0,
         };
         if self.bc == BoundaryCondition::Periodic {
             rve.model.set_condensation_modes(rve.modes.clone());
@@ -306,6 +307,8 @@ pub struct Rve {
     /// so this only saves iterations).
     last_trial: Option<(Strain, Vec<f64>)>,
     timing: EvaluateTiming,
+    /// Continuation fractions solved by the last evaluation (0: Newton converged directly).
+    continuation_solves: usize,
 }
 
 /// Wall time of the two phases of the last [`Rve::evaluate`] (for benchmarks and the FE²
@@ -340,6 +343,11 @@ impl Rve {
     /// Phase timings of the last evaluation.
     pub fn last_timing(&self) -> EvaluateTiming {
         self.timing
+    }
+
+    /// Continuation fractions the last solve needed (0 when Newton converged from the predictor).
+    pub fn last_continuation_solves(&self) -> usize {
+        self.continuation_solves
     }
 
     /// Last trial response.
@@ -425,6 +433,7 @@ impl Rve {
     /// damage rate A·λ^m), and only a smaller time step eases that problem.
     fn solve_to(&mut self, strain: &Strain, dt: f64) -> Result<Stress, SolverError> {
         self.prescribe(strain);
+        self.continuation_solves = 0;
         if self.model.solve_trial(1.0, dt, &self.settings).is_err() {
             self.continue_to(strain, dt)?;
         }
@@ -446,6 +455,7 @@ impl Rve {
             let mut start = u_done.clone();
             self.add_affine(&mut start, &(change * (s - done)));
             self.model.set_initial_guess(&start);
+            self.continuation_solves += 1;
             match self.model.solve_trial(s, s * dt, &self.settings) {
                 Ok(_) => {
                     done = s;

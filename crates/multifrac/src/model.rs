@@ -159,6 +159,8 @@ pub struct Model {
     tie_offsets: Vec<[f64; 2]>,
     /// With ties, the modes to condense on and their products with the unreduced tangent.
     tie_modes: Option<TieModes>,
+    /// Relative residual at each iteration of the last Newton solve (convergence checks).
+    newton_residuals: Vec<f64>,
 }
 
 /// Condensation modes `g` of a tied model with `K g` and `Kᵀ g` over the unreduced DOFs,
@@ -270,6 +272,7 @@ impl Model {
             tie_offsets: vec![[0.0; 2]; ties.len()],
             ties,
             tie_modes: None,
+            newton_residuals: Vec::new(),
             mesh,
         })
     }
@@ -526,7 +529,9 @@ impl Model {
         self.factor_fresh = false;
         self.assemble(dt, pool)?;
         let mut rel = self.residual(f_ext, &mut rhs);
+        self.newton_residuals.clear();
         for it in 0..=settings.max_iterations {
+            self.newton_residuals.push(rel);
             if !rel.is_finite() {
                 return Err(SolverError::NonFinite("residual"));
             }
@@ -751,6 +756,11 @@ impl Model {
             }
         }
         Ok(result)
+    }
+
+    /// Relative residual at every iteration of the last Newton solve, the start included.
+    pub fn newton_residuals(&self) -> &[f64] {
+        &self.newton_residuals
     }
 
     /// Committed history values (for checkpoints).
