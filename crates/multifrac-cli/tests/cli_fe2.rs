@@ -107,7 +107,8 @@ fn damaging_band_localizes_eliminates_and_stops_identically_on_1_and_2_threads()
     let first = summary["first_localization_step"].as_u64().expect("an RVE localizes") as usize;
     assert!(!summary["eliminated"].as_array().unwrap().is_empty());
     let rows = csv(&one.join("load_displacement.csv"));
-    let increment = |k: usize| (rows[k][3] - rows[k - 1][3]).abs();
+    // Increment of |load| (the load points down): elastic steps raise it, softening lowers it.
+    let increment = |k: usize| rows[k][3].abs() - rows[k - 1][3].abs();
     assert!(increment(first) < 0.9 * increment(2), "no softening at the elimination step {first}: {} vs {}", increment(first), increment(2));
     let elim = csv(&one.join("eliminated.csv"));
     let bif = csv(&one.join("bifurcation.csv"));

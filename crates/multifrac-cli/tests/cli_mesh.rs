@@ -90,8 +90,9 @@ fn check_boundary_sets(m: &Mesh) {
 fn every_example_runs_and_reads_back_with_its_sets() {
     let dir = workdir("examples");
     let rve = ["Phase1", "Phase2", "Cohesive", "Adhesive"];
-    let cases: [(&str, &[&str], Option<f64>); 9] = [
+    let cases: [(&str, &[&str], Option<f64>); 10] = [
         ("rve_circle", &rve, Some(0.2)),
+        ("rve_circle_periodic", &rve, Some(0.2)),
         ("rve_hellipse", &rve, Some(0.2)),
         ("rve_vellipse", &rve, Some(0.2)),
         ("rve_fibres", &rve, Some(0.55)),
