@@ -385,3 +385,25 @@ fn check_sets(
     }
     Ok(())
 }
+
+/// The unit square split into n × n squares of two counter-clockwise triangles each (nodes row
+/// by row, labels 1-based): the shared fixture of the periodic-border unit tests.
+#[cfg(test)]
+pub(crate) fn unit_square_grid(n: usize) -> Mesh {
+    let mut m = Mesh::default();
+    for j in 0..=n {
+        for i in 0..=n {
+            m.nodes.push([i as f64 / n as f64, j as f64 / n as f64]);
+        }
+    }
+    m.node_labels = (1..=m.nodes.len() as u64).collect();
+    let id = |i: usize, j: usize| j * (n + 1) + i;
+    for j in 0..n {
+        for i in 0..n {
+            m.cells.push(Cell::Tri3([id(i, j), id(i + 1, j), id(i + 1, j + 1)]));
+            m.cells.push(Cell::Tri3([id(i, j), id(i + 1, j + 1), id(i, j + 1)]));
+        }
+    }
+    m.cell_labels = (1..=m.cells.len() as u64).collect();
+    m
+}

@@ -94,9 +94,11 @@ pub struct StepInfo {
 /// to keep the factorization regular.
 pub const TANGENT_REGULARIZATION: f64 = 1e-8;
 
-/// Most halvings of a Newton step in the backtracking line search (and, plus two, the most
-/// regula-falsi steps of the slope line search).
+/// Most halvings of a Newton step in the backtracking line search.
 pub const LINE_SEARCH_HALVINGS: usize = 4;
+
+/// Most regula-falsi steps of the slope line search.
+pub const LINE_SEARCH_SECANTS: usize = 6;
 
 /// Slope reduction that ends the line search: |R(α)·du| ≤ this × R(0)·du (Crisfield's 0.8 is
 /// the usual loose value; a tighter one finds contact kinks more exactly at little cost).
@@ -426,14 +428,8 @@ impl Model {
         let (mut done, mut h) = (0.0f64, 1.0f64);
         while done < 1.0 - 1e-12 {
             let s = (done + h).min(1.0);
-            // Targets at fraction s of the step.
-            for d in 0..self.num_dofs() {
-                if self.constraints.is_fixed(d) {
-                    self.u[d] = start_u[d] + s * (self.target[d] - start_u[d]);
-                }
-            }
-            self.ramp_ties(&start_u, s);
-            let f_s: Vec<f64> = start_f.iter().zip(&end_f).map(|(a, b)| a + s * (b - a)).collect();
+            self.move_prescribed_to(&start_u, s);
+            let f_s = forces_at(&start_f, &end_f, s);
             let sub_dt = (s - done) * dt;
             // A pool that fails while committing (the staggered scheme solves its RVEs there) is
             // a failed attempt like a Newton failure: reverted and cut back, never half-committed.
@@ -469,14 +465,19 @@ impl Model {
     /// the fractions. External forces are taken at the committed level plus `s` of the change.
     pub fn solve_trial(&mut self, s: f64, dt: f64, settings: &NewtonSettings) -> Result<usize, SolverError> {
         let start_u = self.u_committed.clone();
+        self.move_prescribed_to(&start_u, s);
+        let f_s = forces_at(&self.f_ext_committed, &self.f_ext_target, s);
+        self.newton(dt, &f_s, settings, &mut None)
+    }
+
+    /// Prescribed DOFs and tie offsets at fraction `s` of the way from `start_u` to their targets.
+    fn move_prescribed_to(&mut self, start_u: &[f64], s: f64) {
         for d in 0..self.num_dofs() {
             if self.constraints.is_fixed(d) {
                 self.u[d] = start_u[d] + s * (self.target[d] - start_u[d]);
             }
         }
-        self.ramp_ties(&start_u, s);
-        let f_s: Vec<f64> = self.f_ext_committed.iter().zip(&self.f_ext_target).map(|(a, b)| a + s * (b - a)).collect();
-        self.newton(dt, &f_s, settings, &mut None)
+        self.ramp_ties(start_u, s);
     }
 
     /// Accepts the trial state left by [`Model::solve_trial`] at fraction 1 as the end of a step
@@ -548,7 +549,12 @@ impl Model {
             let r0 = rhs.clone();
             self.solver.solve_in_place(&mut rhs)?;
             let du = rhs.clone();
-            rel = if pool.is_none() { self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)? } else { self.try_step(&self.u.clone(), &du, 1.0, dt, f_ext, &mut rhs, pool)?.0 };
+            rel = if pool.is_none() {
+                self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)?
+            } else {
+                let u0 = self.u.clone();
+                self.try_step(&u0, &du, 1.0, dt, f_ext, &mut rhs, pool)?.0
+            };
         }
         Err(SolverError::NotConverged { iterations: settings.max_iterations, residual: rel })
     }
@@ -591,7 +597,7 @@ impl Model {
             }
             let (mut lo, mut hi) = ((0.0, g0), (1.0, g1));
             let mut rel = rel1;
-            for _ in 0..LINE_SEARCH_HALVINGS + 2 {
+            for _ in 0..LINE_SEARCH_SECANTS {
                 let a = hi.0 - hi.1 * (hi.0 - lo.0) / (hi.1 - lo.1);
                 let (r, g) = self.try_step(&u0, du, a, dt, f_ext, rhs, &mut None)?;
                 rel = r;
@@ -873,6 +879,11 @@ impl TieModes {
             }
         }
     }
+}
+
+/// External forces at fraction `s` of the way from `start` to `end`.
+fn forces_at(start: &[f64], end: &[f64], s: f64) -> Vec<f64> {
+    start.iter().zip(end).map(|(a, b)| a + s * (b - a)).collect()
 }
 
 fn norm(v: &[f64]) -> f64 {

@@ -99,30 +99,12 @@ mod tests {
     //! the pairing tolerance). Setup: a 2 × 2 square grid with a duplicated node on the Right
     //! edge (as cohesive insertion makes), and a grid with one Top node moved.
     use super::*;
+    use crate::mesh::unit_square_grid;
     use crate::mesh::Cell;
-
-    fn grid(n: usize) -> Mesh {
-        let mut m = Mesh::default();
-        for j in 0..=n {
-            for i in 0..=n {
-                m.nodes.push([i as f64 / n as f64, j as f64 / n as f64]);
-            }
-        }
-        m.node_labels = (1..=m.nodes.len() as u64).collect();
-        let id = |i: usize, j: usize| j * (n + 1) + i;
-        for j in 0..n {
-            for i in 0..n {
-                m.cells.push(Cell::Tri3([id(i, j), id(i + 1, j), id(i + 1, j + 1)]));
-                m.cells.push(Cell::Tri3([id(i, j), id(i + 1, j + 1), id(i, j + 1)]));
-            }
-        }
-        m.cell_labels = (1..=m.cells.len() as u64).collect();
-        m
-    }
 
     #[test]
     fn edges_pair_by_position_and_duplicates_follow_their_position() {
-        let mut m = grid(2);
+        let mut m = unit_square_grid(2);
         m.nodes.push([1.0, 0.5]); // duplicate of node 5 (Right edge, middle)
         m.node_labels.push(100);
         let t = periodic_ties(&m, [0.0, 0.0], [1.0, 1.0], [0.5, 0.5]).unwrap();
@@ -143,7 +125,7 @@ mod tests {
 
     #[test]
     fn a_node_without_partner_is_named() {
-        let mut m = grid(2);
+        let mut m = unit_square_grid(2);
         m.nodes[7][0] = 0.4; // Top middle moved off the Bottom middle's abscissa
         let e = periodic_ties(&m, [0.0, 0.0], [1.0, 1.0], [0.5, 0.5]).unwrap_err().to_string();
         assert!(e.contains("node 8 at (0.4, 1)") && e.contains("Top edge has no partner on the Bottom edge"), "{e}");

@@ -234,33 +234,16 @@ mod tests {
     //! Source: the definitions above (exact index and coordinate identities). Setup: a 2 × 2
     //! unit grid (nodes 0–8 row by row), and the same grid with one Top node moved.
     use super::*;
+    use crate::mesh::unit_square_grid;
     use crate::element::CohesiveGeometry;
 
-    fn grid(n: usize) -> Mesh {
-        let mut m = Mesh::default();
-        for j in 0..=n {
-            for i in 0..=n {
-                m.nodes.push([i as f64 / n as f64, j as f64 / n as f64]);
-            }
-        }
-        m.node_labels = (1..=m.nodes.len() as u64).collect();
-        let id = |i: usize, j: usize| j * (n + 1) + i;
-        for j in 0..n {
-            for i in 0..n {
-                m.cells.push(Cell::Tri3([id(i, j), id(i + 1, j), id(i + 1, j + 1)]));
-                m.cells.push(Cell::Tri3([id(i, j), id(i + 1, j + 1), id(i, j + 1)]));
-            }
-        }
-        m.cell_labels = (1..=m.cells.len() as u64).collect();
-        m
-    }
 
     /// Expected: 2 seams per side pair (4 cells), ghosts of Left nodes 0, 3, 6 at x + 1 and of
     /// Bottom nodes 0, 1, 2 at y + 1 (6 ghosts; corner 0 has both); every seam's facing nodes
     /// coincide and its normal points out of the cell; labels continue after 9 nodes / 8 cells.
     #[test]
     fn seams_join_right_and_top_edges_to_the_ghosts_of_left_and_bottom() {
-        let mut m = grid(2);
+        let mut m = unit_square_grid(2);
         let s = border_seams(&m, [0.0, 0.0], [1.0, 1.0]).unwrap();
         let masters: Vec<(usize, [f64; 2])> = s.ghosts.iter().map(|g| (g.master, g.position)).collect();
         assert_eq!(masters, vec![(0, [1.0, 0.0]), (3, [1.0, 0.5]), (6, [1.0, 1.0]), (0, [0.0, 1.0]), (1, [0.5, 1.0]), (2, [1.0, 1.0])]);
@@ -288,7 +271,7 @@ mod tests {
 
     #[test]
     fn an_edge_without_partner_is_named() {
-        let mut m = grid(2);
+        let mut m = unit_square_grid(2);
         m.nodes[7][0] = 0.4; // Top middle moved: the Top edges no longer match the Bottom ones
         let e = border_seams(&m, [0.0, 0.0], [1.0, 1.0]).unwrap_err().to_string();
         assert!(e.contains("border edge from node 7 at (0, 1) to node 8 at (0.4, 1) on the Top edge has no partner on the Bottom edge"), "{e}");
