@@ -472,9 +472,9 @@ impl Model {
 
     /// Prescribed DOFs and tie offsets at fraction `s` of the way from `start_u` to their targets.
     fn move_prescribed_to(&mut self, start_u: &[f64], s: f64) {
-        for d in 0..self.num_dofs() {
+        for (d, &start) in start_u.iter().enumerate() {
             if self.constraints.is_fixed(d) {
-                self.u[d] = start_u[d] + s * (self.target[d] - start_u[d]);
+                self.u[d] = start + s * (self.target[d] - start);
             }
         }
         self.ramp_ties(start_u, s);

@@ -100,7 +100,6 @@ mod tests {
     //! edge (as cohesive insertion makes), and a grid with one Top node moved.
     use super::*;
     use crate::mesh::unit_square_grid;
-    use crate::mesh::Cell;
 
     #[test]
     fn edges_pair_by_position_and_duplicates_follow_their_position() {
