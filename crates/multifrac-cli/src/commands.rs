@@ -1,7 +1,7 @@
 //! The subcommands.
-use crate::output::out;
 use crate::config::{parse_boundary_condition, read_rve_file};
 use crate::input::{BadInput, Source};
+use crate::output::out;
 use crate::run_config::build_run;
 use anyhow::{Context, Result};
 use multifrac::bifurcation::{det_q_curve, det_q_minimum};

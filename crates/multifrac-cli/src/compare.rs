@@ -8,8 +8,8 @@
 //! DOFs, linked points), `load_displacement.csv` (peak load, its displacement, the secant
 //! stiffness of the first step; whether the load fell after its maximum) and, for FE² runs, the DOFs of one RVE from the point count
 //! of a watched RVE's `vtk/rve_*.vtu` (2 per node; null when no RVE was watched).
-use crate::output::out;
 use crate::input::BadInput;
+use crate::output::out;
 use anyhow::Result;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -61,10 +61,8 @@ fn count(s: &Value, path: &Path, key: &str) -> Result<u64, BadInput> {
 fn rve_dofs(dir: &Path) -> Result<Option<u64>, BadInput> {
     let vtk = dir.join("vtk");
     let Ok(entries) = std::fs::read_dir(&vtk) else { return Ok(None) };
-    let mut files: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("rve_") && n.ends_with(".vtu")))
-        .collect();
+    let mut files: Vec<PathBuf> =
+        entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("rve_") && n.ends_with(".vtu"))).collect();
     files.sort();
     let Some(file) = files.first() else { return Ok(None) };
     let text = std::fs::read_to_string(file).map_err(|e| BadInput(format!("{}: cannot read ({e})", file.display())))?;

@@ -168,7 +168,9 @@ pub fn assign_materials(src: &Source, mesh: &Mesh, materials: &BTreeMap<String, 
     let mut a = Assignment { bulk: Vec::new(), cohesive: Vec::new(), roles: vec![None; mesh.num_cells()] };
     let mut index: BTreeMap<&str, CellRole> = BTreeMap::new();
     for (set, name) in assign {
-        let cells = mesh.element_set(set).ok_or_else(|| src.error("assign", set, format!("element set `{set}` is not in the mesh (sets: {})", mesh.element_sets.keys().cloned().collect::<Vec<_>>().join(", "))))?;
+        let cells = mesh.element_set(set).ok_or_else(|| {
+            src.error("assign", set, format!("element set `{set}` is not in the mesh (sets: {})", mesh.element_sets.keys().cloned().collect::<Vec<_>>().join(", ")))
+        })?;
         let material = materials.get(name).ok_or_else(|| src.error("assign", set, format!("material `{name}` is not defined under [materials]")))?;
         let role = match index.get(name.as_str()) {
             Some(r) => *r,
@@ -209,11 +211,7 @@ pub fn build_materials(src: &Source, prefix: &str, raw: &BTreeMap<String, RawMat
 
 /// Error for the first unassigned cell, if any.
 pub fn check_all_assigned(src: &Source, mesh: &Mesh, roles: &[Option<CellRole>]) -> Result<Vec<CellRole>, BadInput> {
-    roles
-        .iter()
-        .enumerate()
-        .map(|(c, r)| r.ok_or_else(|| src.error("assign", "", format!("element {} is in no assigned element set", mesh.cell_labels[c]))))
-        .collect()
+    roles.iter().enumerate().map(|(c, r)| r.ok_or_else(|| src.error("assign", "", format!("element {} is in no assigned element set", mesh.cell_labels[c])))).collect()
 }
 
 /// An RVE definition read from a raw table; `table` is the prefix for messages (e.g. `rve.circle.`).

@@ -34,7 +34,13 @@ impl Source {
 
     /// `file:line: key: message`, with the line of `key` inside table `table` when found.
     pub fn error(&self, table: &str, key: &str, message: impl fmt::Display) -> BadInput {
-        let full = if table.is_empty() { key.to_string() } else if key.is_empty() { table.to_string() } else { format!("{table}.{key}") };
+        let full = if table.is_empty() {
+            key.to_string()
+        } else if key.is_empty() {
+            table.to_string()
+        } else {
+            format!("{table}.{key}")
+        };
         match self.locate(table, key) {
             Some(line) => BadInput(format!("{}:{line}: `{full}`: {message}", self.path)),
             None => BadInput(format!("{}: `{full}`: {message}", self.path)),

@@ -5,9 +5,9 @@ mod compare;
 mod config;
 mod drive;
 mod input;
-mod output;
 #[cfg(feature = "mpi")]
 mod mpi_pool;
+mod output;
 mod prep;
 mod run_config;
 

@@ -268,17 +268,19 @@ fn serve_command(pool: &mut RvePool, tag: u64, cmd: &mut Reader) -> Option<Write
         w
     };
     match tag {
-        EVALUATE => Some((|| {
-            let dt = cmd.f64()?;
-            let n = cmd.usize()?;
-            let strains = (0..n).map(|_| cmd.strain()).collect::<Result<Vec<_>, _>>()?;
-            let mut out = vec![BulkResponse { stress: Stress::zeros(), szz: 0.0, tangent: Tangent::zeros() }; n];
-            pool.evaluate(&strains, dt, &mut out)?;
-            let mut w = ok();
-            out.iter().for_each(|r| w.response(r));
-            Ok::<_, String>(w)
-        })()
-        .unwrap_or_else(failed)),
+        EVALUATE => Some(
+            (|| {
+                let dt = cmd.f64()?;
+                let n = cmd.usize()?;
+                let strains = (0..n).map(|_| cmd.strain()).collect::<Result<Vec<_>, _>>()?;
+                let mut out = vec![BulkResponse { stress: Stress::zeros(), szz: 0.0, tangent: Tangent::zeros() }; n];
+                pool.evaluate(&strains, dt, &mut out)?;
+                let mut w = ok();
+                out.iter().for_each(|r| w.response(r));
+                Ok::<_, String>(w)
+            })()
+            .unwrap_or_else(failed),
+        ),
         COMMIT => Some(match pool.commit() {
             Ok(()) => {
                 let mut w = ok();
@@ -299,16 +301,18 @@ fn serve_command(pool: &mut RvePool, tag: u64, cmd: &mut Reader) -> Option<Write
             }
             None
         }
-        WRITE_VTU => Some((|| {
-            let i = cmd.usize()?;
-            let path = cmd.str()?;
-            if i >= pool.points().len() {
-                return Err(format!("no local point {i}"));
-            }
-            pool.write_rve_vtu(i, Path::new(&path))?;
-            Ok(ok())
-        })()
-        .unwrap_or_else(failed)),
+        WRITE_VTU => Some(
+            (|| {
+                let i = cmd.usize()?;
+                let path = cmd.str()?;
+                if i >= pool.points().len() {
+                    return Err(format!("no local point {i}"));
+                }
+                pool.write_rve_vtu(i, Path::new(&path))?;
+                Ok(ok())
+            })()
+            .unwrap_or_else(failed),
+        ),
         SAVE => Some(match pool.save_states() {
             Ok(states) => {
                 let mut w = ok();
@@ -318,13 +322,15 @@ fn serve_command(pool: &mut RvePool, tag: u64, cmd: &mut Reader) -> Option<Write
             }
             Err(e) => failed(e),
         }),
-        RESTORE => Some((|| {
-            let n = cmd.usize()?;
-            let states = (0..n).map(|_| cmd.state()).collect::<Result<Vec<_>, _>>()?;
-            pool.restore_states(&states)?;
-            Ok(ok())
-        })()
-        .unwrap_or_else(failed)),
+        RESTORE => Some(
+            (|| {
+                let n = cmd.usize()?;
+                let states = (0..n).map(|_| cmd.state()).collect::<Result<Vec<_>, _>>()?;
+                pool.restore_states(&states)?;
+                Ok(ok())
+            })()
+            .unwrap_or_else(failed),
+        ),
         other => Some(failed(format!("unknown command {other}"))),
     }
 }
@@ -383,7 +389,12 @@ impl MpiPool {
     /// Sends `msgs[r - 1]` to each worker and collects the replies, reading each OK payload with
     /// `read`; `local` runs on rank 0 between the sends and the receives. The error of the
     /// lowest failing rank is returned once all replies are in.
-    fn round(&mut self, msgs: Vec<Writer>, local: impl FnOnce(&mut RvePool) -> Result<(), String>, mut read: impl FnMut(&mut Vec<PointInfo>, usize, &mut Reader) -> Result<(), String>) -> Result<(), String> {
+    fn round(
+        &mut self,
+        msgs: Vec<Writer>,
+        local: impl FnOnce(&mut RvePool) -> Result<(), String>,
+        mut read: impl FnMut(&mut Vec<PointInfo>, usize, &mut Reader) -> Result<(), String>,
+    ) -> Result<(), String> {
         for (r, m) in self.link.workers().zip(msgs) {
             self.link.send(r, m, true);
         }
@@ -420,10 +431,14 @@ impl PointPool for MpiPool {
         let mut mine: Vec<BulkResponse> = owned(n, 0, size).map(|i| out[i]).collect();
         let my_strains: Vec<Strain> = owned(n, 0, size).map(|i| strains[i]).collect();
         let mut theirs = vec![Vec::new(); size];
-        self.round(msgs, |p| p.evaluate(&my_strains, dt, &mut mine), |_, r, m| {
-            theirs[r] = owned(n, r, size).map(|_| m.response()).collect::<Result<Vec<_>, _>>()?;
-            Ok(())
-        })?;
+        self.round(
+            msgs,
+            |p| p.evaluate(&my_strains, dt, &mut mine),
+            |_, r, m| {
+                theirs[r] = owned(n, r, size).map(|_| m.response()).collect::<Result<Vec<_>, _>>()?;
+                Ok(())
+            },
+        )?;
         theirs[0] = mine;
         for (r, responses) in theirs.into_iter().enumerate() {
             for (i, resp) in owned(n, r, size).zip(responses) {
@@ -436,12 +451,16 @@ impl PointPool for MpiPool {
     fn commit(&mut self) -> Result<(), String> {
         let (n, size) = (self.mirror.len(), self.link.size);
         let msgs = self.broadcast(COMMIT);
-        self.round(msgs, |p| p.commit(), |mirror, r, m| {
-            for i in owned(n, r, size) {
-                mirror[i].committed = m.response()?;
-            }
-            Ok(())
-        })?;
+        self.round(
+            msgs,
+            |p| p.commit(),
+            |mirror, r, m| {
+                for i in owned(n, r, size) {
+                    mirror[i].committed = m.response()?;
+                }
+                Ok(())
+            },
+        )?;
         for (k, info) in self.local.infos().into_iter().enumerate() {
             self.mirror[k * size].committed = info.committed;
         }
@@ -491,16 +510,20 @@ impl LinkedPool for MpiPool {
         let mut slots: Vec<Option<PointState>> = vec![None; n];
         let msgs = self.broadcast(SAVE);
         let mut mine = Vec::new();
-        self.round(msgs, |p| p.save_states().map(|s| mine = s), |_, r, m| {
-            let k = m.usize()?;
-            if k != owned(n, r, size).count() {
-                return Err(format!("MPI rank {r} saved {k} points"));
-            }
-            for i in owned(n, r, size) {
-                slots[i] = Some(m.state()?);
-            }
-            Ok(())
-        })?;
+        self.round(
+            msgs,
+            |p| p.save_states().map(|s| mine = s),
+            |_, r, m| {
+                let k = m.usize()?;
+                if k != owned(n, r, size).count() {
+                    return Err(format!("MPI rank {r} saved {k} points"));
+                }
+                for i in owned(n, r, size) {
+                    slots[i] = Some(m.state()?);
+                }
+                Ok(())
+            },
+        )?;
         for (i, s) in owned(n, 0, size).zip(mine) {
             slots[i] = Some(s);
         }

@@ -201,7 +201,19 @@ fn kind_keys(kind: &str) -> Option<&'static [&'static str]> {
     Some(match kind {
         "single" => &["shape", "width", "fraction", "aspect"],
         "generate" => &[
-            "width", "height", "count", "target_fraction", "radius_spread", "shape", "aspect", "orientation_deg", "random_orientation", "min_gap", "border_gap", "seed", "image",
+            "width",
+            "height",
+            "count",
+            "target_fraction",
+            "radius_spread",
+            "shape",
+            "aspect",
+            "orientation_deg",
+            "random_orientation",
+            "min_gap",
+            "border_gap",
+            "seed",
+            "image",
             "image_pixel_size",
         ],
         "image" => &["file", "width", "height", "threshold", "invert", "min_area_px", "min_area", "convexing", "simplify_tol_px", "touching", "min_gap"],
@@ -214,7 +226,8 @@ fn kind_keys(kind: &str) -> Option<&'static [&'static str]> {
 
 /// Rejects `[geometry]` keys that the chosen kind does not use (they would be silently ignored).
 fn check_kind_keys(src: &Source, kind: &str) -> Result<(), BadInput> {
-    let allowed = kind_keys(kind).ok_or_else(|| src.error("geometry", "kind", format!("\"{kind}\": expected \"single\", \"generate\", \"image\", \"homogeneous\", \"import\" or \"specimen\"")))?;
+    let allowed = kind_keys(kind)
+        .ok_or_else(|| src.error("geometry", "kind", format!("\"{kind}\": expected \"single\", \"generate\", \"image\", \"homogeneous\", \"import\" or \"specimen\"")))?;
     let doc: toml::Table = src.parse()?;
     if let Some(toml::Value::Table(g)) = doc.get("geometry") {
         for key in g.keys().filter(|k| k.as_str() != "kind") {
@@ -416,7 +429,11 @@ const MAX_ELEMENTS: f64 = 5e6;
 fn check_element_budget(src: &Source, table: &str, area: f64, max_size: f64) -> Result<(), BadInput> {
     let estimate = 2.0 * area / (max_size * max_size);
     if area > 0.0 && area.is_finite() && max_size > 0.0 && estimate > MAX_ELEMENTS {
-        return Err(src.error(table, "max_size", format!("{max_size} gives about {estimate:.1e} triangles on a domain of area {area}: expected at most {MAX_ELEMENTS:.0e} (a larger max_size)")));
+        return Err(src.error(
+            table,
+            "max_size",
+            format!("{max_size} gives about {estimate:.1e} triangles on a domain of area {area}: expected at most {MAX_ELEMENTS:.0e} (a larger max_size)"),
+        ));
     }
     Ok(())
 }
@@ -425,7 +442,12 @@ fn check_element_budget(src: &Source, table: &str, area: f64, max_size: f64) -> 
 fn specimen_job(src: &Source, raw: &RawPrep) -> Result<TemplateConfig, BadInput> {
     let g = &raw.geometry;
     let m = raw.mesh.as_ref().ok_or_else(|| src.error("mesh", "", "a [mesh] table with max_size (the grid spacing) is required for specimens"))?;
-    for (key, set) in [("growth_rate", m.growth_rate.is_some()), ("min_angle_deg", m.min_angle_deg.is_some()), ("min_boundary_segments", m.min_boundary_segments.is_some()), ("periodic", m.periodic.is_some())] {
+    for (key, set) in [
+        ("growth_rate", m.growth_rate.is_some()),
+        ("min_angle_deg", m.min_angle_deg.is_some()),
+        ("min_boundary_segments", m.min_boundary_segments.is_some()),
+        ("periodic", m.periodic.is_some()),
+    ] {
         if set {
             return Err(src.error("mesh", key, "not used by kind = \"specimen\" (a structured grid; only max_size)"));
         }
@@ -688,7 +710,10 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
     let (particles, fraction) = particle_stats(&res.mesh);
     eprintln!("multifrac mesh: {} (kind = \"{}\")", src.path, raw.geometry.kind);
     if let Some(seg) = &res.segmentation {
-        eprintln!("  image: {}×{} px, threshold {:.3}, {} particles kept, {} specks removed", seg.image_size[0], seg.image_size[1], seg.threshold, seg.particles_found, seg.specks_removed);
+        eprintln!(
+            "  image: {}×{} px, threshold {:.3}, {} particles kept, {} specks removed",
+            seg.image_size[0], seg.image_size[1], seg.threshold, seg.particles_found, seg.specks_removed
+        );
     }
     if let Some(b) = &band_report {
         let band_fraction = b.particles.iter().map(|p| p.area()).sum::<f64>() / b.band.area();
@@ -736,12 +761,18 @@ fn report(res: &PrepOutput, written: &[String], periodic: bool) {
     );
     let c = &s.conditioning;
     if c.vertices_moved > 0 || c.particles_dropped > 0 {
-        eprintln!("  outline conditioning (angles ≥ min_angle_deg at the border): {} vertices moved, {} particles dropped, particle area change {:+.3e}", c.vertices_moved, c.particles_dropped, c.area_change);
+        eprintln!(
+            "  outline conditioning (angles ≥ min_angle_deg at the border): {} vertices moved, {} particles dropped, particle area change {:+.3e}",
+            c.vertices_moved, c.particles_dropped, c.area_change
+        );
     }
     if periodic {
         eprintln!("  periodic: opposite edges carry matching nodes; {} particle border vertices moved onto their image's", c.border_vertices_paired);
         if c.border_vertices_unpaired > 0 {
-            eprintln!("  periodic: warning: {} particle border vertices have no partner on the opposite edge (the microstructure is not periodic there)", c.border_vertices_unpaired);
+            eprintln!(
+                "  periodic: warning: {} particle border vertices have no partner on the opposite edge (the microstructure is not periodic there)",
+                c.border_vertices_unpaired
+            );
         }
     }
     match &res.cohesive {

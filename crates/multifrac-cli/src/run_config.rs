@@ -96,9 +96,7 @@ struct RawLink {
 #[derive(Debug, Deserialize)]
 #[serde(untagged)]
 enum RawRveRef {
-    File {
-        file: String,
-    },
+    File { file: String },
     Inline(RawRve),
 }
 
@@ -386,7 +384,9 @@ fn newton_settings(src: &Source, s: Option<&RawSolver>) -> Result<NewtonSettings
 }
 
 fn node_set(src: &Source, table: &str, mesh: &Mesh, name: &str) -> Result<Vec<usize>, BadInput> {
-    let nodes = mesh.node_set(name).ok_or_else(|| src.error(table, "nset", format!("node set `{name}` is not in the mesh (sets: {})", mesh.node_sets.keys().cloned().collect::<Vec<_>>().join(", "))))?;
+    let nodes = mesh
+        .node_set(name)
+        .ok_or_else(|| src.error(table, "nset", format!("node set `{name}` is not in the mesh (sets: {})", mesh.node_sets.keys().cloned().collect::<Vec<_>>().join(", "))))?;
     if nodes.is_empty() {
         return Err(src.error(table, "nset", format!("node set `{name}` is empty")));
     }

@@ -53,7 +53,10 @@ fn fe2_and_dns_of_the_same_microstructure_compare() {
         let out = work.join(format!("{prep}.inp"));
         let o = bin().args(["mesh", ex.join(format!("{prep}.toml")).to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
         assert!(o.status.success(), "{prep}: {}", String::from_utf8_lossy(&o.stderr));
-        assert!(std::fs::read(&out).unwrap() == std::fs::read(ex.join(format!("{prep}.inp"))).unwrap(), "{prep}.inp differs from the committed mesh: regenerate it with `multifrac mesh examples/fe2_vs_dns/{prep}.toml`");
+        assert!(
+            std::fs::read(&out).unwrap() == std::fs::read(ex.join(format!("{prep}.inp"))).unwrap(),
+            "{prep}.inp differs from the committed mesh: regenerate it with `multifrac mesh examples/fe2_vs_dns/{prep}.toml`"
+        );
     }
     // The DNS mesh holds the microstructure band: five particles, interfaces only in the band.
     let dns_mesh = multifrac::io::read_inp(&work.join("mesh_dns_small.inp")).unwrap().mesh;
@@ -138,7 +141,8 @@ fn bad_band_keys_are_located() {
     }
     // [band] with a kind other than specimen.
     let path = work.join("single.toml");
-    std::fs::write(&path, "[geometry]\nkind = \"single\"\nwidth = 1.0\nfraction = 0.2\n\n[mesh]\nmax_size = 0.25\n\n[band]\ncell_size = 1.0\nfraction = 0.2\nmax_size = 0.25\n").unwrap();
+    std::fs::write(&path, "[geometry]\nkind = \"single\"\nwidth = 1.0\nfraction = 0.2\n\n[mesh]\nmax_size = 0.25\n\n[band]\ncell_size = 1.0\nfraction = 0.2\nmax_size = 0.25\n")
+        .unwrap();
     let o = bin().args(["mesh", path.to_str().unwrap(), "--out", work.join("single.inp").to_str().unwrap()]).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");

@@ -102,7 +102,13 @@ fn every_example_runs_and_reads_back_with_its_sets() {
         ("beam_3pb_midline", &["Beam", "Midline", "Far"], None),
         ("beam_4pb", &["Beam", "Midline", "Far", "Cohesive"], None),
     ];
-    let mut seen: Vec<String> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).map(|p| p.file_stem().unwrap().to_string_lossy().into_owned()).collect();
+    let mut seen: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
     seen.sort();
     let mut listed: Vec<String> = cases.iter().map(|c| c.0.to_string()).collect();
     listed.sort();
@@ -159,7 +165,10 @@ fn committed_example_meshes_are_reproduced_by_their_tomls() {
     let dir = workdir("committed");
     let o = mesh_cmd(&dir.join("rve_fibres.toml"), &dir.join("rve_fibres.inp"));
     assert!(o.status.success(), "rve_fibres: {}", stderr(&o));
-    assert!(std::fs::read(dir.join("rve_fibres.png")).unwrap() == std::fs::read(examples_dir().join("rve_fibres.png")).unwrap(), "rve_fibres.png differs from what rve_fibres.toml writes");
+    assert!(
+        std::fs::read(dir.join("rve_fibres.png")).unwrap() == std::fs::read(examples_dir().join("rve_fibres.png")).unwrap(),
+        "rve_fibres.png differs from what rve_fibres.toml writes"
+    );
     for name in ["rve_circle", "rve_hellipse", "rve_vellipse", "beam_3pb", "beam_3pb_midline"] {
         let out = dir.join(format!("{name}.inp"));
         let o = mesh_cmd(&dir.join(format!("{name}.toml")), &out);
@@ -329,7 +338,9 @@ fn uniform_png(w: u32, h: u32, gray: u8) -> Vec<u8> {
 #[test]
 fn bad_inputs_exit_2_naming_file_line_and_key() {
     let dir = workdir("bad");
-    let single = |fraction: &str, mesh_extra: &str| format!("[geometry]\nkind = \"single\"\nshape = \"circle\"\nwidth = 1.0\nfraction = {fraction}\n\n[mesh]\nmax_size = 0.25\n{mesh_extra}");
+    let single = |fraction: &str, mesh_extra: &str| {
+        format!("[geometry]\nkind = \"single\"\nshape = \"circle\"\nwidth = 1.0\nfraction = {fraction}\n\n[mesh]\nmax_size = 0.25\n{mesh_extra}")
+    };
     expect_bad(&dir, "unknown_key", &single("0.2", "colour = \"red\"\n"), Some(9), &["colour"]);
     expect_bad(&dir, "fraction", &single("1.5", ""), Some(5), &["geometry.fraction", "1.5"]);
     expect_bad(&dir, "growth", &single("0.2", "growth_rate = 2.5\n"), Some(9), &["mesh.growth_rate", "2.5"]);
@@ -343,9 +354,27 @@ fn bad_inputs_exit_2_naming_file_line_and_key() {
     expect_bad(&dir, "blank_image", &image("blank.png"), Some(3), &["geometry.file", "no particle"]);
     expect_bad(&dir, "zone", "[geometry]\nkind = \"import\"\nfile = \"case2_input.inp\"\n[cohesive]\nzone_sets = [\"Crack\"]\n", Some(5), &["cohesive.zone_sets", "Crack"]);
     expect_bad(&dir, "missing_key", "[geometry]\nkind = \"generate\"\nwidth = 1.0\ntarget_fraction = 0.3\n[mesh]\nmax_size = 0.1\n", Some(1), &["count", "kind = \"generate\""]);
-    expect_bad(&dir, "pixel", "[geometry]\nkind = \"generate\"\nwidth = 1.0\ncount = 2\ntarget_fraction = 0.3\nimage = \"m.png\"\nimage_pixel_size = -1.0\n[mesh]\nmax_size = 0.1\n", Some(7), &["geometry.image_pixel_size"]);
+    expect_bad(
+        &dir,
+        "pixel",
+        "[geometry]\nkind = \"generate\"\nwidth = 1.0\ncount = 2\ntarget_fraction = 0.3\nimage = \"m.png\"\nimage_pixel_size = -1.0\n[mesh]\nmax_size = 0.1\n",
+        Some(7),
+        &["geometry.image_pixel_size"],
+    );
     assert!(!dir.join("m.png").exists(), "the image was written despite the error");
-    expect_bad(&dir, "specimen_periodic", "[geometry]\nkind = \"specimen\"\nspecimen = \"tension\"\nwidth = 10.0\nheight = 10.0\n[mesh]\nmax_size = 2.0\nperiodic = true\n", None, &["mesh.periodic", "specimen"]);
-    expect_bad(&dir, "beam_zone", "[geometry]\nkind = \"specimen\"\nspecimen = \"tension\"\nwidth = 10.0\nheight = 10.0\n[mesh]\nmax_size = 2.0\n[cohesive]\nenabled = true\n", Some(8), &["cohesive", "zone_sets"]);
+    expect_bad(
+        &dir,
+        "specimen_periodic",
+        "[geometry]\nkind = \"specimen\"\nspecimen = \"tension\"\nwidth = 10.0\nheight = 10.0\n[mesh]\nmax_size = 2.0\nperiodic = true\n",
+        None,
+        &["mesh.periodic", "specimen"],
+    );
+    expect_bad(
+        &dir,
+        "beam_zone",
+        "[geometry]\nkind = \"specimen\"\nspecimen = \"tension\"\nwidth = 10.0\nheight = 10.0\n[mesh]\nmax_size = 2.0\n[cohesive]\nenabled = true\n",
+        Some(8),
+        &["cohesive", "zone_sets"],
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

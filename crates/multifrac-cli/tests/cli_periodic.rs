@@ -33,7 +33,11 @@ fn structured_cell(n: usize) -> String {
                 s += &format!("{label}, {}, {}, {}\n", tri[0], tri[1], tri[2]);
                 let c = |k: usize| ((tri[k] - 1) % (n + 1), (tri[k] - 1) / (n + 1));
                 let (x, y) = ((0..3).map(|k| c(k).0 as f64).sum::<f64>() / (3.0 * n as f64), (0..3).map(|k| c(k).1 as f64).sum::<f64>() / (3.0 * n as f64));
-                if (x - 0.5).hypot(y - 0.5) < 0.3 { phase2.push(label) } else { phase1.push(label) }
+                if (x - 0.5).hypot(y - 0.5) < 0.3 {
+                    phase2.push(label)
+                } else {
+                    phase1.push(label)
+                }
             }
         }
     }

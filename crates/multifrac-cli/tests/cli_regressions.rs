@@ -65,7 +65,9 @@ fn tiny_max_size_is_bad_input_not_memory_exhaustion() {
 // every element in `Midline` and no `Far` set.
 #[test]
 fn specimen_band_without_elements_is_bad_input_and_full_band_meshes() {
-    let text = |bw: &str| format!("[geometry]\nkind = \"specimen\"\nspecimen = \"three_point_bending\"\nspan = 100.0\nheight = 25.0\noverhang = 5.0\nband_width = {bw}\n[mesh]\nmax_size = 12.5\n");
+    let text = |bw: &str| {
+        format!("[geometry]\nkind = \"specimen\"\nspecimen = \"three_point_bending\"\nspan = 100.0\nheight = 25.0\noverhang = 5.0\nband_width = {bw}\n[mesh]\nmax_size = 12.5\n")
+    };
     let dir = tmpdir("band");
     let cfg = dir.join("prep.toml");
     let out = dir.join("m.inp");

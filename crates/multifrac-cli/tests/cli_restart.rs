@@ -51,7 +51,8 @@ fn killed_run_resumes_to_identical_outputs() {
 
     let o = run(&cfg, &killed, &["--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["load_displacement.csv", "tangents.csv", "bifurcation.csv", "bifurcation_curves.csv", "eliminated.csv", "global.pvd", "vtk/global_00012.vtu", "vtk/rve_19_00012.vtu"] {
+    for f in ["load_displacement.csv", "tangents.csv", "bifurcation.csv", "bifurcation_curves.csv", "eliminated.csv", "global.pvd", "vtk/global_00012.vtu", "vtk/rve_19_00012.vtu"]
+    {
         let (a, b) = (std::fs::read(reference.join(f)).unwrap(), std::fs::read(killed.join(f)).unwrap());
         assert!(a == b, "{f} differs after restart");
     }

@@ -48,7 +48,11 @@ fn read_csv(path: &Path) -> Vec<Vec<f64>> {
 #[test]
 fn forced_non_convergence_stops_cleanly_with_intact_outputs() {
     let dir = tmpdir("nonconv");
-    let cfg = variant(&dir, "notched_beam/beam.toml", &[("steps = 100", "steps = 50"), ("vtk_every = 10", "vtk_every = 1"), ("[output]", "[solver]\nmax_iterations = 1\nmax_cutbacks = 1\n\n[output]")]);
+    let cfg = variant(
+        &dir,
+        "notched_beam/beam.toml",
+        &[("steps = 100", "steps = 50"), ("vtk_every = 10", "vtk_every = 1"), ("[output]", "[solver]\nmax_iterations = 1\nmax_cutbacks = 1\n\n[output]")],
+    );
     let out = dir.join("out");
     let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));

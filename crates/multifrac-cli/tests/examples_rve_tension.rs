@@ -27,7 +27,8 @@ fn rve_tension_peaks_at_the_matrix_strength() {
     let out = dir.join("out");
     let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let rows: Vec<Vec<f64>> = std::fs::read_to_string(out.join("load_displacement.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let rows: Vec<Vec<f64>> =
+        std::fs::read_to_string(out.join("load_displacement.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
     let peak = rows.iter().map(|r| r[3]).fold(0.0, f64::max);
     assert!((peak - 3.0).abs() < 0.05 * 3.0, "peak {peak} N vs σ_c·h·t = 3 N");
     assert!(rows.last().unwrap()[3] < 0.99 * peak, "no softening after the peak");

@@ -25,13 +25,7 @@ pub struct TriContour {
 
 /// Blue → cyan → green → yellow → red, the usual FE contour scale; `t` in [0, 1].
 pub(crate) fn colour_map(t: f64) -> RGBColor {
-    const STOPS: [(f64, [f64; 3]); 5] = [
-        (0.0, [0.0, 0.0, 200.0]),
-        (0.25, [0.0, 190.0, 255.0]),
-        (0.5, [40.0, 200.0, 40.0]),
-        (0.75, [255.0, 220.0, 0.0]),
-        (1.0, [210.0, 0.0, 0.0]),
-    ];
+    const STOPS: [(f64, [f64; 3]); 5] = [(0.0, [0.0, 0.0, 200.0]), (0.25, [0.0, 190.0, 255.0]), (0.5, [40.0, 200.0, 40.0]), (0.75, [255.0, 220.0, 0.0]), (1.0, [210.0, 0.0, 0.0])];
     let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
     let k = STOPS.iter().position(|s| s.0 >= t).unwrap_or(STOPS.len() - 1).max(1);
     let (t0, c0) = STOPS[k - 1];
@@ -50,20 +44,13 @@ const Y_AREA: u32 = 70;
 
 impl TriContour {
     fn check(&self) -> Result<(), PlotError> {
-        let bad = |message: String| PlotError::BadInput {
-            figure: self.title.clone(),
-            message,
-        };
+        let bad = |message: String| PlotError::BadInput { figure: self.title.clone(), message };
         if let Some(t) = self.triangles.iter().flatten().find(|&&i| i >= self.points.len()) {
             return Err(bad(format!("triangle node {t} but only {} points", self.points.len())));
         }
         if let Some(v) = &self.values {
             if v.len() != self.triangles.len() {
-                return Err(bad(format!(
-                    "{} values for {} triangles",
-                    v.len(),
-                    self.triangles.len()
-                )));
+                return Err(bad(format!("{} values for {} triangles", v.len(), self.triangles.len())));
             }
         }
         Ok(())
@@ -72,12 +59,7 @@ impl TriContour {
     /// Bounding box of the points used by triangles and cracks.
     fn bounds(&self) -> ((f64, f64), (f64, f64)) {
         let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        let used = self
-            .triangles
-            .iter()
-            .flatten()
-            .map(|&i| self.points[i])
-            .chain(self.cracks.iter().flatten().copied());
+        let used = self.triangles.iter().flatten().map(|&i| self.points[i]).chain(self.cracks.iter().flatten().copied());
         for p in used.filter(|p| p[0].is_finite() && p[1].is_finite()) {
             x0 = x0.min(p[0]);
             x1 = x1.max(p[0]);
@@ -90,10 +72,7 @@ impl TriContour {
     /// Value range of the finite values (None without values or without finite ones).
     fn value_range(&self) -> Option<(f64, f64)> {
         let v = self.values.as_ref()?;
-        let (lo, hi) = v
-            .iter()
-            .filter(|x| x.is_finite())
-            .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        let (lo, hi) = v.iter().filter(|x| x.is_finite()).fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
         (lo <= hi).then(|| padded(lo, hi, 0.0))
     }
 
@@ -139,23 +118,12 @@ impl Drawing for TriContour {
         let range = self.value_range();
         let edge = RGBColor(90, 90, 90);
         let mesh_fill = RGBColor(215, 215, 215);
-        let tri_pts = |t: &[usize; 3]| -> Vec<(f64, f64)> {
-            t.iter().map(|&i| (self.points[i][0], self.points[i][1])).collect()
-        };
+        let tri_pts = |t: &[usize; 3]| -> Vec<(f64, f64)> { t.iter().map(|&i| (self.points[i][0], self.points[i][1])).collect() };
         let fills: Vec<RGBColor> = match (&self.values, range) {
-            (Some(v), Some((lo, hi))) => {
-                v.iter().map(|&x| colour_map((x - lo) / (hi - lo))).collect()
-            }
+            (Some(v), Some((lo, hi))) => v.iter().map(|&x| colour_map((x - lo) / (hi - lo))).collect(),
             _ => vec![mesh_fill; self.triangles.len()],
         };
-        chart
-            .draw_series(
-                self.triangles
-                    .iter()
-                    .zip(&fills)
-                    .map(|(t, &c)| Polygon::new(tri_pts(t), c.filled())),
-            )
-            .map_err(|e| e.to_string())?;
+        chart.draw_series(self.triangles.iter().zip(&fills).map(|(t, &c)| Polygon::new(tri_pts(t), c.filled()))).map_err(|e| e.to_string())?;
         let show_edges = self.edges || range.is_none();
         // Outlines in the fill colour close the hairline seams between neighbouring fills.
         chart
@@ -166,14 +134,7 @@ impl Drawing for TriContour {
                 PathElement::new(p, colour.stroke_width(1))
             }))
             .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(self.cracks.iter().map(|s| {
-                PathElement::new(
-                    vec![(s[0][0], s[0][1]), (s[1][0], s[1][1])],
-                    BLACK.stroke_width(4),
-                )
-            }))
-            .map_err(|e| e.to_string())?;
+        chart.draw_series(self.cracks.iter().map(|s| PathElement::new(vec![(s[0][0], s[0][1]), (s[1][0], s[1][1])], BLACK.stroke_width(4)))).map_err(|e| e.to_string())?;
         if let Some((lo, hi)) = range {
             draw_colour_bar(&bar, lo, hi, &self.field_label)?;
         }
@@ -181,12 +142,7 @@ impl Drawing for TriContour {
     }
 }
 
-fn draw_colour_bar<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    lo: f64,
-    hi: f64,
-    label: &str,
-) -> Result<(), String> {
+fn draw_colour_bar<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, lo: f64, hi: f64, label: &str) -> Result<(), String> {
     let mut chart = ChartBuilder::on(area)
         .margin_top(CAPTION + MARGIN)
         .margin_bottom(MARGIN + X_AREA)
@@ -195,14 +151,7 @@ fn draw_colour_bar<DB: DrawingBackend>(
         .caption(label, (FONT, 18))
         .build_cartesian_2d(0.0..1.0, lo..hi)
         .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .label_style((FONT, 14))
-        .y_label_formatter(&|v| tick(*v, hi - lo))
-        .draw()
-        .map_err(|e| e.to_string())?;
+    chart.configure_mesh().disable_mesh().disable_x_axis().label_style((FONT, 14)).y_label_formatter(&|v| tick(*v, hi - lo)).draw().map_err(|e| e.to_string())?;
     let n = 64;
     chart
         .draw_series((0..n).map(|k| {

@@ -20,16 +20,8 @@ impl CsvTable {
     }
 
     fn parse(path: &Path, text: &str) -> Result<Self, PlotError> {
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim()))
-            .filter(|(_, l)| !l.is_empty());
-        let (_, head) = lines.next().ok_or_else(|| PlotError::Csv {
-            path: path.to_path_buf(),
-            line: 1,
-            message: "empty file, expected a header line".into(),
-        })?;
+        let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).filter(|(_, l)| !l.is_empty());
+        let (_, head) = lines.next().ok_or_else(|| PlotError::Csv { path: path.to_path_buf(), line: 1, message: "empty file, expected a header line".into() })?;
         let header: Vec<String> = head.split(',').map(|s| s.trim().to_string()).collect();
         let mut rows = Vec::new();
         for (line, l) in lines {
@@ -38,36 +30,21 @@ impl CsvTable {
                 return Err(PlotError::Csv {
                     path: path.to_path_buf(),
                     line,
-                    message: format!(
-                        "{} fields, expected {} (header: {})",
-                        fields.len(),
-                        header.len(),
-                        header.join(",")
-                    ),
+                    message: format!("{} fields, expected {} (header: {})", fields.len(), header.len(), header.join(",")),
                 });
             }
             rows.push((line, fields));
         }
-        Ok(CsvTable {
-            path: path.to_path_buf(),
-            header,
-            rows,
-        })
+        Ok(CsvTable { path: path.to_path_buf(), header, rows })
     }
 
     /// Index of the column `name`, or an error naming the file and the header line.
     pub(crate) fn column(&self, name: &str) -> Result<usize, PlotError> {
-        self.header
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| PlotError::Csv {
-                path: self.path.clone(),
-                line: 1,
-                message: format!(
-                    "missing column `{name}` (header: {})",
-                    self.header.join(",")
-                ),
-            })
+        self.header.iter().position(|h| h == name).ok_or_else(|| PlotError::Csv {
+            path: self.path.clone(),
+            line: 1,
+            message: format!("missing column `{name}` (header: {})", self.header.join(",")),
+        })
     }
 
     pub(crate) fn len(&self) -> usize {
@@ -88,19 +65,11 @@ impl CsvTable {
     /// The field at (row, column) as a non-negative integer (step numbers).
     pub(crate) fn usize(&self, row: usize, col: usize) -> Result<usize, PlotError> {
         let s = self.text(row, col);
-        s.parse::<usize>()
-            .map_err(|_| self.bad(row, col, "a non-negative integer"))
+        s.parse::<usize>().map_err(|_| self.bad(row, col, "a non-negative integer"))
     }
 
     fn bad(&self, row: usize, col: usize, what: &str) -> PlotError {
-        PlotError::Csv {
-            path: self.path.clone(),
-            line: self.rows[row].0,
-            message: format!(
-                "column `{}` is `{}`, expected {what}",
-                self.header[col], self.rows[row].1[col]
-            ),
-        }
+        PlotError::Csv { path: self.path.clone(), line: self.rows[row].0, message: format!("column `{}` is `{}`, expected {what}", self.header[col], self.rows[row].1[col]) }
     }
 }
 

@@ -29,16 +29,11 @@ pub const PALETTE: [RGBColor; 10] = [
 /// Registers the embedded font under [`FONT`]; plotters needs it for layout in both backends.
 fn ensure_font() -> Result<(), PlotError> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
-    let ok = *REGISTERED.get_or_init(|| {
-        plotters::style::register_font(FONT, FontStyle::Normal, ttf_noto_sans::REGULAR).is_ok()
-    });
+    let ok = *REGISTERED.get_or_init(|| plotters::style::register_font(FONT, FontStyle::Normal, ttf_noto_sans::REGULAR).is_ok());
     if ok {
         Ok(())
     } else {
-        Err(PlotError::BadInput {
-            figure: "font".into(),
-            message: "the embedded Noto Sans font could not be parsed".into(),
-        })
+        Err(PlotError::BadInput { figure: "font".into(), message: "the embedded Noto Sans font could not be parsed".into() })
     }
 }
 
@@ -55,11 +50,7 @@ pub(crate) trait Drawing {
 }
 
 /// Draws `d` into `<path_stem>.png` and `<path_stem>.svg` at `size` pixels.
-pub(crate) fn render(
-    path_stem: &Path,
-    size: (u32, u32),
-    d: &impl Drawing,
-) -> Result<Figure, PlotError> {
+pub(crate) fn render(path_stem: &Path, size: (u32, u32), d: &impl Drawing) -> Result<Figure, PlotError> {
     ensure_font()?;
     let png = path_stem.with_extension("png");
     let svg = path_stem.with_extension("svg");
@@ -71,39 +62,15 @@ pub(crate) fn render(
     {
         let backend = TextFix(BitMapBackend::with_buffer(&mut buf, size));
         let root = backend.into_drawing_area();
-        let drawn = root
-            .fill(&WHITE)
-            .map_err(|e| e.to_string())
-            .and_then(|_| d.draw(&root))
-            .and_then(|_| root.present().map_err(|e| e.to_string()));
-        drawn.map_err(|message| PlotError::Draw {
-            path: png.clone(),
-            message,
-        })?;
+        let drawn = root.fill(&WHITE).map_err(|e| e.to_string()).and_then(|_| d.draw(&root)).and_then(|_| root.present().map_err(|e| e.to_string()));
+        drawn.map_err(|message| PlotError::Draw { path: png.clone(), message })?;
     }
-    image::save_buffer_with_format(
-        &png,
-        &buf,
-        w,
-        h,
-        image::ExtendedColorType::Rgb8,
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| PlotError::Png {
-        path: png.clone(),
-        message: e.to_string(),
-    })?;
+    image::save_buffer_with_format(&png, &buf, w, h, image::ExtendedColorType::Rgb8, image::ImageFormat::Png)
+        .map_err(|e| PlotError::Png { path: png.clone(), message: e.to_string() })?;
     {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
-        let drawn = root
-            .fill(&WHITE)
-            .map_err(|e| e.to_string())
-            .and_then(|_| d.draw(&root))
-            .and_then(|_| root.present().map_err(|e| e.to_string()));
-        drawn.map_err(|message| PlotError::Draw {
-            path: svg.clone(),
-            message,
-        })?;
+        let drawn = root.fill(&WHITE).map_err(|e| e.to_string()).and_then(|_| d.draw(&root)).and_then(|_| root.present().map_err(|e| e.to_string()));
+        drawn.map_err(|message| PlotError::Draw { path: svg.clone(), message })?;
     }
     Ok(Figure { png, svg })
 }
@@ -126,11 +93,7 @@ pub struct Series {
 
 impl Series {
     pub fn line(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
-        Series {
-            label: label.into(),
-            points,
-            style: SeriesStyle::Line,
-        }
+        Series { label: label.into(), points, style: SeriesStyle::Line }
     }
 }
 
@@ -246,44 +209,28 @@ impl Panel {
                     (r * t.cos(), r * t.sin())
                 })
                 .collect();
-            chart
-                .draw_series(std::iter::once(PathElement::new(ring, grey)))
-                .map_err(|e| e.to_string())?;
+            chart.draw_series(std::iter::once(PathElement::new(ring, grey))).map_err(|e| e.to_string())?;
         }
         let red = RGBColor(200, 0, 0);
         for &v in self.vlines.iter().filter(|v| v.is_finite()) {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    vec![(v, y0), (v, y1)],
-                    6,
-                    4,
-                    red.stroke_width(1),
-                ))
-                .map_err(|e| e.to_string())?;
+            chart.draw_series(DashedLineSeries::new(vec![(v, y0), (v, y1)], 6, 4, red.stroke_width(1))).map_err(|e| e.to_string())?;
         }
         let mut labelled = false;
         for (i, s) in self.series.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
             let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(finite).collect();
             if matches!(s.style, SeriesStyle::Line | SeriesStyle::LineAndMarkers) {
-                let ann = chart
-                    .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                    .map_err(|e| e.to_string())?;
+                let ann = chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2))).map_err(|e| e.to_string())?;
                 if !s.label.is_empty() {
                     labelled = true;
-                    ann.label(&s.label).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
+                    ann.label(&s.label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
                 }
             }
             if matches!(s.style, SeriesStyle::Markers | SeriesStyle::LineAndMarkers) {
-                let ann = chart
-                    .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
-                    .map_err(|e| e.to_string())?;
+                let ann = chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(|e| e.to_string())?;
                 if s.style == SeriesStyle::Markers && !s.label.is_empty() {
                     labelled = true;
-                    ann.label(&s.label)
-                        .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+                    ann.label(&s.label).legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
                 }
             }
         }
@@ -309,11 +256,7 @@ struct Panels<'a> {
 
 impl Drawing for Panels<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let body = if self.title.is_empty() {
-            root.clone()
-        } else {
-            root.titled(self.title, (FONT, 24)).map_err(|e| e.to_string())?
-        };
+        let body = if self.title.is_empty() { root.clone() } else { root.titled(self.title, (FONT, 24)).map_err(|e| e.to_string())? };
         let n = self.panels.len().max(1);
         for (panel, area) in self.panels.iter().zip(body.split_evenly((n, 1))) {
             panel.draw_on(&area)?;
@@ -325,10 +268,7 @@ impl Drawing for Panels<'_> {
 /// Writes a figure of `panels` stacked vertically to `<path_stem>.png` and `.svg`.
 pub fn plot_panels(path_stem: &Path, title: &str, panels: &[Panel]) -> Result<Figure, PlotError> {
     if panels.is_empty() {
-        return Err(PlotError::BadInput {
-            figure: path_stem.display().to_string(),
-            message: "no panels to draw".into(),
-        });
+        return Err(PlotError::BadInput { figure: path_stem.display().to_string(), message: "no panels to draw".into() });
     }
     let square = panels.iter().all(|p| p.equal_aspect);
     let height = if square { 760 } else { 80 + 480 * panels.len() as u32 };
@@ -336,20 +276,8 @@ pub fn plot_panels(path_stem: &Path, title: &str, panels: &[Panel]) -> Result<Fi
 }
 
 /// Writes one x–y chart (lines, coloured by series order) to `<path_stem>.png` and `.svg`.
-pub fn plot_xy(
-    path_stem: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    series: &[Series],
-) -> Result<Figure, PlotError> {
-    let panel = Panel {
-        title: String::new(),
-        x_label: x_label.into(),
-        y_label: y_label.into(),
-        series: series.to_vec(),
-        ..Panel::default()
-    };
+pub fn plot_xy(path_stem: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<Figure, PlotError> {
+    let panel = Panel { title: String::new(), x_label: x_label.into(), y_label: y_label.into(), series: series.to_vec(), ..Panel::default() };
     plot_panels(path_stem, title, &[panel])
 }
 

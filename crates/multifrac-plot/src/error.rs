@@ -14,18 +14,10 @@ pub enum PlotError {
     },
     /// A CSV file has a wrong header, a wrong number of fields or a non-numeric field.
     #[error("{path}, line {line}: {message}")]
-    Csv {
-        path: PathBuf,
-        line: usize,
-        message: String,
-    },
+    Csv { path: PathBuf, line: usize, message: String },
     /// `summary.json` is not valid JSON or not a JSON object.
     #[error("{path}, line {line}: {message}")]
-    Json {
-        path: PathBuf,
-        line: usize,
-        message: String,
-    },
+    Json { path: PathBuf, line: usize, message: String },
     /// A `.vtu` file is not the ASCII UnstructuredGrid layout we read.
     #[error("{path}: {message}")]
     Vtu { path: PathBuf, message: String },
@@ -42,9 +34,6 @@ pub enum PlotError {
 
 impl PlotError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        PlotError::Io {
-            path: path.into(),
-            source,
-        }
+        PlotError::Io { path: path.into(), source }
     }
 }

@@ -3,9 +3,7 @@
 
 use crate::contour::{plot_contour, TriContour};
 use crate::draw::{plot_panels, Figure, Panel, Series, SeriesStyle};
-use crate::results::{
-    elements_in_order, BifurcationRow, CurvePoint, Elimination, LoadStep, TangentRow,
-};
+use crate::results::{elements_in_order, BifurcationRow, CurvePoint, Elimination, LoadStep, TangentRow};
 use crate::vtu::{VtuMesh, VTK_QUAD, VTK_TRIANGLE};
 use crate::PlotError;
 use std::path::{Path, PathBuf};
@@ -32,26 +30,16 @@ pub(crate) struct Figures {
 
 /// Element labels become part of file names: keep them to a safe character set.
 fn file_label(label: &str) -> String {
-    label
-        .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
-        .collect()
+    label.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect()
 }
 
 impl Figures {
     pub(crate) fn new(dir: PathBuf) -> Self {
-        Figures {
-            dir,
-            ..Figures::default()
-        }
+        Figures { dir, ..Figures::default() }
     }
 
     fn push(&mut self, name: String, caption: String, figure: Figure) {
-        self.entries.push(FigureEntry {
-            name,
-            caption,
-            figure,
-        });
+        self.entries.push(FigureEntry { name, caption, figure });
     }
 
     fn stem(&self, name: &str) -> PathBuf {
@@ -59,16 +47,8 @@ impl Figures {
     }
 
     /// Load against displacement, eliminations as red markers on the curve and dashed lines.
-    pub(crate) fn load_displacement(
-        &mut self,
-        ld: &[LoadStep],
-        eliminated: Option<&[Elimination]>,
-    ) -> Result<(), PlotError> {
-        let curve = Series {
-            label: "load".into(),
-            points: ld.iter().map(|r| (r.displacement, r.load)).collect(),
-            style: SeriesStyle::Line,
-        };
+    pub(crate) fn load_displacement(&mut self, ld: &[LoadStep], eliminated: Option<&[Elimination]>) -> Result<(), PlotError> {
+        let curve = Series { label: "load".into(), points: ld.iter().map(|r| (r.displacement, r.load)).collect(), style: SeriesStyle::Line };
         let mut series = vec![curve];
         let mut vlines = Vec::new();
         let mut caption = String::from("Load against prescribed displacement.");
@@ -76,16 +56,9 @@ impl Figures {
             let mut steps: Vec<usize> = el.iter().map(|e| e.step).collect();
             steps.sort_unstable();
             steps.dedup();
-            let events: Vec<(f64, f64)> = steps
-                .iter()
-                .filter_map(|s| ld.iter().find(|r| r.step == *s))
-                .map(|r| (r.displacement, r.load))
-                .collect();
+            let events: Vec<(f64, f64)> = steps.iter().filter_map(|s| ld.iter().find(|r| r.step == *s)).map(|r| (r.displacement, r.load)).collect();
             if events.len() < steps.len() {
-                self.notes.push(format!(
-                    "{} elimination step(s) are not in load_displacement.csv and are not marked",
-                    steps.len() - events.len()
-                ));
+                self.notes.push(format!("{} elimination step(s) are not in load_displacement.csv and are not marked", steps.len() - events.len()));
             }
             vlines = events.iter().map(|p| p.0).collect();
             caption = format!(
@@ -95,23 +68,12 @@ impl Figures {
                 events.len()
             );
             if !events.is_empty() {
-                series.push(Series {
-                    label: "elimination".into(),
-                    points: events,
-                    style: SeriesStyle::Markers,
-                });
+                series.push(Series { label: "elimination".into(), points: events, style: SeriesStyle::Markers });
             }
         } else {
-            self.notes
-                .push("eliminated.csv not found: no elimination events marked".into());
+            self.notes.push("eliminated.csv not found: no elimination events marked".into());
         }
-        let panel = Panel {
-            x_label: "displacement".into(),
-            y_label: "load".into(),
-            series,
-            vlines,
-            ..Panel::default()
-        };
+        let panel = Panel { x_label: "displacement".into(), y_label: "load".into(), series, vlines, ..Panel::default() };
         let name = "load_displacement".to_string();
         let fig = plot_panels(&self.stem(&name), "Load–displacement", &[panel])?;
         self.push(name, caption, fig);
@@ -125,38 +87,14 @@ impl Figures {
         const OFF: [usize; 6] = [1, 3, 2, 6, 5, 7];
         for el in elements_in_order(rows.iter().map(|r| r.element.as_str())) {
             let mine: Vec<&TangentRow> = rows.iter().filter(|r| r.element == el).collect();
-            let series = |ks: &[usize]| -> Vec<Series> {
-                ks.iter()
-                    .map(|&k| Series::line(NAMES[k], mine.iter().map(|r| (r.time, r.c[k])).collect()))
-                    .collect()
-            };
+            let series = |ks: &[usize]| -> Vec<Series> { ks.iter().map(|&k| Series::line(NAMES[k], mine.iter().map(|r| (r.time, r.c[k])).collect())).collect() };
             let panels = [
-                Panel {
-                    title: "normal and shear stiffness".into(),
-                    x_label: "time".into(),
-                    y_label: "C*".into(),
-                    series: series(&DIAG),
-                    ..Panel::default()
-                },
-                Panel {
-                    title: "coupling terms".into(),
-                    x_label: "time".into(),
-                    y_label: "C*".into(),
-                    series: series(&OFF),
-                    ..Panel::default()
-                },
+                Panel { title: "normal and shear stiffness".into(), x_label: "time".into(), y_label: "C*".into(), series: series(&DIAG), ..Panel::default() },
+                Panel { title: "coupling terms".into(), x_label: "time".into(), y_label: "C*".into(), series: series(&OFF), ..Panel::default() },
             ];
             let name = format!("tangents_{}", file_label(&el));
-            let fig = plot_panels(
-                &self.stem(&name),
-                &format!("Homogenized tangent C* of element {el}"),
-                &panels,
-            )?;
-            self.push(
-                name,
-                format!("Components of the homogenized tangent C* (Voigt xx, yy, xy) of element {el} against time."),
-                fig,
-            );
+            let fig = plot_panels(&self.stem(&name), &format!("Homogenized tangent C* of element {el}"), &panels)?;
+            self.push(name, format!("Components of the homogenized tangent C* (Voigt xx, yy, xy) of element {el} against time."), fig);
         }
         Ok(())
     }
@@ -166,20 +104,11 @@ impl Figures {
         let series: Vec<Series> = elements_in_order(rows.iter().map(|r| r.element.as_str()))
             .into_iter()
             .map(|el| {
-                let pts = rows
-                    .iter()
-                    .filter(|r| r.element == el)
-                    .map(|r| (r.time, r.det_ratio))
-                    .collect();
+                let pts = rows.iter().filter(|r| r.element == el).map(|r| (r.time, r.det_ratio)).collect();
                 Series::line(format!("element {el}"), pts)
             })
             .collect();
-        let panel = Panel {
-            x_label: "time".into(),
-            y_label: "min det Q / initial det Q".into(),
-            series,
-            ..Panel::default()
-        };
+        let panel = Panel { x_label: "time".into(), y_label: "min det Q / initial det Q".into(), series, ..Panel::default() };
         let name = "det_ratio".to_string();
         let fig = plot_panels(&self.stem(&name), "Localization indicator", &[panel])?;
         self.push(
@@ -200,36 +129,16 @@ impl Figures {
             steps.sort_unstable();
             steps.dedup();
             let curve = |s: usize| -> Vec<(f64, f64)> {
-                let mut c: Vec<(f64, f64)> = mine
-                    .iter()
-                    .filter(|p| p.step == s)
-                    .map(|p| (p.theta_deg, p.det_q))
-                    .collect();
+                let mut c: Vec<(f64, f64)> = mine.iter().filter(|p| p.step == s).map(|p| (p.theta_deg, p.det_q)).collect();
                 c.sort_by(|a, b| a.0.total_cmp(&b.0));
                 c
             };
-            let cart: Vec<Series> = steps
-                .iter()
-                .map(|&s| Series::line(format!("step {s}"), curve(s)))
-                .collect();
-            let panel = Panel {
-                x_label: "θ [deg]".into(),
-                y_label: "det Q(θ)".into(),
-                series: cart,
-                ..Panel::default()
-            };
+            let cart: Vec<Series> = steps.iter().map(|&s| Series::line(format!("step {s}"), curve(s))).collect();
+            let panel = Panel { x_label: "θ [deg]".into(), y_label: "det Q(θ)".into(), series: cart, ..Panel::default() };
             let label = file_label(&el);
             let name = format!("detq_{label}");
-            let fig = plot_panels(
-                &self.stem(&name),
-                &format!("det Q(θ) of element {el}"),
-                &[panel],
-            )?;
-            self.push(
-                name,
-                format!("Determinant of the acoustic tensor against band-normal angle θ, element {el}, at the chosen steps."),
-                fig,
-            );
+            let fig = plot_panels(&self.stem(&name), &format!("det Q(θ) of element {el}"), &[panel])?;
+            self.push(name, format!("Determinant of the acoustic tensor against band-normal angle θ, element {el}, at the chosen steps."), fig);
             // Polar: r = det Q / max det Q over the shown steps; det Q(θ + 180°) = det Q(θ)
             // closes the curve; negative values (past localization) are drawn at r = 0.
             let max = mine.iter().map(|p| p.det_q).filter(|v| v.is_finite()).fold(0.0f64, f64::max);
@@ -261,11 +170,7 @@ impl Figures {
                 ..Panel::default()
             };
             let name = format!("detq_polar_{label}");
-            let fig = plot_panels(
-                &self.stem(&name),
-                &format!("det Q(θ) of element {el}, polar"),
-                &[panel],
-            )?;
+            let fig = plot_panels(&self.stem(&name), &format!("det Q(θ) of element {el}, polar"), &[panel])?;
             self.push(
                 name,
                 format!("Polar plot of det Q(θ) of element {el} normalized by its largest value (grey circles at 0.25, 0.5, 0.75, 1); negative values are drawn at the origin."),
@@ -279,18 +184,11 @@ impl Figures {
     pub(crate) fn global_contour(&mut self, vtu: &Path) -> Result<(), PlotError> {
         let mesh = VtuMesh::read(vtu)?;
         let Some(sxx) = sigma_xx(&mesh) else {
-            self.notes.push(format!(
-                "{}: no cell data `sigma_xx` or `stress`: global σ_xx contour skipped",
-                vtu.display()
-            ));
+            self.notes.push(format!("{}: no cell data `sigma_xx` or `stress`: global σ_xx contour skipped", vtu.display()));
             return Ok(());
         };
         let status = mesh.cell_array("status");
-        let mut c = TriContour {
-            field_label: "σ_xx".into(),
-            points: mesh.points.clone(),
-            ..TriContour::default()
-        };
+        let mut c = TriContour { field_label: "σ_xx".into(), points: mesh.points.clone(), ..TriContour::default() };
         let mut values = Vec::new();
         let mut removed = 0;
         for (cell, &v) in sxx.iter().enumerate() {
@@ -310,11 +208,7 @@ impl Figures {
         c.title = format!("σ_xx, {stem}");
         let name = "global_sigma_xx".to_string();
         let fig = plot_contour(&self.stem(&name), &c)?;
-        self.push(
-            name,
-            format!("σ_xx on the global mesh at the last written step ({stem}); {removed} eliminated element(s) removed."),
-            fig,
-        );
+        self.push(name, format!("σ_xx on the global mesh at the last written step ({stem}); {removed} eliminated element(s) removed."), fig);
         Ok(())
     }
 
@@ -323,11 +217,7 @@ impl Figures {
         let mesh = VtuMesh::read(vtu)?;
         let sxx = sigma_xx(&mesh);
         let damage = mesh.cell_array("damage");
-        let mut c = TriContour {
-            field_label: "σ_xx".into(),
-            points: mesh.points.clone(),
-            ..TriContour::default()
-        };
+        let mut c = TriContour { field_label: "σ_xx".into(), points: mesh.points.clone(), ..TriContour::default() };
         let mut values = Vec::new();
         for cell in 0..mesh.n_cells() {
             let n = mesh.cell(cell);
@@ -349,16 +239,10 @@ impl Figures {
         if sxx.is_some() {
             c.values = Some(values);
         } else {
-            self.notes.push(format!(
-                "{}: no cell data `sigma_xx` or `stress`: RVE drawn as a mesh",
-                vtu.display()
-            ));
+            self.notes.push(format!("{}: no cell data `sigma_xx` or `stress`: RVE drawn as a mesh", vtu.display()));
         }
         if damage.is_none() {
-            self.notes.push(format!(
-                "{}: no cell data `damage`: no cracks drawn",
-                vtu.display()
-            ));
+            self.notes.push(format!("{}: no cell data `damage`: no cracks drawn", vtu.display()));
         }
         let stem = file_stem(vtu);
         c.title = format!("RVE of element {element}, {stem}");
@@ -383,8 +267,7 @@ fn sigma_xx(mesh: &VtuMesh) -> Option<Vec<f64>> {
     if let Some(a) = mesh.cell_array("sigma_xx") {
         return Some(a.values.iter().step_by(a.components).copied().collect());
     }
-    mesh.cell_array("stress")
-        .map(|a| a.values.iter().step_by(a.components).copied().collect())
+    mesh.cell_array("stress").map(|a| a.values.iter().step_by(a.components).copied().collect())
 }
 
 /// The `.vtu` files of `vtk/` named `<prefix><key>_<step>.vtu`: for each key the one with the

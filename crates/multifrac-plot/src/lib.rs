@@ -37,10 +37,7 @@ pub struct PlotReport {
 /// error naming the file and line.
 pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
     if !dir.is_dir() {
-        return Err(PlotError::io(
-            dir,
-            std::io::Error::new(std::io::ErrorKind::NotFound, "results directory not found"),
-        ));
+        return Err(PlotError::io(dir, std::io::Error::new(std::io::ErrorKind::NotFound, "results directory not found")));
     }
     let summary = results::summary(dir)?;
     let ld = results::load_displacement(dir)?;
@@ -87,16 +84,8 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
     }
 
     let config_path = dir.join("config.toml");
-    let config = if config_path.is_file() {
-        Some(std::fs::read_to_string(&config_path).map_err(|e| PlotError::io(&config_path, e))?)
-    } else {
-        None
-    };
-    let name = dir
-        .canonicalize()
-        .ok()
-        .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
-        .unwrap_or_else(|| dir.display().to_string());
+    let config = if config_path.is_file() { Some(std::fs::read_to_string(&config_path).map_err(|e| PlotError::io(&config_path, e))?) } else { None };
+    let name = dir.canonicalize().ok().and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned())).unwrap_or_else(|| dir.display().to_string());
     let report = report::write_report(
         dir,
         &report::ReportInput {
@@ -109,9 +98,5 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
             eliminated: eliminated.as_deref(),
         },
     )?;
-    Ok(PlotReport {
-        figures: figs.entries,
-        notes: figs.notes,
-        report,
-    })
+    Ok(PlotReport { figures: figs.entries, notes: figs.notes, report })
 }

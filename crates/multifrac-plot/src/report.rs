@@ -91,12 +91,7 @@ pub(crate) fn write_report(dir: &Path, r: &ReportInput) -> Result<PathBuf, PlotE
         Some(m) => {
             h.push_str("<table>\n<tbody>\n");
             for (k, v) in m {
-                let _ = writeln!(
-                    h,
-                    "<tr><td class=\"k\">{}</td><td class=\"k\">{}</td></tr>",
-                    escape(k),
-                    escape(&show_value(v))
-                );
+                let _ = writeln!(h, "<tr><td class=\"k\">{}</td><td class=\"k\">{}</td></tr>", escape(k), escape(&show_value(v)));
             }
             h.push_str("</tbody>\n</table>\n");
         }
@@ -140,13 +135,7 @@ pub(crate) fn write_report(dir: &Path, r: &ReportInput) -> Result<PathBuf, PlotE
                  </thead>\n<tbody>\n",
             );
             for s in steps {
-                let gone: Vec<&str> = r
-                    .eliminated
-                    .unwrap_or(&[])
-                    .iter()
-                    .filter(|e| e.step == s.step)
-                    .map(|e| e.element.as_str())
-                    .collect();
+                let gone: Vec<&str> = r.eliminated.unwrap_or(&[]).iter().filter(|e| e.step == s.step).map(|e| e.element.as_str()).collect();
                 let _ = writeln!(
                     h,
                     "<tr><td>{}</td><td>{:.6}</td><td>{:.6e}</td><td>{:.6e}</td><td class=\"k\">{}</td></tr>",
@@ -174,15 +163,7 @@ mod tests {
     // Source: RFC 4648 §10 test vectors. Expected: exact strings (an encoding has no tolerance).
     #[test]
     fn base64_matches_rfc4648_vectors() {
-        let cases = [
-            ("", ""),
-            ("f", "Zg=="),
-            ("fo", "Zm8="),
-            ("foo", "Zm9v"),
-            ("foob", "Zm9vYg=="),
-            ("fooba", "Zm9vYmE="),
-            ("foobar", "Zm9vYmFy"),
-        ];
+        let cases = [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foob", "Zm9vYg=="), ("fooba", "Zm9vYmE="), ("foobar", "Zm9vYmFy")];
         for (plain, enc) in cases {
             assert_eq!(base64(plain.as_bytes()), enc, "{plain}");
         }

@@ -48,21 +48,13 @@ pub(crate) struct CurvePoint {
 }
 
 /// Reads `dir/name` with `row` applied to every line, or `None` if the file does not exist.
-fn read_optional<T>(
-    dir: &Path,
-    name: &str,
-    row: impl Fn(&CsvTable, &[usize], usize) -> Result<T, PlotError>,
-    columns: &[&str],
-) -> Result<Option<Vec<T>>, PlotError> {
+fn read_optional<T>(dir: &Path, name: &str, row: impl Fn(&CsvTable, &[usize], usize) -> Result<T, PlotError>, columns: &[&str]) -> Result<Option<Vec<T>>, PlotError> {
     let path = dir.join(name);
     if !path.is_file() {
         return Ok(None);
     }
     let t = CsvTable::read(&path)?;
-    let cols = columns
-        .iter()
-        .map(|c| t.column(c))
-        .collect::<Result<Vec<_>, _>>()?;
+    let cols = columns.iter().map(|c| t.column(c)).collect::<Result<Vec<_>, _>>()?;
     (0..t.len()).map(|r| row(&t, &cols, r)).collect::<Result<Vec<_>, _>>().map(Some)
 }
 
@@ -70,14 +62,7 @@ pub(crate) fn load_displacement(dir: &Path) -> Result<Option<Vec<LoadStep>>, Plo
     read_optional(
         dir,
         "load_displacement.csv",
-        |t, c, r| {
-            Ok(LoadStep {
-                step: t.usize(r, c[0])?,
-                time: t.f64(r, c[1])?,
-                displacement: t.f64(r, c[2])?,
-                load: t.f64(r, c[3])?,
-            })
-        },
+        |t, c, r| Ok(LoadStep { step: t.usize(r, c[0])?, time: t.f64(r, c[1])?, displacement: t.f64(r, c[2])?, load: t.f64(r, c[3])? }),
         &["step", "time", "displacement", "load"],
     )
 }
@@ -91,15 +76,9 @@ pub(crate) fn tangents(dir: &Path) -> Result<Option<Vec<TangentRow>>, PlotError>
             for (k, v) in cc.iter_mut().enumerate() {
                 *v = t.f64(r, c[2 + k])?;
             }
-            Ok(TangentRow {
-                time: t.f64(r, c[0])?,
-                element: t.text(r, c[1]).to_string(),
-                c: cc,
-            })
+            Ok(TangentRow { time: t.f64(r, c[0])?, element: t.text(r, c[1]).to_string(), c: cc })
         },
-        &[
-            "time", "element", "C11", "C12", "C13", "C21", "C22", "C23", "C31", "C32", "C33",
-        ],
+        &["time", "element", "C11", "C12", "C13", "C21", "C22", "C23", "C31", "C32", "C33"],
     )
 }
 
@@ -107,68 +86,35 @@ pub(crate) fn bifurcation(dir: &Path) -> Result<Option<Vec<BifurcationRow>>, Plo
     read_optional(
         dir,
         "bifurcation.csv",
-        |t, c, r| {
-            Ok(BifurcationRow {
-                time: t.f64(r, c[0])?,
-                element: t.text(r, c[1]).to_string(),
-                det_ratio: t.f64(r, c[2])?,
-            })
-        },
+        |t, c, r| Ok(BifurcationRow { time: t.f64(r, c[0])?, element: t.text(r, c[1]).to_string(), det_ratio: t.f64(r, c[2])? }),
         &["time", "element", "det_ratio"],
     )
 }
 
 pub(crate) fn eliminated(dir: &Path) -> Result<Option<Vec<Elimination>>, PlotError> {
-    read_optional(
-        dir,
-        "eliminated.csv",
-        |t, c, r| {
-            Ok(Elimination {
-                step: t.usize(r, c[0])?,
-                element: t.text(r, c[1]).to_string(),
-            })
-        },
-        &["step", "element"],
-    )
+    read_optional(dir, "eliminated.csv", |t, c, r| Ok(Elimination { step: t.usize(r, c[0])?, element: t.text(r, c[1]).to_string() }), &["step", "element"])
 }
 
 pub(crate) fn bifurcation_curves(dir: &Path) -> Result<Option<Vec<CurvePoint>>, PlotError> {
     read_optional(
         dir,
         "bifurcation_curves.csv",
-        |t, c, r| {
-            Ok(CurvePoint {
-                step: t.usize(r, c[0])?,
-                element: t.text(r, c[1]).to_string(),
-                theta_deg: t.f64(r, c[2])?,
-                det_q: t.f64(r, c[3])?,
-            })
-        },
+        |t, c, r| Ok(CurvePoint { step: t.usize(r, c[0])?, element: t.text(r, c[1]).to_string(), theta_deg: t.f64(r, c[2])?, det_q: t.f64(r, c[3])? }),
         &["step", "element", "theta_deg", "detQ"],
     )
 }
 
 /// `summary.json` as a JSON object (any keys kept, sorted by key), or `None` if absent.
-pub(crate) fn summary(
-    dir: &Path,
-) -> Result<Option<serde_json::Map<String, serde_json::Value>>, PlotError> {
+pub(crate) fn summary(dir: &Path) -> Result<Option<serde_json::Map<String, serde_json::Value>>, PlotError> {
     let path = dir.join("summary.json");
     if !path.is_file() {
         return Ok(None);
     }
     let text = std::fs::read_to_string(&path).map_err(|e| PlotError::io(&path, e))?;
-    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| PlotError::Json {
-        path: path.clone(),
-        line: e.line(),
-        message: e.to_string(),
-    })?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| PlotError::Json { path: path.clone(), line: e.line(), message: e.to_string() })?;
     match v {
         serde_json::Value::Object(m) => Ok(Some(m)),
-        _ => Err(PlotError::Json {
-            path,
-            line: 1,
-            message: "expected a JSON object with keys status, steps_completed, …".into(),
-        }),
+        _ => Err(PlotError::Json { path, line: 1, message: "expected a JSON object with keys status, steps_completed, …".into() }),
     }
 }
 

@@ -59,10 +59,7 @@ enum Section {
 }
 
 fn err(path: &Path, message: impl Into<String>) -> PlotError {
-    PlotError::Vtu {
-        path: PathBuf::from(path),
-        message: message.into(),
-    }
+    PlotError::Vtu { path: PathBuf::from(path), message: message.into() }
 }
 
 /// Value of attribute `key` inside a tag's attribute text (`key="value"`).
@@ -98,17 +95,11 @@ fn parse(path: &Path, text: &str) -> Result<VtuMesh, PlotError> {
     let mut pos = 0;
     while let Some(lt) = text[pos..].find('<') {
         let start = pos + lt + 1;
-        let close = text[start..]
-            .find('>')
-            .map(|i| start + i)
-            .ok_or_else(|| err(path, "unterminated tag"))?;
+        let close = text[start..].find('>').map(|i| start + i).ok_or_else(|| err(path, "unterminated tag"))?;
         let tag = &text[start..close];
         pos = close + 1;
         let closing = tag.starts_with('/');
-        let name_end = tag
-            .find(|c: char| c.is_ascii_whitespace() || c == '/')
-            .filter(|&i| i > 0)
-            .unwrap_or(tag.len());
+        let name_end = tag.find(|c: char| c.is_ascii_whitespace() || c == '/').filter(|&i| i > 0).unwrap_or(tag.len());
         let name = if closing { &tag[1..] } else { &tag[..name_end] };
         let name = name.trim();
         match (name, closing) {
@@ -122,32 +113,20 @@ fn parse(path: &Path, text: &str) -> Result<VtuMesh, PlotError> {
                 let label = attribute(attrs, "Name").unwrap_or("").to_string();
                 let format = attribute(attrs, "format").unwrap_or("ascii");
                 if format != "ascii" {
-                    return Err(err(
-                        path,
-                        format!("DataArray `{label}` has format=\"{format}\", only ascii is read"),
-                    ));
+                    return Err(err(path, format!("DataArray `{label}` has format=\"{format}\", only ascii is read")));
                 }
                 let components: usize = match attribute(attrs, "NumberOfComponents") {
-                    Some(s) => s.trim().parse().map_err(|_| {
-                        err(path, format!("DataArray `{label}`: NumberOfComponents=\"{s}\""))
-                    })?,
+                    Some(s) => s.trim().parse().map_err(|_| err(path, format!("DataArray `{label}`: NumberOfComponents=\"{s}\"")))?,
                     None => 1,
                 };
                 let values = if tag.ends_with('/') {
                     Vec::new()
                 } else {
-                    let end = text[pos..]
-                        .find("</DataArray")
-                        .map(|i| pos + i)
-                        .ok_or_else(|| err(path, format!("DataArray `{label}` is not closed")))?;
+                    let end = text[pos..].find("</DataArray").map(|i| pos + i).ok_or_else(|| err(path, format!("DataArray `{label}` is not closed")))?;
                     let body = &text[pos..end];
                     pos = end;
                     body.split_ascii_whitespace()
-                        .map(|w| {
-                            w.parse::<f64>().map_err(|_| {
-                                err(path, format!("DataArray `{label}`: `{w}` is not a number"))
-                            })
-                        })
+                        .map(|w| w.parse::<f64>().map_err(|_| err(path, format!("DataArray `{label}`: `{w}` is not a number"))))
                         .collect::<Result<Vec<_>, _>>()?
                 };
                 match section {
@@ -161,11 +140,7 @@ fn parse(path: &Path, text: &str) -> Result<VtuMesh, PlotError> {
                         "types" => types = Some(values),
                         _ => {}
                     },
-                    Section::CellData => cell_data.push(VtuArray {
-                        name: label,
-                        components: components.max(1),
-                        values,
-                    }),
+                    Section::CellData => cell_data.push(VtuArray { name: label, components: components.max(1), values }),
                     Section::PointData | Section::None => {}
                 }
             }
@@ -178,30 +153,16 @@ fn parse(path: &Path, text: &str) -> Result<VtuMesh, PlotError> {
     }
     let points: Vec<[f64; 2]> = points.chunks(points_nc).map(|p| [p[0], p[1]]).collect();
     let to_index = |v: Vec<f64>, what: &str| -> Result<Vec<usize>, PlotError> {
-        v.into_iter()
-            .map(|x| {
-                if x >= 0.0 && x.fract() == 0.0 {
-                    Ok(x as usize)
-                } else {
-                    Err(err(path, format!("Cells {what}: `{x}` is not a non-negative integer")))
-                }
-            })
-            .collect()
+        v.into_iter().map(|x| if x >= 0.0 && x.fract() == 0.0 { Ok(x as usize) } else { Err(err(path, format!("Cells {what}: `{x}` is not a non-negative integer"))) }).collect()
     };
-    let connectivity = to_index(
-        conn.ok_or_else(|| err(path, "no Cells `connectivity` DataArray"))?,
-        "connectivity",
-    )?;
+    let connectivity = to_index(conn.ok_or_else(|| err(path, "no Cells `connectivity` DataArray"))?, "connectivity")?;
     let offsets = to_index(offs.ok_or_else(|| err(path, "no Cells `offsets` DataArray"))?, "offsets")?;
     let types: Vec<u8> = to_index(types.ok_or_else(|| err(path, "no Cells `types` DataArray"))?, "types")?
         .into_iter()
         .map(|t| u8::try_from(t).map_err(|_| err(path, format!("Cells types: `{t}` out of range"))))
         .collect::<Result<_, _>>()?;
     if offsets.len() != types.len() {
-        return Err(err(
-            path,
-            format!("{} offsets but {} cell types", offsets.len(), types.len()),
-        ));
+        return Err(err(path, format!("{} offsets but {} cell types", offsets.len(), types.len())));
     }
     let mut prev = 0;
     for &o in &offsets {
@@ -222,33 +183,15 @@ fn parse(path: &Path, text: &str) -> Result<VtuMesh, PlotError> {
             _ => continue,
         };
         if offsets[c] - start != need {
-            return Err(err(
-                path,
-                format!("cell {c} of type {t} has {} nodes, expected {need}", offsets[c] - start),
-            ));
+            return Err(err(path, format!("cell {c} of type {t} has {} nodes, expected {need}", offsets[c] - start)));
         }
     }
     for a in &cell_data {
         if a.values.len() != a.components * types.len() {
-            return Err(err(
-                path,
-                format!(
-                    "CellData `{}`: {} values, expected {} cells × {} components",
-                    a.name,
-                    a.values.len(),
-                    types.len(),
-                    a.components
-                ),
-            ));
+            return Err(err(path, format!("CellData `{}`: {} values, expected {} cells × {} components", a.name, a.values.len(), types.len(), a.components)));
         }
     }
-    Ok(VtuMesh {
-        points,
-        connectivity,
-        offsets,
-        types,
-        cell_data,
-    })
+    Ok(VtuMesh { points, connectivity, offsets, types, cell_data })
 }
 
 #[cfg(test)]

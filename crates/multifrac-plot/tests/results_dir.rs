@@ -9,10 +9,7 @@ use std::path::{Path, PathBuf};
 
 /// A fresh directory under the system temp dir, unique per test and process.
 fn temp_dir(tag: &str) -> PathBuf {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
     let d = std::env::temp_dir().join(format!("multifrac-plot-{tag}-{}-{nanos}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -117,7 +114,15 @@ fn rve_vtu(cracked: usize) -> String {
     }
     let sxx: Vec<f64> = (0..cells.len()).map(|c| (c % 17) as f64 * 0.3 - 2.0).collect();
     let damage: Vec<f64> = (0..cells.len())
-        .map(|c| if c < n_tri { 0.0 } else if c - n_tri < cracked { 1.0 } else { 0.2 })
+        .map(|c| {
+            if c < n_tri {
+                0.0
+            } else if c - n_tri < cracked {
+                1.0
+            } else {
+                0.2
+            }
+        })
         .collect();
     vtu(&pts, &cells, &types, &[("sigma_xx", 1, sxx), ("damage", 1, damage)])
 }
@@ -125,8 +130,11 @@ fn rve_vtu(cracked: usize) -> String {
 /// A complete synthetic results directory.
 fn full_dir(tag: &str, removed: &[usize], cracked: usize) -> PathBuf {
     let d = temp_dir(tag);
-    write(&d.join("summary.json"), r#"{"status": "stopped_global_failure", "steps_completed": 20, "peak_load": 42.5,
- "eliminated": [7, 8, 9], "first_localization_step": 11, "wall_seconds": 3.25, "extra_key": {"a": 1}}"#);
+    write(
+        &d.join("summary.json"),
+        r#"{"status": "stopped_global_failure", "steps_completed": 20, "peak_load": 42.5,
+ "eliminated": [7, 8, 9], "first_localization_step": 11, "wall_seconds": 3.25, "extra_key": {"a": 1}}"#,
+    );
     write(&d.join("config.toml"), "[analysis]\nkind = \"fe2\" # a < b & c\n");
     let mut ld = String::from("step,time,displacement,load\n");
     for s in 0..20 {
@@ -142,8 +150,19 @@ fn full_dir(tag: &str, removed: &[usize], cracked: usize) -> PathBuf {
         let t = 0.1 * s as f64;
         for (el, rate) in [(7, 0.04), (8, 0.02)] {
             let d = (1.0 - rate * s as f64).max(0.0);
-            let _ = writeln!(tg, "{s},{t},{el},{},{},{},{},{},{},{},{},{}",
-                5000.0 * d, 1200.0 * d, 30.0 * s as f64, 1150.0 * d, 4800.0 - 10.0 * s as f64, -20.0, 25.0, -15.0 * d, 1900.0 * d);
+            let _ = writeln!(
+                tg,
+                "{s},{t},{el},{},{},{},{},{},{},{},{},{}",
+                5000.0 * d,
+                1200.0 * d,
+                30.0 * s as f64,
+                1150.0 * d,
+                4800.0 - 10.0 * s as f64,
+                -20.0,
+                25.0,
+                -15.0 * d,
+                1900.0 * d
+            );
             let _ = writeln!(bf, "{s},{t},{el},{},0,{}", d * d * 1e7, d * d);
         }
     }
@@ -399,9 +418,7 @@ fn malformed_inputs_name_file_and_line() {
 #[test]
 fn plot_xy_draws_every_series() {
     let d = temp_dir("xy");
-    let series: Vec<Series> = (0..3)
-        .map(|k| Series::line(format!("s{k}"), (0..100).map(|i| (i as f64, ((i + 20 * k) as f64 * 0.1).sin())).collect()))
-        .collect();
+    let series: Vec<Series> = (0..3).map(|k| Series::line(format!("s{k}"), (0..100).map(|i| (i as f64, ((i + 20 * k) as f64 * 0.1).sin())).collect())).collect();
     let fig = plot_xy(&d.join("figures/xy"), "three sines", "x", "y", &series).unwrap();
     assert_eq!(fig.png, d.join("figures/xy.png"));
     let p = check_figure(&d, "xy");

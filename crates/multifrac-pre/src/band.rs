@@ -233,14 +233,7 @@ fn join(t: &Mesh, in_band: &[bool], bm: &Mesh, band: &Rect, band_set: &str, tol:
         s.dedup();
         node_sets.insert(name.clone(), s);
     }
-    let mesh = Mesh {
-        node_labels: (1..=nodes.len() as u64).collect(),
-        cell_labels: (1..=cells.len() as u64).collect(),
-        nodes,
-        cells,
-        node_sets,
-        element_sets,
-    };
+    let mesh = Mesh { node_labels: (1..=nodes.len() as u64).collect(), cell_labels: (1..=cells.len() as u64).collect(), nodes, cells, node_sets, element_sets };
     Ok((mesh, split))
 }
 
@@ -340,7 +333,12 @@ mod tests {
         for (&(p, q), &n) in &uses {
             assert!(n <= 2, "edge used {n} times");
             if n == 1 {
-                assert!(near_outline(&m.nodes[p], &outline, 1e-9) && near_outline(&m.nodes[q], &outline, 1e-9), "free edge {:?}–{:?} inside the specimen (hanging node)", m.nodes[p], m.nodes[q]);
+                assert!(
+                    near_outline(&m.nodes[p], &outline, 1e-9) && near_outline(&m.nodes[q], &outline, 1e-9),
+                    "free edge {:?}–{:?} inside the specimen (hanging node)",
+                    m.nodes[p],
+                    m.nodes[q]
+                );
             }
         }
     }

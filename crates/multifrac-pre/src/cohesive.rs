@@ -57,7 +57,10 @@ pub fn insert_cohesive(mesh: &Mesh, cfg: &CohesiveConfig) -> Result<(Mesh, Cohes
         match c {
             Cell::Tri3(t) => tris.push(*t),
             Cell::Cohesive4(_) => {
-                return Err(PreError::InvalidMesh(format!("element {} is already cohesive; insertion needs a triangle mesh", mesh.cell_labels.get(i).copied().unwrap_or(i as u64 + 1))))
+                return Err(PreError::InvalidMesh(format!(
+                    "element {} is already cohesive; insertion needs a triangle mesh",
+                    mesh.cell_labels.get(i).copied().unwrap_or(i as u64 + 1)
+                )))
             }
         }
     }
@@ -202,14 +205,7 @@ pub fn insert_cohesive(mesh: &Mesh, cfg: &CohesiveConfig) -> Result<(Mesh, Cohes
             (k.clone(), s)
         })
         .collect();
-    let out = Mesh {
-        node_labels: (1..=nodes.len() as u64).collect(),
-        nodes,
-        cells,
-        cell_labels,
-        node_sets,
-        element_sets,
-    };
+    let out = Mesh { node_labels: (1..=nodes.len() as u64).collect(), nodes, cells, cell_labels, node_sets, element_sets };
     Ok((out, report))
 }
 

@@ -3,8 +3,8 @@
 //! the mesh coloured by set with interface elements drawn as lines.
 use crate::generate::Microstructure;
 use crate::geometry::Point;
-use multifrac::mesh::{Cell, Mesh};
 use image::{GrayImage, Luma, Rgb, RgbImage};
+use multifrac::mesh::{Cell, Mesh};
 
 /// Gray level of particles and matrix in rendered microstructures.
 pub const PARTICLE_GRAY: u8 = 204;
@@ -18,10 +18,7 @@ pub fn render_microstructure(m: &Microstructure, px_width: u32) -> GrayImage {
     let mut img = GrayImage::from_pixel(px_width, px_height, Luma([MATRIX_GRAY]));
     // Each particle and its periodic images (generated microstructures are periodic).
     let images = m.particles.iter().flat_map(|p| {
-        crate::generate::IMAGE_OFFSETS.iter().map(move |o| crate::generate::Particle {
-            center: [p.center[0] + o[0] * m.rect.width(), p.center[1] + o[1] * m.rect.height()],
-            ..*p
-        })
+        crate::generate::IMAGE_OFFSETS.iter().map(move |o| crate::generate::Particle { center: [p.center[0] + o[0] * m.rect.width(), p.center[1] + o[1] * m.rect.height()], ..*p })
     });
     for p in images {
         let p = &p;

@@ -128,7 +128,10 @@ pub enum Orientation {
 pub enum Shape {
     Circle,
     /// `aspect` = a / b ≥ 1 at equal area to the circle of the drawn radius.
-    Ellipse { aspect: f64, orientation: Orientation },
+    Ellipse {
+        aspect: f64,
+        orientation: Orientation,
+    },
 }
 
 /// Parameters of [`generate`].
@@ -154,17 +157,7 @@ pub struct GeneratorConfig {
 impl GeneratorConfig {
     /// Monodisperse circles with the gap also kept to the border.
     pub fn circles(width: f64, count: usize, target_fraction: f64, min_gap: f64, seed: u64) -> Self {
-        GeneratorConfig {
-            width,
-            height: width,
-            count,
-            target_fraction,
-            radius_spread: 0.0,
-            shape: Shape::Circle,
-            min_gap,
-            border_gap: min_gap,
-            seed,
-        }
+        GeneratorConfig { width, height: width, count, target_fraction, radius_spread: 0.0, shape: Shape::Circle, min_gap, border_gap: min_gap, seed }
     }
 
     /// Checks every key; the error names the key (`generate.<key>`).
@@ -226,12 +219,7 @@ const BAND_SWEEPS: usize = 2_000;
 
 /// Growth stages and relaxation of overlaps (see the module doc).
 fn pack(ps: &mut [Particle], rect: &Rect, cfg: &GeneratorConfig) -> Result<(), PreError> {
-    let fail = |reason: String| PreError::PackingFailed {
-        count: cfg.count,
-        fraction: cfg.target_fraction,
-        gap: cfg.min_gap,
-        reason,
-    };
+    let fail = |reason: String| PreError::PackingFailed { count: cfg.count, fraction: cfg.target_fraction, gap: cfg.min_gap, reason };
     let (w, h) = (rect.width(), rect.height());
     let full: Vec<(f64, f64)> = ps.iter().map(|p| (p.a, p.b)).collect();
     let max_ext = ps.iter().map(|p| p.a.max(p.b)).fold(0.0, f64::max) * (1.0 + POLYGON_MARGIN);
@@ -258,11 +246,7 @@ fn pack(ps: &mut [Particle], rect: &Rect, cfg: &GeneratorConfig) -> Result<(), P
     let cos_cross = BORDER_CROSSING_MIN_DEG.to_radians().cos() / (1.0 + POLYGON_MARGIN);
     for &lambda in &stages {
         let inflate = lambda * (1.0 + POLYGON_MARGIN);
-        let mut work: Vec<Particle> = ps
-            .iter()
-            .zip(&full)
-            .map(|(p, &(a, b))| Particle { a: a * inflate, b: b * inflate, ..*p })
-            .collect();
+        let mut work: Vec<Particle> = ps.iter().zip(&full).map(|(p, &(a, b))| Particle { a: a * inflate, b: b * inflate, ..*p }).collect();
         let mut converged = false;
         for sweep in 0..20_000 {
             // The band can trap a particle between it and a neighbour (a 2-cycle of pushes):
@@ -294,19 +278,19 @@ fn pack(ps: &mut [Particle], rect: &Rect, cfg: &GeneratorConfig) -> Result<(), P
                         // In a box under two interaction ranges wide, farther images can touch too.
                         let offsets: &[Point] = if small_box { &IMAGE_OFFSETS } else { &IMAGE_OFFSETS[..1] };
                         for o in offsets {
-                        let d = [d0[0] + o[0] * w, d0[1] + o[1] * h];
-                        let dist = (d[0] * d[0] + d[1] * d[1]).sqrt();
-                        let u = if dist > 1e-14 { [d[0] / dist, d[1] / dist] } else { [1.0, 0.0] };
-                        let need = pk.support(u) + pm.support(u) + cfg.min_gap;
-                        if dist < need {
-                            // Push slightly past contact so the relaxation makes progress.
-                            let push = 0.5 * (need - dist) * 1.05 + 1e-12 * need;
-                            worst = worst.max((need - dist) / need);
-                            work[k].center[0] -= push * u[0];
-                            work[k].center[1] -= push * u[1];
-                            work[m].center[0] += push * u[0];
-                            work[m].center[1] += push * u[1];
-                        }
+                            let d = [d0[0] + o[0] * w, d0[1] + o[1] * h];
+                            let dist = (d[0] * d[0] + d[1] * d[1]).sqrt();
+                            let u = if dist > 1e-14 { [d[0] / dist, d[1] / dist] } else { [1.0, 0.0] };
+                            let need = pk.support(u) + pm.support(u) + cfg.min_gap;
+                            if dist < need {
+                                // Push slightly past contact so the relaxation makes progress.
+                                let push = 0.5 * (need - dist) * 1.05 + 1e-12 * need;
+                                worst = worst.max((need - dist) / need);
+                                work[k].center[0] -= push * u[0];
+                                work[k].center[1] -= push * u[1];
+                                work[m].center[0] += push * u[0];
+                                work[m].center[1] += push * u[1];
+                            }
                         }
                     }
                 }
@@ -358,9 +342,13 @@ fn wrap_and_keep_off_band(p: &mut Particle, rect: &Rect, gap: f64, cos_cross: f6
 pub enum SingleCell {
     Circle,
     /// Ellipse with the long axis along x.
-    HorizontalEllipse { aspect: f64 },
+    HorizontalEllipse {
+        aspect: f64,
+    },
     /// Ellipse with the long axis along y.
-    VerticalEllipse { aspect: f64 },
+    VerticalEllipse {
+        aspect: f64,
+    },
 }
 
 /// One centred particle of area fraction `fraction` in a `width × width` square.

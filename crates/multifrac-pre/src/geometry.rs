@@ -85,9 +85,7 @@ pub fn contains(poly: &[Point], p: Point) -> bool {
 
 /// Bounding box `[xmin, ymin, xmax, ymax]`.
 pub fn bbox(poly: &[Point]) -> [f64; 4] {
-    poly.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| {
-        [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]
-    })
+    poly.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])])
 }
 
 fn cross(o: Point, a: Point, b: Point) -> f64 {
@@ -105,8 +103,7 @@ pub fn convex_hull(points: &[Point]) -> Vec<Point> {
     let mut hull: Vec<Point> = Vec::with_capacity(2 * pts.len());
     for pass in 0..2 {
         let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &Point>> =
-            if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
+        let iter: Box<dyn Iterator<Item = &Point>> = if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
         for &p in iter {
             while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
                 hull.pop();
@@ -152,9 +149,7 @@ pub fn polygon_distance(p: &[Point], q: &[Point]) -> f64 {
             if segments_intersect(a, b, c, d) {
                 return 0.0;
             }
-            best = best
-                .min(point_segment_distance(a, c, d))
-                .min(point_segment_distance(c, a, b));
+            best = best.min(point_segment_distance(a, c, d)).min(point_segment_distance(c, a, b));
         }
     }
     best
@@ -169,9 +164,7 @@ pub fn simplify(poly: &[Point], tol: f64) -> Vec<Point> {
         return poly.to_vec();
     }
     // Anchor at vertex 0 and the vertex farthest from it.
-    let far = (1..n)
-        .max_by(|&i, &j| dist2(poly[0], poly[i]).total_cmp(&dist2(poly[0], poly[j])))
-        .unwrap_or(n / 2);
+    let far = (1..n).max_by(|&i, &j| dist2(poly[0], poly[i]).total_cmp(&dist2(poly[0], poly[j]))).unwrap_or(n / 2);
     let mut keep = vec![false; n];
     keep[0] = true;
     keep[far] = true;

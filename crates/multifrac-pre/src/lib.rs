@@ -14,18 +14,18 @@
 //! - [`band`]: a specimen whose mid-span band holds the tiled microstructure (DNS of FE²).
 //! - [`figure`]: PNGs of microstructures, found boundaries and meshes.
 //! - [`pipeline`]: [`pipeline::PrepConfig`] → [`pipeline::run`] → export.
+pub mod band;
+pub mod cohesive;
 pub mod error;
-pub mod geometry;
+pub mod figure;
 pub mod generate;
+pub mod geometry;
 pub mod mesher;
 mod periodic_border;
-pub mod cohesive;
-pub mod sets;
-pub mod renumber;
-pub mod templates;
-pub mod band;
-pub mod segment;
-pub mod figure;
 pub mod pipeline;
+pub mod renumber;
+pub mod segment;
+pub mod sets;
+pub mod templates;
 
 pub use error::PreError;

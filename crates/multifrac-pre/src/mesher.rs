@@ -8,8 +8,8 @@
 //! With `periodic`, opposite edges get nodes at the same positions (`crate::periodic_border`):
 //! the mesh is rebuilt with every border node mirrored until refinement adds none.
 use crate::error::{check_positive, check_range, invalid, PreError};
-use crate::periodic_border::{pair_border_vertices, BorderSides};
 use crate::geometry::{bbox, clip_to_rect, contains, cut_sharp_vertices, flatten_border_contacts, make_ccw, perimeter, polygon_distance, resample, signed_area, Point, Rect};
+use crate::periodic_border::{pair_border_vertices, BorderSides};
 use multifrac::mesh::{Cell, Mesh};
 use spade::{AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation};
 use std::cmp::Reverse;
@@ -289,9 +289,7 @@ const PERIODIC_PASSES: usize = 12;
 fn triangulate(r: &Rect, polys: &[Vec<Point>], border_pts: &[Point], cfg: &MeshConfig, report: ConditionReport) -> Result<(Mesh, MeshStats), PreError> {
     let tol = 1e-9 * r.width().max(r.height());
     let mut cdt = Cdt::new();
-    let ins = |cdt: &mut Cdt, p: Point| {
-        cdt.insert(Point2::new(p[0], p[1])).map_err(|e| PreError::Mesh(format!("inserting ({}, {}): {e:?}", p[0], p[1])))
-    };
+    let ins = |cdt: &mut Cdt, p: Point| cdt.insert(Point2::new(p[0], p[1])).map_err(|e| PreError::Mesh(format!("inserting ({}, {}): {e:?}", p[0], p[1])));
     // Border: corners, particle vertices on it and a division at max_size, sorted per side.
     let mut border = border_loop(r, border_pts, cfg.max_size);
     border.dedup_by(|a, b| dist(*a, *b) <= tol);
@@ -567,9 +565,7 @@ fn extract(cdt: &Cdt, polys: &[Vec<Point>]) -> (Mesh, MeshStats) {
             t.swap(1, 2);
         }
         let c = [(p[0][0] + p[1][0] + p[2][0]) / 3.0, (p[0][1] + p[1][1] + p[2][1]) / 3.0];
-        let inside = polys.iter().zip(&boxes).any(|(poly, b)| {
-            c[0] >= b[0] && c[0] <= b[2] && c[1] >= b[1] && c[1] <= b[3] && contains(poly, c)
-        });
+        let inside = polys.iter().zip(&boxes).any(|(poly, b)| c[0] >= b[0] && c[0] <= b[2] && c[1] >= b[1] && c[1] <= b[3] && contains(poly, c));
         if inside { &mut particle } else { &mut matrix }.push(cells.len());
         cells.push(Cell::Tri3(t));
     }
@@ -578,14 +574,7 @@ fn extract(cdt: &Cdt, polys: &[Vec<Point>]) -> (Mesh, MeshStats) {
     if !particle.is_empty() {
         element_sets.insert(PARTICLE_SET.to_string(), particle);
     }
-    let mesh = Mesh {
-        node_labels: (1..=nodes.len() as u64).collect(),
-        cell_labels: (1..=cells.len() as u64).collect(),
-        nodes,
-        cells,
-        node_sets: BTreeMap::new(),
-        element_sets,
-    };
+    let mesh = Mesh { node_labels: (1..=nodes.len() as u64).collect(), cell_labels: (1..=cells.len() as u64).collect(), nodes, cells, node_sets: BTreeMap::new(), element_sets };
     let stats = mesh_stats(&mesh);
     (mesh, stats)
 }

@@ -145,10 +145,17 @@ pub fn segment_image(img: &GrayImage, cfg: &SegmentConfig, source_name: &str) ->
     if w < 2 || h < 2 {
         return Err(PreError::Image { path: source_name.into(), message: format!("image is {w}×{h} pixels; need at least 2×2") });
     }
-    let gray: Vec<f64> = img.pixels().map(|p| {
-        let g = p.0[0] as f64 / 255.0;
-        if cfg.invert { 1.0 - g } else { g }
-    }).collect();
+    let gray: Vec<f64> = img
+        .pixels()
+        .map(|p| {
+            let g = p.0[0] as f64 / 255.0;
+            if cfg.invert {
+                1.0 - g
+            } else {
+                g
+            }
+        })
+        .collect();
     let t = cfg.threshold.unwrap_or_else(|| otsu_threshold(&gray));
     let (sx, sy) = (cfg.width / w as f64, cfg.height / h as f64);
     let min_px = match cfg.min_area {
@@ -248,7 +255,11 @@ fn trace(gray: &[f64], lab: &[u32], w: usize, h: usize, id: u32, bbox: [usize; 4
     // passes exactly along the image border (then clipped to the RVE, a no-op up to rounding).
     let edge_value = |x: i64, y: i64| -> f64 {
         let p = y.clamp(0, h as i64 - 1) as usize * w + x.clamp(0, w as i64 - 1) as usize;
-        if lab[p] == id { 2.0 * t - gray[p] } else { gray[p].min(t) }
+        if lab[p] == id {
+            2.0 * t - gray[p]
+        } else {
+            gray[p].min(t)
+        }
     };
     let val = |i: usize, j: usize| -> f64 {
         let (x, y) = (x0 as i64 - 1 + i as i64, y0 as i64 - 1 + j as i64);
@@ -256,7 +267,11 @@ fn trace(gray: &[f64], lab: &[u32], w: usize, h: usize, id: u32, bbox: [usize; 4
             return edge_value(x, y);
         }
         let p = y as usize * w + x as usize;
-        if lab[p] == id { gray[p] } else { gray[p].min(t) }
+        if lab[p] == id {
+            gray[p]
+        } else {
+            gray[p].min(t)
+        }
     };
     let f: Vec<f64> = (0..gh).flat_map(|j| (0..gw).map(move |i| (i, j))).map(|(i, j)| val(i, j) - t).collect();
     let at = |i: usize, j: usize| f[j * gw + i];
@@ -270,7 +285,11 @@ fn trace(gray: &[f64], lab: &[u32], w: usize, h: usize, id: u32, bbox: [usize; 4
         let (a, b) = if vert { (at(i, j), at(i, j + 1)) } else { (at(i, j), at(i + 1, j)) };
         let s = (a / (a - b)).clamp(0.0, 1.0);
         let (px, py) = (x0 as f64 - 1.0 + i as f64 + 0.5, y0 as f64 - 1.0 + j as f64 + 0.5);
-        if vert { [px, py + s] } else { [px + s, py] }
+        if vert {
+            [px, py + s]
+        } else {
+            [px + s, py]
+        }
     };
     // Directed segments with the inside on the left in (x right, y down) sample space.
     let mut next: HashMap<usize, usize> = HashMap::new();
@@ -286,12 +305,24 @@ fn trace(gray: &[f64], lab: &[u32], w: usize, h: usize, id: u32, bbox: [usize; 4
                 2 => &[(top, right)],
                 3 => &[(left, right)],
                 4 => &[(right, bottom)],
-                5 => if centre_in { &[(left, bottom), (right, top)] } else { &[(left, top), (right, bottom)] },
+                5 => {
+                    if centre_in {
+                        &[(left, bottom), (right, top)]
+                    } else {
+                        &[(left, top), (right, bottom)]
+                    }
+                }
                 6 => &[(top, bottom)],
                 7 => &[(left, bottom)],
                 8 => &[(bottom, left)],
                 9 => &[(bottom, top)],
-                10 => if centre_in { &[(top, left), (bottom, right)] } else { &[(top, right), (bottom, left)] },
+                10 => {
+                    if centre_in {
+                        &[(top, left), (bottom, right)]
+                    } else {
+                        &[(top, right), (bottom, left)]
+                    }
+                }
                 11 => &[(bottom, right)],
                 12 => &[(right, left)],
                 13 => &[(right, top)],
@@ -451,7 +482,11 @@ fn separate(mut polys: Vec<Vec<Point>>, gap: f64, rect: &Rect) -> Vec<Vec<Point>
             for _ in 0..40 {
                 let m = 0.5 * (lo + hi);
                 let (a, b) = (scaled(&polys[i], m), scaled(&polys[j], m));
-                if polygon_distance(&a, &b) > gap.max(1e-12 * rect.width()) { lo = m } else { hi = m }
+                if polygon_distance(&a, &b) > gap.max(1e-12 * rect.width()) {
+                    lo = m
+                } else {
+                    hi = m
+                }
             }
             polys[i] = clip_to_rect(&scaled(&polys[i], lo), rect);
             polys[j] = clip_to_rect(&scaled(&polys[j], lo), rect);

@@ -8,9 +8,7 @@ use multifrac::mesh::Mesh;
 /// same names.
 pub fn add_boundary_sets(mesh: &mut Mesh, rect: &Rect, tol: f64) {
     let near = |a: f64, b: f64| (a - b).abs() <= tol;
-    let select = |f: &dyn Fn([f64; 2]) -> bool| -> Vec<usize> {
-        mesh.nodes.iter().enumerate().filter(|(_, p)| f(**p)).map(|(i, _)| i).collect()
-    };
+    let select = |f: &dyn Fn([f64; 2]) -> bool| -> Vec<usize> { mesh.nodes.iter().enumerate().filter(|(_, p)| f(**p)).map(|(i, _)| i).collect() };
     let sets = [
         ("Left", select(&|p| near(p[0], rect.x0))),
         ("Right", select(&|p| near(p[0], rect.x1))),

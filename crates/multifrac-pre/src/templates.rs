@@ -138,9 +138,8 @@ pub fn build_specimen(cfg: &TemplateConfig) -> Result<Mesh, PreError> {
     };
     let tol = 1e-9 * len.max(hgt);
     add_boundary_sets(&mut mesh, &rect, tol);
-    let node_at = |m: &Mesh, x: f64, y: f64| -> Vec<usize> {
-        m.nodes.iter().enumerate().filter(|(_, p)| (p[0] - x).abs() <= tol && (p[1] - y).abs() <= tol).map(|(i, _)| i).collect()
-    };
+    let node_at =
+        |m: &Mesh, x: f64, y: f64| -> Vec<usize> { m.nodes.iter().enumerate().filter(|(_, p)| (p[0] - x).abs() <= tol && (p[1] - y).abs() <= tol).map(|(i, _)| i).collect() };
     let all: Vec<usize> = (0..mesh.cells.len()).collect();
     let mut ns: Vec<(&str, Vec<usize>)> = Vec::new();
     match cfg.specimen {

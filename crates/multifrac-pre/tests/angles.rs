@@ -110,7 +110,10 @@ fn bench_image_meets_the_angle_bound() {
         let (mesh, st) = mesh_geometry(&seg.geometry, &cfg).unwrap();
         let a = min_angle(&mesh);
         let area: f64 = seg.geometry.particles.iter().map(|p| signed_area(p).abs()).sum();
-        eprintln!("bench image, {target}° (periodic = {periodic}): {} triangles, min angle {a:.3}, mean {:.3}, area change {:.3e} of {area:.4}, neighbour ratio max {:.3} mean {:.3}", st.num_triangles, st.mean_angle_deg, st.conditioning.area_change, st.max_neighbour_ratio, st.mean_neighbour_ratio);
+        eprintln!(
+            "bench image, {target}° (periodic = {periodic}): {} triangles, min angle {a:.3}, mean {:.3}, area change {:.3e} of {area:.4}, neighbour ratio max {:.3} mean {:.3}",
+            st.num_triangles, st.mean_angle_deg, st.conditioning.area_change, st.max_neighbour_ratio, st.mean_neighbour_ratio
+        );
         assert!(a >= target - 1e-6, "target {target}: min angle {a}");
         assert!(st.conditioning.area_change.abs() < 0.005 * area);
         if periodic {

@@ -77,11 +77,14 @@ fn check_invariants(before: &Mesh, cfg: &CohesiveConfig) {
     assert_conforming(&merged);
     assert!((total_area(&merged) - total_area(before)).abs() < 1e-12 * total_area(before));
     let tri_keys = |m: &Mesh| -> HashSet<Vec<(u64, u64)>> {
-        tris(m).into_iter().map(|(_, t)| {
-            let mut k: Vec<_> = t.iter().map(|&v| key(m.nodes[v])).collect();
-            k.sort();
-            k
-        }).collect()
+        tris(m)
+            .into_iter()
+            .map(|(_, t)| {
+                let mut k: Vec<_> = t.iter().map(|&v| key(m.nodes[v])).collect();
+                k.sort();
+                k
+            })
+            .collect()
     };
     assert_eq!(tri_keys(&merged), tri_keys(before));
     // (4) Every interior edge with a zone element on one side has exactly one interface

@@ -52,12 +52,19 @@ fn conforming_and_phase_labels() {
     }
     // Perimeter without the pieces of clipped particles that lie along the RVE border.
     let along_border = |a: [f64; 2], b: [f64; 2]| (0..2).any(|ax| (a[ax] == 0.0 && b[ax] == 0.0) || (a[ax] == 1.0 && b[ax] == 1.0));
-    let per: f64 = geo.particles.iter().map(|p| {
-        (0..p.len()).filter(|&i| !along_border(p[i], p[(i + 1) % p.len()])).map(|i| {
-            let (a, b) = (p[i], p[(i + 1) % p.len()]);
-            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
-        }).sum::<f64>()
-    }).sum();
+    let per: f64 = geo
+        .particles
+        .iter()
+        .map(|p| {
+            (0..p.len())
+                .filter(|&i| !along_border(p[i], p[(i + 1) % p.len()]))
+                .map(|i| {
+                    let (a, b) = (p[i], p[(i + 1) % p.len()]);
+                    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+                })
+                .sum::<f64>()
+        })
+        .sum();
     assert!((iface_len - per).abs() < 1e-9 * per, "interface length {iface_len} vs perimeter {per}");
     let parea: f64 = geo.particles.iter().map(|p| signed_area(p).abs()).sum();
     assert!((set_area(&mesh, "Phase2") - parea).abs() < 1e-9 * parea);
@@ -82,10 +89,15 @@ fn quality_size_and_grading() {
     assert!(st.max_size <= cfg.max_size * (1.0 + 1e-9), "max size {}", st.max_size);
     let frac = set_area(&mesh, "Phase2") / total_area(&mesh);
     assert!((frac - 0.55).abs() < 0.01, "mesh fraction {frac}");
-    let size: HashMap<usize, f64> = mesh.cells.iter().enumerate().map(|(i, c)| match c {
-        Cell::Tri3(t) => (i, triangle_size(t.map(|v| mesh.nodes[v]))),
-        _ => unreachable!(),
-    }).collect();
+    let size: HashMap<usize, f64> = mesh
+        .cells
+        .iter()
+        .enumerate()
+        .map(|(i, c)| match c {
+            Cell::Tri3(t) => (i, triangle_size(t.map(|v| mesh.nodes[v]))),
+            _ => unreachable!(),
+        })
+        .collect();
     let bound = 1.0 / 25f64.to_radians().sin();
     let (mut sum, mut n, mut worst) = (0.0, 0, 0.0f64);
     for ts in edge_map(&mesh).values() {
@@ -204,7 +216,8 @@ fn growth_rate_holds_pair_by_pair_against_the_target_size() {
         let (mesh, _) = mesh_geometry(&geo, &cfg).unwrap();
         let h = documented_size_field(&mesh, &geo, &cfg);
         let t = tris(&mesh);
-        let size: HashMap<usize, (f64, f64)> = t.iter().map(|&(i, tri)| (i, (triangle_size(tri.map(|v| mesh.nodes[v])), tri.iter().map(|&v| h[v]).fold(f64::MAX, f64::min)))).collect();
+        let size: HashMap<usize, (f64, f64)> =
+            t.iter().map(|&(i, tri)| (i, (triangle_size(tri.map(|v| mesh.nodes[v])), tri.iter().map(|&v| h[v]).fold(f64::MAX, f64::min)))).collect();
         for &(s, ht) in size.values() {
             assert!(s <= 1.0001 * ht * (1.0 + 1e-12), "g={g}: size {s} above target {ht}");
         }

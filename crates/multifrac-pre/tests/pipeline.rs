@@ -59,13 +59,8 @@ fn generated_png_is_reproducible_and_segments_back() {
 /// written one exactly.
 #[test]
 fn case2_import_and_round_trip() {
-    let out = run(&PrepConfig {
-        source: Source::Single { width: 1.0, fraction: 0.2, kind: SingleCell::Circle },
-        mesh: MeshConfig::new(0.1),
-        cohesive: None,
-        renumber: false,
-    })
-    .unwrap();
+    let out =
+        run(&PrepConfig { source: Source::Single { width: 1.0, fraction: 0.2, kind: SingleCell::Circle }, mesh: MeshConfig::new(0.1), cohesive: None, renumber: false }).unwrap();
     let mut m = out.mesh.clone();
     m.element_sets.insert("CZ".into(), (0..m.cells.len()).collect());
     let interior = edge_map(&m).values().filter(|t| t.len() == 2).count();

@@ -202,8 +202,7 @@ fn run(beam: &Beam) -> Result<Run, String> {
     let mesh = beam.mesh.clone();
     let roles = vec![CellRole::Bulk(0); mesh.num_cells()];
     let law = BulkLaw::elastic(YOUNG, POISSON).map_err(|e| e.to_string())?;
-    let mut model = timed(&mut ph.setup, || Model::new(mesh, Plane::Strain, THICKNESS, vec![law], vec![], roles, Some(pattern.clone())))
-        .map_err(|e| e.to_string())?;
+    let mut model = timed(&mut ph.setup, || Model::new(mesh, Plane::Strain, THICKNESS, vec![law], vec![], roles, Some(pattern.clone()))).map_err(|e| e.to_string())?;
     let n = model.num_dofs();
     for (node, comp, value) in beam.prescribed() {
         model.prescribe(dof(node, comp), value);
@@ -292,7 +291,13 @@ fn write_solution(dir: &Path, r: &Run) -> std::io::Result<()> {
     let p = &r.phases;
     let mut w = BufWriter::new(std::fs::File::create(dir.join("rust_result.txt"))?);
     writeln!(w, "dofs {}\ndeflection {:.17e}\nload {:.17e}", r.dofs, r.deflection, r.load)?;
-    writeln!(w, "assembly {:.6}\nsolve {:.6}\ntotal {:.6}", (p.pattern + p.setup + p.assembly + p.dirichlet).as_secs_f64(), (p.symbolic + p.numeric + p.solve).as_secs_f64(), p.total().as_secs_f64())?;
+    writeln!(
+        w,
+        "assembly {:.6}\nsolve {:.6}\ntotal {:.6}",
+        (p.pattern + p.setup + p.assembly + p.dirichlet).as_secs_f64(),
+        (p.symbolic + p.numeric + p.solve).as_secs_f64(),
+        p.total().as_secs_f64()
+    )?;
     if let Some(cpu) = r.cpu {
         writeln!(w, "cpu {cpu:.6}")?;
     }

@@ -23,15 +23,8 @@ fn definition(path: &str) -> RveDefinition {
         })
         .collect();
     let czm = AllenSearcy::new(1.0, 1.0, [0.0, 0.0], 5000.0, vec![(5000.0, 1.0)], 2.0, 0.2, 1e6).unwrap();
-    RveDefinition::new(
-        mesh,
-        Plane::Strain,
-        1.0,
-        vec![BulkLaw::elastic(5000.0, 0.2).unwrap(), BulkLaw::elastic(2000.0, 0.2).unwrap()],
-        vec![CohesiveLaw::AllenSearcy(czm)],
-        roles,
-    )
-    .unwrap()
+    RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(5000.0, 0.2).unwrap(), BulkLaw::elastic(2000.0, 0.2).unwrap()], vec![CohesiveLaw::AllenSearcy(czm)], roles)
+        .unwrap()
 }
 
 /// Solve and tangent phases ([`Rve::last_timing`]) of one RVE per method driven through the same
@@ -82,18 +75,17 @@ fn cpu_seconds() -> Option<f64> {
 }
 
 fn vm_hwm_kb() -> u64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM")).and_then(|l| l.split_whitespace().nth(1)?.parse().ok()))
-        .unwrap_or(0)
+    std::fs::read_to_string("/proc/self/status").ok().and_then(|s| s.lines().find(|l| l.starts_with("VmHWM")).and_then(|l| l.split_whitespace().nth(1)?.parse().ok())).unwrap_or(0)
 }
 
 fn main() {
     multifrac::solver::sequential_factorizations();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let path = args.iter().find(|a| a.ends_with(".inp")).cloned().unwrap_or_else(|| "examples/meshes/rve_circle.inp".into());
-    let points: Vec<usize> = args.iter().position(|a| a == "--points").and_then(|i| args.get(i + 1)).map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect()).unwrap_or(vec![8, 32]);
-    let thread_counts: Vec<usize> = args.iter().position(|a| a == "--threads").and_then(|i| args.get(i + 1)).map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect()).unwrap_or(vec![1, 2]);
+    let points: Vec<usize> =
+        args.iter().position(|a| a == "--points").and_then(|i| args.get(i + 1)).map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect()).unwrap_or(vec![8, 32]);
+    let thread_counts: Vec<usize> =
+        args.iter().position(|a| a == "--threads").and_then(|i| args.get(i + 1)).map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect()).unwrap_or(vec![1, 2]);
     let t = Instant::now();
     let def = definition(&path);
     println!("RVE {path}: {} DOFs, {} cells; definition (pattern) {:.1} ms", 2 * def.mesh.num_nodes(), def.mesh.num_cells(), t.elapsed().as_secs_f64() * 1e3);
@@ -123,5 +115,9 @@ fn main() {
     }
     let after = vm_hwm_kb();
     let total: usize = points.iter().max().copied().unwrap_or(1);
-    println!("peak memory {:.1} MB; ≈ {:.2} MB per linked point (high-water growth over {total} points)", after as f64 / 1024.0, (after.saturating_sub(before)) as f64 / 1024.0 / total as f64);
+    println!(
+        "peak memory {:.1} MB; ≈ {:.2} MB per linked point (high-water growth over {total} points)",
+        after as f64 / 1024.0,
+        (after.saturating_sub(before)) as f64 / 1024.0 / total as f64
+    );
 }

@@ -184,7 +184,11 @@ impl Pattern {
                 count += 1;
             }
         }
-        if count > 0 && sum > 0.0 { sum / count as f64 } else { 1.0 }
+        if count > 0 && sum > 0.0 {
+            sum / count as f64
+        } else {
+            1.0
+        }
     }
 
     /// Zeroes rows and columns of prescribed DOFs and puts the stiffness scale on their

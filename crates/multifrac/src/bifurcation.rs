@@ -58,14 +58,8 @@ pub fn acoustic_tensor(c: &Tangent, theta: f64) -> [[f64; 2]; 2] {
     let (s, co) = theta.sin_cos();
     let (cc, cs, ss) = (co * co, co * s, s * s);
     [
-        [
-            c[(0, 0)] * cc + (c[(0, 2)] + c[(2, 0)]) * cs + c[(2, 2)] * ss,
-            c[(0, 2)] * cc + (c[(0, 1)] + c[(2, 2)]) * cs + c[(2, 1)] * ss,
-        ],
-        [
-            c[(2, 0)] * cc + (c[(2, 2)] + c[(1, 0)]) * cs + c[(1, 2)] * ss,
-            c[(2, 2)] * cc + (c[(1, 2)] + c[(2, 1)]) * cs + c[(1, 1)] * ss,
-        ],
+        [c[(0, 0)] * cc + (c[(0, 2)] + c[(2, 0)]) * cs + c[(2, 2)] * ss, c[(0, 2)] * cc + (c[(0, 1)] + c[(2, 2)]) * cs + c[(2, 1)] * ss],
+        [c[(2, 0)] * cc + (c[(2, 2)] + c[(1, 0)]) * cs + c[(1, 2)] * ss, c[(2, 2)] * cc + (c[(1, 2)] + c[(2, 1)]) * cs + c[(1, 1)] * ss],
     ]
 }
 
@@ -95,13 +89,7 @@ fn quadratic_form(alpha: f64, beta: f64, gamma: f64) -> [f64; 3] {
 /// Fourier coefficients `[a0, a2, b2, a4, b4]` of the product of two `(p0, pc, ps)` forms, using
 /// cos²2θ = (1 + cos 4θ)/2, sin²2θ = (1 − cos 4θ)/2, cos 2θ sin 2θ = sin 4θ/2.
 fn product(p: [f64; 3], r: [f64; 3]) -> [f64; 5] {
-    [
-        p[0] * r[0] + 0.5 * (p[1] * r[1] + p[2] * r[2]),
-        p[0] * r[1] + p[1] * r[0],
-        p[0] * r[2] + p[2] * r[0],
-        0.5 * (p[1] * r[1] - p[2] * r[2]),
-        0.5 * (p[1] * r[2] + p[2] * r[1]),
-    ]
+    [p[0] * r[0] + 0.5 * (p[1] * r[1] + p[2] * r[2]), p[0] * r[1] + p[1] * r[0], p[0] * r[2] + p[2] * r[0], 0.5 * (p[1] * r[1] - p[2] * r[2]), 0.5 * (p[1] * r[2] + p[2] * r[1])]
 }
 
 fn abs_sum(p: [f64; 3]) -> f64 {
@@ -117,14 +105,7 @@ impl DetQFourier {
         let q21 = quadratic_form(c[(2, 0)], c[(2, 2)] + c[(1, 0)], c[(1, 2)]);
         let d = product(q11, q22);
         let o = product(q12, q21);
-        DetQFourier {
-            a0: d[0] - o[0],
-            a2: d[1] - o[1],
-            b2: d[2] - o[2],
-            a4: d[3] - o[3],
-            b4: d[4] - o[4],
-            scale: abs_sum(q11) * abs_sum(q22) + abs_sum(q12) * abs_sum(q21),
-        }
+        DetQFourier { a0: d[0] - o[0], a2: d[1] - o[1], b2: d[2] - o[2], a4: d[3] - o[3], b4: d[4] - o[4], scale: abs_sum(q11) * abs_sum(q22) + abs_sum(q12) * abs_sum(q21) }
     }
 
     /// det Q(θ).
@@ -329,13 +310,7 @@ pub struct DetQMin {
 impl DetQMin {
     fn at(theta: f64, det_min: f64) -> Self {
         let band_angle = normalize_angle(theta + FRAC_PI_2);
-        DetQMin {
-            det_min,
-            theta_min: theta,
-            normal: [theta.cos(), theta.sin()],
-            band_angle,
-            band_direction: [band_angle.cos(), band_angle.sin()],
-        }
+        DetQMin { det_min, theta_min: theta, normal: [theta.cos(), theta.sin()], band_angle, band_direction: [band_angle.cos(), band_angle.sin()] }
     }
 
     /// `theta_min` in degrees.

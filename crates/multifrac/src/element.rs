@@ -43,7 +43,11 @@ impl CstGeometry {
     /// Column `2a + i` of B as a Voigt vector.
     fn b_column(&self, col: usize) -> [f64; 3] {
         let [dx, dy] = self.grad[col / 2];
-        if col % 2 == 0 { [dx, 0.0, dy] } else { [0.0, dy, dx] }
+        if col % 2 == 0 {
+            [dx, 0.0, dy]
+        } else {
+            [0.0, dy, dx]
+        }
     }
 
     /// `f_e = Bᵀσ·A·t` and `k_e = BᵀCB·A·t`.

@@ -2,21 +2,21 @@
 //! quasi-brittle materials.
 //!
 //! Modules are listed in import order: a module may only use modules above it.
-pub mod voigt;
-pub mod mesh;
-pub mod material;
-pub mod element;
-pub mod state;
-pub mod dof;
 pub mod assembly;
-pub mod solver;
-pub mod model;
+pub mod bifurcation;
+pub mod checkpoint;
+pub mod codec;
+pub mod dof;
+pub mod element;
+pub mod homogenize;
 pub mod io;
+pub mod material;
+pub mod mesh;
+pub mod model;
+pub mod multiscale;
 pub mod periodic;
 pub mod seams;
-pub mod homogenize;
-pub mod bifurcation;
-pub mod multiscale;
-pub mod codec;
-pub mod checkpoint;
 pub mod simulation;
+pub mod solver;
+pub mod state;
+pub mod voigt;

@@ -68,9 +68,7 @@ impl Mesh {
 }
 
 fn lookup<'a>(sets: &'a BTreeMap<String, Vec<usize>>, name: &str) -> Option<&'a [usize]> {
-    sets.get(name)
-        .or_else(|| sets.iter().find(|(k, _)| k.eq_ignore_ascii_case(name)).map(|(_, v)| v))
-        .map(|v| v.as_slice())
+    sets.get(name).or_else(|| sets.iter().find(|(k, _)| k.eq_ignore_ascii_case(name)).map(|(_, v)| v)).map(|v| v.as_slice())
 }
 
 /// Where a mesh item came from: a file and line, or an in-memory mesh (no line).
@@ -283,12 +281,7 @@ impl Mesh {
                         });
                     }
                     if twice_area.abs() <= TRIANGLE_AREA_TOL * longest * longest {
-                        return Err(MeshError::DegenerateTriangle {
-                            at: at(Item::Cell(i)),
-                            label,
-                            twice_area,
-                            tol: TRIANGLE_AREA_TOL,
-                        });
+                        return Err(MeshError::DegenerateTriangle { at: at(Item::Cell(i)), label, twice_area, tol: TRIANGLE_AREA_TOL });
                     }
                     if twice_area < 0.0 {
                         warnings.push(Warning::Clockwise { at: at(Item::Cell(i)), label, reoriented: false });
@@ -304,14 +297,7 @@ impl Mesh {
                     for (p, r) in [(0, 3), (1, 2)] {
                         let distance = dist(x[p], x[r]);
                         if distance > COHESIVE_PAIR_TOL * length {
-                            return Err(MeshError::CohesivePairMismatch {
-                                at: at(Item::Cell(i)),
-                                label,
-                                a: node(p),
-                                b: node(r),
-                                distance,
-                                tol: COHESIVE_PAIR_TOL,
-                            });
+                            return Err(MeshError::CohesivePairMismatch { at: at(Item::Cell(i)), label, a: node(p), b: node(r), distance, tol: COHESIVE_PAIR_TOL });
                         }
                     }
                 }
@@ -329,11 +315,7 @@ fn check_labels(labels: &[u64], kind: &'static str, at: &dyn Fn(usize) -> Locati
     let mut first = std::collections::HashMap::with_capacity(labels.len());
     for (i, &label) in labels.iter().enumerate() {
         if label == 0 {
-            return Err(MeshError::Invalid {
-                at: at(i),
-                found: format!("{kind} label 0"),
-                expected: "positive labels".into(),
-            });
+            return Err(MeshError::Invalid { at: at(i), found: format!("{kind} label 0"), expected: "positive labels".into() });
         }
         if let Some(&j) = first.get(&label) {
             return Err(MeshError::DuplicateLabel { at: at(i), kind, label, first: at(j) });
@@ -343,12 +325,7 @@ fn check_labels(labels: &[u64], kind: &'static str, at: &dyn Fn(usize) -> Locati
     Ok(())
 }
 
-fn check_sets(
-    sets: &BTreeMap<String, Vec<usize>>,
-    kind: &'static str,
-    len: usize,
-    at: &dyn Fn(&str) -> Location,
-) -> Result<(), MeshError> {
+fn check_sets(sets: &BTreeMap<String, Vec<usize>>, kind: &'static str, len: usize, at: &dyn Fn(&str) -> Location) -> Result<(), MeshError> {
     for (name, members) in sets {
         // BTreeMap order puts "A" and "a" apart, so compare against every earlier name.
         if let Some(other) = sets.keys().take_while(|k| *k != name).find(|k| k.eq_ignore_ascii_case(name)) {
@@ -369,18 +346,10 @@ fn check_sets(
             return Err(MeshError::EmptySet { at: at(name), kind, name: name.clone() });
         }
         if let Some(&bad) = members.iter().find(|&&m| m >= len) {
-            return Err(MeshError::Invalid {
-                at: at(name),
-                found: format!("{kind} set '{name}' contains index {bad}"),
-                expected: format!("indices below {len}"),
-            });
+            return Err(MeshError::Invalid { at: at(name), found: format!("{kind} set '{name}' contains index {bad}"), expected: format!("indices below {len}") });
         }
         if members.windows(2).any(|w| w[0] >= w[1]) {
-            return Err(MeshError::Invalid {
-                at: at(name),
-                found: format!("{kind} set '{name}' is not sorted and unique"),
-                expected: "sorted, unique indices".into(),
-            });
+            return Err(MeshError::Invalid { at: at(name), found: format!("{kind} set '{name}' is not sorted and unique"), expected: "sorted, unique indices".into() });
         }
     }
     Ok(())

@@ -513,7 +513,11 @@ impl Model {
         // (the round-off of |f_int| there is ~1e-16 of that scale, ten orders below the floor).
         let floor = 1e-6 * self.pattern.diagonal_scale(&self.values, &self.constraints) * norm(&self.u);
         let fref = norm(f_ext).max(norm(&self.f_int)).max(floor);
-        if fref > 0.0 { r2.sqrt() / fref } else { r2.sqrt() }
+        if fref > 0.0 {
+            r2.sqrt() / fref
+        } else {
+            r2.sqrt()
+        }
     }
 
     /// Newton iterations for the current targets; returns the iteration count. Converged only
@@ -834,7 +838,13 @@ impl Model {
     /// Restores a [`ModelState`]; `false` (and nothing changed) if it belongs to another model.
     pub fn restore_saved_state(&mut self, s: &ModelState) -> bool {
         let n = self.num_dofs();
-        if s.u.len() != n || s.target.len() != n || s.f_ext.len() != n || s.fixed.len() != n || s.active.len() != self.active.len() || s.history.len() != self.history.committed_values().len() {
+        if s.u.len() != n
+            || s.target.len() != n
+            || s.f_ext.len() != n
+            || s.fixed.len() != n
+            || s.active.len() != self.active.len()
+            || s.history.len() != self.history.committed_values().len()
+        {
             return false;
         }
         self.restore_state(&s.u, &s.history, s.time);

@@ -153,7 +153,15 @@ impl RvePool {
                 rve.set_newton(settings);
                 let r = rve.evaluate(&Strain::zeros(), dt0).map_err(|e| format!("RVE of element {label}: {e}"))?;
                 rve.revert();
-                Ok(LinkedPoint { cell, label, rve, initial_tangent: r.tangent, committed: BulkResponse { stress: r.stress, szz: r.szz, tangent: r.tangent }, trial_strain: Strain::zeros(), localized: false })
+                Ok(LinkedPoint {
+                    cell,
+                    label,
+                    rve,
+                    initial_tangent: r.tangent,
+                    committed: BulkResponse { stress: r.stress, szz: r.szz, tangent: r.tangent },
+                    trial_strain: Strain::zeros(),
+                    localized: false,
+                })
             })
             .collect::<Result<Vec<_>, String>>()?;
         Ok(RvePool { points, coupling, trial_dt: 0.0, cost: RveCost::default() })

@@ -234,9 +234,8 @@ mod tests {
     //! Source: the definitions above (exact index and coordinate identities). Setup: a 2 × 2
     //! unit grid (nodes 0–8 row by row), and the same grid with one Top node moved.
     use super::*;
-    use crate::mesh::unit_square_grid;
     use crate::element::CohesiveGeometry;
-
+    use crate::mesh::unit_square_grid;
 
     /// Expected: 2 seams per side pair (4 cells), ghosts of Left nodes 0, 3, 6 at x + 1 and of
     /// Bottom nodes 0, 1, 2 at y + 1 (6 ghosts; corner 0 has both); every seam's facing nodes

@@ -416,15 +416,7 @@ impl Simulation {
             if s.checkpoint_every.is_some_and(|k| k > 0 && step % k == 0) {
                 timed(&mut clocks.checkpoint, || -> Result<(), RunError> { Ok(self.checkpoint(&out, step, &summary)?.write(&checkpoint_path)?) })?;
             }
-            progress(&Progress {
-                step,
-                steps: s.steps,
-                time: t,
-                info,
-                load,
-                eliminated_total: summary.eliminated.len(),
-                rves: summary.linked_points - summary.eliminated.len(),
-            });
+            progress(&Progress { step, steps: s.steps, time: t, info, load, eliminated_total: summary.eliminated.len(), rves: summary.linked_points - summary.eliminated.len() });
             if let Some(k) = s.stop.after_simultaneous {
                 if newly.len() >= k {
                     summary.status = Status::StoppedGlobalFailure;
@@ -489,7 +481,12 @@ impl Simulation {
                 let before = bc.nodes.len();
                 bc.nodes.retain(|n| !orphans.contains(n));
                 if bc.nodes.len() != before {
-                    summary.messages.push(format!("step {step}: prescribed {} on set {} dropped on {} node(s) left without elements", ["ux", "uy"][bc.component], bc.set, before - bc.nodes.len()));
+                    summary.messages.push(format!(
+                        "step {step}: prescribed {} on set {} dropped on {} node(s) left without elements",
+                        ["ux", "uy"][bc.component],
+                        bc.set,
+                        before - bc.nodes.len()
+                    ));
                 }
             }
             writeln!(out.eliminated, "{step},{t},{label}").map_err(io_err(&path))?;

@@ -33,19 +33,11 @@ pub fn isotropic_tangent(plane: Plane, e: f64, nu: f64) -> Tangent {
     match plane {
         Plane::Strain => {
             let f = e / ((1.0 + nu) * (1.0 - 2.0 * nu));
-            Matrix3::new(
-                f * (1.0 - nu), f * nu, 0.0,
-                f * nu, f * (1.0 - nu), 0.0,
-                0.0, 0.0, e / (2.0 * (1.0 + nu)),
-            )
+            Matrix3::new(f * (1.0 - nu), f * nu, 0.0, f * nu, f * (1.0 - nu), 0.0, 0.0, 0.0, e / (2.0 * (1.0 + nu)))
         }
         Plane::Stress => {
             let f = e / (1.0 - nu * nu);
-            Matrix3::new(
-                f, f * nu, 0.0,
-                f * nu, f, 0.0,
-                0.0, 0.0, e / (2.0 * (1.0 + nu)),
-            )
+            Matrix3::new(f, f * nu, 0.0, f * nu, f, 0.0, 0.0, 0.0, e / (2.0 * (1.0 + nu)))
         }
     }
 }

@@ -1,8 +1,6 @@
 //! Acoustic tensor and det Q(θ) against closed forms (VERIFICATION.md "Acoustic tensor";
 //! reference §3.2, eq. 3.94) and direct tensor algebra.
-use multifrac::bifurcation::{
-    acoustic_tensor, det_q, det_q_curve, det_q_minimum, localization_ratio, BifurcationError, LocalizationCheck,
-};
+use multifrac::bifurcation::{acoustic_tensor, det_q, det_q_curve, det_q_minimum, localization_ratio, BifurcationError, LocalizationCheck};
 use multifrac::voigt::{isotropic_tangent, Plane, Tangent};
 use nalgebra::{Matrix3, Vector3};
 use std::f64::consts::PI;
@@ -215,23 +213,13 @@ fn damage_tangent_at_uniaxial_peak() {
         let min = det_q_minimum(&ct).unwrap();
         let expected = (1.0 / (1.0 + nu)).sqrt().acos();
         assert!(min.det_min.abs() < 1e-12 * E * E, "ν={nu}: det_min {}", min.det_min);
-        assert!(
-            angle_gap(min.theta_min, expected).min(angle_gap(min.theta_min, PI - expected)) < 1e-7,
-            "ν={nu}: θ {} vs ±{}",
-            min.theta_min_deg(),
-            expected.to_degrees()
-        );
+        assert!(angle_gap(min.theta_min, expected).min(angle_gap(min.theta_min, PI - expected)) < 1e-7, "ν={nu}: θ {} vs ±{}", min.theta_min_deg(), expected.to_degrees());
         if nu == 0.2 {
             assert!((expected.to_degrees() - 24.09).abs() < 0.005);
         }
         let before = det_q_minimum(&damage_tangent(nu, 0.9 * kappa_p, kappa_p)).unwrap();
         let after = det_q_minimum(&damage_tangent(nu, 1.1 * kappa_p, kappa_p)).unwrap();
-        assert!(
-            before.det_min > 1e-6 * E * E && after.det_min < -1e-6 * E * E,
-            "before {} after {}",
-            before.det_min,
-            after.det_min
-        );
+        assert!(before.det_min > 1e-6 * E * E && after.det_min < -1e-6 * E * E, "before {} after {}", before.det_min, after.det_min);
     }
 }
 
@@ -248,10 +236,8 @@ fn j2_tangent(plane_lame: (f64, f64), alpha: f64) -> Tangent {
     n[0][1] = 2.0 * sa * ca / 2f64.sqrt();
     n[1][0] = n[0][1];
     let delta = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 };
-    let c4 = |i: usize, j: usize, k: usize, l: usize| {
-        lambda * delta(i, j) * delta(k, l) + mu * (delta(i, k) * delta(j, l) + delta(i, l) * delta(j, k))
-            - 2.0 * mu * n[i][j] * n[k][l]
-    };
+    let c4 =
+        |i: usize, j: usize, k: usize, l: usize| lambda * delta(i, j) * delta(k, l) + mu * (delta(i, k) * delta(j, l) + delta(i, l) * delta(j, k)) - 2.0 * mu * n[i][j] * n[k][l];
     let pairs = [(0, 0), (1, 1), (0, 1)];
     Matrix3::from_fn(|r, s| c4(pairs[r].0, pairs[r].1, pairs[s].0, pairs[s].1))
 }
@@ -308,10 +294,7 @@ fn validation_and_curve_sampling() {
     let ce = isotropic_tangent(Plane::Strain, E, 0.2);
     let mut c0 = ce;
     c0[(0, 0)] = f64::INFINITY;
-    assert!(matches!(
-        localization_ratio(&ce, &c0),
-        Err(BifurcationError::NonFinite { label: "C0", row: 1, col: 1, .. })
-    ));
+    assert!(matches!(localization_ratio(&ce, &c0), Err(BifurcationError::NonFinite { label: "C0", row: 1, col: 1, .. })));
     assert!(matches!(det_q_curve(&c, 1.0), Err(BifurcationError::NonFinite { .. })));
     for step in [0.0, -1.0, f64::NAN, 181.0, 1e-9] {
         assert!(matches!(det_q_curve(&ce, step), Err(BifurcationError::InvalidStep { .. })), "{step}");

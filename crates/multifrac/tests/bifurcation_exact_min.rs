@@ -35,17 +35,7 @@ fn tangents(rng: &mut Lcg, count: usize) -> Vec<Tangent> {
                 let a = rng.matrix();
                 a.transpose() * a + Matrix3::identity() * 0.1
             }
-            2 => Matrix3::new(
-                1.0 + rng.next().abs() * 9.0,
-                rng.next(),
-                0.0,
-                rng.next(),
-                1.0 + rng.next().abs() * 9.0,
-                0.0,
-                0.0,
-                0.0,
-                0.2 + rng.next().abs(),
-            ),
+            2 => Matrix3::new(1.0 + rng.next().abs() * 9.0, rng.next(), 0.0, rng.next(), 1.0 + rng.next().abs() * 9.0, 0.0, 0.0, 0.0, 0.2 + rng.next().abs()),
             3 => isotropic_tangent(Plane::Strain, 1.0, 0.3) + rng.matrix() * 1e-7,
             4 => {
                 let v = rng.matrix().column(0).into_owned();
@@ -105,13 +95,7 @@ fn exact_minimum_matches_fine_sampling() {
         let (theta_s, sampled) = sampled_min(|t| det_q(c, t));
         let scale = det_scale(c);
         assert!(min.det_min <= sampled + 1e-12 * scale, "case {k}: exact {} > sampled {sampled}", min.det_min);
-        assert!(
-            sampled - min.det_min <= 1e-9 * scale,
-            "case {k}: exact {} at {}°, sampled {sampled} at {}°",
-            min.det_min,
-            min.theta_min_deg(),
-            theta_s.to_degrees()
-        );
+        assert!(sampled - min.det_min <= 1e-9 * scale, "case {k}: exact {} at {}°, sampled {sampled} at {}°", min.det_min, min.theta_min_deg(), theta_s.to_degrees());
         assert!((det_q(c, min.theta_min) - min.det_min).abs() <= 1e-12 * scale);
         assert!((0.0..PI).contains(&min.theta_min) && (0.0..PI).contains(&min.band_angle));
         let (n, b) = (min.normal, min.band_direction);

@@ -13,13 +13,7 @@ fn two_blocks(height: f64) -> Mesh {
     let pts = [[0.0, 0.0], [1.0, 0.0], [1.0, height], [0.0, height], [1.0, 0.0], [2.0, 0.0], [2.0, height], [1.0, height]];
     m.nodes = pts.to_vec();
     m.node_labels = (1..=8).collect();
-    m.cells = vec![
-        Cell::Tri3([0, 1, 2]),
-        Cell::Tri3([0, 2, 3]),
-        Cell::Tri3([4, 5, 6]),
-        Cell::Tri3([4, 6, 7]),
-        Cell::Cohesive4([2, 1, 4, 7]),
-    ];
+    m.cells = vec![Cell::Tri3([0, 1, 2]), Cell::Tri3([0, 2, 3]), Cell::Tri3([4, 5, 6]), Cell::Tri3([4, 6, 7]), Cell::Cohesive4([2, 1, 4, 7])];
     m.cell_labels = (1..=5).collect();
     m
 }

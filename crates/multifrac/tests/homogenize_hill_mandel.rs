@@ -109,7 +109,11 @@ fn cohesive_rve_balances_macro_work_with_bulk_energy_and_cohesive_work() {
         (prev_strain, prev_stress, prev) = (*e, s, f);
     }
     let bulk_energy: f64 = prev.bulk.iter().map(|(v, eps, sig)| 0.5 * v * sig.dot(eps)).sum();
-    eprintln!("W_macro = {w_macro:.6e}, bulk energy = {bulk_energy:.6e}, cohesive work = {w_coh:.6e}, balance error {:.2e}, worst step {worst:.2e}, max damage {:.3}", (w_macro - bulk_energy - w_coh).abs() / scale_total, max_damage(&rve));
+    eprintln!(
+        "W_macro = {w_macro:.6e}, bulk energy = {bulk_energy:.6e}, cohesive work = {w_coh:.6e}, balance error {:.2e}, worst step {worst:.2e}, max damage {:.3}",
+        (w_macro - bulk_energy - w_coh).abs() / scale_total,
+        max_damage(&rve)
+    );
     assert!(max_damage(&rve) > 0.5, "interface must have softened");
     assert!(w_coh > 0.0, "cohesive work {w_coh} must be positive (dissipation + stored)");
     assert!((w_macro - bulk_energy - w_coh).abs() <= 1e-10 * scale_total, "W_macro {w_macro} vs bulk {bulk_energy} + cohesive {w_coh}");

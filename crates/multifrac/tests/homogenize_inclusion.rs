@@ -63,7 +63,17 @@ fn circular_inclusion_lies_between_the_bounds() {
         let k = 0.25 * (r.c[(0, 0)] + r.c[(0, 1)] + r.c[(1, 0)] + r.c[(1, 1)]);
         let (iso, _, _) = isotropic_projection(&r.c, plane);
         let mu = iso[(2, 2)];
-        eprintln!("{plane:?} {name}: f = {:.5}; C* = {}; k* = {k:.5} in HS [{:.5}, {:.5}]; mu* = {mu:.5} in HS [{:.5}, {:.5}]; C33 = {:.5}, (C11-C12)/2 = {:.5}", r.f, r.c, lower.0, upper.0, lower.1, upper.1, r.c[(2, 2)], 0.5 * (r.c[(0, 0)] - r.c[(0, 1)]));
+        eprintln!(
+            "{plane:?} {name}: f = {:.5}; C* = {}; k* = {k:.5} in HS [{:.5}, {:.5}]; mu* = {mu:.5} in HS [{:.5}, {:.5}]; C33 = {:.5}, (C11-C12)/2 = {:.5}",
+            r.f,
+            r.c,
+            lower.0,
+            upper.0,
+            lower.1,
+            upper.1,
+            r.c[(2, 2)],
+            0.5 * (r.c[(0, 0)] - r.c[(0, 1)])
+        );
         assert!(k >= lower.0, "{name}: k* = {k} below HS lower {}", lower.0);
         assert!(mu >= lower.1, "{name}: mu* = {mu} below HS lower {}", lower.1);
     }

@@ -5,7 +5,7 @@
 //! The O-grid inclusion cell of `common_rve` has the same node heights on its Left and Right
 //! edges and the same abscissae on Bottom and Top, so it accepts periodic ties.
 mod common_rve;
-use common_rve::{debonding_definition, load_past_debonding, inclusion_cell, inclusion_roles, max_damage, min_sym_eig, rel_diff, tight_newton, unit};
+use common_rve::{debonding_definition, inclusion_cell, inclusion_roles, load_past_debonding, max_damage, min_sym_eig, rel_diff, tight_newton, unit};
 use multifrac::dof::dof;
 use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
@@ -54,7 +54,11 @@ fn periodicity_defect(rve: &Rve, e: &Strain) -> (f64, f64) {
 #[test]
 fn homogeneous_rve_returns_the_material_tangent_exactly() {
     let aniso = Tangent::new(120.0, 30.0, 5.0, 30.0, 80.0, -4.0, 5.0, -4.0, 25.0);
-    let cases = [(Plane::Strain, BulkLaw::elastic(7.0, 0.3).unwrap(), isotropic_tangent(Plane::Strain, 7.0, 0.3)), (Plane::Stress, BulkLaw::elastic(7.0, 0.3).unwrap(), isotropic_tangent(Plane::Stress, 7.0, 0.3)), (Plane::Strain, BulkLaw::anisotropic(aniso).unwrap(), aniso)];
+    let cases = [
+        (Plane::Strain, BulkLaw::elastic(7.0, 0.3).unwrap(), isotropic_tangent(Plane::Strain, 7.0, 0.3)),
+        (Plane::Stress, BulkLaw::elastic(7.0, 0.3).unwrap(), isotropic_tangent(Plane::Stress, 7.0, 0.3)),
+        (Plane::Strain, BulkLaw::anisotropic(aniso).unwrap(), aniso),
+    ];
     for (plane, law, c) in cases {
         let def = periodic(inclusion(plane, law.clone(), law));
         let mut rve = def.instantiate();

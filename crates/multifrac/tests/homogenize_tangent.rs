@@ -1,7 +1,7 @@
 //! The homogenized tangent C*: static condensation against probing and against central finite
 //! differences of σ̄(ε̄) by full nonlinear re-solves.
 mod common_rve;
-use common_rve::{debonding_definition, load_past_debonding, inclusion_cell, inclusion_roles, max_damage, rel_diff, tight_newton, unit};
+use common_rve::{debonding_definition, inclusion_cell, inclusion_roles, load_past_debonding, max_damage, rel_diff, tight_newton, unit};
 use multifrac::homogenize::{Rve, RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
 use multifrac::voigt::{Plane, Strain, Tangent};

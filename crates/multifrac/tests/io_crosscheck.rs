@@ -73,9 +73,7 @@ fn meshio_reads_our_msh() {
     for expected in ["points 7", "set Phase1 3", "set Cohesive 1", "set Bottom 3"] {
         assert!(has(expected), "{expected} not in {lines:?}");
     }
-    let count = |ty: &str| -> usize {
-        lines.iter().filter_map(|l| l.strip_prefix(&format!("cells {ty} "))).map(|n| n.parse::<usize>().unwrap()).sum()
-    };
+    let count = |ty: &str| -> usize { lines.iter().filter_map(|l| l.strip_prefix(&format!("cells {ty} "))).map(|n| n.parse::<usize>().unwrap()).sum() };
     assert_eq!((count("triangle"), count("quad"), count("vertex")), (3, 1, 3));
     let area: f64 = lines.iter().find_map(|l| l.strip_prefix("area ")).unwrap().parse().unwrap();
     assert!((area - total_area(&mesh)).abs() <= 1e-12 * total_area(&mesh), "{area}");

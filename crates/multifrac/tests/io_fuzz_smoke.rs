@@ -57,9 +57,25 @@ fn vtu_seeds() -> Vec<Vec<u8>> {
 }
 
 const DICTIONARY: &[&str] = &[
-    "*Node", "*Element, type=CPE3", "*Element, type=COH2D4", "*Nset, nset=N", "*Nset, nset=N, generate", "*Elset, elset=E",
-    "*Elset, elset=E, generate", "$Nodes", "$EndNodes", "$Elements", "$EndElements", "$Entities", "$EndEntities",
-    "$PhysicalNames", "$EndPhysicalNames", "</DataArray>", "<CellData>", "&amp;", "<!-- c -->",
+    "*Node",
+    "*Element, type=CPE3",
+    "*Element, type=COH2D4",
+    "*Nset, nset=N",
+    "*Nset, nset=N, generate",
+    "*Elset, elset=E",
+    "*Elset, elset=E, generate",
+    "$Nodes",
+    "$EndNodes",
+    "$Elements",
+    "$EndElements",
+    "$Entities",
+    "$EndEntities",
+    "$PhysicalNames",
+    "$EndPhysicalNames",
+    "</DataArray>",
+    "<CellData>",
+    "&amp;",
+    "<!-- c -->",
 ];
 
 type Parse = fn(&str, &str) -> Result<MeshFile, MeshError>;
@@ -101,8 +117,7 @@ fn fuzz(parse: Parse, ext: &str, seeds: Vec<Vec<u8>>, count: usize, seed: u64) -
 fn mutated_meshes_never_panic_and_errors_are_located() {
     let default_hook = panic::take_hook();
     panic::set_hook(Box::new(|_| {}));
-    let runs: [Run; 3] =
-        [(parse_inp, "inp", inp_seeds(), 15_000, 7), (parse_msh, "msh", msh_seeds(), 20_000, 8), (parse_vtu, "vtu", vtu_seeds(), 5000, 9)];
+    let runs: [Run; 3] = [(parse_inp, "inp", inp_seeds(), 15_000, 7), (parse_msh, "msh", msh_seeds(), 20_000, 8), (parse_vtu, "vtu", vtu_seeds(), 5000, 9)];
     let mut failures = Vec::new();
     for (parse, ext, seeds, count, seed) in runs {
         if let Some((input, why)) = fuzz(parse, ext, seeds, count, seed) {

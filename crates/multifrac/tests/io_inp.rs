@@ -24,17 +24,8 @@ fn assert_has(message: &str, parts: &[&str]) {
 }
 
 /// A unit square of two CCW triangles with non-contiguous labels (lines 1–9).
-const SQUARE: [&str; 9] = [
-    "*Node",
-    "10, 0.0, 0.0",
-    "20, 1.0, 0.0",
-    "30, 1.0, 1.0",
-    "40, 0.0, 1.0",
-    "*Element, type=CPE3, elset=Bulk",
-    "7, 10, 20, 30",
-    "9, 10, 30, 40",
-    "*Nset, nset=Left",
-];
+const SQUARE: [&str; 9] =
+    ["*Node", "10, 0.0, 0.0", "20, 1.0, 0.0", "30, 1.0, 1.0", "40, 0.0, 1.0", "*Element, type=CPE3, elset=Bulk", "7, 10, 20, 30", "9, 10, 30, 40", "*Nset, nset=Left"];
 
 fn square_with(extra: &[&str]) -> Vec<&'static str> {
     let mut v: Vec<&str> = SQUARE.to_vec();
@@ -101,11 +92,7 @@ fn syntax_features() {
 fn plane_from_element_types() {
     let strain = parse_inp(&text(&square_with(&[])), "t.inp").unwrap();
     assert_eq!(strain.plane, Some(Plane::Strain));
-    let mixed = text(&[
-        "*Node", "1, 0, 0", "2, 1, 0", "3, 1, 1", "4, 0, 1",
-        "*Element, type=CPE3", "1, 1, 2, 3",
-        "*Element, type=CPS3", "2, 1, 3, 4",
-    ]);
+    let mixed = text(&["*Node", "1, 0, 0", "2, 1, 0", "3, 1, 1", "4, 0, 1", "*Element, type=CPE3", "1, 1, 2, 3", "*Element, type=CPS3", "2, 1, 3, 4"]);
     assert_eq!(parse_inp(&mixed, "t.inp").unwrap().plane, None);
     let cohesive_only = text(&["*Node", "1, 0, 0", "2, 1, 0", "3, 1, 0", "4, 0, 0", "*Element, type=COH2D4", "5, 1, 2, 3, 4"]);
     let read = parse_inp(&cohesive_only, "t.inp").unwrap();

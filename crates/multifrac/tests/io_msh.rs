@@ -87,10 +87,12 @@ fn clockwise_triangle_is_reoriented_with_warning() {
     assert_eq!(read.warnings.len(), 1);
     assert!(matches!(read.warnings[0], Warning::Clockwise { label: 5, reoriented: true, .. }));
     assert_has(&read.warnings[0].to_string(), &["t.msh:52", "triangle 5"]);
-    assert!(read.mesh.signed_area(match read.mesh.cells[1] {
-        Cell::Tri3(t) => t,
-        Cell::Cohesive4(_) => unreachable!(),
-    }) > 0.0);
+    assert!(
+        read.mesh.signed_area(match read.mesh.cells[1] {
+            Cell::Tri3(t) => t,
+            Cell::Cohesive4(_) => unreachable!(),
+        }) > 0.0
+    );
 }
 
 // Validation and format errors: each names file:line, the label or token, and what was expected.

@@ -168,7 +168,12 @@ fn traction_is_continuous_where_the_opening_returns_to_its_committed_value() {
     for eps in [1e-10, 1e-8, 1e-6, 1e-4] {
         let up = l.update([d0 * (1.0 + eps), 0.0], dt, &committed, &mut trial).traction[0];
         let dn = l.update([d0 * (1.0 - eps), 0.0], dt, &committed, &mut trial).traction[0];
-        assert!((up - dn).abs() <= 1.01 * 2.0 * eps * d0 * tangent.abs() + 1e-15, "ε = {eps}: jump {} against the tangent bound {}", (up - dn).abs(), 2.0 * eps * d0 * tangent.abs());
+        assert!(
+            (up - dn).abs() <= 1.01 * 2.0 * eps * d0 * tangent.abs() + 1e-15,
+            "ε = {eps}: jump {} against the tangent bound {}",
+            (up - dn).abs(),
+            2.0 * eps * d0 * tangent.abs()
+        );
     }
 }
 

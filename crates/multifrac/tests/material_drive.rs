@@ -98,7 +98,9 @@ fn cohesive_csv_matches_ramp_hold_closed_form() {
 fn invalid_input_is_reported() {
     assert!(matches!(History::new(vec![0.0, 1.0, 1.0], vec![[0.0; 3]; 3]), Err(DriveError::TimeNotIncreasing { index: 2, .. })));
     assert!(matches!(History::from_columns(vec![0.0, 1.0], &[("delta_n", &[0.0])]), Err(DriveError::LengthMismatch { key, .. }) if key == "delta_n"));
-    assert!(matches!(History::from_columns(vec![0.0, 1.0], &[("eps_xx", &[0.0, 1.0]), ("eps_yy", &[0.0, f64::NAN])]), Err(DriveError::NonFinite { key, index: 1, .. }) if key == "eps_yy"));
+    assert!(
+        matches!(History::from_columns(vec![0.0, 1.0], &[("eps_xx", &[0.0, 1.0]), ("eps_yy", &[0.0, f64::NAN])]), Err(DriveError::NonFinite { key, index: 1, .. }) if key == "eps_yy")
+    );
     assert!(matches!(History::new(vec![], vec![]), Err(DriveError::Empty)));
     let hist = History::from_columns(vec![0.0, 1.0], &[("eps_xx", &[0.0, 1e-3])]).unwrap();
     let law = BulkLaw::Viscoelastic(Viscoelastic::new(1.0, vec![(1.0, 1.0)], 0.2).unwrap());

@@ -32,11 +32,9 @@ fn solve_affine(plane: Plane, law: BulkLaw, strain: Strain) -> (Model, Tangent) 
 fn patch_test_plane_strain_stress_and_anisotropic() {
     let eps = Strain::new(1.3e-3, -0.4e-3, 0.9e-3);
     let aniso = Tangent::new(9000.0, 2500.0, 400.0, 2500.0, 6000.0, -300.0, 400.0, -300.0, 2000.0);
-    for (plane, law) in [
-        (Plane::Strain, BulkLaw::elastic(5000.0, 0.3).unwrap()),
-        (Plane::Stress, BulkLaw::elastic(5000.0, 0.3).unwrap()),
-        (Plane::Strain, BulkLaw::anisotropic(aniso).unwrap()),
-    ] {
+    for (plane, law) in
+        [(Plane::Strain, BulkLaw::elastic(5000.0, 0.3).unwrap()), (Plane::Stress, BulkLaw::elastic(5000.0, 0.3).unwrap()), (Plane::Strain, BulkLaw::anisotropic(aniso).unwrap())]
+    {
         let (model, c) = solve_affine(plane, law, eps);
         let sigma = c * eps;
         for out in model.outputs() {

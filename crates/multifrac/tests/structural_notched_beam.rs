@@ -72,7 +72,13 @@ fn petersson_beam_matches_published_curve_and_dissipates_g_c_times_ligament() {
     let mut curve = vec![(0.0, 0.0)];
     let mut d = 0.0f64;
     while d < 8.0 - 1e-9 {
-        d += if d < 0.7 - 1e-9 { 0.01 } else if d < 2.0 - 1e-9 { 0.05 } else { 0.25 };
+        d += if d < 0.7 - 1e-9 {
+            0.01
+        } else if d < 2.0 - 1e-9 {
+            0.05
+        } else {
+            0.25
+        };
         for &k in &load {
             model.prescribe(k, -d);
         }

@@ -49,7 +49,6 @@ pub fn beam(nx: usize, ny: usize, lx: f64, ly: f64) -> Mesh {
     m
 }
 
-
 /// Writes `dir/beam.inp` — a 20 × 4 beam of 100 × 20 whose four bottom mid-span triangles are in
 /// set `Link` (labels 19–22) and the rest in `Rest` — and `dir/rve.toml`, the damaging
 /// circular-particle RVE with the Table 5.2 materials (Allen–Searcy cohesive elements).

@@ -82,8 +82,12 @@ pub fn total_area(m: &Mesh) -> f64 {
 }
 
 pub fn set_area(m: &Mesh, name: &str) -> f64 {
-    m.element_set(name).unwrap_or(&[]).iter().map(|&e| match m.cells[e] {
-        Cell::Tri3(t) => tri_area(m, t),
-        _ => 0.0,
-    }).sum()
+    m.element_set(name)
+        .unwrap_or(&[])
+        .iter()
+        .map(|&e| match m.cells[e] {
+            Cell::Tri3(t) => tri_area(m, t),
+            _ => 0.0,
+        })
+        .sum()
 }

@@ -17,12 +17,7 @@ pub fn read_inp(path: &Path) -> Result<MeshFile, MeshError> {
 
 /// Parses `.inp` text; `source_name` is used in messages.
 pub fn parse_inp(text: &str, source_name: &str) -> Result<MeshFile, MeshError> {
-    let lines: Vec<(usize, &str)> = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim()))
-        .filter(|(_, l)| !l.is_empty() && !l.starts_with("**"))
-        .collect();
+    let lines: Vec<(usize, &str)> = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).filter(|(_, l)| !l.is_empty() && !l.starts_with("**")).collect();
     let mut reader = Reader::new(source_name);
     let mut pos = 0;
     while pos < lines.len() {
@@ -253,10 +248,7 @@ impl Reader {
             // Structure and titles carry no mesh data of ours: skipped silently.
             "heading" | "part" | "end part" | "assembly" | "end assembly" | "instance" | "end instance" => Ok(()),
             other => {
-                self.warnings.push(Warning::Skipped {
-                    at: self.map.at(kw.line),
-                    what: format!("keyword *{other} and its {} data line(s)", data.len()),
-                });
+                self.warnings.push(Warning::Skipped { at: self.map.at(kw.line), what: format!("keyword *{other} and its {} data line(s)", data.len()) });
                 Ok(())
             }
         }
@@ -358,7 +350,11 @@ impl Reader {
                         let Some(other) = find_set(self.sets(nodes), name) else {
                             let kind = if nodes { "node" } else { "element" };
                             let set = self.sets(nodes)[s].name.clone();
-                            return Err(self.invalid(line, format!("'{}' in {kind} set '{set}'", clip(field)), &format!("a positive {kind} label or the name of a {kind} set defined above")));
+                            return Err(self.invalid(
+                                line,
+                                format!("'{}' in {kind} set '{set}'", clip(field)),
+                                &format!("a positive {kind} label or the name of a {kind} set defined above"),
+                            ));
                         };
                         let sets = self.sets(nodes);
                         let from = sets[s].copied.get(&other).copied().unwrap_or(0);
@@ -490,12 +486,7 @@ fn resolve(
 ) -> Result<BTreeMap<String, Vec<usize>>, MeshError> {
     let mut out = BTreeMap::new();
     for def in defs {
-        let unknown = |label: u64, line: usize| MeshError::UnknownSetMember {
-            at: map.at(line),
-            kind,
-            name: def.name.clone(),
-            member: format!("{kind} {label}"),
-        };
+        let unknown = |label: u64, line: usize| MeshError::UnknownSetMember { at: map.at(line), kind, name: def.name.clone(), member: format!("{kind} {label}") };
         let mut members = Vec::new();
         for &entry in &def.entries {
             match entry {

@@ -19,13 +19,13 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-pub use crate::mesh::{Location, MeshError, Warning};
 use crate::mesh::{Item, Mesh};
+pub use crate::mesh::{Location, MeshError, Warning};
 use crate::voigt::Plane;
 mod results;
-pub use results::write_model_vtu;
 pub use inp::{parse_inp, read_inp, write_inp, write_inp_file};
 pub use msh::{parse_msh, read_msh, write_msh, write_msh_file};
+pub use results::write_model_vtu;
 pub use vtu::{parse_vtu, read_pvd, read_vtu, write_pvd, write_vtu, Field, PvdSeries};
 
 /// A mesh read from a file.
@@ -120,14 +120,7 @@ struct SourceMap {
 
 impl SourceMap {
     fn new(file: &str) -> SourceMap {
-        SourceMap {
-            file: file.to_string(),
-            whole: 1,
-            nodes: Vec::new(),
-            cells: Vec::new(),
-            node_sets: BTreeMap::new(),
-            element_sets: BTreeMap::new(),
-        }
+        SourceMap { file: file.to_string(), whole: 1, nodes: Vec::new(), cells: Vec::new(), node_sets: BTreeMap::new(), element_sets: BTreeMap::new() }
     }
 
     fn at(&self, line: usize) -> Location {
@@ -148,11 +141,7 @@ impl SourceMap {
     /// Reorients clockwise triangles (one warning each), then validates the mesh.
     fn finish(&self, mut mesh: Mesh, mut warnings: Vec<Warning>, plane: Option<Plane>) -> Result<MeshFile, MeshError> {
         if mesh.cells.is_empty() {
-            return Err(MeshError::Invalid {
-                at: Location::whole(&self.file),
-                found: "no elements".into(),
-                expected: "at least one triangle or cohesive element".into(),
-            });
+            return Err(MeshError::Invalid { at: Location::whole(&self.file), found: "no elements".into(), expected: "at least one triangle or cohesive element".into() });
         }
         let locate = |item: Item| self.locate(item);
         mesh.check_structure(&locate)?;

@@ -38,4 +38,3 @@ pub fn write_model_vtu(path: &Path, model: &Model, triangles_only: bool) -> Resu
     )?;
     Ok(())
 }
-

@@ -37,7 +37,11 @@ pub fn write_vtu(path: &Path, mesh: &Mesh, cells: &[usize], point_data: &[Field]
     for (fields, count, what) in [(point_data, mesh.num_nodes(), "points"), (cell_data, cells.len(), "cells")] {
         for f in fields {
             if f.name == "label" || f.name.starts_with("set:") || f.name.starts_with("nset:") {
-                return Err(MeshError::Invalid { at: at(), found: format!("field name '{}'", f.name), expected: "a name other than 'label', 'set:…' and 'nset:…' (written by multifrac)".into() });
+                return Err(MeshError::Invalid {
+                    at: at(),
+                    found: format!("field name '{}'", f.name),
+                    expected: "a name other than 'label', 'set:…' and 'nset:…' (written by multifrac)".into(),
+                });
             }
             if f.components == 0 || f.values.len() != count * f.components {
                 return Err(MeshError::Invalid {
@@ -276,7 +280,13 @@ fn values(array: &Element, n: usize, map: &SourceMap) -> Result<Vec<f64>, MeshEr
     for tok in array.text.split_whitespace() {
         match tok.parse::<f64>() {
             Ok(v) if v.is_finite() => out.push(v),
-            _ => return Err(MeshError::Invalid { at: map.at(array.line), found: format!("'{}' in DataArray '{name}'", tok.chars().take(40).collect::<String>()), expected: "finite numbers".into() }),
+            _ => {
+                return Err(MeshError::Invalid {
+                    at: map.at(array.line),
+                    found: format!("'{}' in DataArray '{name}'", tok.chars().take(40).collect::<String>()),
+                    expected: "finite numbers".into(),
+                })
+            }
         }
     }
     if out.len() != n {
@@ -293,7 +303,13 @@ fn indices(array: &Element, n: Option<usize>, map: &SourceMap) -> Result<Vec<u64
     for tok in array.text.split_whitespace() {
         match tok.parse::<u64>() {
             Ok(v) => out.push(v),
-            _ => return Err(MeshError::Invalid { at: map.at(array.line), found: format!("'{}' in DataArray '{name}'", tok.chars().take(40).collect::<String>()), expected: "non-negative integers".into() }),
+            _ => {
+                return Err(MeshError::Invalid {
+                    at: map.at(array.line),
+                    found: format!("'{}' in DataArray '{name}'", tok.chars().take(40).collect::<String>()),
+                    expected: "non-negative integers".into(),
+                })
+            }
         }
     }
     if let Some(n) = n.filter(|&n| n != out.len()) {

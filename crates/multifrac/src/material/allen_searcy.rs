@@ -61,16 +61,7 @@ impl AllenSearcy {
     /// A ≥ 0; m ≥ 0; penalty ≥ 0 (errors name `delta_n`, `delta_t`, `sigma_f`, `E_inf`, `prony`,
     /// `A`, `m`, `penalty`).
     #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        delta_n: f64,
-        delta_t: f64,
-        sigma_f: [f64; 2],
-        e_inf: f64,
-        prony: Vec<(f64, f64)>,
-        a: f64,
-        m: f64,
-        penalty: f64,
-    ) -> Result<AllenSearcy, MaterialError> {
+    pub fn new(delta_n: f64, delta_t: f64, sigma_f: [f64; 2], e_inf: f64, prony: Vec<(f64, f64)>, a: f64, m: f64, penalty: f64) -> Result<AllenSearcy, MaterialError> {
         check_param("delta_n", delta_n, delta_n > 0.0, "a finite value > 0")?;
         check_param("delta_t", delta_t, delta_t > 0.0, "a finite value > 0")?;
         for s in sigma_f {
@@ -136,7 +127,11 @@ impl AllenSearcy {
         } else if grows && self.a > 0.0 && dt > 0.0 {
             let (q, dq) = mean_power(lam0, lam1, self.m);
             let alpha = alpha0 + self.a * dt * q;
-            if alpha >= 1.0 { (1.0, 0.0) } else { (alpha, self.a * dt * dq) }
+            if alpha >= 1.0 {
+                (1.0, 0.0)
+            } else {
+                (alpha, self.a * dt * dq)
+            }
         } else {
             (alpha0, 0.0)
         };

@@ -72,7 +72,11 @@ impl RateIndependent {
     /// Damage `1 − (secant stiffness)/K0` from the history, in [0, 1].
     pub fn damage(&self, history: &[f64]) -> f64 {
         let kappa = history[0];
-        if kappa <= self.delta0() { 0.0 } else { (1.0 - self.envelope(kappa).0 / (self.k0 * kappa)).clamp(0.0, 1.0) }
+        if kappa <= self.delta0() {
+            0.0
+        } else {
+            (1.0 - self.envelope(kappa).0 / (self.k0 * kappa)).clamp(0.0, 1.0)
+        }
     }
 
     /// Envelope traction T_env(δ) and its slope for δ ≥ 0.

@@ -51,10 +51,7 @@ pub fn rectangle(nx: usize, ny: usize, x0: f64, y0: f64, lx: f64, ly: f64) -> Me
 /// Moves interior nodes of `m` pseudo-randomly by up to `amount` × the local spacing `h`
 /// (deterministic LCG), keeping triangles valid for amount < 0.25.
 pub fn distort(m: &mut Mesh, h: f64, amount: f64, seed: u64) {
-    let boundary: std::collections::BTreeSet<usize> = ["Left", "Right", "Bottom", "Top"]
-        .iter()
-        .flat_map(|s| m.node_sets[*s].clone())
-        .collect();
+    let boundary: std::collections::BTreeSet<usize> = ["Left", "Right", "Bottom", "Top"].iter().flat_map(|s| m.node_sets[*s].clone()).collect();
     let mut state = seed;
     let mut next = move || {
         state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);

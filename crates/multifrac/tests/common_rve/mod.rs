@@ -68,10 +68,17 @@ pub fn inclusion_cell(half: f64, radius: f64, m: usize, n_in: usize, n_out: usiz
         inner_levels.push((0..p).map(|k| push(&mut mesh, blend(square_point(k, a), circle_point(k), t))).collect());
     }
     let circle_inclusion = inner_levels[n_in].clone();
-    let circle_matrix: Vec<usize> = if cohesive { circle_inclusion.iter().map(|&n| {
-            let x = mesh.nodes[n];
-            push(&mut mesh, x)
-        }).collect() } else { circle_inclusion.clone() };
+    let circle_matrix: Vec<usize> = if cohesive {
+        circle_inclusion
+            .iter()
+            .map(|&n| {
+                let x = mesh.nodes[n];
+                push(&mut mesh, x)
+            })
+            .collect()
+    } else {
+        circle_inclusion.clone()
+    };
     let mut outer_levels = vec![circle_matrix.clone()];
     for l in 1..=n_out {
         let t = l as f64 / n_out as f64;

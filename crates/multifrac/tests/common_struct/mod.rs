@@ -61,7 +61,11 @@ pub fn split_grid(xs: &[f64], ys: &[f64], split: Split, bonded: impl Fn(f64) -> 
             Split::Horizontal(s) => cj >= s,
         };
         let [near_id, far_id] = index[j * nx + i];
-        if far && far_id != usize::MAX { far_id } else { near_id }
+        if far && far_id != usize::MAX {
+            far_id
+        } else {
+            near_id
+        }
     };
     for cj in 0..ny - 1 {
         for ci in 0..nx - 1 {
