@@ -106,6 +106,7 @@ fn main_job_localizes_eliminates_and_stops() {
     // The report and its figures exist.
     assert!(out.join("report.html").exists());
     assert!(out.join("figures/load_displacement.png").exists());
+    assert!(out.join("figures/elimination_sequence.png").exists(), "the report shows the elimination sequence on the macro mesh");
     assert!(out.join("vtk/rve_44_00010.vtu").exists(), "the watched RVE is written every vtk_every steps");
 }
 

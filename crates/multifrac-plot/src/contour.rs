@@ -7,8 +7,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
-/// A triangulated 2D field. `values` holds one value per triangle; with `None` the mesh is
-/// drawn in light grey with its edges (e.g. the preprocessor's mesh figure).
+/// A triangulated 2D field. `values` holds one value per triangle (NaN: no value, drawn light
+/// grey); with `None` the mesh is drawn in light grey with its edges (e.g. the preprocessor's
+/// mesh figure).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct TriContour {
     pub title: String,
@@ -120,7 +121,9 @@ impl Drawing for TriContour {
         let mesh_fill = RGBColor(215, 215, 215);
         let tri_pts = |t: &[usize; 3]| -> Vec<(f64, f64)> { t.iter().map(|&i| (self.points[i][0], self.points[i][1])).collect() };
         let fills: Vec<RGBColor> = match (&self.values, range) {
-            (Some(v), Some((lo, hi))) => v.iter().map(|&x| colour_map((x - lo) / (hi - lo))).collect(),
+            // A cell without a value (NaN) is drawn as plain mesh, e.g. an intact element in
+            // the elimination-sequence figure.
+            (Some(v), Some((lo, hi))) => v.iter().map(|&x| if x.is_finite() { colour_map((x - lo) / (hi - lo)) } else { mesh_fill }).collect(),
             _ => vec![mesh_fill; self.triangles.len()],
         };
         chart.draw_series(self.triangles.iter().zip(&fills).map(|(t, &c)| Polygon::new(tri_pts(t), c.filled()))).map_err(|e| e.to_string())?;

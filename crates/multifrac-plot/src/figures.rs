@@ -212,6 +212,51 @@ impl Figures {
         Ok(())
     }
 
+    /// The macro crack as the method grew it: each eliminated element of the global mesh
+    /// coloured by the step of its elimination, intact elements grey. Cells are matched to
+    /// `eliminated.csv` by the VTU cell array `label` (the mesh's element labels).
+    pub(crate) fn elimination_sequence(&mut self, vtu: &Path, eliminated: &[Elimination]) -> Result<(), PlotError> {
+        let mesh = VtuMesh::read(vtu)?;
+        let Some(labels) = mesh.cell_array("label") else {
+            self.notes.push(format!("{}: no cell data `label`: elimination sequence skipped", vtu.display()));
+            return Ok(());
+        };
+        let step_of = |label: f64| eliminated.iter().find(|e| e.element.parse::<f64>().is_ok_and(|l| l == label)).map(|e| e.step as f64);
+        let mut c = TriContour { field_label: "elimination step".into(), points: mesh.points.clone(), edges: true, ..TriContour::default() };
+        let mut values = Vec::new();
+        for cell in 0..mesh.n_cells() {
+            if mesh.types[cell] != VTK_TRIANGLE {
+                continue;
+            }
+            let n = mesh.cell(cell);
+            c.triangles.push([n[0], n[1], n[2]]);
+            values.push(step_of(labels.values[cell * labels.components]).unwrap_or(f64::NAN));
+        }
+        let shown = values.iter().filter(|v| v.is_finite()).count();
+        if shown < eliminated.len() {
+            self.notes.push(format!("{} eliminated element(s) of eliminated.csv are not triangles of {}", eliminated.len() - shown, vtu.display()));
+        }
+        let mut steps: Vec<usize> = eliminated.iter().map(|e| e.step).collect();
+        steps.sort_unstable();
+        steps.dedup();
+        let first = steps.first().map_or(String::from("none"), |s| format!("{s} ({} element(s))", eliminated.iter().filter(|e| e.step == *s).count()));
+        c.values = Some(values);
+        c.title = "Elimination sequence".into();
+        let name = "elimination_sequence".to_string();
+        let fig = plot_contour(&self.stem(&name), &c)?;
+        self.push(
+            name,
+            format!(
+                "Global mesh with each eliminated element coloured by the step of its elimination, intact elements grey: \
+                 {} element(s) in {} step(s), first at step {first}.",
+                eliminated.len(),
+                steps.len()
+            ),
+            fig,
+        );
+        Ok(())
+    }
+
     /// σ_xx on one RVE's last written step, cohesive elements with damage ≥ 0.99 as cracks.
     pub(crate) fn rve_contour(&mut self, element: &str, vtu: &Path) -> Result<(), PlotError> {
         let mesh = VtuMesh::read(vtu)?;

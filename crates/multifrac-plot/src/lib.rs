@@ -69,7 +69,13 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
     let vtk = dir.join("vtk");
     if vtk.is_dir() {
         match figures::last_vtu_files(&vtk, "global_")?.into_iter().find(|(k, _)| k.is_empty()) {
-            Some((_, path)) => figs.global_contour(&path)?,
+            Some((_, path)) => {
+                figs.global_contour(&path)?;
+                match eliminated.as_deref() {
+                    Some(el) if !el.is_empty() => figs.elimination_sequence(&path, el)?,
+                    _ => figs.notes.push("no eliminated elements: elimination sequence skipped".into()),
+                }
+            }
             None => missing(&mut figs, "vtk/global_*.vtu", "global σ_xx contour"),
         }
         let rves = figures::last_vtu_files(&vtk, "rve_")?;

@@ -78,8 +78,20 @@ fn global_vtu(removed: &[usize]) -> String {
         })
         .collect();
     let status: Vec<f64> = (0..tris.len()).map(|c| if removed.contains(&c) { 0.0 } else { 1.0 }).collect();
+    let labels: Vec<f64> = (0..tris.len()).map(|c| global_label(c) as f64).collect();
     let types = vec![5u8; tris.len()];
-    vtu(&pts, &tris, &types, &[("stress", 3, sxx), ("status", 1, status)])
+    vtu(&pts, &tris, &types, &[("stress", 3, sxx), ("status", 1, status), ("label", 1, labels)])
+}
+
+/// Element label of global cell `c`: a permutation of 1..=160 (37 is prime to 160), as an
+/// exported mesh numbers its elements in an order unrelated to the file's cell order.
+fn global_label(c: usize) -> usize {
+    (c * 37 + 5) % 160 + 1
+}
+
+/// The global cell that carries element label `label`.
+fn global_cell(label: usize) -> usize {
+    (0..160).find(|&c| global_label(c) == label).unwrap()
 }
 
 /// RVE: 10 × 10 triangles on the unit square, split at x = 0.5 by a column of 10 cohesive
@@ -304,7 +316,7 @@ fn full_results_dir_gives_all_figures_and_a_self_contained_report() {
     let d = full_dir("full", &[38, 39, 40, 41], 10);
     let rep = plot_results_dir(&d).unwrap();
     let names: Vec<&str> = rep.figures.iter().map(|f| f.name.as_str()).collect();
-    let expected = ["load_displacement", "tangents_7", "tangents_8", "det_ratio", "detq_7", "detq_polar_7", "global_sigma_xx", "rve_7"];
+    let expected = ["load_displacement", "tangents_7", "tangents_8", "det_ratio", "detq_7", "detq_polar_7", "global_sigma_xx", "elimination_sequence", "rve_7"];
     assert_eq!(names, expected);
     assert!(rep.notes.is_empty(), "{:?}", rep.notes);
 
@@ -366,6 +378,38 @@ fn eliminated_cells_are_removed_and_cracks_are_drawn() {
     assert!(r1.count(black) > r0.count(black) + 1500, "{} vs {}", r1.count(black), r0.count(black));
     std::fs::remove_dir_all(&with).ok();
     std::fs::remove_dir_all(&without).ok();
+}
+
+// Setup: eliminated.csv removes element 7 at step 12 and elements 8, 9 at step 14; the VTU's
+// cells carry those labels in permuted positions (global_label). Expected: the colour scale
+// spans steps 12..14, so element 7 is filled with the exact bottom colour (0, 0, 200) and 8, 9
+// with the exact top colour (210, 0, 0) — the colour bar's strips are never exactly those.
+// One cell is 12.5 of the 2000 mesh units², about 1000 px at this size less its grey edges:
+// floors of 400 px (one cell) and 800 px (two) hold, and a figure keyed by cell index instead
+// of label would put the colours elsewhere: the coloured pixels must lie where the labelled
+// cells are (8 and 9 in the right half), the 157 intact cells grey.
+#[test]
+fn elimination_sequence_colours_eliminated_elements_by_step() {
+    let d = full_dir("sequence", &[global_cell(7), global_cell(8), global_cell(9)], 0);
+    let rep = plot_results_dir(&d).unwrap();
+    let fig = rep.figures.iter().find(|f| f.name == "elimination_sequence").expect("figure written");
+    assert!(fig.caption.contains("3 element(s) in 2 step(s), first at step 12 (1 element(s))"), "{}", fig.caption);
+    let p = check_figure(&d, "elimination_sequence");
+    let mean_x = |c: [u8; 3]| {
+        let xs: Vec<f64> = p.rgb.iter().enumerate().filter(|(_, q)| **q == c).map(|(i, _)| (i as u32 % p.w) as f64).collect();
+        (xs.len(), xs.iter().sum::<f64>() / xs.len().max(1) as f64)
+    };
+    let (n_first, x_first) = mean_x([0, 0, 200]);
+    let (n_last, x_last) = mean_x([210, 0, 0]);
+    assert!(n_first > 400 && n_last > 800, "coloured pixels: step 12 {n_first}, step 14 {n_last}");
+    // grid(20, 4): cell c lies in column (c / 2) % 20, centroid x ≈ 5 · column + 2.5.
+    let cx = |label: usize| ((global_cell(label) / 2) % 20) as f64;
+    let first_left = cx(7) < 0.5 * (cx(8) + cx(9));
+    assert_eq!(x_first < x_last, first_left, "x of step-12 pixels {x_first}, step-14 pixels {x_last}");
+    // Elements 8 and 9 sit in columns 13 and 19 of 20, i.e. right of the figure's middle.
+    assert!(cx(8) > 10.0 && cx(9) > 10.0 && x_last > 0.5 * p.w as f64, "step-14 pixels at x {x_last} of {}", p.w);
+    assert!(p.count([215, 215, 215]) > 100 * 400, "intact elements are drawn grey");
+    std::fs::remove_dir_all(&d).ok();
 }
 
 // Setup: a directory with only load_displacement.csv. Expected: that one figure, a note for
