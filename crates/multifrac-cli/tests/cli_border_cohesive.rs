@@ -64,8 +64,8 @@ fn homogenize_reports_the_series_spring_tangent_of_a_seamed_cell() {
     assert!(v["border_cohesive"].is_null(), "{out}");
 }
 
-/// Source: the config contract (DESIGN.md §4: exit 2, the message names file, line, key and what
-/// was expected). Setup: `border_cohesive` with the default (affine) BC, naming an undefined
+/// Source: the config contract (README, "The command line": exit 2, the message names file, line,
+/// key and what was expected). Setup: `border_cohesive` with the default (affine) BC, naming an undefined
 /// material, naming a bulk material; `--bc affine` on a seamed file. Expected: exit 2 each time,
 /// with `FILE:3: \`border_cohesive\`` (the key's line) and the reason, or `--bc` and the reason.
 #[test]

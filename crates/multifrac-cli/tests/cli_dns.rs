@@ -1,5 +1,5 @@
 //! FE² against a direct numerical simulation (DNS) of the same microstructure, reduced size
-//! (examples/fe2_vs_dns, the `_small` files; issue 6 item 2).
+//! (examples/fe2_vs_dns, the `_small` files).
 //!
 //! Setup: three-point-bending beam, span 100, height 25, overhang 5, grid 5, Midline band 5
 //! wide at mid-span; supports uy = 0, left support ux = 0, top mid-span node pushed 0.5 down
@@ -13,7 +13,7 @@
 //! Expected, with the reason for each bound:
 //! - Initial (first-step secant) stiffness: DNS below FE². Two independent reasons give the
 //!   sign: the affine RVE boundary condition is the stiffest admissible one (an upper bound in
-//!   energy on the cell's stiffness; DESIGN.md §1.3), and the FE² band is 20 coarse CST
+//!   energy on the cell's stiffness; docs/method.md §5), and the FE² band is 20 coarse CST
 //!   triangles while the DNS resolves it (a coarser displacement space is stiffer). The
 //!   magnitude bound (less than 30 % softer) is a regression guard, not a theory bound: the
 //!   difference measured at this size is 13 % (README of the example); 30 % leaves room for
@@ -117,7 +117,7 @@ fn fe2_and_dns_of_the_same_microstructure_compare() {
 }
 
 /// Bad `[band]` input exits with code 2 and names the file, the line and the key (source: the
-/// PREP error contract, DESIGN.md §4). Setup: mesh_dns_small.toml with one edit each.
+/// PREP error contract, README "The command line": exit 2). Setup: mesh_dns_small.toml with one edit each.
 /// Expected: the message contains `FILE:LINE` of the offending key and the key's name.
 #[test]
 fn bad_band_keys_are_located() {

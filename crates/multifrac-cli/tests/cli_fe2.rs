@@ -1,4 +1,4 @@
-//! FE² runs end to end (issue 5): a homogeneous RVE reproduces the single-scale run, a
+//! FE² runs end to end: a homogeneous RVE reproduces the single-scale run, a
 //! damaging run localizes, eliminates elements and loses load, and results do not depend on
 //! the number of threads.
 mod common;

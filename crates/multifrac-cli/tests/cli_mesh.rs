@@ -77,8 +77,8 @@ fn check_boundary_sets(m: &Mesh) {
     }
 }
 
-// Source: DESIGN.md §4 (CLI contract) and issue 4 (sets Phase1/Phase2/Cohesive/Adhesive,
-// boundary sets with every duplicate; beam sets Midline/Supports/Load/Pin).
+// Source: the `multifrac mesh` contract (README, "The command line"; examples/meshes/README.md): sets
+// Phase1/Phase2/Cohesive/Adhesive, boundary sets with every duplicate; beam sets Midline/Supports/Load/Pin.
 // Setup: every examples/meshes/*.toml is meshed; the .inp is read back by the library reader.
 // Expected: exit 0, the listed sets non-empty, cohesive node pairs coincide to 1e-12 of the
 // face length (they are copies of one node, so only round-off could separate them), the
@@ -154,7 +154,7 @@ fn multifrac_bbox(m: &Mesh) -> f64 {
     (x1 - x0) * (y1 - y0)
 }
 
-// Source: task brief (the lead's examples use these files).
+// Source: the examples use these meshes (README, "Examples": `multifrac mesh` regenerates them byte for byte).
 // Setup: regenerate rve_circle, rve_hellipse, rve_vellipse, beam_3pb (and the image
 // rve_fibres.png that rve_image.toml reads) from their tomls in a scratch copy.
 // Expected: byte-identical to the committed .inp (so `multifrac mesh examples/meshes/X.toml`
@@ -192,7 +192,8 @@ fn committed_example_meshes_are_reproduced_by_their_tomls() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-// Source: issue 4 ("same seed → identical file"; 0.55 monodisperse circles within ±0.01).
+// Source: reproducible generation (same seed → identical file) and the generator's target (0.55
+// monodisperse circles within ±0.01; the fibre fraction of the dissertation's Figure 5.13).
 // Setup: rve_fibres.toml twice with the same seed, once with another seed.
 // Expected: same seed → byte-identical .inp and PNG; another seed → a different .inp that
 // still reaches 0.55 ± 0.01 (Phase2 triangle area over total, recomputed from the mesh).
@@ -223,7 +224,7 @@ fn generated_fibres_reach_055_and_the_seed_fixes_the_file() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-// Source: task brief (report on stderr; default output next to the PREP file).
+// Source: the `multifrac mesh` contract (report on stderr; default output next to the PREP file).
 // Setup: rve_circle.toml without --out, with png and vtu/msh outputs switched on.
 // Expected: rve_circle.inp, .vtu, .msh and rve_circle_mesh.png appear next to the toml; the report names the
 // particle count, area fraction, mesh stats, cohesive counts, RCM bandwidths and the files;
@@ -326,8 +327,8 @@ fn uniform_png(w: u32, h: u32, gray: u8) -> Vec<u8> {
     png
 }
 
-// Source: DESIGN.md §4 (exit code 2, message names file, line/key and what was expected) and
-// issue 4 (an image with no particles is a clear error, not an empty mesh).
+// Source: README, "The command line" (exit code 2, message names file, line/key and what was
+// expected); an image with no particles is a clear error, not an empty mesh.
 // Setup: small PREP files, each with one defect: unknown key, fraction 1.5, growth_rate 2.5,
 // unknown kind, a key of another kind, missing image file, uniform (particle-free) image,
 // unknown [output] plane, an import whose zone set does not exist, a missing required key, a

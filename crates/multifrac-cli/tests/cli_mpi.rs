@@ -129,7 +129,7 @@ fn rows(path: &Path) -> usize {
 /// beam_circle.toml (80 linked points, reference §5.2) cut to 3 steps, VTU every step, watched
 /// elements 45 and 222 (their RVE VTUs are written by the owning ranks), run once in-process
 /// (default threads) and once with `mpirun -n 2 ... --threads 1`. Expected: the same files with
-/// the same contents; numbers to 1e-12 (the brief's bound; each point's operations are the
+/// the same contents; numbers to 1e-12 (each point's operations are the
 /// same, so the observed difference is 0).
 #[test]
 fn two_ranks_match_single_process_nested() {

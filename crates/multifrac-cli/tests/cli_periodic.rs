@@ -129,7 +129,7 @@ fn affine_minus_periodic(c_aff: &[Vec<f64>], c_per: &[Vec<f64>]) -> f64 {
 }
 
 /// Source: minimum potential energy — the periodic space contains the affine field, so the
-/// periodic energy is ≤ the affine one for every ε̄ (VERIFICATION.md energy ordering).
+/// periodic energy is ≤ the affine one for every ε̄ (docs/method.md §5).
 /// Setup: the cohesive structured RVE, virgin (cohesive elements at their elastic stiffness K0),
 /// C* from `bc = "periodic"` in the file and from `--bc affine` on the same file.
 /// Expected: ε̄·(C_aff − C_per)·ε̄ ≥ −1e-9 |C| for 64 directions ε̄ on the unit sphere, > 0 for

@@ -1,4 +1,4 @@
-//! Regression tests for CLI bugs found by `fuzz/` (`fuzz_toml`, issue 7 item 3): the offending
+//! Regression tests for CLI bugs found by `fuzz/` (`fuzz_toml`): the offending
 //! config is fed to the built binary, which must exit with code 2 and a message naming the
 //! config file, the line and the key.
 use std::path::PathBuf;

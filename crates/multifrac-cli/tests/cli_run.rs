@@ -142,7 +142,7 @@ fn homogenize_then_bifurcation_chain() {
     assert_eq!(b["curve"].as_array().unwrap().len(), 36);
 }
 
-/// `drive` writes the cohesive CSV columns of DESIGN.md §4 with one row per step incl. t = 0.
+/// `drive` writes the cohesive CSV columns of the README ("Configs", material-point driver) with one row per step incl. t = 0.
 #[test]
 fn drive_writes_cohesive_csv() {
     let dir = tmpdir("drive");

@@ -38,7 +38,7 @@ fn read_csv(path: &Path) -> Vec<Vec<f64>> {
     std::fs::read_to_string(path).unwrap().lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect()
 }
 
-/// Non-convergence path. Source: DESIGN.md §4 (exit code 1, `status = "not_converged"`,
+/// Non-convergence path. Source: README, "The command line" (exit code 1, `status = "not_converged"`,
 /// partial results kept). Setup: the notched beam example with one Newton iteration per attempt
 /// and one cut-back: the elastic steps are linear and converge in that one iteration, the first
 /// step in which the ligament softens cannot. Expected: exit code 1; summary.json parseable with

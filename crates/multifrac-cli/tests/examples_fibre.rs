@@ -82,8 +82,7 @@ fn hashin_shtrikman(f: f64) -> ([f64; 2], [f64; 2]) {
 ///   seeded and the PNG encoder pinned), so the example's images are reproducible;
 /// - generated fibre fraction 0.55 to 1e-3: the generator meshes equal-area polygons, so the
 ///   meshed fraction equals the target up to the polygon margin (observed 0.5500);
-/// - fraction recovered by the image pipeline within ±0.01 of the generated one (the issue's
-///   bound; pixel quantization of a 35 px radius and the Otsu threshold, observed +0.002);
+/// - fraction recovered by the image pipeline within ±0.01 of the generated one (pixel quantization of a 35 px radius and the Otsu threshold, observed +0.002);
 /// - image-based C11 within 1 % of the C11 of the generator's exact-geometry mesh: a fraction
 ///   error of 0.002 moves C11 by ≈ 0.2 % (Voigt slope), mesh differences add ≈ 0.1 %;
 /// - Voigt ≥ C* ≥ Reuss in the quadratic-form sense at the measured fraction: rigorous for

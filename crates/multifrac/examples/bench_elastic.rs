@@ -1,4 +1,4 @@
-//! Elastic solve benchmark (issue 2, "Performance"): a simply supported beam in three-point
+//! Elastic solve benchmark (BENCHMARKS.md, "Elastic solve"): a simply supported beam in three-point
 //! bending under displacement control, meshed with structured triangles at several sizes.
 //! Prints the time of each phase of one linear solve and the peak resident memory, and checks
 //! the answer so that a fast wrong solve cannot pass: mid-span deflection against Timoshenko
@@ -37,8 +37,8 @@ const DELTA: f64 = 1e-3;
 const DEFLECTION_TOL: f64 = 0.06;
 /// Equilibrium tolerance of the reactions relative to the load. The round-off of one direct
 /// solve grows with the size and conditioning of K (measured 5e-12, 7e-11 and 1.3e-9 at 1e4,
-/// 1e5 and 1e6 DOFs), so this is the library's Newton residual tolerance, not issue 2's 1e-10
-/// (which the 1e4 and 1e5 sizes meet).
+/// 1e5 and 1e6 DOFs), so this is the library's Newton residual tolerance, not the benchmark's 1e-10
+/// target (BENCHMARKS.md, "Elastic solve"), which the 1e4 and 1e5 sizes meet.
 const EQUILIBRIUM_TOL: f64 = 1e-8;
 
 /// The beam mesh and the nodes the boundary conditions and the checks refer to.

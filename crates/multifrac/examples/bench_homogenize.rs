@@ -1,4 +1,4 @@
-//! Elastic RVE homogenization benchmark (issue 7, "RVE homogenization against scikit-fem"):
+//! Elastic RVE homogenization benchmark (BENCHMARKS.md, "RVE homogenization against scikit-fem"):
 //! a perfectly bonded two-phase RVE (triangles only, sets Phase1 = matrix, Phase2 = particle),
 //! affine displacements u = ε̄·x on the whole boundary (x from the bounding-box centre), three
 //! load cases ε̄ = a·e_k, and C* column k = volume-averaged stress / a. Times each phase and

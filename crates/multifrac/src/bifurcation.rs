@@ -1,4 +1,4 @@
-//! Bifurcation (loss of ellipticity) analysis of a 2D tangent (DESIGN.md §1 item 5; reference
+//! Bifurcation (loss of ellipticity) analysis of a 2D tangent (docs/method.md §7; dissertation
 //! §3.2, eqs. 3.89–3.94).
 //!
 //! A weak discontinuity with normal n = (cos θ, sin θ) can form when the acoustic (localization)

@@ -1,5 +1,5 @@
-//! Acoustic tensor and det Q(θ) against closed forms (VERIFICATION.md "Acoustic tensor";
-//! reference §3.2, eq. 3.94) and direct tensor algebra.
+//! Acoustic tensor and det Q(θ) against closed forms (docs/method.md §7 and §10; dissertation
+//! §3.2, eq. 3.94) and direct tensor algebra.
 use multifrac::bifurcation::{acoustic_tensor, det_q, det_q_curve, det_q_minimum, localization_ratio, BifurcationError, LocalizationCheck};
 use multifrac::voigt::{isotropic_tangent, Plane, Tangent};
 use nalgebra::{Matrix3, Vector3};
@@ -23,7 +23,7 @@ fn angle_gap(a: f64, b: f64) -> f64 {
     d.min(PI - d)
 }
 
-// Source: VERIFICATION.md — isotropic C gives det Q = μ(λ + 2μ) for every θ (Q = μI + (λ+μ)n⊗n).
+// Source: closed form — isotropic C gives det Q = μ(λ + 2μ) for every θ (Q = μI + (λ+μ)n⊗n).
 // Setup: plane strain and plane stress (λ*), ν ∈ {0.2, 0.45}, θ every 7.3°.
 // Expected: det Q = μ(λ + 2μ); the minimum search reports θ = 0 exactly and that constant.
 // Tolerance: 1e-13 relative — only rounding of O(10) products of O(E) numbers.
@@ -49,7 +49,7 @@ fn isotropic_det_q_is_constant() {
     }
 }
 
-// Source: VERIFICATION.md orthotropic closed form, derived for C13 = C23 = C31 = C32 = 0:
+// Source: orthotropic closed form, derived for C13 = C23 = C31 = C32 = 0:
 // Q = [[C11c² + C33s², (C12 + C33)cs], [(C21 + C33)cs, C33c² + C22s²]], so
 // det Q = (C11c² + C33s²)(C33c² + C22s²) − (C12 + C33)(C21 + C33)c²s² (C12 ≠ C21 allowed).
 // With x = c² this is a quadratic in x on [0, 1]: its exact minimum is at x = 0, x = 1 or the vertex.
@@ -188,7 +188,7 @@ fn damage_tangent(nu: f64, kappa: f64, kappa_p: f64) -> Tangent {
     c * (1.0 - d) - sigma_bar * sigma_bar.transpose() * (dd / (E * eps_eq))
 }
 
-// Source: VERIFICATION.md. Derivation: σ = (1 − d(ε̃))C:ε with ε̃ = sqrt(ε:C:ε/E) gives
+// Source: scalar damage, derived here: σ = (1 − d(ε̃))C:ε with ε̃ = sqrt(ε:C:ε/E) gives
 // dσ = (1 − d)C:dε − d′σ̄ dε̃ and dε̃ = σ̄:dε/(E ε̃), so C_t = (1 − d)C − (d′/(E ε̃))σ̄⊗σ̄ with
 // σ̄ = C:ε. Under uniaxial stress σ̄ = (Eε̃, 0, 0); the uniaxial peak of (1 − d)ε̃ is d′ε̃ = 1 − d,
 // which for d = 1 − exp(−½(κ/κp)²) is κ = κp. There C_t = (1 − d)(C − E e₁⊗e₁) and det Q has a
@@ -242,7 +242,7 @@ fn j2_tangent(plane_lame: (f64, f64), alpha: f64) -> Tangent {
     Matrix3::from_fn(|r, s| c4(pairs[r].0, pairs[r].1, pairs[s].0, pairs[s].1))
 }
 
-// Source: VERIFICATION.md; derivation for α = 0: C_ep has C11 = C22 = C12 = λ + μ, C33 = μ, so by
+// Source: J2 plasticity, derived here for α = 0: C_ep has C11 = C22 = C12 = λ + μ, C33 = μ, so by
 // the orthotropic form det Q = μ(λ + μ)(c² − s²)² and det Q/det Q_e = cos²(2θ)(1 − μ/(λ + 2μ));
 // a stress state rotated by α shifts θ by α.
 // Setup: plane strain, E = 5000, ν = 0.2 and 0.3, α = 0 and 10°; C_ep from 3D tensor algebra.

@@ -1,5 +1,5 @@
 //! The exact det Q minimum, its Fourier form and the localization ratio against brute-force
-//! sampling of the direct formula (VERIFICATION.md: "a fine sample is a good test oracle").
+//! sampling of the direct formula (a fine sample is a good test oracle).
 use multifrac::bifurcation::{det_q, det_q_minimum, localization_ratio, DetQFourier};
 use multifrac::voigt::{isotropic_tangent, Plane, Tangent};
 use nalgebra::Matrix3;

@@ -154,7 +154,7 @@ fn damage_of(rve: &Rve, cells: &[usize]) -> f64 {
     cells.iter().map(|&c| rve.model().outputs()[c].damage).fold(0.0, f64::max)
 }
 
-/// Source: DESIGN.md §1 item 3 — with cohesive seams across its border the periodic cell is one
+/// Source: docs/method.md §5 — with cohesive seams across its border the periodic cell is one
 /// tile of its tiling; in the N × N tiling (cohesive elements on every inter-tile edge and seams
 /// on its own border) the cell-periodic field is an equilibrium state, and the solution of both
 /// problems is unique here, so σ̄ and C* per unit volume are the cell's.
@@ -276,7 +276,7 @@ fn a_homogeneous_cell_with_elastic_seams_has_the_series_spring_tangent() {
     }
 }
 
-/// Source: DESIGN.md §1 item 3 (cracks may cross the border of a `border_cohesive` cell) and the
+/// Source: docs/method.md §5 (cracks may cross the border of a `border_cohesive` cell) and the
 /// closed form of the test above for the fully separated state. Setup: 8 × 8 unit grid cell,
 /// stiff bulk (E = 100, ν = 0.2, plane strain), the only weak path the vertical line x = 0.5
 /// (bilinear σ_c = 0.1, G_c = 0.005, K0 = 1e3: δ_f = 2G_c/σ_c = 0.1, softening slope ≈ 1 ≪ E, so

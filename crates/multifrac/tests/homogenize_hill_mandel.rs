@@ -42,7 +42,7 @@ fn fields(rve: &Rve) -> Fields {
     Fields { bulk, cohesive }
 }
 
-/// Source: Hill–Mandel lemma (VERIFICATION.md): for u = ε̄·x on the boundary and σ in
+/// Source: Hill–Mandel lemma (docs/method.md §6): for u = ε̄·x on the boundary and σ in
 /// equilibrium, σ̄:ε̄ = ⟨σ:ε⟩ and ⟨ε⟩ = ε̄ (divergence theorem).
 /// Setup: elastic stiff circular inclusion (bonded), plane strain, ε̄ with all components.
 /// Expected: both identities with σ̄ from the volume average and from the reactions. Tolerance

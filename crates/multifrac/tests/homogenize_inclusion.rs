@@ -29,7 +29,7 @@ fn homogenize(plane: Plane, matrix: (f64, f64), inclusion: (f64, f64)) -> Result
     Result { c: r.tangent, f, matrix: isotropic_tangent(plane, matrix.0, matrix.1), inclusion: isotropic_tangent(plane, inclusion.0, inclusion.1) }
 }
 
-/// Source: VERIFICATION.md (energy ordering and 2D Hashin–Shtrikman); minimum potential energy.
+/// Source: energy ordering (Voigt/Reuss) and the 2D Hashin–Shtrikman bounds; minimum potential energy.
 /// Setup: stiff (E_i/E_m = 10) and soft (E_i/E_m = 0.05) circular inclusion, affine BC,
 /// plane strain and plane stress (2D elasticity with the 2D moduli k = (C11 + C12)/2, μ = C33);
 /// f is the discrete (polygon) area fraction from `volume_fractions`.

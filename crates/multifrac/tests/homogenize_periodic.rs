@@ -47,7 +47,7 @@ fn periodicity_defect(rve: &Rve, e: &Strain) -> (f64, f64) {
 }
 
 /// Source: a homogeneous body under periodic BC has zero fluctuation, so σ̄ = C ε̄ exactly and
-/// C* = C (VERIFICATION.md, homogeneous RVE). Setup: the inclusion cell with both phases the
+/// C* = C. Setup: the inclusion cell with both phases the
 /// same isotropic material (plane strain and plane stress) and an anisotropic C.
 /// Expected: C* = C and volume-average = boundary-reaction stress to 1e-10 (one linear solve,
 /// round-off ≈ 1e-14); the solution is periodic to 1e-12 |ε̄|.
@@ -72,7 +72,7 @@ fn homogeneous_rve_returns_the_material_tangent_exactly() {
     }
 }
 
-/// Source: VERIFICATION.md / DESIGN.md §1 — periodic fluctuations are admissible for the affine
+/// Source: docs/method.md §5 — periodic fluctuations are admissible for the affine
 /// problem's minimum-energy principle with a larger space (u = ε̄·x + periodic w contains w = 0),
 /// so periodic ≤ affine in energy: C_aff − C_per ⪰ 0; both stay above Reuss. Hill–Mandel holds
 /// exactly for periodic BC: ε̄·σ̄ V = Σ_e A_e ε_e·σ_e.

@@ -41,7 +41,7 @@ fn load(rve: &mut Rve, steps: usize) {
 // ε̄ = (9e-3, 1e-3, 1e-3) from that committed state, tolerance 1e-14.
 // Expected: convergence within 8 iterations and, once the residual is below 1e-4, each iteration at
 // least squares it up to a constant: r_{k+1} ≤ 10·r_k² (relative residuals, O(1) scale). The old
-// switch stagnated near 1e-7 on such states (issue: RVE solves that converge through softening).
+// switch stagnated near 1e-7 on such states (docs/method.md §4, the lagged growth switch).
 #[test]
 fn newton_converges_quadratically_on_a_softening_rve() {
     let def = damaging_definition();

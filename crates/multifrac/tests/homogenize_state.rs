@@ -23,8 +23,9 @@ fn close(a: &Strain, b: &Strain, tol: f64) -> bool {
     (a - b).norm() <= tol * b.norm().max(f64::MIN_POSITIVE)
 }
 
-/// Source: the material-point contract (DESIGN.md): every evaluate starts from the committed
-/// state, so earlier uncommitted evaluations leave no trace, and revert returns to it.
+/// Source: the material-point contract of `Rve` (evaluate gives a trial state; commit or revert
+/// it): every evaluate starts from the committed state, so earlier uncommitted evaluations
+/// leave no trace, and revert returns to it.
 /// Setup: two identical damaged RVEs; A evaluates ε̄_a (more opening, more damage) then ε̄_b,
 /// B evaluates ε̄_b only; then A reverts and evaluates ε̄_b again.
 /// Expected: identical stress and tangent, and after revert the committed state is unchanged.
@@ -51,7 +52,7 @@ fn trial_is_always_from_the_committed_state_and_revert_restores_it() {
 }
 
 /// Source: probing solves copies of the committed state and must neither commit nor alter the
-/// trial state it returns (issue 5: "applied to a copy of the current state, not committed").
+/// trial state it returns (docs/method.md §6, probing).
 /// Setup: damaged RVE. (1) evaluate ε̄ with probing, then with condensation: same stress as a
 /// condensation-only RVE. (2) Two RVEs follow the same path (load to ε̄₁, commit, unload to
 /// ε̄₂), one evaluating with probing, one with condensation: the committed states and the

@@ -1,4 +1,4 @@
-//! Fuzz smoke test of the mesh readers (issue 7 item 3), run by `cargo test`: a fixed-seed
+//! Fuzz smoke test of the mesh readers, run by `cargo test`: a fixed-seed
 //! mutation loop over the seed corpus with the same mutator as the `fuzz/` crate (included
 //! from its source), so a reader regression that the long fuzz runs would find shows up here.
 use std::panic::{self, AssertUnwindSafe};
@@ -109,7 +109,7 @@ fn fuzz(parse: Parse, ext: &str, seeds: Vec<Vec<u8>>, count: usize, seed: u64) -
     None
 }
 
-// Source: issue 7 item 3 (hardened input). Setup: 15 000 mutated .inp, 20 000 .msh, 5000 .vtu
+// Source: user input never panics (hardened readers). Setup: 15 000 mutated .inp, 20 000 .msh, 5000 .vtu
 // inputs (fixed seeds, byte/line/token mutations of the seed corpus). Expected: no panic, no
 // input over 1 s, every rejection starts with "fuzz.EXT:" (file, and line where known), and
 // every accepted mesh validates without warnings. Exact checks, no tolerance.

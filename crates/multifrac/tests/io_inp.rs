@@ -86,7 +86,7 @@ fn syntax_features() {
     assert_has(&skipped[1], &["f.inp:24", "*elastic", "1 data line"]);
 }
 
-// Source: DESIGN.md (plane from element type). Setup: CPE3 only, CPE3+CPS3, COH2D4 only.
+// Source: the .inp element types (CPE3 plane strain, CPS3 plane stress) fix the plane. Setup: CPE3 only, CPE3+CPS3, COH2D4 only.
 // Expected: Some(Strain), None (mixed), None (no triangles).
 #[test]
 fn plane_from_element_types() {
@@ -100,7 +100,7 @@ fn plane_from_element_types() {
     assert_eq!(read.mesh.cells, vec![Cell::Cohesive4([0, 1, 2, 3])]);
 }
 
-// Source: DESIGN.md §3 (triangles counter-clockwise). Setup: element 9 listed clockwise
+// Source: docs/method.md §1 (triangles counter-clockwise). Setup: element 9 listed clockwise
 // (10, 40, 30) on line 8. Expected: nodes swapped to CCW, positive area, one warning naming
 // t.inp:8 and triangle 9.
 #[test]
@@ -115,7 +115,7 @@ fn clockwise_triangle_is_reoriented_with_warning() {
     assert_has(&read.warnings[0].to_string(), &["t.inp:8", "triangle 9", "clockwise", "reoriented"]);
 }
 
-// Validation errors (issue 2 item 3). Each test: one defect on a known line; the message must
+// Validation errors. Each test: one defect on a known line; the message must
 // contain file:line, the label and the word "expected".
 #[test]
 fn error_collinear_triangle() {
@@ -241,7 +241,7 @@ fn sample_mesh() -> Mesh {
     m
 }
 
-// Source: issue 2 (round trips preserve nodes, elements, sets, labels). Setup: a mesh with
+// Source: round trips preserve nodes, elements, sets, labels. Setup: a mesh with
 // non-contiguous labels, interleaved cell types, a set name with a space, awkward
 // coordinates. Expected: read(write(mesh)) == mesh exactly (f64 written shortest-exact), for
 // both planes, via a writer and via a file.

@@ -52,7 +52,7 @@ fn sample_mesh() -> Mesh {
     m
 }
 
-// Source: issue 2 (round trips). Setup: non-contiguous labels, interleaved triangle/cohesive
+// Source: round trips preserve the mesh. Setup: non-contiguous labels, interleaved triangle/cohesive
 // cells, overlapping element sets, overlapping node sets, a name with a space, a node in no
 // set. Expected: read(write(mesh)) == mesh exactly; the fixture also survives read → write →
 // read unchanged.
@@ -79,7 +79,7 @@ fn edited(from: &str, to: &str) -> String {
     f.replace(from, to)
 }
 
-// Source: DESIGN.md §3. Setup: triangle 5 (line 52) written clockwise as 2 5 3.
+// Source: docs/method.md §1 (triangles counter-clockwise). Setup: triangle 5 (line 52) written clockwise as 2 5 3.
 // Expected: reoriented, warning names t.msh:48 and triangle 5.
 #[test]
 fn clockwise_triangle_is_reoriented_with_warning() {

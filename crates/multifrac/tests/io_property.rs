@@ -99,7 +99,7 @@ fn random_mesh(rng: &mut Rng) -> Mesh {
     mesh
 }
 
-// Source: the round-trip contract of issue 2 and issue 7 item 3 (mesh invariants). Setup: 300
+// Source: the round-trip contract of the mesh formats (mesh invariants). Setup: 300
 // random meshes (seeded). Expected: each is valid without warnings, and .inp (both planes),
 // .msh and .vtu give back exactly the same Mesh (bit-equal coordinates, same order, labels,
 // sets) — exact because coordinates are written in shortest round-trip form.

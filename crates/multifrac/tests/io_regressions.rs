@@ -1,4 +1,4 @@
-//! Regression tests for reader bugs found by the fuzzers in `fuzz/` (issue 7 item 3): each
+//! Regression tests for reader bugs found by the fuzzers in `fuzz/`: each
 //! feeds the offending input and asserts the fixed behaviour — a located error message
 //! (`file:line: …`) or, where the input is valid, the right mesh — within a time bound.
 use std::time::{Duration, Instant};

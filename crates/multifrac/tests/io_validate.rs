@@ -28,7 +28,7 @@ fn assert_has(message: &str, parts: &[&str]) {
     }
 }
 
-// Source: DESIGN.md §3. Setup: triangle 22 clockwise. Expected: validate warns (label 22, not
+// Source: docs/method.md §1 (triangles counter-clockwise). Setup: triangle 22 clockwise. Expected: validate warns (label 22, not
 // reoriented); orient_triangles flips exactly that cell, after which there is no warning.
 #[test]
 fn clockwise_is_a_warning_and_orient_fixes_it() {

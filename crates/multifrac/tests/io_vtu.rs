@@ -77,7 +77,7 @@ fn subset_with_fields_reads_back() {
     assert_eq!(array_values(&text, "types"), vec!["5", "5", "5"]);
 }
 
-// Source: issue 2 (convert .inp ↔ .vtu ↔ .msh). Setup: all cells written through
+// Source: `multifrac convert` (.inp ↔ .vtu ↔ .msh, README "The command line"). Setup: all cells written through
 // write_mesh. Expected: read_mesh gives the same mesh (labels, cells incl. VTK_QUAD cohesive
 // elements, sets); the cohesive cell has VTK type 9.
 #[test]

@@ -1,5 +1,5 @@
 //! Verification of the Allen–Searcy cohesive law (eqs. 3.33–3.35) against the closed forms of
-//! VERIFICATION.md ("Allen–Searcy cohesive law at constant opening rate") and central finite
+//! docs/method.md §10 ("Allen–Searcy at constant opening rate") and central finite
 //! differences.
 use multifrac::material::{AllenSearcy, MaterialError};
 
@@ -40,11 +40,11 @@ fn run(law: &AllenSearcy, opening: impl Fn(f64) -> [f64; 2], t_end: f64, steps: 
     rows
 }
 
-// Source: VERIFICATION.md / issue 3, constant opening rate in pure mode I:
+// Source: docs/method.md §10, constant opening rate in pure mode I:
 //   T = (1 − A λ̇^m t^{m+1}/(m+1))·(σ_f + λ̇[E∞t + Σ E_i ρ_i(1 − e^{−t/ρ_i})]), t_f = ((m+1)/(A λ̇^m))^{1/(m+1)}.
 // Setup: δ_n = 0.5, u_n = 0.05 t (λ̇ = 0.1), σ_f,n = 0.2, two-term Prony, A = 2, m = 0.5; 1000 steps to 1.05 t_f.
 // Expected: T(t), α(t) at every step before failure; failure inside the step containing t_f; T = 0 after.
-// Tolerance: the issue asks 1e-3 relative; the scheme integrates λ linear in the step exactly, so the only
+// Tolerance: the scheme integrates λ linear in the step exactly, so the only
 // error is round-off and we assert 1e-9 (relative to the peak traction for T, absolute for α ≤ 1).
 #[test]
 fn constant_rate_mode_one_matches_closed_form() {
@@ -104,7 +104,7 @@ fn quadratic_opening_converges_at_second_order() {
     }
 }
 
-// Source: VERIFICATION.md, mixed mode at constant rate: T_n = (v_n/(δ_n c))(1−α)h, T_t = (v_t/(δ_t c))(1−α)h,
+// Source: docs/method.md §10, mixed mode at constant rate: T_n = (v_n/(δ_n c))(1−α)h, T_t = (v_t/(δ_t c))(1−α)h,
 // so T_t/T_n = (u_t/δ_t)/(u_n/δ_n).
 // Setup: δ = (0.5, 2.0), u = (0.03 t, 0.16 t) ⇒ u_n/δ_n = 0.06 t, u_t/δ_t = 0.08 t, c = 0.1; σ_f = 0 in both
 // directions (the ratio holds when the σ_f terms are equal); 500 steps to 0.95 t_f.
@@ -122,7 +122,7 @@ fn mixed_mode_ratio_and_tractions() {
     }
 }
 
-// Source: VERIFICATION.md, ramp then hold: λ̇ = 0 after t₁, damage frozen, traction relaxes like the Prony
+// Source: docs/method.md §10, ramp then hold: λ̇ = 0 after t₁, damage frozen, traction relaxes like the Prony
 // ramp–hold: T = (1 − α_h)(σ_f + λ̇[E∞t₁ + Σ E_iρ_i(e^{−(t−t₁)/ρ_i} − e^{−t/ρ_i})]).
 // The law lags the growth switch by one step (allen_searcy.rs module doc): the first hold step still grows
 // by A·Δt·λ(t₁)^m (the mean of λ^m over a constant λ), so α_h = α(t₁) + A·Δt·λ(t₁)^m — the O(Δt) price of
@@ -177,7 +177,7 @@ fn traction_is_continuous_where_the_opening_returns_to_its_committed_value() {
     }
 }
 
-// Source: VERIFICATION.md, elastic E^C = E, mode I, σ_f = 0, k = A/((m+1)λ̇): T = (1 − kλ^{m+1})Eλ, peak at
+// Source: docs/method.md §10, elastic E^C = E, mode I, σ_f = 0, k = A/((m+1)λ̇): T = (1 − kλ^{m+1})Eλ, peak at
 // λ_pk = λ_f (m+2)^{−1/(m+1)}, T_pk = Eλ_pk(m+1)/(m+2), W = δ_n E λ_f²(m+1)/(2(m+3)), λ_f = k^{−1/(m+1)}.
 // Setup: E = 10, δ_n = 0.5, A = 2, m = 0.5, λ̇ = 0.1; 20000 steps to 1.01 t_f.
 // Expected: sampled peak traction within 1e-6 relative (flat peak, Δλ ≈ 1e-4 λ_f), peak opening within one
@@ -208,7 +208,7 @@ fn elastic_cohesive_peak_and_work_of_separation() {
     assert_eq!(rows.last().unwrap().3, 1.0);
 }
 
-// Source: DESIGN.md §3 decisions (documented in allen_searcy.rs): the first step from λ = 0 uses the
+// Source: the decisions of docs/method.md §4 (documented in allen_searcy.rs): the first step from λ = 0 uses the
 // direction of the increment; at λ = 0 exactly the cohesive traction is zero even with σ_f > 0; δ_n < 0 adds
 // penalty·δ_n to T_n and does not enter λ.
 // Setup: one step Δt = 0.3 from the virgin state to u = (0.03, 0.16) (δ = (0.5, 2), direction (0.6, 0.8),
@@ -304,7 +304,7 @@ fn check_fd(l: &AllenSearcy, u: [f64; 2], dt: f64, committed: &[f64], label: &st
     }
 }
 
-// Source: DESIGN.md §4 keys; constructor contract (MaterialError names the offending key).
+// Source: the `allen_searcy` keys (README, "Configs"); constructor contract (MaterialError names the offending key).
 // Setup: one bad value at a time (NaN, negative, zero where > 0 is required). Expected: the key named.
 #[test]
 fn bad_parameters_name_the_key() {

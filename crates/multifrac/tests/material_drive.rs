@@ -1,10 +1,10 @@
-//! Verification of the material-point driver: step placement, CSV layout (DESIGN.md §4) and that the
+//! Verification of the material-point driver: step placement, CSV layout (README, "Configs", material-point driver) and that the
 //! rows reproduce closed-form responses.
 use multifrac::material::drive::{drive_bulk, drive_cohesive, write_bulk_csv, write_cohesive_csv, DriveError, History};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw, Viscoelastic};
 use multifrac::voigt::Plane;
 
-// Source: driver contract (brief / DESIGN.md §4): one row per step including t = 0, steps of dt, every
+// Source: driver contract (README, "Configs", material-point driver): one row per step including t = 0, steps of dt, every
 // breakpoint hit exactly, the last step shortened to end exactly at the final time.
 // Setup: time = [0, 0.25, 1.0], dt = 0.1 (0.25 and 1.0 are not multiples of dt from their segment starts).
 // Expected row times 0, .1, .2, .25, .35, …, .95, 1.0 (13 rows), equal to t_seg + k·dt to 1e-15.
@@ -25,7 +25,7 @@ fn steps_hit_breakpoints_and_end_time() {
     assert_eq!(rows[3].strain[0], 1e-3, "breakpoint value reproduced");
 }
 
-// Source: DESIGN.md §4 CSV headers; plane-stress elasticity σ_xx = E/(1−ν²)(ε_xx + νε_yy),
+// Source: the driver's bulk CSV header (README, "Configs"); plane-stress elasticity σ_xx = E/(1−ν²)(ε_xx + νε_yy),
 // σ_yy = E/(1−ν²)(νε_xx + ε_yy), σ_xy = Eγ/(2(1+ν)).
 // Setup: elastic E = 100, ν = 0.25, linear history to (1e-3, −2e-4, 3e-4) at t = 1, dt = 0.25.
 // Expected: header line exactly, 7 comma-separated columns, values parse back to the rows and to the closed
@@ -55,8 +55,8 @@ fn bulk_csv_columns_and_values() {
     }
 }
 
-// Source: VERIFICATION.md Allen–Searcy ramp then hold (closed form as in material_allen_searcy.rs), run
-// through the driver; DESIGN.md §4 cohesive CSV header.
+// Source: Allen–Searcy ramp then hold (docs/method.md §10; closed form as in material_allen_searcy.rs), run
+// through the driver; the driver's cohesive CSV header (README, "Configs").
 // Setup: one-term E^C = 1 + 2e^{−t/0.5}, δ_n = 1, σ_f = 0, A = 1, m = 1; history δ_n: 0 → 0.1 at t = 1,
 // then held to t = 3; dt = 0.3 (t = 1 is reached by a shortened step).
 // Expected: header `time,delta_n,delta_t,T_n,T_t,damage`, 6 columns, T_n and damage per closed form

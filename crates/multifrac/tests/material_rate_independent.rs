@@ -1,6 +1,6 @@
 //! Verification of the rate-independent bilinear and exponential cohesive laws against their
-//! closed-form envelopes (VERIFICATION.md, "Rate-independent cohesive laws") and central finite
-//! differences.
+//! closed-form envelopes (module doc of material/rate_independent.rs; docs/method.md §4) and
+//! central finite differences.
 use multifrac::material::{MaterialError, RateIndependent, Softening};
 
 const SIGMA_C: f64 = 3.0;
@@ -31,7 +31,7 @@ fn work_along(l: &RateIndependent, path: impl Iterator<Item = [f64; 2]>) -> (f64
 // in every proportional mode mix.
 // Setup: σ_c = 3, G_c = 0.15 (δ_f = 0.1), K0 = 1e3 (δ₀ = 3e-3), β = 0.7; monotonic paths in pure mode I,
 // pure mode II and mixed (δ_t = 2δ_n), 20000 steps to δ_eff = 1.2δ_f.
-// Expected: work = G_c; traction zero at the end. Tolerance 1e-3 (issue); the trapezoidal rule on a
+// Expected: work = G_c; traction zero at the end. Tolerance 1e-3 (the accuracy asked of the work of separation); the trapezoidal rule on a
 // piecewise linear curve only errs in the two steps containing the kinks, ~Δ²σ_c-scale ≈ 1e-7 relative.
 #[test]
 fn bilinear_work_of_separation_is_gc() {
@@ -52,9 +52,9 @@ fn bilinear_work_of_separation_is_gc() {
 }
 
 // Source: linear–exponential envelope: area = σ_c²/(2K0) + G_c; T = σ_c·exp(−σ_c(δ−δ₀)/G_c) reaches 1 % of
-// σ_c at δ₀ + ln(100)·G_c/σ_c (ln 100 = 4.605…, the "4.61" of VERIFICATION.md).
+// σ_c at δ₀ + ln(100)·G_c/σ_c (ln 100 = 4.605…).
 // Setup: mode I monotonic to δ₀ + 40G_c/σ_c (the neglected tail is e^{−40}G_c), 40000 steps.
-// Expected: work to 1e-3 relative (issue; the trapezoid error is ~1e-7 here); the 1 % crossing, located by
+// Expected: work to 1e-3 relative (as above; the trapezoid error is ~1e-7 here); the 1 % crossing, located by
 // linear interpolation between samples, within 1e-6 relative of the closed form.
 #[test]
 fn exponential_work_and_one_percent_point() {

@@ -1,5 +1,5 @@
 //! Verification of the Prony viscoelastic bulk law (eqs. 3.31–3.32, 3.41–3.46) against the closed
-//! forms of VERIFICATION.md ("Prony viscoelastic bulk") and central finite differences.
+//! forms of docs/method.md §10 ("Prony viscoelastic bulk") and central finite differences.
 use multifrac::material::{BulkLaw, MaterialError, Viscoelastic};
 use multifrac::voigt::{Plane, Strain};
 
@@ -46,7 +46,7 @@ fn times(t_end: f64, extra: &[f64]) -> Vec<f64> {
     ts
 }
 
-// Source: VERIFICATION.md, step strain σ(t) = ε₀E(t) times the elastic factor of ν.
+// Source: docs/method.md §10, step strain σ(t) = ε₀E(t) times the elastic factor of ν.
 // Setup: plane strain, jump at t = 0 (Δt = 0 update from the virgin state) to ε = (ε₀, 0, γ₀) with
 // ε₀ = 1e-3, γ₀ = 2e-3, held to t = 30 with growing steps.
 // Expected: σ_xx = E(t)ε₀(1−ν)/((1+ν)(1−2ν)), σ_yy = E(t)ε₀ν/((1+ν)(1−2ν)), σ_xy = E(t)γ₀/(2(1+ν)),
@@ -67,7 +67,7 @@ fn step_strain_relaxes_with_e_of_t() {
     }
 }
 
-// Source: VERIFICATION.md, constant strain rate σ = ε̇[E∞t + Σ E_iρ_i(1 − e^{−t/ρ_i})] and ramp–hold
+// Source: docs/method.md §10, constant strain rate σ = ε̇[E∞t + Σ E_iρ_i(1 − e^{−t/ρ_i})] and ramp–hold
 // σ = ε̇[E∞t₁ + Σ E_iρ_i(e^{−(t−t₁)/ρ_i} − e^{−t/ρ_i})].
 // Setup: plane stress uniaxial stress path ε = (ε̇t, −νε̇t, 0) (constant ν ⇒ σ_yy = 0 exactly), ε̇ = 1e-3,
 // ramp to t₁ = 2 (a step end), hold to 40, growing steps.
@@ -92,7 +92,7 @@ fn constant_rate_and_ramp_hold() {
     }
 }
 
-// Source: VERIFICATION.md, creep of a one-term solid (E₀ = E∞ + E₁) under constant σ₀:
+// Source: docs/method.md §10, creep of a one-term solid (E₀ = E∞ + E₁) under constant σ₀:
 // ε(t) = σ₀[1/E∞ − (E₁/(E∞E₀))·exp(−tE∞/(E₀ρ₁))].
 // Setup: plane stress, E∞ = 1000, E₁ = 3000, ρ₁ = 1, ν = 0.3; σ = (σ₀, 0, 0) with σ₀ = 2 applied at t = 0 and
 // held; strain found per step by Newton at the material point using the law's tangent (stress control);

@@ -1,6 +1,6 @@
 //! Double cantilever beam with a cohesive interface against the LEFM beam-theory envelope.
 //!
-//! Source: VERIFICATION.md (DCB): elastic branch δ = 8Pa³/(bh³E), propagation
+//! Source: LEFM beam theory of the DCB: elastic branch δ = 8Pa³/(bh³E), propagation
 //! P = √(G b²h³E/(12a²)), hence P²δ = 8(G b²h³E/12)^(3/2)/(bh³E) on the propagation branch,
 //! independent of the crack length and of any crack-length correction. The elastic branch uses
 //! corrected beam theory a → a + χh with χ = 0.64 (Kanninen 1973, Int. J. Fracture 9: arm on an

@@ -11,7 +11,7 @@
 //! rate, and second-order accurate in Δt otherwise; the direction u_i/λ is evaluated at the end of
 //! the step (fully implicit), so the first step from λ = 0 uses the direction of the increment.
 //!
-//! Decisions on points the dissertation leaves open (DESIGN.md §3):
+//! Decisions on points the dissertation leaves open (docs/method.md §4, which also gives the reasons):
 //! - **the growth switch is lagged one step**: damage grows over a step when λ increased over the
 //!   last *committed* step (or λ is 0, from where any change is an increase), not when it
 //!   increases within the step itself. Why: deciding the switch on the trial λ₁ > λ₀ makes the
@@ -21,7 +21,7 @@
 //!   the step the residual is a smooth function of the opening (the reference's explicit
 //!   eq. 3.56 is smooth for the same reason), and the consistent tangent below is exact.
 //!   Accuracy kept: the magnitude is still the exact integral above, so for monotone λ (every
-//!   closed form of VERIFICATION.md) nothing changes. Accuracy given up: at each reversal of λ̇
+//!   closed form of docs/method.md §10) nothing changes. Accuracy given up: at each reversal of λ̇
 //!   one step of growth is added (loading → hold/unloading) or missed (unloading → loading), at
 //!   most A·Δt·λ^m, i.e. O(Δt) at the reversal instants only;
 //! - α is capped at 1 and a fully damaged interface carries no cohesive traction;

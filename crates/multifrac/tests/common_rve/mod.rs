@@ -168,7 +168,7 @@ pub fn bulk_shear(c: &Tangent) -> (f64, f64) {
     (0.5 * (c[(0, 0)] + c[(0, 1)]), c[(2, 2)])
 }
 
-/// 2D Hashin–Shtrikman formula (VERIFICATION.md) with phase `r` as reference and phase `o` of
+/// 2D Hashin–Shtrikman formula with phase `r` as reference and phase `o` of
 /// fraction `f_o`: returns (k*, μ*). The softer reference gives the lower bound, the stiffer the
 /// upper one.
 pub fn hashin_shtrikman(reference: (f64, f64), other: (f64, f64), f_o: f64) -> (f64, f64) {
