@@ -68,7 +68,7 @@ use multifrac_pre::geometry::Rect;
 use multifrac_pre::mesher::{mesh_stats, MeshConfig, PARTICLE_SET};
 use multifrac_pre::pipeline::{self, PrepConfig, PrepOutput, Source as PrepSource};
 use multifrac_pre::renumber::renumber_rcm;
-use multifrac_pre::segment::{MinArea, SegmentConfig, Touching};
+use multifrac_pre::segment::{MinArea, SegmentConfig, Segmentation, Threshold, Touching, ADAPTIVE_OFFSET, ADAPTIVE_WINDOW_PX};
 use multifrac_pre::templates::{build_specimen, Notch, Specimen, TemplateConfig};
 use multifrac_pre::PreError;
 use serde::Deserialize;
@@ -124,7 +124,13 @@ struct RawGeometry {
     image: Option<String>,
     image_pixel_size: Option<f64>,
     file: Option<String>,
-    threshold: Option<f64>,
+    threshold: Option<toml::Value>,
+    background_radius_px: Option<f64>,
+    adaptive_window_px: Option<f64>,
+    adaptive_offset: Option<f64>,
+    fill_holes: Option<bool>,
+    open_radius_px: Option<u32>,
+    close_radius_px: Option<u32>,
     invert: Option<bool>,
     min_area_px: Option<f64>,
     min_area: Option<f64>,
@@ -216,7 +222,25 @@ fn kind_keys(kind: &str) -> Option<&'static [&'static str]> {
             "image",
             "image_pixel_size",
         ],
-        "image" => &["file", "width", "height", "threshold", "invert", "min_area_px", "min_area", "convexing", "simplify_tol_px", "touching", "min_gap"],
+        "image" => &[
+            "file",
+            "width",
+            "height",
+            "threshold",
+            "background_radius_px",
+            "adaptive_window_px",
+            "adaptive_offset",
+            "invert",
+            "fill_holes",
+            "open_radius_px",
+            "close_radius_px",
+            "min_area_px",
+            "min_area",
+            "convexing",
+            "simplify_tol_px",
+            "touching",
+            "min_gap",
+        ],
         "homogeneous" => &["width", "height"],
         "import" => &["file"],
         "specimen" => &["specimen", "width", "height", "span", "overhang", "notch_width", "notch_depth", "w", "h", "a", "b", "band_width", "band_set"],
@@ -257,6 +281,7 @@ fn pre_error(src: &Source, e: PreError) -> BadInput {
         PreError::PackingFailed { .. } => src.error("geometry", "target_fraction", e.to_string()),
         PreError::NoParticles { .. } | PreError::InvalidMesh(_) | PreError::Image { .. } | PreError::MeshFile(_) => src.error("geometry", "file", e.to_string()),
         PreError::MissingSet(_) => src.error("cohesive", "zone_sets", e.to_string()),
+        PreError::ParticlesTooClose { .. } => src.error("geometry", "min_gap", e.to_string()),
         PreError::Mesh(_) => src.error("mesh", "", e.to_string()),
     }
 }
@@ -370,8 +395,12 @@ fn build_job(src: &Source, base: &Path, raw: &RawPrep, cohesive: Option<Cohesive
             let path = input_file(src, base, g.file.as_ref(), kind)?;
             let width = need(src, g.width, "width", for_kind)?;
             let mut seg = SegmentConfig::new(width, g.height.unwrap_or(width));
-            seg.threshold = g.threshold;
+            seg.threshold = threshold_mode(src, g)?;
+            seg.background_radius_px = g.background_radius_px;
             seg.invert = g.invert.unwrap_or(false);
+            seg.fill_holes = g.fill_holes.unwrap_or(seg.fill_holes);
+            seg.open_radius_px = g.open_radius_px.unwrap_or(seg.open_radius_px);
+            seg.close_radius_px = g.close_radius_px.unwrap_or(seg.close_radius_px);
             seg.min_area = match (g.min_area_px, g.min_area) {
                 (Some(_), Some(_)) => return Err(src.error("geometry", "min_area", "conflicts with min_area_px (give one of them)")),
                 (Some(px), None) => MinArea::Pixels(px),
@@ -384,10 +413,10 @@ fn build_job(src: &Source, base: &Path, raw: &RawPrep, cohesive: Option<Cohesive
             if let Some(t) = g.simplify_tol_px {
                 seg.simplify_tol_px = t;
             }
-            let gap = g.min_gap.unwrap_or(0.0);
+            seg.min_gap = g.min_gap;
             seg.touching = match g.touching.as_deref().unwrap_or("separate") {
-                "separate" => Touching::Separate { gap },
-                "merge" => Touching::Merge { gap },
+                "separate" => Touching::Separate,
+                "merge" => Touching::Merge,
                 other => return Err(src.error("geometry", "touching", format!("\"{other}\": expected \"separate\" or \"merge\""))),
             };
             seg.validate().map_err(|e| pre_error(src, e))?;
@@ -417,6 +446,31 @@ fn build_job(src: &Source, base: &Path, raw: &RawPrep, cohesive: Option<Cohesive
     let width = raw.geometry.width.unwrap_or(1.0);
     check_element_budget(src, "mesh", width * raw.geometry.height.unwrap_or(width), mesh.max_size)?;
     Ok(Job::Pipeline(PrepConfig { source, mesh, cohesive, renumber: raw.output.rcm }))
+}
+
+/// `threshold = "otsu" | "adaptive" | number` with its companion keys (`adaptive_window_px`,
+/// `adaptive_offset` only with "adaptive").
+fn threshold_mode(src: &Source, g: &RawGeometry) -> Result<Threshold, BadInput> {
+    let expected = "expected \"otsu\", \"adaptive\" or a gray level in [0, 1]";
+    let mode = match &g.threshold {
+        None => Threshold::Otsu,
+        Some(toml::Value::String(name)) => match name.as_str() {
+            "otsu" => Threshold::Otsu,
+            "adaptive" => Threshold::Adaptive { window_px: g.adaptive_window_px.unwrap_or(ADAPTIVE_WINDOW_PX), offset: g.adaptive_offset.unwrap_or(ADAPTIVE_OFFSET) },
+            other => return Err(src.error("geometry", "threshold", format!("\"{other}\": {expected}"))),
+        },
+        Some(toml::Value::Float(t)) => Threshold::Fixed(*t),
+        Some(toml::Value::Integer(t)) => Threshold::Fixed(*t as f64),
+        Some(other) => return Err(src.error("geometry", "threshold", format!("{other}: {expected}"))),
+    };
+    if !matches!(mode, Threshold::Adaptive { .. }) {
+        for (key, set) in [("adaptive_window_px", g.adaptive_window_px.is_some()), ("adaptive_offset", g.adaptive_offset.is_some())] {
+            if set {
+                return Err(src.error("geometry", key, "only used with threshold = \"adaptive\""));
+            }
+        }
+    }
+    Ok(mode)
 }
 
 /// Most triangles a PREP file may ask for: the mesher allocates per element, so a tiny
@@ -697,6 +751,14 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
             save(p, r)?;
         }
     }
+    if let Some(seg) = &res.segmentation {
+        let p = with_suffix(&out, "_particles.csv");
+        let r = std::fs::write(&p, particles_csv(seg)).map_err(|e| PreError::Image { path: p.display().to_string(), message: e.to_string() });
+        save(p, r)?;
+        let p = with_suffix(&out, "_size_distribution.csv");
+        let r = std::fs::write(&p, distribution_csv(&size_distribution(seg))).map_err(|e| PreError::Image { path: p.display().to_string(), message: e.to_string() });
+        save(p, r)?;
+    }
     if raw.output.png {
         let p = with_suffix(&out, "_mesh.png");
         let r = pipeline::write_mesh_png(&p, &res.mesh, FIGURE_PX);
@@ -709,11 +771,8 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
     }
     let (particles, fraction) = particle_stats(&res.mesh);
     eprintln!("multifrac mesh: {} (kind = \"{}\")", src.path, raw.geometry.kind);
-    if let Some(seg) = &res.segmentation {
-        eprintln!(
-            "  image: {}×{} px, threshold {:.3}, {} particles kept, {} specks removed",
-            seg.image_size[0], seg.image_size[1], seg.threshold, seg.particles_found, seg.specks_removed
-        );
+    if let (Some(seg), Job::Pipeline(PrepConfig { source: PrepSource::Image { segment, .. }, .. })) = (&res.segmentation, &job) {
+        segmentation_report(seg, segment, raw.output.png.then(|| with_suffix(&out, "_segmentation.png")));
     }
     if let Some(b) = &band_report {
         let band_fraction = b.particles.iter().map(|p| p.area()).sum::<f64>() / b.band.area();
@@ -727,6 +786,151 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
     }
     report(&res, &written, raw.mesh.as_ref().and_then(|m| m.periodic).unwrap_or(false));
     Ok(ExitCode::SUCCESS)
+}
+
+/// Bins of the equivalent-diameter distribution.
+const SIZE_BINS: usize = 8;
+
+/// One bin of the size distribution: `[from, to)` in D_eq (the last bin includes `to`),
+/// particle count and summed particle area.
+struct SizeBin {
+    from: f64,
+    to: f64,
+    count: usize,
+    area: f64,
+}
+
+/// Equal-width bins of the equivalent diameter between its smallest and largest value.
+fn size_distribution(seg: &Segmentation) -> Vec<SizeBin> {
+    let d: Vec<f64> = seg.particles.iter().map(|p| p.d_eq).collect();
+    let (lo, hi) = d.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+    let n = if hi > lo { SIZE_BINS } else { 1 };
+    let width = (hi - lo) / n as f64;
+    let mut bins: Vec<SizeBin> =
+        (0..n).map(|k| SizeBin { from: lo + k as f64 * width, to: if k + 1 == n { hi } else { lo + (k + 1) as f64 * width }, count: 0, area: 0.0 }).collect();
+    for p in &seg.particles {
+        let k = if width > 0.0 { (((p.d_eq - lo) / width) as usize).min(n - 1) } else { 0 };
+        bins[k].count += 1;
+        bins[k].area += p.area;
+    }
+    bins
+}
+
+fn distribution_csv(bins: &[SizeBin]) -> String {
+    let total: f64 = bins.iter().map(|b| b.area).sum();
+    let mut s = String::from("d_eq_from,d_eq_to,count,area,area_share\n");
+    for b in bins {
+        s += &format!("{:.6e},{:.6e},{},{:.6e},{:.4}\n", b.from, b.to, b.count, b.area, if total > 0.0 { b.area / total } else { 0.0 });
+    }
+    s
+}
+
+/// One row per particle, `id` = its number in warnings and errors (input order, from 1).
+fn particles_csv(seg: &Segmentation) -> String {
+    let mut s = String::from("id,x,y,area,region_area,area_px,d_eq,solidity,touches_border,flags\n");
+    for (k, p) in seg.particles.iter().enumerate() {
+        let flags: Vec<&str> = p.flags.iter().map(|f| f.name()).collect();
+        s += &format!(
+            "{},{:.6e},{:.6e},{:.6e},{:.6e},{},{:.6e},{:.4},{},{}\n",
+            k + 1,
+            p.centroid[0],
+            p.centroid[1],
+            p.area,
+            p.region_area,
+            p.area_px,
+            p.d_eq,
+            p.solidity,
+            p.touches_border,
+            flags.join(";")
+        );
+    }
+    s
+}
+
+/// A length or area with 4 significant digits, plain when that reads well.
+fn num(x: f64) -> String {
+    let a = x.abs();
+    if a == 0.0 || (1e-3..1e5).contains(&a) {
+        let digits = if a == 0.0 { 3 } else { (3 - a.log10().floor() as i32).max(0) as usize };
+        format!("{x:.digits$}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+/// Segmentation summary, size distribution table and one warning per flagged particle.
+fn segmentation_report(seg: &Segmentation, cfg: &SegmentConfig, png: Option<PathBuf>) {
+    let how = match cfg.threshold {
+        Threshold::Otsu => format!("Otsu threshold {:.3}", seg.threshold),
+        Threshold::Fixed(t) => format!("threshold {t:.3}"),
+        Threshold::Adaptive { window_px, offset } => format!("adaptive threshold (window {window_px} px, offset {offset})"),
+    };
+    let bg = cfg.background_radius_px.map(|r| format!(", background corrected (radius {r} px)")).unwrap_or_default();
+    eprintln!(
+        "  image: {}×{} px, {how}{bg}; {} particles kept, {} specks removed; {} hole pixels filled, {} pixels cut between touching particles; gap {}{}",
+        seg.image_size[0],
+        seg.image_size[1],
+        seg.particles_found,
+        seg.specks_removed,
+        seg.holes_filled_px,
+        seg.split_line_px,
+        num(seg.gap),
+        if cfg.min_gap.is_some() { "" } else { " (default)" }
+    );
+    let d: Vec<f64> = seg.particles.iter().map(|p| p.d_eq).collect();
+    let mut sorted = d.clone();
+    sorted.sort_by(f64::total_cmp);
+    let med = sorted[sorted.len() / 2];
+    eprintln!(
+        "  particle size: area median {}; equivalent diameter D_eq min {}, median {}, mean {}, max {}",
+        num(seg.median_area()),
+        num(sorted[0]),
+        num(med),
+        num(d.iter().sum::<f64>() / d.len() as f64),
+        num(sorted[sorted.len() - 1])
+    );
+    let bins = size_distribution(seg);
+    let total: f64 = bins.iter().map(|b| b.area).sum();
+    eprintln!("    {:>10} {:>10} {:>6} {:>11}", "D_eq from", "to", "count", "area share");
+    for b in &bins {
+        eprintln!("    {:>10} {:>10} {:>6} {:>11.3}", num(b.from), num(b.to), b.count, if total > 0.0 { b.area / total } else { 0.0 });
+    }
+    let flagged = seg.flagged();
+    let median_area = seg.median_region_area();
+    for &k in &flagged {
+        let p = &seg.particles[k];
+        let why: Vec<String> = p
+            .flags
+            .iter()
+            .map(|f| match f {
+                multifrac_pre::segment::Flag::Large => format!("large ({:.1} × the median area)", p.region_area / median_area),
+                multifrac_pre::segment::Flag::Small => format!("small ({:.2} × the median area)", p.region_area / median_area),
+                multifrac_pre::segment::Flag::LowSolidity => format!("low solidity {:.2} (touching particles or ragged matrix?)", p.solidity),
+                multifrac_pre::segment::Flag::BorderRegion => "a large region at the image border (brighter background?)".to_string(),
+                multifrac_pre::segment::Flag::Shrunk => {
+                    format!("shrunk to {:.0} % of its region's area (to keep the gap to a neighbour it overlapped, or by convexing)", 100.0 * p.area / p.region_area)
+                }
+            })
+            .collect();
+        eprintln!("  warning: particle {} at ({:.4}, {:.4}): {}", k + 1, p.centroid[0], p.centroid[1], why.join("; "));
+    }
+    if !flagged.is_empty() {
+        let marked = png.map(|p| format!(" (marked yellow in {})", p.display())).unwrap_or_default();
+        eprintln!("  warning: {} of {} particles are doubtful{marked}: check the segmentation before using this mesh", flagged.len(), seg.particles.len());
+        let uneven = seg.particles.iter().any(|p| p.flags.iter().any(|f| matches!(f, multifrac_pre::segment::Flag::BorderRegion | multifrac_pre::segment::Flag::Large)));
+        if uneven && cfg.background_radius_px.is_none() {
+            // About 1.5 × the diameter of a typical (unflagged) particle, in pixels.
+            let px = (seg.pixel_size[0] * seg.pixel_size[1]).sqrt();
+            let typical: Vec<f64> = seg.particles.iter().filter(|p| p.flags.is_empty()).map(|p| p.d_eq).collect();
+            let dmax = typical.iter().copied().fold(0.0, f64::max);
+            if dmax > 0.0 {
+                eprintln!(
+                    "  hint: uneven lighting makes background look like particles; try background_radius_px = {:.0} (about the largest particle diameter in pixels) or threshold = \"adaptive\"",
+                    1.2 * dmax / px
+                );
+            }
+        }
+    }
 }
 
 /// Path and pixel width of the generated microstructure's PNG (`image`, `image_pixel_size`).

@@ -2,7 +2,7 @@
 //! Run: `cargo run --release -p multifrac-pre --example bench_pre`
 //! 1. a 1024 × 1024 image with ~200 particles → mesh with cohesive elements;
 //! 2. a generated 0.55-fraction RVE with 100 fibres → mesh with cohesive elements;
-//! each plain and with `periodic = true` (the cost of matching opposite edges).
+//!    each plain and with `periodic = true` (the cost of matching opposite edges).
 use multifrac_pre::cohesive::CohesiveConfig;
 use multifrac_pre::figure::render_microstructure;
 use multifrac_pre::generate::{generate, GeneratorConfig, Orientation, Shape};

@@ -178,7 +178,7 @@ fn join(t: &Mesh, in_band: &[bool], bm: &Mesh, band: &Rect, band_set: &str, tol:
                 if pa[1] > pb[1] {
                     mid.reverse();
                 }
-                (!mid.is_empty()).then(|| (k, mid))
+                (!mid.is_empty()).then_some((k, mid))
             })
         });
         match fan {

@@ -19,6 +19,11 @@ pub enum PreError {
     /// The mesher failed (invalid constraint geometry, e.g. crossing boundaries).
     #[error("meshing failed: {0}")]
     Mesh(String),
+    /// Two particles touch, overlap or are too close to mesh (particles numbered from 1 in input
+    /// order, as in the segmentation's particle table). `gap` is empty or says the gap in use
+    /// (", now 0.003").
+    #[error("particles {a} and {b} {what} near ({x:.6}, {y:.6}); increase the gap between particles (`min_gap`{gap}) or remove one of them", x = at[0], y = at[1])]
+    ParticlesTooClose { a: usize, b: usize, at: [f64; 2], what: String, gap: String },
     /// A named set is missing from the mesh.
     #[error("element set `{0}` not found in the mesh")]
     MissingSet(String),

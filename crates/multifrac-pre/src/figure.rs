@@ -86,13 +86,40 @@ pub fn fill_triangle(img: &mut RgbImage, p: [Point; 3], color: [u8; 3]) {
 
 /// The source image in colour with each polygon (pixel coordinates) drawn in red.
 pub fn boundaries_over_image(gray: &GrayImage, polys_px: &[Vec<Point>]) -> RgbImage {
+    boundaries_marked(gray, polys_px, &[])
+}
+
+/// Colour of the outlines and boxes of flagged particles.
+pub const FLAGGED_COLOR: [u8; 3] = [255, 220, 0];
+
+/// [`boundaries_over_image`] with the polygons listed in `flagged` drawn in yellow, three
+/// pixels wide, inside a yellow box with a 3-pixel margin (doubtful particles of the
+/// segmentation report).
+pub fn boundaries_marked(gray: &GrayImage, polys_px: &[Vec<Point>], flagged: &[usize]) -> RgbImage {
     let mut img = RgbImage::from_fn(gray.width(), gray.height(), |x, y| {
         let g = gray.get_pixel(x, y).0[0];
         Rgb([g, g, g])
     });
-    for poly in polys_px {
+    for (k, poly) in polys_px.iter().enumerate() {
+        if flagged.contains(&k) {
+            continue;
+        }
         for i in 0..poly.len() {
             draw_line(&mut img, poly[i], poly[(i + 1) % poly.len()], [230, 30, 30]);
+        }
+    }
+    for &k in flagged {
+        let Some(poly) = polys_px.get(k) else { continue };
+        for i in 0..poly.len() {
+            for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
+                let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+                draw_line(&mut img, [a[0] + dx, a[1] + dy], [b[0] + dx, b[1] + dy], FLAGGED_COLOR);
+            }
+        }
+        let b = crate::geometry::bbox(poly);
+        let (x0, y0, x1, y1) = (b[0] - 3.0, b[1] - 3.0, b[2] + 3.0, b[3] + 3.0);
+        for (a, c) in [([x0, y0], [x1, y0]), ([x1, y0], [x1, y1]), ([x1, y1], [x0, y1]), ([x0, y1], [x0, y0])] {
+            draw_line(&mut img, a, c, FLAGGED_COLOR);
         }
     }
     img

@@ -5,7 +5,9 @@
 //!
 //! - [`generate`]: random circles/ellipses at a target fraction with a gap (force-biased
 //!   packing, reaches 0.55 for monodisperse circles), single-particle cells.
-//! - [`segment`]: Case I image → particle polygons (Otsu, marching squares, convexing).
+//! - [`segment`]: Case I image → particle polygons (background correction, Otsu / adaptive /
+//!   fixed threshold, hole filling, watershed split, marching squares, convexing, flags);
+//!   [`imaging`] holds its pixel operations.
 //! - [`mesher`]: conforming constrained-Delaunay triangles, `Phase1`/`Phase2`, graded;
 //!   optionally with matching nodes on opposite edges (periodic BCs, `periodic_border`).
 //! - [`cohesive`]: Algorithm 1 — node duplication and `Cohesive4` on every zone edge.
@@ -20,6 +22,7 @@ pub mod error;
 pub mod figure;
 pub mod generate;
 pub mod geometry;
+pub mod imaging;
 pub mod mesher;
 mod periodic_border;
 pub mod pipeline;

@@ -193,7 +193,7 @@ fn neighbour_ratios(mesh: &Mesh) -> (f64, f64, usize) {
             }
         }
     }
-    edges.sort_unstable_by(|x, y| x.0.cmp(&y.0));
+    edges.sort_unstable_by_key(|x| x.0);
     let (mut rmax, mut rsum, mut n) = (1.0f64, 0.0, 0usize);
     for w in edges.windows(2) {
         if w[0].0 == w[1].0 {
@@ -247,7 +247,7 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
         }
         conditioned.push(poly);
     }
-    let (conditioned, mut report) = condition_particles(conditioned, &r, cfg)?;
+    let (conditioned, ids, mut report) = condition_particles_indexed(conditioned, &r, cfg)?;
     for poly in conditioned {
         let h = boundary_segment(&poly, cfg);
         polys.push(resample(&poly, h));
@@ -261,7 +261,7 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
         border_pts.extend(poly.iter().copied().filter(|p| on_border(p, &r)));
     }
     if !cfg.periodic {
-        return triangulate(&r, &polys, &border_pts, cfg, report);
+        return triangulate(&r, &polys, &ids, &border_pts, cfg, report);
     }
     // Refinement splits border segments where it needs to, on one edge only; mirror every
     // border node onto the opposite edge and mesh again until the edges match (the mirrored
@@ -271,7 +271,7 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
     let fixed = BorderSides::of(&r, &crossings, tol);
     let mut sides = BorderSides::of(&r, &border_pts, tol).mirrored(&fixed, tol);
     for _pass in 0..PERIODIC_PASSES {
-        let (mesh, stats) = triangulate(&r, &polys, &sides.points(&r), cfg, report)?;
+        let (mesh, stats) = triangulate(&r, &polys, &ids, &sides.points(&r), cfg, report)?;
         let found = BorderSides::of(&r, &mesh.nodes, tol);
         if found.is_periodic(tol) {
             return Ok((mesh, stats));
@@ -285,8 +285,9 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
 const PERIODIC_PASSES: usize = 12;
 
 /// Constrained Delaunay triangulation of the border points and conditioned particle outlines,
-/// refined to the minimum angle and the graded size field.
-fn triangulate(r: &Rect, polys: &[Vec<Point>], border_pts: &[Point], cfg: &MeshConfig, report: ConditionReport) -> Result<(Mesh, MeshStats), PreError> {
+/// refined to the minimum angle and the graded size field. `ids[k]` is the input index of
+/// `polys[k]` (for errors that name particles).
+fn triangulate(r: &Rect, polys: &[Vec<Point>], ids: &[usize], border_pts: &[Point], cfg: &MeshConfig, report: ConditionReport) -> Result<(Mesh, MeshStats), PreError> {
     let tol = 1e-9 * r.width().max(r.height());
     let mut cdt = Cdt::new();
     let ins = |cdt: &mut Cdt, p: Point| cdt.insert(Point2::new(p[0], p[1])).map_err(|e| PreError::Mesh(format!("inserting ({}, {}): {e:?}", p[0], p[1])));
@@ -314,7 +315,13 @@ fn triangulate(r: &Rect, polys: &[Vec<Point>], border_pts: &[Point], cfg: &MeshC
                 continue;
             }
             if !cdt.can_add_constraint(a, b) {
-                return Err(PreError::Mesh(format!("boundary of particle {k} crosses another boundary near ({:.6}, {:.6})", poly[i][0], poly[i][1])));
+                let p = poly[i];
+                // The other particle: the nearest one to this vertex.
+                let other = (0..polys.len()).filter(|&j| j != k).min_by(|&x, &y| vertex_distance(p, &polys[x]).total_cmp(&vertex_distance(p, &polys[y])));
+                return Err(match other {
+                    Some(j) => PreError::ParticlesTooClose { a: ids[k] + 1, b: ids[j] + 1, at: p, what: "have crossing boundaries".into(), gap: String::new() },
+                    None => PreError::Mesh(format!("boundary of particle {} crosses the RVE border near ({:.6}, {:.6})", ids[k] + 1, p[0], p[1])),
+                });
             }
             cdt.add_constraint(a, b);
         }
@@ -350,7 +357,7 @@ fn triangulate(r: &Rect, polys: &[Vec<Point>], border_pts: &[Point], cfg: &MeshC
         if add.is_empty() {
             let (mesh, mut stats) = extract(&cdt, polys);
             if stats.min_angle_deg < cfg.min_angle_deg - 1e-6 {
-                return Err(PreError::Mesh(format!("a triangle has a {:.2}° angle, below mesh.min_angle_deg = {}", stats.min_angle_deg, cfg.min_angle_deg)));
+                return Err(angle_failure(&mesh, polys, ids, cfg, stats.min_angle_deg));
             }
             stats.conditioning = report;
             return Ok((mesh, stats));
@@ -401,10 +408,20 @@ pub struct ConditionReport {
 /// ([`flatten_border_contacts`]) and sharp corners cut ([`cut_sharp_vertices`]). Polygons must be
 /// counter-clockwise and inside `r`. Fails when a conditioned particle crosses another one.
 pub fn condition_particles(polys: Vec<Vec<Point>>, r: &Rect, cfg: &MeshConfig) -> Result<(Vec<Vec<Point>>, ConditionReport), PreError> {
+    condition_particles_indexed(polys, r, cfg).map(|(p, _, rep)| (p, rep))
+}
+
+/// Conditioned outlines, the input index of each, and the report.
+type Conditioned = (Vec<Vec<Point>>, Vec<usize>, ConditionReport);
+
+/// [`condition_particles`] that also returns, for each output polygon, the index of its input
+/// polygon (particles may be dropped).
+fn condition_particles_indexed(polys: Vec<Vec<Point>>, r: &Rect, cfg: &MeshConfig) -> Result<Conditioned, PreError> {
     let phi = input_angle_bound(cfg);
     let mut report = ConditionReport::default();
     let mut out: Vec<Vec<Point>> = Vec::with_capacity(polys.len());
-    for poly in polys {
+    let mut ids: Vec<usize> = Vec::with_capacity(polys.len());
+    for (k, poly) in polys.into_iter().enumerate() {
         let a0 = signed_area(&poly);
         let snap = BORDER_SNAP_FRACTION * boundary_segment(&poly, cfg);
         let mut p = poly.clone();
@@ -433,6 +450,7 @@ pub fn condition_particles(polys: Vec<Vec<Point>>, r: &Rect, cfg: &MeshConfig) -
         }
         report.area_change += a1 - a0;
         out.push(p);
+        ids.push(k);
     }
     let boxes: Vec<[f64; 4]> = out.iter().map(|p| bbox(p)).collect();
     for i in 0..out.len() {
@@ -442,12 +460,72 @@ pub fn condition_particles(polys: Vec<Vec<Point>>, r: &Rect, cfg: &MeshConfig) -
                 continue;
             }
             if polygon_distance(&out[i], &out[j]) == 0.0 {
-                let c = out[i][0];
-                return Err(PreError::Mesh(format!("particles near ({:.6}, {:.6}) overlap after flattening their border contacts; increase the gap", c[0], c[1])));
+                return Err(PreError::ParticlesTooClose {
+                    a: ids[i] + 1,
+                    b: ids[j] + 1,
+                    at: closest_point(&out[i], &out[j]),
+                    what: "touch or overlap (after their outlines were conditioned for the mesh)".into(),
+                    gap: String::new(),
+                });
             }
         }
     }
-    Ok((out, report))
+    Ok((out, ids, report))
+}
+
+/// Distance from a point to a polygon's outline.
+fn vertex_distance(p: Point, poly: &[Point]) -> f64 {
+    (0..poly.len()).map(|i| crate::geometry::point_segment_distance(p, poly[i], poly[(i + 1) % poly.len()])).fold(f64::INFINITY, f64::min)
+}
+
+/// Where two outlines come closest: the vertex of either that is nearest the other outline.
+fn closest_point(a: &[Point], b: &[Point]) -> Point {
+    let best = |p: &[Point], q: &[Point]| p.iter().map(|&v| (vertex_distance(v, q), v)).min_by(|x, y| x.0.total_cmp(&y.0));
+    match (best(a, b), best(b, a)) {
+        (Some(x), Some(y)) => {
+            if x.0 <= y.0 {
+                x.1
+            } else {
+                y.1
+            }
+        }
+        (Some(x), None) | (None, Some(x)) => x.1,
+        (None, None) => [0.0, 0.0],
+    }
+}
+
+/// The error for a mesh whose worst triangle is below the angle target: where it is, and the
+/// two particles it sits between when they are within two boundary segments of each other
+/// there (the usual cause: particles touching or nearly touching).
+fn angle_failure(mesh: &Mesh, polys: &[Vec<Point>], ids: &[usize], cfg: &MeshConfig, min_angle: f64) -> PreError {
+    let mut worst = (f64::INFINITY, [0.0, 0.0]);
+    for c in &mesh.cells {
+        if let Cell::Tri3(t) = c {
+            let p = t.map(|i| mesh.nodes[i]);
+            let a = triangle_angles(p).iter().copied().fold(180.0, f64::min);
+            if a < worst.0 {
+                worst = (a, [(p[0][0] + p[1][0] + p[2][0]) / 3.0, (p[0][1] + p[1][1] + p[2][1]) / 3.0]);
+            }
+        }
+    }
+    let at = worst.1;
+    let mut near: Vec<(f64, usize)> = (0..polys.len()).map(|k| (vertex_distance(at, &polys[k]), k)).collect();
+    near.sort_by(|x, y| x.0.total_cmp(&y.0));
+    if near.len() >= 2 {
+        let (a, b) = (near[0].1, near[1].1);
+        let d = polygon_distance(&polys[a], &polys[b]);
+        let reach = 2.0 * boundary_segment(&polys[a], cfg).max(boundary_segment(&polys[b], cfg));
+        if near[1].0 <= reach {
+            return PreError::ParticlesTooClose {
+                a: ids[a].min(ids[b]) + 1,
+                b: ids[a].max(ids[b]) + 1,
+                at,
+                what: format!("are {d:.3e} apart, too close to mesh with angles ≥ mesh.min_angle_deg = {} (a triangle between them has {min_angle:.2}°)", cfg.min_angle_deg),
+                gap: String::new(),
+            };
+        }
+    }
+    PreError::Mesh(format!("a triangle near ({:.6}, {:.6}) has a {min_angle:.2}° angle, below mesh.min_angle_deg = {}", at[0], at[1], cfg.min_angle_deg))
 }
 
 fn on_border(p: &Point, r: &Rect) -> bool {

@@ -3,12 +3,12 @@
 //! Case II) → mesh → optional cohesive insertion → boundary sets → RCM → export.
 use crate::cohesive::{insert_cohesive, CohesiveConfig, CohesiveReport};
 use crate::error::PreError;
-use crate::figure::{boundaries_over_image, render_mesh, render_microstructure};
+use crate::figure::{boundaries_marked, render_mesh, render_microstructure};
 use crate::generate::{generate, single_particle, GeneratorConfig, Microstructure, SingleCell};
 use crate::geometry::Rect;
 use crate::mesher::{mesh_geometry, mesh_stats, Geometry, MeshConfig, MeshStats, MATRIX_SET};
 use crate::renumber::{renumber_rcm, RcmReport};
-use crate::segment::{segment_file, SegmentConfig, Segmentation};
+use crate::segment::{segment_file_for_mesh, SegmentConfig, Segmentation};
 use crate::sets::{add_boundary_sets, bounding_rect};
 use multifrac::mesh::Mesh;
 use multifrac::voigt::Plane;
@@ -99,7 +99,7 @@ pub fn run(cfg: &PrepConfig) -> Result<PrepOutput, PreError> {
     let geometry = match &cfg.source {
         Source::Import { path } => Built::Imported(multifrac::io::read_mesh(path)?.mesh),
         Source::Image { path, segment } => {
-            let s = segment_file(path, segment)?;
+            let s = segment_file_for_mesh(path, segment, cfg.mesh.min_boundary_segments, cfg.mesh.max_size)?;
             let g = s.geometry.clone();
             segmentation = Some(s);
             Built::Geometry(g)
@@ -120,7 +120,13 @@ pub fn run(cfg: &PrepConfig) -> Result<PrepOutput, PreError> {
     };
     let (mesh, rect, default_zone, conditioning) = match geometry {
         Built::Geometry(geo) => {
-            let (mesh, stats) = mesh_geometry(&geo, &cfg.mesh)?;
+            let (mesh, stats) = mesh_geometry(&geo, &cfg.mesh).map_err(|e| match (e, &segmentation) {
+                (PreError::ParticlesTooClose { a, b, at, what, .. }, Some(s)) => {
+                    let how = if segment_gap_given(&cfg.source) { "given" } else { "the default, a quarter of the shortest boundary segment" };
+                    PreError::ParticlesTooClose { a, b, at, what, gap: format!(", now {:.4e}: {how}", s.gap) }
+                }
+                (e, _) => e,
+            })?;
             (mesh, geo.rect, MATRIX_SET, stats.conditioning)
         }
         Built::Imported(mesh) => {
@@ -153,6 +159,10 @@ pub fn run(cfg: &PrepConfig) -> Result<PrepOutput, PreError> {
     Ok(PrepOutput { mesh, stats, cohesive: report, rcm, microstructure, segmentation })
 }
 
+fn segment_gap_given(source: &Source) -> bool {
+    matches!(source, Source::Image { segment, .. } if segment.min_gap.is_some())
+}
+
 /// Writes the mesh by extension (`.inp` with CPE3/CPS3 after `plane`, `.msh`, `.vtu`).
 pub fn export_mesh(path: &Path, mesh: &Mesh, plane: Plane) -> Result<(), PreError> {
     Ok(multifrac::io::write_mesh(path, mesh, plane)?)
@@ -173,9 +183,10 @@ pub fn write_microstructure_png(path: &Path, m: &Microstructure, px_width: u32) 
     save(|| render_microstructure(m, px_width).save(path), path)
 }
 
-/// PNG of the source image with the found boundaries drawn over it (Figure A.5).
+/// PNG of the source image with the found boundaries drawn over it (Figure A.5): red, and
+/// the flagged (doubtful) particles in yellow inside a yellow box.
 pub fn write_segmentation_png(path: &Path, image_path: &Path, s: &Segmentation) -> Result<(), PreError> {
     let img = image::open(image_path).map_err(|e| PreError::Image { path: image_path.display().to_string(), message: e.to_string() })?;
     let polys: Vec<Vec<_>> = s.geometry.particles.iter().map(|p| p.iter().map(|&q| s.to_pixels(q)).collect()).collect();
-    save(|| boundaries_over_image(&img.to_luma8(), &polys).save(path), path)
+    save(|| boundaries_marked(&img.to_luma8(), &polys, &s.flagged()).save(path), path)
 }

@@ -1,8 +1,11 @@
 //! Case I: microstructure image → particle polygons. Grayscale, particles lighter than the
-//! matrix (or inverted), threshold (Otsu by default), 8-connected components, speck removal,
-//! sub-pixel boundary by marching squares on the gray levels, "convexing", area-preserving
-//! vertex reduction, pixel → physical scaling, clipping at the RVE border, and a minimum gap
-//! between particles (by shrinking or merging).
+//! matrix (or inverted), optional background (illumination) correction, threshold (Otsu,
+//! adaptive or fixed), hole filling, optional opening/closing, split of touching particles at
+//! their necks (watershed of the distance transform), 8-connected components, speck removal,
+//! sub-pixel boundary by marching squares on the threshold score, "convexing", area-preserving
+//! vertex reduction, pixel → physical scaling, clipping at the RVE border, a minimum gap
+//! between particles (by shrinking or merging; by default tied to the mesh), and per-particle
+//! statistics with flags for doubtful particles ([`ParticleInfo`], [`Flag`]).
 use crate::error::{check_positive, check_range, PreError};
 use crate::geometry::{bbox, centroid, clip_to_rect, convex_hull, make_ccw, point_segment_distance, polygon_distance, signed_area, simplify, Point, Rect};
 use crate::mesher::Geometry;
@@ -20,11 +23,33 @@ pub enum MinArea {
 /// What to do with particles closer than the gap after convexing.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Touching {
-    /// Shrink both about their centroids until they are `gap` (physical) apart.
-    Separate { gap: f64 },
-    /// Replace the group by its joint convex hull.
-    Merge { gap: f64 },
+    /// Split pixel regions of touching particles at their necks ([`crate::imaging::split_touching`]),
+    /// then shrink particles closer than the gap about their centroids until they are the gap
+    /// apart.
+    Separate,
+    /// Replace each group closer than the gap by its joint convex hull (no split).
+    Merge,
 }
+
+/// How the particle/matrix threshold is found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Threshold {
+    /// Otsu's global threshold of the (background-corrected) image: right for even lighting,
+    /// or after `background_radius_px` has removed the uneven part.
+    Otsu,
+    /// Local: a pixel is particle when it is brighter than the mean of the square window of
+    /// side `window_px` around it by more than `offset` (gray levels in [0, 1]): right for
+    /// lighting that varies on the scale of the particles, when particles are smaller than the
+    /// window (the interior of a particle larger than the window is recovered by hole filling
+    /// only if its rim is found).
+    Adaptive { window_px: f64, offset: f64 },
+    /// A fixed gray level in [0, 1] (of the background-corrected image when corrected).
+    Fixed(f64),
+}
+
+/// Default adaptive window (pixels) and offset.
+pub const ADAPTIVE_WINDOW_PX: f64 = 101.0;
+pub const ADAPTIVE_OFFSET: f64 = 0.05;
 
 /// Segmentation parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,17 +57,31 @@ pub struct SegmentConfig {
     /// Physical RVE size the image covers.
     pub width: f64,
     pub height: f64,
-    /// Gray-level threshold in [0, 1]; `None` = Otsu.
-    pub threshold: Option<f64>,
+    pub threshold: Threshold,
     /// Particles darker than the matrix.
     pub invert: bool,
+    /// Background correction: subtract the large-scale background ([`crate::imaging::background`],
+    /// a gray opening of this half-width, smoothed) before thresholding. `None` = off. Take at
+    /// least the radius of the largest particle (about its diameter is safe): a smaller radius
+    /// eats into the particles.
+    pub background_radius_px: Option<f64>,
     pub min_area: MinArea,
+    /// Fill holes inside particles (default on): a particle's dark relief is not matrix.
+    pub fill_holes: bool,
+    /// Binary closing (bridges cracks and gaps in a textured particle's rim, before the holes
+    /// are filled; default 1) and opening (removes specks and thin bridges, after; default 0)
+    /// radius in pixels, 0 = none.
+    pub open_radius_px: u32,
+    pub close_radius_px: u32,
     /// 0 = convex hull, 1 = tightest boundary; a pocket of the traced boundary is kept when
     /// deeper than `(1 − c)·D_eq` (D_eq the equivalent diameter). Default 0.2.
     pub convexing: f64,
     /// Douglas–Peucker tolerance in pixels (area restored afterwards). Default 0.5.
     pub simplify_tol_px: f64,
     pub touching: Touching,
+    /// Smallest distance between particles (physical); `None` = [`default_gap`], tied to the
+    /// boundary segment length of the mesh.
+    pub min_gap: Option<f64>,
 }
 
 impl SegmentConfig {
@@ -50,43 +89,131 @@ impl SegmentConfig {
         SegmentConfig {
             width,
             height,
-            threshold: None,
+            threshold: Threshold::Otsu,
             invert: false,
+            background_radius_px: None,
             min_area: MinArea::Pixels(20.0),
+            fill_holes: true,
+            open_radius_px: 0,
+            close_radius_px: 1,
             convexing: 0.2,
             simplify_tol_px: 0.5,
-            touching: Touching::Separate { gap: 0.0 },
+            touching: Touching::Separate,
+            min_gap: None,
         }
     }
 
     pub fn validate(&self) -> Result<(), PreError> {
         check_positive("image.width", self.width)?;
         check_positive("image.height", self.height)?;
-        if let Some(t) = self.threshold {
-            check_range("image.threshold", t, 0.0, 1.0, true)?;
+        match self.threshold {
+            Threshold::Fixed(t) => check_range("image.threshold", t, 0.0, 1.0, true)?,
+            Threshold::Adaptive { window_px, offset } => {
+                check_range("image.adaptive_window_px", window_px, 3.0, 100_000.0, true)?;
+                check_range("image.adaptive_offset", offset, -1.0, 1.0, true)?;
+            }
+            Threshold::Otsu => {}
+        }
+        if let Some(r) = self.background_radius_px {
+            check_range("image.background_radius_px", r, 1.0, 10_000.0, true)?;
         }
         match self.min_area {
             MinArea::Pixels(a) => check_range("image.min_area_px", a, 0.0, f64::MAX, true)?,
             MinArea::Physical(a) => check_range("image.min_area", a, 0.0, f64::MAX, true)?,
         }
+        for (key, r) in [("image.open_radius_px", self.open_radius_px), ("image.close_radius_px", self.close_radius_px)] {
+            if r > MAX_MORPHOLOGY_RADIUS_PX {
+                return Err(crate::error::invalid(key, r, &format!("an integer from 0 to {MAX_MORPHOLOGY_RADIUS_PX}")));
+            }
+        }
         check_range("image.convexing", self.convexing, 0.0, 1.0, true)?;
         check_range("image.simplify_tol_px", self.simplify_tol_px, 0.0, 100.0, true)?;
-        let (Touching::Separate { gap } | Touching::Merge { gap }) = self.touching;
-        check_range("image.min_gap", gap, 0.0, f64::MAX, true)?;
+        if let Some(gap) = self.min_gap {
+            check_range("image.min_gap", gap, 0.0, f64::MAX, true)?;
+        }
         Ok(())
     }
+}
+
+/// Largest opening/closing radius (imageproc's binary morphology takes a `u8`).
+pub const MAX_MORPHOLOGY_RADIUS_PX: u32 = 255;
+
+/// Why a particle is doubtful.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flag {
+    /// Area more than [`LARGE_FACTOR`] × the median (merged particles, or background taken as
+    /// particle).
+    Large,
+    /// Solidity (area / convex-hull area of the traced region) below [`LOW_SOLIDITY`]: touching
+    /// particles joined, or a ragged region of matrix.
+    LowSolidity,
+    /// Touches the image border and is larger than [`BORDER_REGION_FACTOR`] × the median: a
+    /// region filling a border stretch, e.g. brighter background at an image edge.
+    BorderRegion,
+    /// Area below [`SMALL_FACTOR`] × the median: a speck that min_area kept.
+    Small,
+    /// The final polygon has less than [`SHRUNK_FRACTION`] of its region's area: shrunk to keep
+    /// the gap to a neighbour it overlapped, or cut by convexing/conditioning.
+    Shrunk,
+}
+
+impl Flag {
+    pub fn name(self) -> &'static str {
+        match self {
+            Flag::Large => "large",
+            Flag::LowSolidity => "low_solidity",
+            Flag::BorderRegion => "border_region",
+            Flag::Small => "small",
+            Flag::Shrunk => "shrunk",
+        }
+    }
+}
+
+/// Flag thresholds (sizes relative to the median region area of the image; the size flags only
+/// with ≥ 3 particles).
+pub const LARGE_FACTOR: f64 = 4.0;
+pub const BORDER_REGION_FACTOR: f64 = 2.0;
+pub const SMALL_FACTOR: f64 = 0.1;
+pub const LOW_SOLIDITY: f64 = 0.85;
+pub const SHRUNK_FRACTION: f64 = 0.8;
+
+/// One particle as segmented (physical units unless `_px`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParticleInfo {
+    /// Centroid of the final polygon.
+    pub centroid: Point,
+    /// Area of the final polygon (after convexing, simplification, clipping and the gap).
+    pub area: f64,
+    /// Pixels of its region (holes filled).
+    pub area_px: usize,
+    /// Area of its traced (sub-pixel) region before convexing, the gap and clipping; the size
+    /// flags compare this with the median.
+    pub region_area: f64,
+    /// Equivalent diameter `sqrt(4 area / π)`.
+    pub d_eq: f64,
+    /// Area of the traced (sub-pixel) region over the area of its convex hull.
+    pub solidity: f64,
+    pub touches_border: bool,
+    pub flags: Vec<Flag>,
 }
 
 /// Result of the segmentation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Segmentation {
-    /// Threshold used (Otsu's when none was given).
+    /// Global threshold used (Otsu's or the given one; for adaptive: the mean offset over the image).
     pub threshold: f64,
     /// Particles kept and specks removed.
     pub particles_found: usize,
     pub specks_removed: usize,
+    /// Hole pixels filled and watershed-line pixels cut between split particles.
+    pub holes_filled_px: usize,
+    pub split_line_px: usize,
+    /// The gap enforced between particles (given or default).
+    pub gap: f64,
     /// Particle polygons in physical coordinates (y up), counter-clockwise, clipped.
     pub geometry: Geometry,
+    /// One entry per polygon of `geometry.particles`, same order (particle k is `k + 1` in reports).
+    pub particles: Vec<ParticleInfo>,
     /// Physical size of one pixel `[sx, sy]`.
     pub pixel_size: [f64; 2],
     pub image_size: [u32; 2],
@@ -96,6 +223,34 @@ impl Segmentation {
     /// Physical → pixel coordinates (for drawing over the image).
     pub fn to_pixels(&self, p: Point) -> Point {
         [p[0] / self.pixel_size[0], self.image_size[1] as f64 - p[1] / self.pixel_size[1]]
+    }
+
+    /// Median particle area (final polygons).
+    pub fn median_area(&self) -> f64 {
+        median(self.particles.iter().map(|p| p.area).collect())
+    }
+
+    /// Median region area (what the size flags compare with).
+    pub fn median_region_area(&self) -> f64 {
+        median(self.particles.iter().map(|p| p.region_area).collect())
+    }
+
+    /// Indices of the flagged particles.
+    pub fn flagged(&self) -> Vec<usize> {
+        (0..self.particles.len()).filter(|&k| !self.particles[k].flags.is_empty()).collect()
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
     }
 }
 
@@ -134,12 +289,67 @@ pub fn otsu_threshold(gray: &[f64]) -> f64 {
 
 /// Reads an image file (PNG, TIFF, JPEG) and segments it.
 pub fn segment_file(path: &std::path::Path, cfg: &SegmentConfig) -> Result<Segmentation, PreError> {
+    segment_file_for_mesh(path, cfg, DEFAULT_GAP_SEGMENTS, f64::INFINITY)
+}
+
+/// [`segment_file`] with the mesher's `min_boundary_segments` and `max_size` (for the default gap).
+pub fn segment_file_for_mesh(path: &std::path::Path, cfg: &SegmentConfig, min_segments: usize, max_size: f64) -> Result<Segmentation, PreError> {
     let img = image::open(path).map_err(|e| PreError::Image { path: path.display().to_string(), message: e.to_string() })?;
-    segment_image(&img.to_luma8(), cfg, &path.display().to_string())
+    segment_image_for_mesh(&img.to_luma8(), cfg, &path.display().to_string(), min_segments, max_size)
 }
 
 /// Segments a grayscale image; `source_name` appears in errors.
 pub fn segment_image(img: &GrayImage, cfg: &SegmentConfig, source_name: &str) -> Result<Segmentation, PreError> {
+    segment_image_for_mesh(img, cfg, source_name, DEFAULT_GAP_SEGMENTS, f64::INFINITY)
+}
+
+/// Boundary segments per particle assumed for the default gap when no mesh is given (the
+/// mesher's default `min_boundary_segments`).
+pub const DEFAULT_GAP_SEGMENTS: usize = 24;
+
+/// Fraction of the smallest boundary segment length that the default gap is.
+pub const DEFAULT_GAP_FRACTION: f64 = 0.25;
+
+/// Default gap between particles: a quarter of the shortest boundary segment the mesher will
+/// use (`min(max_size, perimeter / min_segments)` over the particles), so that touching and
+/// nearly touching particles mesh with triangles at most 4 × smaller than the boundary's.
+pub fn default_gap(polys: &[Vec<Point>], min_segments: usize, max_size: f64) -> f64 {
+    let h = polys.iter().map(|p| max_size.min(crate::geometry::perimeter(p) / min_segments.max(1) as f64)).fold(f64::INFINITY, f64::min);
+    if h.is_finite() {
+        DEFAULT_GAP_FRACTION * h
+    } else {
+        0.0
+    }
+}
+
+/// The per-pixel score `s` (particle where `s > 0`) of the chosen threshold on the gray levels
+/// (after inversion and background correction) and the global level it reports.
+fn score(gray: &[f64], w: usize, h: usize, cfg: &SegmentConfig) -> (Vec<f64>, f64) {
+    let corrected: Vec<f64> = match cfg.background_radius_px {
+        Some(r) => {
+            let bg = crate::imaging::background(gray, w, h, r);
+            gray.iter().zip(&bg).map(|(g, b)| (g - b).clamp(0.0, 1.0)).collect()
+        }
+        None => gray.to_vec(),
+    };
+    match cfg.threshold {
+        Threshold::Otsu => {
+            let t = otsu_threshold(&corrected);
+            (corrected.iter().map(|g| g - t).collect(), t)
+        }
+        Threshold::Fixed(t) => (corrected.iter().map(|g| g - t).collect(), t),
+        Threshold::Adaptive { window_px, offset } => {
+            let r = ((window_px - 1.0) / 2.0).round().max(1.0) as usize;
+            let m = crate::imaging::local_mean(&corrected, w, h, r);
+            let mean_t = m.iter().sum::<f64>() / m.len() as f64 + offset;
+            (corrected.iter().zip(&m).map(|(g, m)| g - m - offset).collect(), mean_t)
+        }
+    }
+}
+
+/// Segments with the default gap computed for a mesh of `min_segments` boundary segments
+/// per particle and largest element `max_size`.
+pub fn segment_image_for_mesh(img: &GrayImage, cfg: &SegmentConfig, source_name: &str, min_segments: usize, max_size: f64) -> Result<Segmentation, PreError> {
     cfg.validate()?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w < 2 || h < 2 {
@@ -156,22 +366,41 @@ pub fn segment_image(img: &GrayImage, cfg: &SegmentConfig, source_name: &str) ->
             }
         })
         .collect();
-    let t = cfg.threshold.unwrap_or_else(|| otsu_threshold(&gray));
+    let (mut f, t) = score(&gray, w, h, cfg);
+    let mut mask: Vec<bool> = f.iter().map(|&s| s > 0.0).collect();
+    // Close (bridge the cracks of a textured particle's rim), fill holes, then open (specks
+    // and thin bridges go).
+    crate::imaging::open_close(&mut mask, w, h, cfg.close_radius_px as u8, false);
+    let holes = if cfg.fill_holes { crate::imaging::fill_holes(&mut mask, w, h) } else { 0 };
+    crate::imaging::open_close(&mut mask, w, h, cfg.open_radius_px as u8, true);
+    let lines = if cfg.touching == Touching::Separate { crate::imaging::split_touching(&mut mask, w, h) } else { 0 };
+    // The score follows the mask: pixels the mask turned to particle get the mirrored score
+    // (so the sub-pixel boundary stays half-way to a matrix neighbour), and vice versa.
+    let tiny = 1e-6;
+    for (s, &m) in f.iter_mut().zip(&mask) {
+        if m && *s <= 0.0 {
+            *s = -*s + tiny;
+        } else if !m && *s > 0.0 {
+            *s = -*s;
+        }
+    }
     let (sx, sy) = (cfg.width / w as f64, cfg.height / h as f64);
     let min_px = match cfg.min_area {
         MinArea::Pixels(a) => a,
         MinArea::Physical(a) => a / (sx * sy),
     };
-    let (labels, areas) = components(&gray, w, h, t);
+    let (labels, areas) = components(&mask, w, h);
     let rect = Rect::new(cfg.width, cfg.height);
-    let mut polys = Vec::new();
+    let mut parts: Vec<Part> = Vec::new();
     let mut specks = 0;
     for (c, comp) in areas.iter().enumerate() {
         if (comp.area as f64) < min_px {
             specks += 1;
             continue;
         }
-        let Some(contour) = trace(&gray, &labels, w, h, c as u32 + 1, comp.bbox, t) else { continue };
+        let Some(contour) = trace(&f, &labels, w, h, c as u32 + 1, comp.bbox) else { continue };
+        let traced = signed_area(&contour).abs();
+        let hull = signed_area(&convex_hull(&contour)).abs();
         let shaped = convexify(&contour, cfg.convexing);
         let a0 = signed_area(&shaped).abs();
         let mut reduced = simplify(&shaped, cfg.simplify_tol_px);
@@ -180,25 +409,84 @@ pub fn segment_image(img: &GrayImage, cfg: &SegmentConfig, source_name: &str) ->
         let mut phys: Vec<Point> = reduced.iter().map(|p| [p[0] * sx, cfg.height - p[1] * sy]).collect();
         make_ccw(&mut phys);
         let clipped = snap_to_border(clip_to_rect(&phys, &rect), &rect, [sx, sy]);
+        let b = comp.bbox;
+        let touches = b[0] == 0 || b[1] == 0 || b[2] == w - 1 || b[3] == h - 1;
         if clipped.len() >= 3 {
-            polys.push(clipped);
+            parts.push(Part { poly: clipped, area_px: comp.area, traced: traced * sx * sy, hull: hull * sx * sy, touches });
         }
     }
-    if polys.is_empty() {
+    if parts.is_empty() {
         return Err(PreError::NoParticles { source_name: source_name.into(), threshold: t, min_area_px: min_px });
     }
-    let polys = match cfg.touching {
-        Touching::Separate { gap } => separate(polys, gap, &rect),
-        Touching::Merge { gap } => merge(polys, gap, &rect),
+    let polys: Vec<Vec<Point>> = parts.iter().map(|p| p.poly.clone()).collect();
+    let gap = cfg.min_gap.unwrap_or_else(|| default_gap(&polys, min_segments, max_size));
+    let parts = match cfg.touching {
+        Touching::Separate => separate(parts, gap, &rect),
+        Touching::Merge => merge(parts, gap, &rect),
     };
+    let particles = describe(&parts);
     Ok(Segmentation {
         threshold: t,
-        particles_found: polys.len(),
+        particles_found: parts.len(),
         specks_removed: specks,
-        geometry: Geometry { rect, particles: polys },
+        holes_filled_px: holes,
+        split_line_px: lines,
+        gap,
+        geometry: Geometry { rect, particles: parts.into_iter().map(|p| p.poly).collect() },
+        particles,
         pixel_size: [sx, sy],
         image_size: [w as u32, h as u32],
     })
+}
+
+/// A particle on its way: polygon (physical), region pixels, traced and hull area (physical)
+/// of its region(s), border contact.
+struct Part {
+    poly: Vec<Point>,
+    area_px: usize,
+    traced: f64,
+    hull: f64,
+    touches: bool,
+}
+
+/// Statistics and flags of the final particles (size flags on the region areas, which the gap
+/// and convexing have not changed).
+fn describe(parts: &[Part]) -> Vec<ParticleInfo> {
+    let med = median(parts.iter().map(|p| p.traced).collect());
+    let enough = parts.len() >= 3;
+    parts
+        .iter()
+        .map(|p| {
+            let a = signed_area(&p.poly).abs();
+            let solidity = if p.hull > 0.0 { (p.traced / p.hull).min(1.0) } else { 1.0 };
+            let mut flags = Vec::new();
+            if enough && p.traced > LARGE_FACTOR * med {
+                flags.push(Flag::Large);
+            }
+            if solidity < LOW_SOLIDITY {
+                flags.push(Flag::LowSolidity);
+            }
+            if enough && p.touches && p.traced > BORDER_REGION_FACTOR * med {
+                flags.push(Flag::BorderRegion);
+            }
+            if enough && p.traced < SMALL_FACTOR * med {
+                flags.push(Flag::Small);
+            }
+            if a < SHRUNK_FRACTION * p.traced {
+                flags.push(Flag::Shrunk);
+            }
+            ParticleInfo {
+                centroid: centroid(&p.poly),
+                area: a,
+                area_px: p.area_px,
+                region_area: p.traced,
+                d_eq: (4.0 * a / std::f64::consts::PI).sqrt(),
+                solidity,
+                touches_border: p.touches,
+                flags,
+            }
+        })
+        .collect()
 }
 
 /// A connected component: pixel count and bounding box `[x0, y0, x1, y1]` (inclusive).
@@ -207,13 +495,13 @@ struct Component {
     bbox: [usize; 4],
 }
 
-/// 8-connected components of `gray > t`: labels (0 = matrix, k = component k).
-fn components(gray: &[f64], w: usize, h: usize, t: f64) -> (Vec<u32>, Vec<Component>) {
+/// 8-connected components of the mask: labels (0 = matrix, k = component k).
+fn components(mask: &[bool], w: usize, h: usize) -> (Vec<u32>, Vec<Component>) {
     let mut lab = vec![0u32; w * h];
     let mut areas = Vec::new();
     let mut stack = Vec::new();
     for s in 0..w * h {
-        if gray[s] <= t || lab[s] != 0 {
+        if !mask[s] || lab[s] != 0 {
             continue;
         }
         let id = areas.len() as u32 + 1;
@@ -232,7 +520,7 @@ fn components(gray: &[f64], w: usize, h: usize, t: f64) -> (Vec<u32>, Vec<Compon
                         continue;
                     }
                     let q = ny as usize * w + nx as usize;
-                    if lab[q] == 0 && gray[q] > t {
+                    if lab[q] == 0 && mask[q] {
                         lab[q] = id;
                         stack.push(q);
                     }
@@ -244,10 +532,12 @@ fn components(gray: &[f64], w: usize, h: usize, t: f64) -> (Vec<u32>, Vec<Compon
     (lab, areas)
 }
 
-/// Outer boundary of component `id` by marching squares on the gray field (pixels of other
-/// components and outside the image count as matrix), in pixel coordinates where pixel
-/// (i, j) covers [i, i+1] × [j, j+1] and its sample sits at its centre.
-fn trace(gray: &[f64], lab: &[u32], w: usize, h: usize, id: u32, bbox: [usize; 4], t: f64) -> Option<Vec<Point>> {
+/// Outer boundary of component `id` by marching squares on the score field `f` at level 0
+/// (pixels of other components count as matrix with the mirrored score −|f|, so a boundary
+/// between two particles' pixels lies half-way), in pixel coordinates where pixel (i, j)
+/// covers [i, i+1] × [j, j+1] and its sample sits at its centre.
+fn trace(f_px: &[f64], lab: &[u32], w: usize, h: usize, id: u32, bbox: [usize; 4]) -> Option<Vec<Point>> {
+    let t = 0.0;
     let [x0, y0, x1, y1] = bbox;
     // Sample grid with a one-sample matrix frame: sample (i, j) ↔ pixel (x0 − 1 + i, y0 − 1 + j).
     let (gw, gh) = (x1 - x0 + 3, y1 - y0 + 3);
@@ -256,9 +546,9 @@ fn trace(gray: &[f64], lab: &[u32], w: usize, h: usize, id: u32, bbox: [usize; 4
     let edge_value = |x: i64, y: i64| -> f64 {
         let p = y.clamp(0, h as i64 - 1) as usize * w + x.clamp(0, w as i64 - 1) as usize;
         if lab[p] == id {
-            2.0 * t - gray[p]
+            2.0 * t - f_px[p]
         } else {
-            gray[p].min(t)
+            -f_px[p].abs()
         }
     };
     let val = |i: usize, j: usize| -> f64 {
@@ -268,9 +558,9 @@ fn trace(gray: &[f64], lab: &[u32], w: usize, h: usize, id: u32, bbox: [usize; 4
         }
         let p = y as usize * w + x as usize;
         if lab[p] == id {
-            gray[p]
+            f_px[p]
         } else {
-            gray[p].min(t)
+            -f_px[p].abs()
         }
     };
     let f: Vec<f64> = (0..gh).flat_map(|j| (0..gw).map(move |i| (i, j))).map(|(i, j)| val(i, j) - t).collect();
@@ -468,32 +758,32 @@ fn scaled(poly: &[Point], f: f64) -> Vec<Point> {
 }
 
 /// Shrinks pairs closer than `gap` about their centroids (bisection on a common factor).
-fn separate(mut polys: Vec<Vec<Point>>, gap: f64, rect: &Rect) -> Vec<Vec<Point>> {
-    let n = polys.len();
-    let boxes: Vec<[f64; 4]> = polys.iter().map(|p| bbox(p)).collect();
+fn separate(mut parts: Vec<Part>, gap: f64, rect: &Rect) -> Vec<Part> {
+    let n = parts.len();
+    let boxes: Vec<[f64; 4]> = parts.iter().map(|p| bbox(&p.poly)).collect();
     for i in 0..n {
         for j in i + 1..n {
             let (a, b) = (boxes[i], boxes[j]);
             let apart = a[0] - b[2] > gap || b[0] - a[2] > gap || a[1] - b[3] > gap || b[1] - a[3] > gap;
-            if apart || polygon_distance(&polys[i], &polys[j]) >= gap && (gap > 0.0 || !overlap(&polys[i], &polys[j])) {
+            if apart || polygon_distance(&parts[i].poly, &parts[j].poly) >= gap && (gap > 0.0 || !overlap(&parts[i].poly, &parts[j].poly)) {
                 continue;
             }
             let (mut lo, mut hi) = (0.0f64, 1.0f64);
             for _ in 0..40 {
                 let m = 0.5 * (lo + hi);
-                let (a, b) = (scaled(&polys[i], m), scaled(&polys[j], m));
+                let (a, b) = (scaled(&parts[i].poly, m), scaled(&parts[j].poly, m));
                 if polygon_distance(&a, &b) > gap.max(1e-12 * rect.width()) {
                     lo = m
                 } else {
                     hi = m
                 }
             }
-            polys[i] = clip_to_rect(&scaled(&polys[i], lo), rect);
-            polys[j] = clip_to_rect(&scaled(&polys[j], lo), rect);
+            parts[i].poly = clip_to_rect(&scaled(&parts[i].poly, lo), rect);
+            parts[j].poly = clip_to_rect(&scaled(&parts[j].poly, lo), rect);
         }
     }
-    polys.retain(|p| p.len() >= 3);
-    polys
+    parts.retain(|p| p.poly.len() >= 3);
+    parts
 }
 
 fn overlap(a: &[Point], b: &[Point]) -> bool {
@@ -501,23 +791,29 @@ fn overlap(a: &[Point], b: &[Point]) -> bool {
 }
 
 /// Replaces groups of particles closer than `gap` by their joint convex hull, until none is.
-fn merge(mut polys: Vec<Vec<Point>>, gap: f64, rect: &Rect) -> Vec<Vec<Point>> {
+/// The merged particle's solidity is the sum of its regions' traced areas over the hull.
+fn merge(mut parts: Vec<Part>, gap: f64, rect: &Rect) -> Vec<Part> {
     loop {
-        let n = polys.len();
+        let n = parts.len();
         let mut pair = None;
         'o: for i in 0..n {
             for j in i + 1..n {
-                let d = polygon_distance(&polys[i], &polys[j]);
+                let d = polygon_distance(&parts[i].poly, &parts[j].poly);
                 if d < gap || d == 0.0 {
                     pair = Some((i, j));
                     break 'o;
                 }
             }
         }
-        let Some((i, j)) = pair else { return polys };
-        let b = polys.swap_remove(j);
-        let mut pts = std::mem::take(&mut polys[i]);
-        pts.extend(b);
-        polys[i] = clip_to_rect(&convex_hull(&pts), rect);
+        let Some((i, j)) = pair else { return parts };
+        let b = parts.swap_remove(j);
+        let a = &mut parts[i];
+        let mut pts = std::mem::take(&mut a.poly);
+        pts.extend(b.poly);
+        a.poly = clip_to_rect(&convex_hull(&pts), rect);
+        a.area_px += b.area_px;
+        a.traced += b.traced;
+        a.hull = signed_area(&a.poly).abs();
+        a.touches |= b.touches;
     }
 }

@@ -148,11 +148,11 @@ fn no_particles_is_an_error() {
 fn touching_particles_separated_or_merged() {
     let img = render(200, 200, &[(64.0, 100.0, 30.0, 30.0, 0.0), (128.0, 100.0, 30.0, 30.0, 0.0)]);
     let mut cfg = SegmentConfig::new(1.0, 1.0);
-    cfg.touching = Touching::Separate { gap: 0.05 };
+    cfg.min_gap = Some(0.05);
     let s = segment_image(&img, &cfg, "pair").unwrap();
     assert_eq!(s.particles_found, 2);
     let d = multifrac_pre::geometry::polygon_distance(&s.geometry.particles[0], &s.geometry.particles[1]);
     assert!(d >= 0.05 - 1e-9, "distance {d}");
-    cfg.touching = Touching::Merge { gap: 0.05 };
+    cfg.touching = Touching::Merge;
     assert_eq!(segment_image(&img, &cfg, "pair").unwrap().particles_found, 1);
 }
