@@ -17,12 +17,14 @@ use mpi::Threading;
 use multifrac::codec::{ByteReader, ByteWriter};
 use multifrac::material::BulkResponse;
 use multifrac::model::PointPool;
-use multifrac::multiscale::{LinkedPool, PointInfo, PointState, RvePool};
+use multifrac::model::SolveCounts;
+use multifrac::multiscale::{LinkedPool, PointInfo, PointState, RveCost, RvePool};
 use multifrac::voigt::{Strain, Stress, Tangent};
 use std::cell::RefCell;
 use std::path::Path;
 use std::process::ExitCode;
 use std::rc::Rc;
+use std::time::Duration;
 
 const EVALUATE: u64 = 1;
 const COMMIT: u64 = 2;
@@ -58,6 +60,15 @@ impl Writer {
     }
     fn bytes(&self) -> &[u8] {
         &self.0 .0
+    }
+    /// A pool's cumulative RVE cost: times in seconds, then the counts.
+    fn cost(&mut self, c: &RveCost) {
+        for t in [c.solve, c.tangent, c.failed] {
+            self.0.f64(t.as_secs_f64());
+        }
+        for n in [c.evaluations, c.counts.newton_iterations, c.counts.factorizations] {
+            self.0.u64(n as u64);
+        }
     }
 }
 
@@ -108,6 +119,16 @@ impl Reader {
     }
     fn response(&mut self) -> Result<BulkResponse, String> {
         self.read("a response", |r| r.response())
+    }
+    fn cost(&mut self) -> Result<RveCost, String> {
+        let mut secs = [Duration::ZERO; 3];
+        for t in &mut secs {
+            *t = Duration::try_from_secs_f64(self.f64()?).map_err(|e| format!("MPI rank {}: RVE cost time: {e}", self.from))?;
+        }
+        // Counts, not lengths of what follows: read as plain integers.
+        let mut n = || self.u64().and_then(|v| usize::try_from(v).map_err(|e| format!("RVE cost count: {e}")));
+        let (evaluations, newton_iterations, factorizations) = (n()?, n()?, n()?);
+        Ok(RveCost { solve: secs[0], tangent: secs[1], failed: secs[2], evaluations, counts: SolveCounts { newton_iterations, factorizations } })
     }
     fn state(&mut self) -> Result<PointState, String> {
         self.read("a point state", |r| r.point_state())
@@ -277,6 +298,7 @@ fn serve_command(pool: &mut RvePool, tag: u64, cmd: &mut Reader) -> Option<Write
                 pool.evaluate(&strains, dt, &mut out)?;
                 let mut w = ok();
                 out.iter().for_each(|r| w.response(r));
+                w.cost(&pool.rve_cost().unwrap_or_default());
                 Ok::<_, String>(w)
             })()
             .unwrap_or_else(failed),
@@ -285,6 +307,8 @@ fn serve_command(pool: &mut RvePool, tag: u64, cmd: &mut Reader) -> Option<Write
             Ok(()) => {
                 let mut w = ok();
                 pool.infos().iter().for_each(|i| w.response(&i.committed));
+                // The staggered scheme solves its RVEs while committing.
+                w.cost(&pool.rve_cost().unwrap_or_default());
                 w
             }
             Err(e) => failed(e),
@@ -341,6 +365,10 @@ pub struct MpiPool {
     link: Rc<Link>,
     local: RvePool,
     mirror: Vec<PointInfo>,
+    /// Cumulative RVE cost of each rank's pool (index 0 unused: rank 0's is `local`'s), as
+    /// its last successful evaluate or commit reply reported it. A failed reply carries none; the
+    /// next successful one brings the total up to date.
+    rank_costs: Vec<RveCost>,
 }
 
 impl MpiPool {
@@ -383,7 +411,7 @@ impl MpiPool {
         for (k, info) in local.infos().into_iter().enumerate() {
             mirror[k * size] = info;
         }
-        Ok(MpiPool { link, local, mirror })
+        Ok(MpiPool { link, local, mirror, rank_costs: vec![RveCost::default(); size] })
     }
 
     /// Sends `msgs[r - 1]` to each worker and collects the replies, reading each OK payload with
@@ -409,6 +437,15 @@ impl MpiPool {
         first.map_or(Ok(()), Err)
     }
 
+    /// Takes the cumulative costs the ranks reported in a round (`None`: no report).
+    fn update_rank_costs(&mut self, costs: Vec<Option<RveCost>>) {
+        for (slot, cost) in self.rank_costs.iter_mut().zip(costs) {
+            if let Some(c) = cost {
+                *slot = c;
+            }
+        }
+    }
+
     fn broadcast(&self, tag: u64) -> Vec<Writer> {
         self.link.workers().map(|_| Writer::new(tag)).collect()
     }
@@ -431,14 +468,17 @@ impl PointPool for MpiPool {
         let mut mine: Vec<BulkResponse> = owned(n, 0, size).map(|i| out[i]).collect();
         let my_strains: Vec<Strain> = owned(n, 0, size).map(|i| strains[i]).collect();
         let mut theirs = vec![Vec::new(); size];
+        let mut costs = vec![None; size];
         self.round(
             msgs,
             |p| p.evaluate(&my_strains, dt, &mut mine),
             |_, r, m| {
                 theirs[r] = owned(n, r, size).map(|_| m.response()).collect::<Result<Vec<_>, _>>()?;
+                costs[r] = Some(m.cost()?);
                 Ok(())
             },
         )?;
+        self.update_rank_costs(costs);
         theirs[0] = mine;
         for (r, responses) in theirs.into_iter().enumerate() {
             for (i, resp) in owned(n, r, size).zip(responses) {
@@ -451,6 +491,7 @@ impl PointPool for MpiPool {
     fn commit(&mut self) -> Result<(), String> {
         let (n, size) = (self.mirror.len(), self.link.size);
         let msgs = self.broadcast(COMMIT);
+        let mut costs = vec![None; size];
         self.round(
             msgs,
             |p| p.commit(),
@@ -458,9 +499,11 @@ impl PointPool for MpiPool {
                 for i in owned(n, r, size) {
                     mirror[i].committed = m.response()?;
                 }
+                costs[r] = Some(m.cost()?);
                 Ok(())
             },
         )?;
+        self.update_rank_costs(costs);
         for (k, info) in self.local.infos().into_iter().enumerate() {
             self.mirror[k * size].committed = info.committed;
         }
@@ -478,6 +521,12 @@ impl PointPool for MpiPool {
 impl LinkedPool for MpiPool {
     fn infos(&self) -> Vec<PointInfo> {
         self.mirror.clone()
+    }
+
+    /// All ranks' cost: rank 0's pool plus the totals the others last reported.
+    fn rve_cost(&self) -> Option<RveCost> {
+        let local = self.local.rve_cost()?;
+        Some(self.rank_costs.iter().skip(1).fold(local, |sum, c| sum + *c))
     }
 
     fn mark_localized(&mut self, i: usize) {

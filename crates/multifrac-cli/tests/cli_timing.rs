@@ -58,3 +58,32 @@ fn summary_timing_parts_fit_in_the_wall_time() {
         assert!(get(k) > 0.0, "timing.{k} is 0");
     }
 }
+
+/// Source: counting. Every RVE evaluation factorizes at least once (its Newton iterations, or
+/// the condensation when the predictor already meets the tolerance) and at most once per Newton
+/// iteration plus the condensation's; `solver_steps.csv` books each converged step's share of
+/// the same counters, and no step here is cut back, so its columns sum to the run's totals.
+/// Setup: the 6-step FE² beam above. Expected (exact integer identities): evaluations ≤
+/// factorizations ≤ iterations + evaluations; the per-step sums equal summary.json's counts and
+/// its `iterations` list; global iterations ≥ 1 per step.
+#[test]
+fn rve_work_counters_add_up() {
+    let dir = tmpdir("counters");
+    let cfg = case(&dir);
+    let out = dir.join("out");
+    let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let count = |k: &str| s["timing"][k].as_u64().unwrap_or_else(|| panic!("timing.{k} is not a count: {}", s["timing"]));
+    let (evals, its, facts) = (count("rve_evaluations"), count("rve_newton_iterations"), count("rve_factorizations"));
+    assert!(evals <= facts && facts <= its + evals, "evaluations {evals}, iterations {its}, factorizations {facts}");
+    let text = std::fs::read_to_string(out.join("solver_steps.csv")).unwrap();
+    assert_eq!(text.lines().next(), Some("step,time,global_iterations,cutbacks,rve_evaluations,rve_newton_iterations,rve_factorizations"));
+    let rows = common::csv(&out.join("solver_steps.csv"));
+    assert_eq!(rows.len(), 6, "one row per converged step");
+    let sum = |c: usize| rows.iter().map(|r| r[c] as u64).sum::<u64>();
+    assert_eq!((sum(4), sum(5), sum(6)), (evals, its, facts));
+    let global: Vec<u64> = s["iterations"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    assert_eq!(rows.iter().map(|r| r[2] as u64).collect::<Vec<_>>(), global);
+    assert!(global.iter().all(|&g| g >= 1));
+}

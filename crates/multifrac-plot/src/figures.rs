@@ -1,9 +1,9 @@
-//! The standard figures of a results directory (DESIGN.md §4), each drawn from the file it
+//! The standard figures of a results directory (README, "Outputs of a run"), each drawn from the file it
 //! needs; a figure whose input is absent is skipped with a note instead of failing the run.
 
 use crate::contour::{plot_contour, TriContour};
 use crate::draw::{plot_panels, Figure, Panel, Series, SeriesStyle};
-use crate::results::{elements_in_order, BifurcationRow, CurvePoint, Elimination, LoadStep, TangentRow};
+use crate::results::{elements_in_order, BifurcationRow, CurvePoint, Elimination, LoadStep, SolverStep, TangentRow};
 use crate::vtu::{VtuMesh, VTK_QUAD, VTK_TRIANGLE};
 use crate::PlotError;
 use std::path::{Path, PathBuf};
@@ -77,6 +77,39 @@ impl Figures {
         let name = "load_displacement".to_string();
         let fig = plot_panels(&self.stem(&name), "Load–displacement", &[panel])?;
         self.push(name, caption, fig);
+        Ok(())
+    }
+
+    /// Solver work per step: RVE Newton iterations and factorizations per RVE evaluation (the
+    /// cost of FE² in machine-independent units), and the global Newton iterations.
+    pub(crate) fn solver_work(&mut self, rows: &[SolverStep], eliminated: Option<&[Elimination]>) -> Result<(), PlotError> {
+        let per_eval = |f: fn(&crate::results::RveWork) -> usize| -> Vec<(f64, f64)> {
+            rows.iter().filter_map(|r| r.rve.filter(|w| w.evaluations > 0).map(|w| (r.step as f64, f(&w) as f64 / w.evaluations as f64))).collect()
+        };
+        let vlines: Vec<f64> = eliminated.unwrap_or(&[]).iter().map(|e| e.step as f64).collect();
+        let mut panels = Vec::new();
+        let rve_its = per_eval(|w| w.newton_iterations);
+        if !rve_its.is_empty() {
+            let series = vec![Series::line("Newton iterations per RVE evaluation", rve_its), Series::line("factorizations per RVE evaluation", per_eval(|w| w.factorizations))];
+            panels.push(Panel { title: "RVE solves".into(), x_label: "step".into(), y_label: "per evaluation".into(), series, vlines: vlines.clone(), ..Panel::default() });
+        }
+        let global = rows.iter().map(|r| (r.step as f64, r.global_iterations as f64)).collect();
+        panels.push(Panel {
+            title: "global Newton".into(),
+            x_label: "step".into(),
+            y_label: "iterations".into(),
+            series: vec![Series::line("global iterations", global)],
+            vlines,
+            ..Panel::default()
+        });
+        let name = "solver_work".to_string();
+        let fig = plot_panels(&self.stem(&name), "Solver work per step", &panels)?;
+        let caption = if panels.len() == 2 {
+            "RVE Newton iterations and tangent factorizations per RVE evaluation in each step (left), global Newton iterations per step (right); dashed lines: elimination steps."
+        } else {
+            "Global Newton iterations per step (no RVE counts in this run); dashed lines: elimination steps."
+        };
+        self.push(name, caption.into(), fig);
         Ok(())
     }
 

@@ -1,5 +1,5 @@
 //! Figures (PNG + SVG) and the self-contained `report.html` of a multifrac results directory
-//! (layout: DESIGN.md §4, "Output directory"), plus drawing helpers other crates reuse.
+//! (layout: README, "Outputs of a run"), plus drawing helpers other crates reuse.
 //! Text is rendered with an embedded font, so figures need no system font.
 
 mod compare;
@@ -45,6 +45,7 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
     let tangents = results::tangents(dir)?;
     let bifurcation = results::bifurcation(dir)?;
     let curves = results::bifurcation_curves(dir)?;
+    let solver_steps = results::solver_steps(dir)?;
 
     let mut figs = figures::Figures::new(dir.join("figures"));
     let missing = |figs: &mut figures::Figures, file: &str, what: &str| {
@@ -53,6 +54,10 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
     match &ld {
         Some(rows) => figs.load_displacement(rows, eliminated.as_deref())?,
         None => missing(&mut figs, "load_displacement.csv", "load–displacement figure"),
+    }
+    match &solver_steps {
+        Some(rows) => figs.solver_work(rows, eliminated.as_deref())?,
+        None => missing(&mut figs, "solver_steps.csv", "solver-work figure"),
     }
     match &tangents {
         Some(rows) => figs.tangents(rows)?,

@@ -1,4 +1,4 @@
-//! Typed rows of the result files listed in DESIGN.md §4 ("Output directory").
+//! Typed rows of the result files listed in the README ("Outputs of a run").
 //! Each reader returns `Ok(None)` when its file is absent (figures are then skipped) and an
 //! error naming the file and line when it is present but malformed.
 
@@ -29,6 +29,23 @@ pub(crate) struct BifurcationRow {
     pub time: f64,
     pub element: String,
     pub det_ratio: f64,
+}
+
+/// One row of `solver_steps.csv`: the solver work of one converged step; the RVE counts are
+/// `None` where the run could not count them (empty fields: a single-scale run).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct SolverStep {
+    pub step: usize,
+    pub global_iterations: usize,
+    pub rve: Option<RveWork>,
+}
+
+/// RVE work of one step, summed over its points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct RveWork {
+    pub evaluations: usize,
+    pub newton_iterations: usize,
+    pub factorizations: usize,
 }
 
 /// One row of `eliminated.csv`.
@@ -79,6 +96,22 @@ pub(crate) fn tangents(dir: &Path) -> Result<Option<Vec<TangentRow>>, PlotError>
             Ok(TangentRow { time: t.f64(r, c[0])?, element: t.text(r, c[1]).to_string(), c: cc })
         },
         &["time", "element", "C11", "C12", "C13", "C21", "C22", "C23", "C31", "C32", "C33"],
+    )
+}
+
+pub(crate) fn solver_steps(dir: &Path) -> Result<Option<Vec<SolverStep>>, PlotError> {
+    read_optional(
+        dir,
+        "solver_steps.csv",
+        |t, c, r| {
+            let rve = if t.text(r, c[2]).is_empty() {
+                None
+            } else {
+                Some(RveWork { evaluations: t.usize(r, c[2])?, newton_iterations: t.usize(r, c[3])?, factorizations: t.usize(r, c[4])? })
+            };
+            Ok(SolverStep { step: t.usize(r, c[0])?, global_iterations: t.usize(r, c[1])?, rve })
+        },
+        &["step", "global_iterations", "rve_evaluations", "rve_newton_iterations", "rve_factorizations"],
     )
 }
 

@@ -1,5 +1,5 @@
-//! End-to-end tests of `plot_results_dir` on synthetic results directories laid out as in
-//! DESIGN.md §4. The data are made here (closed-form curves on small meshes), so each
+//! End-to-end tests of `plot_results_dir` on synthetic results directories laid out as the
+//! README's "Outputs of a run" lists. The data are made here (closed-form curves on small meshes), so each
 //! assertion checks that what was put in shows up in the pictures and the page.
 
 use multifrac_plot::{plot_results_dir, plot_xy, PlotError, Series, PALETTE};
@@ -156,6 +156,13 @@ fn full_dir(tag: &str, removed: &[usize], cracked: usize) -> PathBuf {
     }
     write(&d.join("load_displacement.csv"), &ld);
     write(&d.join("eliminated.csv"), "step,time,element\n12,1.2,7\n14,1.4,8\n14,1.4,9\n");
+    // 4 RVE evaluations per step, iterations rising from 1 to 3 per evaluation.
+    let mut work = String::from("step,time,global_iterations,cutbacks,rve_evaluations,rve_newton_iterations,rve_factorizations\n");
+    for s in 1..20 {
+        let its = 4 + (8 * s) / 19;
+        let _ = writeln!(work, "{s},{},{},0,{},{},{}", 0.1 * s as f64, 2 + s % 3, 8, 2 * its, 2 * its + 1);
+    }
+    write(&d.join("solver_steps.csv"), &work);
     let mut tg = String::from("step,time,element,C11,C12,C13,C21,C22,C23,C31,C32,C33\n");
     let mut bf = String::from("step,time,element,det_min,theta_min_deg,det_ratio\n");
     for s in 0..20 {
@@ -307,7 +314,7 @@ fn attribute_values<'a>(html: &'a str, attr: &str) -> Vec<&'a str> {
 
 // Setup: a full synthetic results directory (20 steps, 3 eliminations at steps 12 and 14,
 // two watched elements, det Q curves at two steps, global and RVE VTUs). Expected: every
-// figure of DESIGN.md §4 / issue 6 exists as PNG+SVG with content; the xy figures show exactly
+// standard figure exists as PNG+SVG with content; the xy figures show exactly
 // as many palette colours as they have series (legend swatches share the colours, so a pixel
 // floor of 40 separates a drawn series from anti-aliasing noise); the report is balanced HTML,
 // inlines every figure as a decodable PNG data URI and references nothing external.
@@ -316,7 +323,7 @@ fn full_results_dir_gives_all_figures_and_a_self_contained_report() {
     let d = full_dir("full", &[38, 39, 40, 41], 10);
     let rep = plot_results_dir(&d).unwrap();
     let names: Vec<&str> = rep.figures.iter().map(|f| f.name.as_str()).collect();
-    let expected = ["load_displacement", "tangents_7", "tangents_8", "det_ratio", "detq_7", "detq_polar_7", "global_sigma_xx", "elimination_sequence", "rve_7"];
+    let expected = ["load_displacement", "solver_work", "tangents_7", "tangents_8", "det_ratio", "detq_7", "detq_polar_7", "global_sigma_xx", "elimination_sequence", "rve_7"];
     assert_eq!(names, expected);
     assert!(rep.notes.is_empty(), "{:?}", rep.notes);
 
@@ -324,6 +331,11 @@ fn full_results_dir_gives_all_figures_and_a_self_contained_report() {
     // one curve (palette 0) + elimination markers (palette 1); the dashed markers are red.
     assert_eq!(ld.palette_colours(40), 2);
     assert!(ld.count([200, 0, 0]) > 100, "dashed elimination lines missing");
+    // RVE panel: iterations and factorizations per evaluation (palette 0, 1); global panel: one
+    // series (palette 0); elimination steps dashed in both.
+    let work = check_figure(&d, "solver_work");
+    assert_eq!(work.palette_colours(40), 2);
+    assert!(work.count([200, 0, 0]) > 100, "dashed elimination lines missing");
     for el in ["tangents_7", "tangents_8"] {
         // panel 1 has three series, panel 2 six: palette colours 0..6 in all.
         assert_eq!(check_figure(&d, el).palette_colours(40), 6, "{el}");
@@ -421,7 +433,7 @@ fn missing_optional_files_are_skipped_with_notes() {
     let rep = plot_results_dir(&d).unwrap();
     assert_eq!(rep.figures.len(), 1);
     check_figure(&d, "load_displacement");
-    for file in ["eliminated.csv", "tangents.csv", "bifurcation.csv", "bifurcation_curves.csv", "vtk/"] {
+    for file in ["eliminated.csv", "solver_steps.csv", "tangents.csv", "bifurcation.csv", "bifurcation_curves.csv", "vtk/"] {
         assert!(rep.notes.iter().any(|n| n.contains(file)), "no note for {file}: {:?}", rep.notes);
     }
     let html = std::fs::read_to_string(&rep.report).unwrap();
@@ -471,5 +483,19 @@ fn plot_xy_draws_every_series() {
     assert!(greys > 20, "only {greys} grey levels: text not rasterized");
     let svg = std::fs::read_to_string(&fig.svg).unwrap();
     assert!(svg.contains("<text") && svg.contains("three sines") && svg.contains("\ns2\n"));
+    std::fs::remove_dir_all(&d).ok();
+}
+
+// Setup: solver_steps.csv as a single-scale run writes it (RVE columns empty). Expected: the solver-work figure with the global
+// panel only, and a caption that says there are no RVE counts — never a parse error on the
+// empty fields.
+#[test]
+fn solver_work_without_rve_counts_shows_the_global_iterations() {
+    let d = temp_dir("work-single-scale");
+    write(&d.join("solver_steps.csv"), "step,time,global_iterations,cutbacks,rve_evaluations,rve_newton_iterations,rve_factorizations\n1,0.1,3,0,,,\n2,0.2,4,1,,,\n3,0.3,2,0,,,\n");
+    let rep = plot_results_dir(&d).unwrap();
+    let fig = rep.figures.iter().find(|f| f.name == "solver_work").expect("figure written");
+    assert!(fig.caption.contains("no RVE counts"), "{}", fig.caption);
+    assert_eq!(check_figure(&d, "solver_work").palette_colours(40), 1);
     std::fs::remove_dir_all(&d).ok();
 }

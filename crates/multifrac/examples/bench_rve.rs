@@ -1,18 +1,23 @@
-//! RVE benchmark (issue 5): cost of one RVE step split into its solve and tangent phases, tangent
-//! by condensation vs probing over a damaging step sequence, and the FE²-style pool evaluation of
-//! N linked points on 1 and 2 threads, plus memory per point.
+//! RVE benchmark: cost of one RVE step in units of one factorization + solve of that RVE, its
+//! Newton iterations and factorizations, its solve and tangent phases, tangent by condensation
+//! vs probing over a damaging step sequence, and the FE²-style pool evaluation of N linked
+//! points on 1 and 2 threads, plus memory per point.
 //!
-//! Run: `cargo run --release -p multifrac --example bench_rve -- [RVE.inp] [--points 8,32]
-//! [--threads 1,2] [--pool-only]` (default mesh: examples/meshes/rve_circle.inp with the
-//! Table 5.2 materials; `--pool-only` skips the single-RVE tangent comparison).
-use multifrac::homogenize::{RveDefinition, TangentMethod};
+//! Run: `cargo run --release -p multifrac --example bench_rve -- [RVE.inp] [--periodic]
+//! [--points 8,32] [--threads 1,2] [--pool-only]` (default mesh: examples/meshes/rve_circle.inp
+//! with the Table 5.2 materials; `--periodic`: periodic BC with cohesive elements across the
+//! border, as in the main job, for a periodic mesh; `--pool-only` skips the single-RVE part).
+use multifrac::homogenize::{BoundaryCondition, RveDefinition, TangentMethod};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};
 use multifrac::mesh::Cell;
-use multifrac::model::CellRole;
+use multifrac::model::{CellRole, SolveCounts};
 use multifrac::voigt::{Plane, Strain, Tangent};
 use std::time::{Duration, Instant};
 
-fn definition(path: &str) -> RveDefinition {
+/// The RVE of `path` with the Table 5.2 materials (Allen–Searcy cracks on every cohesive
+/// element, default contact penalty E(0)/δ_n); with `periodic`, periodic BC and cohesive
+/// elements across the border (the main job's cell; the mesh must be periodic).
+fn definition(path: &str, periodic: bool) -> RveDefinition {
     let mesh = multifrac::io::read_mesh(std::path::Path::new(path)).expect("RVE mesh").mesh;
     let particle = mesh.element_set("Phase2").map(|s| s.to_vec()).unwrap_or_default();
     let roles = (0..mesh.num_cells())
@@ -22,39 +27,82 @@ fn definition(path: &str) -> RveDefinition {
             Cell::Tri3(_) => CellRole::Bulk(0),
         })
         .collect();
-    let czm = AllenSearcy::new(1.0, 1.0, [0.0, 0.0], 5000.0, vec![(5000.0, 1.0)], 2.0, 0.2, 1e6).unwrap();
-    RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(5000.0, 0.2).unwrap(), BulkLaw::elastic(2000.0, 0.2).unwrap()], vec![CohesiveLaw::AllenSearcy(czm)], roles)
-        .unwrap()
+    let prony = vec![(5000.0, 1.0)];
+    let penalty = AllenSearcy::initial_normal_stiffness(1.0, 5000.0, &prony);
+    let czm = CohesiveLaw::AllenSearcy(AllenSearcy::new(1.0, 1.0, [0.0, 0.0], 5000.0, prony, 2.0, 0.2, penalty).unwrap());
+    let def = RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(5000.0, 0.2).unwrap(), BulkLaw::elastic(2000.0, 0.2).unwrap()], vec![czm.clone()], roles).unwrap();
+    if periodic {
+        def.with_boundary_condition(BoundaryCondition::Periodic).and_then(|d| d.with_border_cohesive(czm)).expect("a periodic mesh")
+    } else {
+        def
+    }
 }
 
-/// Solve and tangent phases ([`Rve::last_timing`]) of one RVE per method driven through the same
-/// damaging step sequence (condensation, then probing with the default probe size), the
-/// difference of the two tangents and the damage reached at each step. Wall times per phase;
-/// CPU seconds of the process over each pass (load-independent).
-fn tangent_costs(def: &RveDefinition, strain: &dyn Fn(usize) -> Strain) {
+/// One RVE per tangent method driven through the same damaging step sequence (condensation,
+/// then probing with the default probe size). Per step: the RVE's Newton iterations and
+/// factorizations ([`Rve::last_cost`]), and the step's wall time in units of one numeric
+/// factorization + solve of the same RVE at the same state, measured right after the step —
+/// a ratio of two times taken side by side, so the machine's load cancels. The difference of
+/// the two tangents and the damage reached are printed too.
+fn step_costs(def: &RveDefinition, strain: &dyn Fn(usize) -> Strain) {
     let n = 20;
     let methods = [("condensation", TangentMethod::Condensation), ("probing (h = 1e-7)", TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE })];
     let mut tangents = vec![vec![Tangent::zeros(); n]; 2];
     let mut damage = vec![0.0; n];
+    let mut stress = vec![0.0; n];
     let mut phases = Vec::new();
+    let mut rows = Vec::new();
     for (i, (_, method)) in methods.iter().enumerate() {
         let mut rve = def.instantiate();
         rve.set_tangent_method(*method);
-        let (mut solve, mut tangent) = (Duration::ZERO, Duration::ZERO);
+        let (mut solve, mut tangent, mut units) = (Duration::ZERO, Duration::ZERO, Vec::new());
         let (t, cpu) = (Instant::now(), cpu_seconds());
         for k in 0..n {
-            tangents[i][k] = rve.evaluate(&strain(k + 1), 0.1).unwrap().tangent;
-            rve.commit(&strain(k + 1));
-            let timing = rve.last_timing();
-            solve += timing.solve;
-            tangent += timing.tangent;
+            let response = rve.evaluate(&strain(k + 1), 0.1).unwrap();
+            tangents[i][k] = response.tangent;
+            stress[k] = response.stress.norm();
+            let cost = rve.last_cost();
+            solve += cost.solve;
+            tangent += cost.tangent;
             damage[k] = rve.model().outputs().iter().map(|o| o.damage).fold(0.0, f64::max);
+            let unit = rve.time_factorization_and_solve(0.1).unwrap();
+            rve.commit(&strain(k + 1));
+            units.push(((cost.solve + cost.tangent).as_secs_f64() / unit.as_secs_f64(), cost.counts, unit));
         }
-        phases.push((t.elapsed(), cpu_seconds().zip(cpu).map(|(b, a)| b - a), solve, tangent));
+        // The unit's own timing is not part of the step: take it out of the pass's wall time.
+        let unit_total: Duration = units.iter().map(|u| u.2).sum();
+        phases.push((t.elapsed().saturating_sub(unit_total), cpu_seconds().zip(cpu).map(|(b, a)| b - a), solve, tangent));
+        rows.push(units);
     }
-    println!("step | max damage | |C_probe - C_cond| / |C_cond|");
+    let peak = (0..n).max_by(|&a, &b| stress[a].total_cmp(&stress[b])).unwrap_or(0);
+    println!("step | max damage | |σ̄| | |C_probe - C_cond| / |C_cond| | condensation: Newton its, factorizations, cost [factorization + solve] | probing: Newton its, factorizations, cost");
     for k in 0..n {
-        println!("{:4} | {:10.4} | {:.3e}", k + 1, damage[k], (tangents[1][k] - tangents[0][k]).norm() / tangents[0][k].norm());
+        let (c, p) = (&rows[0][k], &rows[1][k]);
+        println!(
+            "{:4} | {:10.4} | {:.4e} | {:.3e} | {}, {}, {:.2} | {}, {}, {:.2}",
+            k + 1,
+            damage[k],
+            stress[k],
+            (tangents[1][k] - tangents[0][k]).norm() / tangents[0][k].norm(),
+            c.1.newton_iterations,
+            c.1.factorizations,
+            c.0,
+            p.1.newton_iterations,
+            p.1.factorizations,
+            p.0
+        );
+    }
+    for ((name, _), units) in methods.iter().zip(&rows) {
+        let pre = &units[..=peak];
+        let mean = |f: &dyn Fn(&(f64, SolveCounts, Duration)) -> f64| pre.iter().map(f).sum::<f64>() / pre.len() as f64;
+        println!(
+            "{name}, steps 1–{} (up to the peak of |σ̄|): {:.2} Newton its, {:.2} factorizations, cost {:.2} factorization + solve per step (mean unit {:.3} ms)",
+            peak + 1,
+            mean(&|u| u.1.newton_iterations as f64),
+            mean(&|u| u.1.factorizations as f64),
+            mean(&|u| u.0),
+            mean(&|u| u.2.as_secs_f64() * 1e3)
+        );
     }
     let ms = |d: Duration| d.as_secs_f64() * 1e3 / n as f64;
     println!("| tangent | RVE step (wall ms) | solve phase | tangent phase | CPU ms per step |");
@@ -87,11 +135,11 @@ fn main() {
     let thread_counts: Vec<usize> =
         args.iter().position(|a| a == "--threads").and_then(|i| args.get(i + 1)).map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect()).unwrap_or(vec![1, 2]);
     let t = Instant::now();
-    let def = definition(&path);
+    let def = definition(&path, args.iter().any(|a| a == "--periodic"));
     println!("RVE {path}: {} DOFs, {} cells; definition (pattern) {:.1} ms", 2 * def.mesh.num_nodes(), def.mesh.num_cells(), t.elapsed().as_secs_f64() * 1e3);
     let strain = |k: usize| Strain::new(2e-4 * k as f64, -0.5e-4 * k as f64, 1e-4 * k as f64);
     if !args.iter().any(|a| a == "--pool-only") {
-        tangent_costs(&def, &strain);
+        step_costs(&def, &strain);
     }
     let before = vm_hwm_kb();
     for &np in &points {

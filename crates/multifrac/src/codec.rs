@@ -1,6 +1,7 @@
 //! Little-endian byte codec shared by checkpoint files and the MPI messages between ranks:
 //! f64 bits travel unchanged (restarts and distributed runs stay bit-identical), sequences carry
 //! a u64 length prefix, and a reader never trusts a length longer than its remaining input.
+use crate::homogenize::{Linearization, StepIncrement};
 use crate::material::BulkResponse;
 use crate::multiscale::PointState;
 use crate::voigt::{Strain, Stress, Tangent};
@@ -50,6 +51,27 @@ impl ByteWriter {
         self.strain(&p.strain);
         self.response(&p.committed);
         self.0.push(p.localized as u8);
+        self.linearization(p.linearization.as_ref());
+    }
+    /// An optional RVE predictor: a presence byte, then its parts (each optional part with its
+    /// own presence byte).
+    pub fn linearization(&mut self, l: Option<&Linearization>) {
+        self.0.push(l.is_some() as u8);
+        let Some(l) = l else { return };
+        self.strain(&l.strain);
+        self.f64s(&l.u);
+        self.f64(l.dt);
+        self.0.push(l.response.is_some() as u8);
+        if let Some(r) = &l.response {
+            self.u64(r.len() as u64);
+            r.iter().for_each(|v| self.f64s(v));
+        }
+        self.0.push(l.step.is_some() as u8);
+        if let Some(st) = &l.step {
+            self.f64s(&st.du);
+            self.strain(&st.de);
+            self.f64(st.dt);
+        }
     }
 }
 
@@ -124,7 +146,26 @@ impl<B: AsRef<[u8]>> ByteReader<B> {
     pub fn point_state(&mut self) -> Option<PointState> {
         let (u, history, time, strain, committed) = (self.f64s()?, self.f64s()?, self.f64()?, self.strain()?, self.response()?);
         let localized = self.take(1)?[0] != 0;
-        Some(PointState { u, history, time, strain, committed, localized })
+        let linearization = self.linearization()?;
+        Some(PointState { u, history, time, strain, committed, localized, linearization })
+    }
+    /// What [`ByteWriter::linearization`] wrote: `Some(None)` for an absent predictor.
+    pub fn linearization(&mut self) -> Option<Option<Linearization>> {
+        if !self.flag()? {
+            return Some(None);
+        }
+        let (strain, u, dt) = (self.strain()?, self.f64s()?, self.f64()?);
+        let response = if self.flag()? {
+            let n = self.count()?;
+            Some((0..n).map(|_| self.f64s()).collect::<Option<Vec<_>>>()?)
+        } else {
+            None
+        };
+        let step = if self.flag()? { Some(StepIncrement { du: self.f64s()?, de: self.strain()?, dt: self.f64()? }) } else { None };
+        Some(Some(Linearization { strain, u, dt, response, step }))
+    }
+    fn flag(&mut self) -> Option<bool> {
+        Some(self.take(1)?[0] != 0)
     }
 }
 
@@ -142,6 +183,13 @@ mod tests {
             strain: Strain::new(1e-3, -2e-4, 3e-5),
             committed: BulkResponse { stress: Stress::new(1.0, 2.0, 3.0), szz: 0.5, tangent: Tangent::from_fn(|i, j| (3 * i + j) as f64 + 0.1) },
             localized: true,
+            linearization: Some(Linearization {
+                strain: Strain::new(1e-3, -2e-4, 3e-5),
+                u: vec![1.0, -0.0, f64::MIN_POSITIVE],
+                dt: 0.05,
+                response: Some(vec![vec![0.5, 1e-300, -2.0]; 3]),
+                step: Some(StepIncrement { du: vec![1e-9, -3.0, 0.0], de: Strain::new(1e-4, 0.0, -1e-5), dt: 0.1 }),
+            }),
         }
     }
 

@@ -18,7 +18,7 @@ use crate::assembly::Pattern;
 use crate::dof::dof;
 use crate::material::{BulkLaw, BulkResponse, CohesiveLaw};
 use crate::mesh::Mesh;
-use crate::model::{CellRole, Model, ModelError};
+use crate::model::{CellRole, Model, ModelError, SolveCounts};
 use crate::periodic::periodic_ties;
 use crate::seams::{border_seams, SEAM_SET};
 use crate::solver::{NewtonSettings, SolverError};
@@ -250,7 +250,8 @@ impl RveDefinition {
             settings: NewtonSettings::default(),
             last: None,
             last_trial: None,
-            timing: EvaluateTiming::default(),
+            committed_linearization: None,
+            cost: EvaluateCost::default(),
             continuation_solves: 0,
         };
         if self.bc == BoundaryCondition::Periodic {
@@ -302,21 +303,48 @@ pub struct Rve {
     method: TangentMethod,
     settings: NewtonSettings,
     last: Option<BulkResponse>,
-    /// Strain and displacements of the last trial solve of the current step: the Newton start
-    /// of the next evaluation (the laws integrate from the committed state whatever the start,
-    /// so this only saves iterations).
-    last_trial: Option<(Strain, Vec<f64>)>,
-    timing: EvaluateTiming,
+    /// The last trial solve of the current step, linearized: the start of the next evaluation
+    /// in the same step (the next global iteration of nested coupling).
+    last_trial: Option<Linearization>,
+    /// The committed state, linearized: the start of the first evaluation of a step.
+    committed_linearization: Option<Linearization>,
+    cost: EvaluateCost,
     /// Continuation fractions solved by the last evaluation (0: Newton converged directly).
     continuation_solves: usize,
 }
 
-/// Wall time of the two phases of the last [`Rve::evaluate`] (for benchmarks and the FE²
-/// step-cost breakdown): the nonlinear solve at the macro strain, and the tangent.
+/// A converged RVE state with its linearized response to the macro strain, from which the
+/// next solve starts (see [`Rve::initial_guess`]). Part of a checkpoint, so that a restarted
+/// run takes the same Newton iterations as the uninterrupted one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Linearization {
+    pub strain: Strain,
+    pub u: Vec<f64>,
+    /// Time step the state was solved for.
+    pub dt: f64,
+    /// ∂u_free/∂ε̄_k of this state (the condensation's responses, [`crate::model::Condensation::response`]);
+    /// `None` after a probed tangent, where the affine field takes its place.
+    pub response: Option<Vec<Vec<f64>>>,
+    /// For a committed state: the step that led to it.
+    pub step: Option<StepIncrement>,
+}
+
+/// Change of displacements and macro strain over one committed step of length `dt`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepIncrement {
+    pub du: Vec<f64>,
+    pub de: Strain,
+    pub dt: f64,
+}
+
+/// What the last [`Rve::evaluate`] cost (benchmarks and `summary.json` → `timing`): wall time
+/// of the nonlinear solve at the macro strain and of the tangent (a failed evaluation books
+/// its whole time as solve), and the Newton iterations and factorizations it took.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct EvaluateTiming {
+pub struct EvaluateCost {
     pub solve: Duration,
     pub tangent: Duration,
+    pub counts: SolveCounts,
 }
 
 impl Rve {
@@ -340,14 +368,21 @@ impl Rve {
         self.strain_committed
     }
 
-    /// Phase timings of the last evaluation.
-    pub fn last_timing(&self) -> EvaluateTiming {
-        self.timing
+    /// Cost of the last evaluation, successful or not.
+    pub fn last_cost(&self) -> EvaluateCost {
+        self.cost
     }
 
     /// Continuation fractions the last solve needed (0 when Newton converged from the predictor).
     pub fn last_continuation_solves(&self) -> usize {
         self.continuation_solves
+    }
+
+    /// Wall time of one numeric factorization and solve of this RVE's tangent at its current
+    /// state: the unit in which benchmarks state the cost of an RVE step. Leaves the committed
+    /// state alone but re-evaluates the trial one, so read outputs before calling it.
+    pub fn time_factorization_and_solve(&mut self, dt: f64) -> Result<Duration, SolverError> {
+        self.model.time_factorization_and_solve(dt)
     }
 
     /// Last trial response.
@@ -367,36 +402,88 @@ impl Rve {
     }
 
     /// Solves the RVE for macro strain `strain`, `dt` after the committed state; the result is
-    /// a trial state (commit or revert it).
+    /// a trial state (commit or revert it). Its cost is in [`Rve::last_cost`] either way.
     pub fn evaluate(&mut self, strain: &Strain, dt: f64) -> Result<BulkResponse, SolverError> {
         if self.snapshot.is_none() {
             self.save_committed();
         }
-        let start = Instant::now();
-        self.restore_committed();
-        let guess = self.initial_guess(strain);
-        self.model.set_initial_guess(&guess);
-        let stress = self.solve_to(strain, dt)?;
-        self.last_trial = Some((*strain, self.model.u.clone()));
-        let solved = Instant::now();
-        let tangent = match self.method {
-            TangentMethod::Condensation => self.condensed_tangent()?,
-            TangentMethod::Probing { size } => self.probed_tangent(strain, dt, &stress, size)?,
+        let (start, before) = (Instant::now(), self.model.solve_counts());
+        let result = self.solve_and_linearize(strain, dt);
+        let counts = self.model.solve_counts() - before;
+        self.cost = match &result {
+            Ok((_, solve)) => EvaluateCost { solve: *solve, tangent: start.elapsed().saturating_sub(*solve), counts },
+            Err(_) => EvaluateCost { solve: start.elapsed(), tangent: Duration::ZERO, counts },
         };
-        self.timing = EvaluateTiming { solve: solved - start, tangent: solved.elapsed() };
-        let response = BulkResponse { stress, szz: self.average_szz(), tangent };
+        let response = result?.0;
         self.last = Some(response);
         Ok(response)
     }
 
-    /// Last trial solution (or the committed one) moved by the affine field of the strain change.
-    fn initial_guess(&self, strain: &Strain) -> Vec<f64> {
-        let (from_strain, mut u) = match &self.last_trial {
-            Some((e, u)) => (*e, u.clone()),
-            None => (self.strain_committed, self.model.committed_u().to_vec()),
+    /// The solve and the tangent of [`Rve::evaluate`]; also returns the solve's wall time.
+    fn solve_and_linearize(&mut self, strain: &Strain, dt: f64) -> Result<(BulkResponse, Duration), SolverError> {
+        let start = Instant::now();
+        self.restore_committed();
+        let guess = self.initial_guess(strain, dt);
+        self.model.set_initial_guess(&guess);
+        let stress = self.solve_to(strain, dt)?;
+        let solve = start.elapsed();
+        let (tangent, response) = match self.method {
+            TangentMethod::Condensation => {
+                let c = self.model.condense(&self.modes)?;
+                (Tangent::from_fn(|j, k| c.matrix[j][k] / self.volume), Some(c.response))
+            }
+            TangentMethod::Probing { size } => (self.probed_tangent(strain, dt, &stress, size)?, None),
         };
-        self.add_affine(&mut u, &(strain - from_strain));
+        self.last_trial = Some(Linearization { strain: *strain, u: self.model.u.clone(), dt, response, step: None });
+        Ok((BulkResponse { stress, szz: self.average_szz(), tangent }, solve))
+    }
+
+    /// Newton start for macro strain `strain` and time step `dt`: a converged state of this RVE
+    /// moved by its linearized response to the strain change, `Σ_k (∂u/∂ε̄_k) Δε̄_k` (the
+    /// condensation's responses; the affine field `Δε̄·x` before the first condensation or with
+    /// probed tangents).
+    /// - Within a step (the next global iteration): from the last trial, same `dt`.
+    /// - First evaluation of a step: from the committed state, plus the previous step's
+    ///   increment scaled to `dt` with its strain part exchanged for this step's, i.e.
+    ///   `u_c + r·Δu_prev + S·(Δε̄ − r·Δε̄_prev)` with `r = dt/dt_prev`. The strain response
+    ///   alone misses what the history does over the step at fixed strain (the viscoelastic
+    ///   tractions relax by e^(−dt/τ), damage grows with time): relative residuals of 0.1–0.3 at
+    ///   the start measured on the main job's cell; the previous step's drift carries that part.
+    ///
+    /// Why any start is consistent with the history update of the laws: every assembly
+    /// integrates each law from the *committed* history to the current iterate, so the start
+    /// of Newton does not enter the converged state — the step's solution from the committed
+    /// state is the same whatever the start, and the predictor only decides how many
+    /// iterations it takes (for an elastic cell the prediction is the solution and Newton takes
+    /// none). Where Newton fails from this start, [`Rve::solve_to`] falls back to its
+    /// continuation, which starts from the committed state.
+    fn initial_guess(&self, strain: &Strain, dt: f64) -> Vec<f64> {
+        let Some(from) = self.last_trial.as_ref().or(self.committed_linearization.as_ref()) else {
+            let mut u = self.model.committed_u().to_vec();
+            self.add_affine(&mut u, &(strain - self.strain_committed));
+            return u;
+        };
+        let mut u = from.u.clone();
+        let mut de = strain - from.strain;
+        if let Some(step) = from.step.as_ref().filter(|p| p.dt > 0.0) {
+            let r = dt / step.dt;
+            u.iter_mut().zip(&step.du).for_each(|(ui, d)| *ui += r * d);
+            de -= step.de * r;
+        }
+        self.add_strain_response(&mut u, from, &de);
         u
+    }
+
+    /// Adds `from`'s linearized response to the strain change `de` to `u`.
+    fn add_strain_response(&self, u: &mut [f64], from: &Linearization, de: &Strain) {
+        match &from.response {
+            Some(response) => {
+                for (k, r) in response.iter().enumerate() {
+                    u.iter_mut().zip(r).for_each(|(ui, ri)| *ui += de[k] * ri);
+                }
+            }
+            None => self.add_affine(u, de),
+        }
     }
 
     /// Adds the affine field `de·(x − origin)` to every node of `u`.
@@ -434,26 +521,27 @@ impl Rve {
     fn solve_to(&mut self, strain: &Strain, dt: f64) -> Result<Stress, SolverError> {
         self.prescribe(strain);
         self.continuation_solves = 0;
+        let start = self.model.u.clone();
         if self.model.solve_trial(1.0, dt, &self.settings).is_err() {
-            self.continue_to(strain, dt)?;
+            self.continue_to(&start, dt)?;
         }
         self.model.commit_trial(dt)?;
         Ok(self.boundary_stress())
     }
 
     /// Continuation from the committed state: fractions s of the strain change and of `dt`, each
-    /// solved from the last converged one moved by the affine field of the further change;
-    /// a failed fraction is halved (at most `settings.max_cutbacks` times in all), a converged
-    /// one doubles the next. Leaves the converged trial state at s = 1, or returns the last
-    /// failure (iterations and residual).
-    fn continue_to(&mut self, strain: &Strain, dt: f64) -> Result<(), SolverError> {
-        let change = strain - self.strain_committed;
+    /// solved from the last converged one moved by the same fraction of the predicted change
+    /// `predicted − u_committed` (the direct solve's start, [`Rve::initial_guess`]); a failed
+    /// fraction is halved (at most `settings.max_cutbacks` times in all), a converged one
+    /// doubles the next. Leaves the converged trial state at s = 1, or returns the last failure
+    /// (iterations and residual).
+    fn continue_to(&mut self, predicted: &[f64], dt: f64) -> Result<(), SolverError> {
         let mut u_done = self.model.committed_u().to_vec();
+        let change: Vec<f64> = predicted.iter().zip(&u_done).map(|(p, c)| p - c).collect();
         let (mut done, mut h, mut halvings) = (0.0f64, 0.5f64, 0);
         while done < 1.0 {
             let s = (done + h).min(1.0);
-            let mut start = u_done.clone();
-            self.add_affine(&mut start, &(change * (s - done)));
+            let start: Vec<f64> = u_done.iter().zip(&change).map(|(u, d)| u + (s - done) * d).collect();
             self.model.set_initial_guess(&start);
             self.continuation_solves += 1;
             match self.model.solve_trial(s, s * dt, &self.settings) {
@@ -493,11 +581,6 @@ impl Rve {
         s * self.model.thickness / self.volume
     }
 
-    fn condensed_tangent(&mut self) -> Result<Tangent, SolverError> {
-        let m = self.model.condense(&self.modes)?;
-        Ok(Tangent::from_fn(|j, k| m[j][k] / self.volume))
-    }
-
     /// Forward-difference probes from the committed state; the trial state at `strain` is
     /// restored afterwards, so probing never commits anything.
     fn probed_tangent(&mut self, strain: &Strain, dt: f64, stress: &Stress, h: f64) -> Result<Tangent, SolverError> {
@@ -525,8 +608,14 @@ impl Rve {
 
     /// Accepts the last trial state.
     pub fn commit(&mut self, strain: &Strain) {
+        self.committed_linearization = self.last_trial.take().map(|mut l| {
+            if let Some(old) = &self.snapshot {
+                let du = l.u.iter().zip(&old.u).map(|(a, b)| a - b).collect();
+                l.step = Some(StepIncrement { du, de: l.strain - self.strain_committed, dt: l.dt });
+            }
+            l
+        });
         self.strain_committed = *strain;
-        self.last_trial = None;
         self.save_committed();
     }
 
@@ -544,12 +633,34 @@ impl Rve {
         }
     }
 
-    /// Restores a committed state saved by [`Rve::committed_state`].
+    /// The predictor of the committed state (checkpoints).
+    pub fn committed_linearization(&self) -> Option<&Linearization> {
+        self.committed_linearization.as_ref()
+    }
+
+    /// Restores the predictor saved by [`Rve::committed_linearization`], after
+    /// [`Rve::restore_committed_state`] (which clears it); false if its vectors do not fit
+    /// this RVE's DOFs.
+    pub fn restore_committed_linearization(&mut self, l: Option<Linearization>) -> bool {
+        let n = self.model.num_dofs();
+        let fits = l.as_ref().is_none_or(|l| {
+            l.u.len() == n && l.response.as_ref().is_none_or(|r| r.len() == self.modes.len() && r.iter().all(|v| v.len() == n)) && l.step.as_ref().is_none_or(|s| s.du.len() == n)
+        });
+        if fits {
+            self.committed_linearization = l;
+        }
+        fits
+    }
+
+    /// Restores a committed state saved by [`Rve::committed_state`]; the predictor is cleared
+    /// (see [`Rve::restore_committed_linearization`]).
     pub fn restore_committed_state(&mut self, u: &[f64], history: &[f64], time: f64, strain: Strain) -> bool {
         if !self.model.restore_state(u, history, time) {
             return false;
         }
         self.strain_committed = strain;
+        self.committed_linearization = None;
+        self.last_trial = None;
         self.save_committed();
         true
     }

@@ -78,6 +78,41 @@ pub struct ModelState {
     pub time: f64,
 }
 
+/// Linear-algebra work a model has done since it was built: what an RVE evaluation costs in
+/// units that do not depend on the machine's load (`summary.json` → `timing`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SolveCounts {
+    /// Newton iterations (one linear solve each), converged or not.
+    pub newton_iterations: usize,
+    /// Numeric factorizations of the tangent (Newton iterations and condensations).
+    pub factorizations: usize,
+}
+
+impl std::ops::Add for SolveCounts {
+    type Output = SolveCounts;
+    fn add(self, other: SolveCounts) -> SolveCounts {
+        SolveCounts { newton_iterations: self.newton_iterations + other.newton_iterations, factorizations: self.factorizations + other.factorizations }
+    }
+}
+
+impl std::ops::Sub for SolveCounts {
+    type Output = SolveCounts;
+    fn sub(self, earlier: SolveCounts) -> SolveCounts {
+        SolveCounts { newton_iterations: self.newton_iterations - earlier.newton_iterations, factorizations: self.factorizations - earlier.factorizations }
+    }
+}
+
+/// The homogenization products of [`Model::condense`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Condensation {
+    /// `gᵀ K g` condensed onto the modes: `matrix[j][k]` is the force on mode j per unit mode k.
+    pub matrix: Vec<Vec<f64>>,
+    /// `response[k]`: displacement of the free DOFs per unit of mode k with the free DOFs in
+    /// equilibrium (0 at prescribed DOFs and tied slaves), the linearized response of the
+    /// converged state to the modes.
+    pub response: Vec<Vec<f64>>,
+}
+
 /// Statistics of one converged step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepInfo {
@@ -163,6 +198,7 @@ pub struct Model {
     tie_modes: Option<TieModes>,
     /// Relative residual at each iteration of the last Newton solve (convergence checks).
     newton_residuals: Vec<f64>,
+    counts: SolveCounts,
 }
 
 /// Condensation modes `g` of a tied model with `K g` and `Kᵀ g` over the unreduced DOFs,
@@ -275,6 +311,7 @@ impl Model {
             ties,
             tie_modes: None,
             newton_residuals: Vec::new(),
+            counts: SolveCounts::default(),
             mesh,
         })
     }
@@ -546,10 +583,8 @@ impl Model {
             if it == settings.max_iterations {
                 break;
             }
-            self.pattern.apply_dirichlet(&mut self.values, &self.constraints);
-            self.tangent_fresh = false;
-            self.solver.factorize(&self.values)?;
-            self.factor_fresh = true;
+            self.counts.newton_iterations += 1;
+            self.factorize_tangent()?;
             let r0 = rhs.clone();
             self.solver.solve_in_place(&mut rhs)?;
             let du = rhs.clone();
@@ -709,12 +744,13 @@ impl Model {
 
     /// Condenses the tangent of the converged state onto `modes` (full DOF vectors that are
     /// non-zero only on prescribed DOFs): returns `M_jk = g_jᵀ K v_k` with `v_k = g_k + x_k`,
-    /// `K_ff x_k = −K_fp g_k`: the derivative of the reactions projected on the modes.
+    /// `K_ff x_k = −K_fp g_k`: the derivative of the reactions projected on the modes, and the
+    /// free-DOF responses `x_k` themselves (an RVE's predictor for its next solve).
     /// The couplings `K g` use the tangent of the converged state; the solves reuse the factors
-    /// of the last Newton iterate when the step did iterate (DESIGN.md §5: their difference is of
+    /// of the last Newton iterate when the step did iterate (docs/method.md §6: their difference is of
     /// the order of the last, quadratically small, Newton correction), and factorize the
     /// converged tangent otherwise.
-    pub fn condense(&mut self, modes: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, SolverError> {
+    pub fn condense(&mut self, modes: &[Vec<f64>]) -> Result<Condensation, SolverError> {
         if !self.tangent_fresh {
             return Err(SolverError::Singular("condensation needs the tangent of the converged state".into()));
         }
@@ -750,22 +786,53 @@ impl Model {
         };
         let (y_red, z_red): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (y.iter().map(|v| reduce(v)).collect(), z.iter().map(|v| reduce(v)).collect());
         if !self.factor_fresh {
-            self.pattern.apply_dirichlet(&mut self.values, &self.constraints);
-            self.tangent_fresh = false;
-            self.solver.factorize(&self.values)?;
-            self.factor_fresh = true;
+            self.factorize_tangent()?;
         }
-        let mut result = vec![vec![0.0; m]; m];
+        let mut matrix = vec![vec![0.0; m]; m];
+        let mut response = Vec::with_capacity(m);
         for k in 0..m {
             let mut x: Vec<f64> = (0..n).map(|d| if self.constraints.is_fixed(d) { 0.0 } else { -y_red[k][d] }).collect();
             self.solver.solve_in_place(&mut x)?;
             for j in 0..m {
                 let direct: f64 = modes[j].iter().zip(&y[k]).map(|(a, b)| a * b).sum();
                 let coupled: f64 = (0..n).filter(|&d| !self.constraints.is_fixed(d)).map(|d| x[d] * z_red[j][d]).sum();
-                result[j][k] = direct + coupled;
+                matrix[j][k] = direct + coupled;
             }
+            for &(slave, _) in &self.ties {
+                x[dof(slave, 0)] = 0.0;
+                x[dof(slave, 1)] = 0.0;
+            }
+            response.push(x);
         }
-        Ok(result)
+        Ok(Condensation { matrix, response })
+    }
+
+    /// Numeric factorization of the assembled tangent with its Dirichlet rows applied.
+    fn factorize_tangent(&mut self) -> Result<(), SolverError> {
+        self.pattern.apply_dirichlet(&mut self.values, &self.constraints);
+        self.tangent_fresh = false;
+        self.counts.factorizations += 1;
+        self.solver.factorize(&self.values)?;
+        self.factor_fresh = true;
+        Ok(())
+    }
+
+    /// Newton iterations and factorizations done so far (monotonic).
+    pub fn solve_counts(&self) -> SolveCounts {
+        self.counts
+    }
+
+    /// Wall time of one numeric factorization of the current tangent plus one solve, the
+    /// unit in which the cost of an RVE step is stated (benchmarks): assembles at the current
+    /// state first (not timed), leaves `u` and the history untouched, counts the factorization.
+    pub fn time_factorization_and_solve(&mut self, dt: f64) -> Result<std::time::Duration, SolverError> {
+        self.assemble(dt, &mut None)?;
+        let mut rhs = vec![0.0; self.num_dofs()];
+        self.residual(&self.f_ext_target.clone(), &mut rhs);
+        let start = std::time::Instant::now();
+        self.factorize_tangent()?;
+        self.solver.solve_in_place(&mut rhs)?;
+        Ok(start.elapsed())
     }
 
     /// Relative residual at every iteration of the last Newton solve, the start included.

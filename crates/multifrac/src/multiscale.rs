@@ -1,15 +1,15 @@
 //! FE² coupling: the pool of RVEs attached to linked macro integration points, the two
 //! coupling schemes, and the localization check that drives element elimination.
-use crate::homogenize::{EvaluateTiming, Rve, RveDefinition, TangentMethod};
+use crate::homogenize::{EvaluateCost, Linearization, Rve, RveDefinition, TangentMethod};
 use crate::io::write_model_vtu;
 use crate::material::BulkResponse;
-use crate::model::PointPool;
+use crate::model::{PointPool, SolveCounts};
 use crate::solver::NewtonSettings;
 use crate::voigt::{Strain, Tangent};
 use rayon::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// How the macro and micro problems are coupled within a step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -46,6 +46,8 @@ pub struct PointState {
     pub strain: Strain,
     pub committed: BulkResponse,
     pub localized: bool,
+    /// The RVE's predictor at the committed state (bit-identical restarts).
+    pub linearization: Option<Linearization>,
 }
 
 /// A pool of linked points as the run driver uses it: the in-process [`RvePool`], or a pool
@@ -61,16 +63,16 @@ pub trait LinkedPool: PointPool {
     fn save_states(&mut self) -> Result<Vec<PointState>, String>;
     /// Restores states saved by [`LinkedPool::save_states`].
     fn restore_states(&mut self, states: &[PointState]) -> Result<(), String>;
-    /// Summed cost of the RVE evaluations so far, if this process ran them all (a pool spread
-    /// over ranks has only its own share and reports `None`).
+    /// Summed cost of the RVE evaluations so far, all points (`None`: the pool cannot tell).
     fn rve_cost(&self) -> Option<RveCost> {
         None
     }
 }
 
-/// Cost of the RVE evaluations of a pool: [`Rve::last_timing`] summed over every successful
-/// evaluation of every point, and the time of the failed ones. Points run in parallel, so these sums are thread time (what one
-/// thread would spend) and exceed the wall time of the pool calls on several threads.
+/// Cost of the RVE evaluations of a pool: [`Rve::last_cost`] summed over every evaluation of
+/// every point. Points run in parallel, so the times are thread time (what one thread would
+/// spend) and exceed the wall time of the pool calls on several threads; the counts are the
+/// machine-independent measure.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RveCost {
     /// Nonlinear RVE solves at the macro strains.
@@ -81,13 +83,15 @@ pub struct RveCost {
     pub evaluations: usize,
     /// Evaluations that failed (Newton gave up after its cut-backs), whole call.
     pub failed: Duration,
+    /// RVE Newton iterations and factorizations of all evaluations, failed ones included.
+    pub counts: SolveCounts,
 }
 
-/// What one point's evaluation cost: the phases of a successful one, or a failed one's time.
+/// What one point's evaluation cost, successful or failed.
 enum PointCost {
     Skipped,
-    Done(EvaluateTiming),
-    Failed(Duration),
+    Done(EvaluateCost),
+    Failed(EvaluateCost),
 }
 
 impl RveCost {
@@ -98,18 +102,37 @@ impl RveCost {
             tangent: self.tangent.saturating_sub(earlier.tangent),
             evaluations: self.evaluations.saturating_sub(earlier.evaluations),
             failed: self.failed.saturating_sub(earlier.failed),
+            counts: self.counts - earlier.counts,
         }
     }
 
-    fn add(&mut self, c: PointCost) {
+    fn add_point(&mut self, c: PointCost) {
         match c {
             PointCost::Skipped => {}
             PointCost::Done(t) => {
                 self.solve += t.solve;
                 self.tangent += t.tangent;
                 self.evaluations += 1;
+                self.counts = self.counts + t.counts;
             }
-            PointCost::Failed(d) => self.failed += d,
+            PointCost::Failed(t) => {
+                self.failed += t.solve;
+                self.counts = self.counts + t.counts;
+            }
+        }
+    }
+}
+
+/// The cost of two pools together (MPI: rank 0's and the other ranks').
+impl std::ops::Add for RveCost {
+    type Output = RveCost;
+    fn add(self, o: RveCost) -> RveCost {
+        RveCost {
+            solve: self.solve + o.solve,
+            tangent: self.tangent + o.tangent,
+            evaluations: self.evaluations + o.evaluations,
+            failed: self.failed + o.failed,
+            counts: self.counts + o.counts,
         }
     }
 }
@@ -201,17 +224,16 @@ impl RvePool {
                 if p.localized {
                     return (Ok(p.committed), PointCost::Skipped);
                 }
-                let started = Instant::now();
                 match p.rve.evaluate(e, dt) {
-                    Ok(r) => (Ok(r), PointCost::Done(p.rve.last_timing())),
-                    Err(err) => (Err(format!("RVE of element {}: {err}", p.label)), PointCost::Failed(started.elapsed())),
+                    Ok(r) => (Ok(r), PointCost::Done(p.rve.last_cost())),
+                    Err(err) => (Err(format!("RVE of element {}: {err}", p.label)), PointCost::Failed(p.rve.last_cost())),
                 }
             })
             .collect();
         let mut responses = Vec::with_capacity(results.len());
         let mut first_error = None;
         for (r, cost) in results {
-            self.cost.add(cost);
+            self.cost.add_point(cost);
             match r {
                 Ok(r) => responses.push(r),
                 Err(e) => {
@@ -286,7 +308,7 @@ impl LinkedPool for RvePool {
             .iter()
             .map(|p| {
                 let (u, history, time, strain) = p.rve.committed_state();
-                PointState { u, history, time, strain, committed: p.committed, localized: p.localized }
+                PointState { u, history, time, strain, committed: p.committed, localized: p.localized, linearization: p.rve.committed_linearization().cloned() }
             })
             .collect())
     }
@@ -296,7 +318,7 @@ impl LinkedPool for RvePool {
             return Err(format!("{} saved points for {} linked points", states.len(), self.points.len()));
         }
         for (p, s) in self.points.iter_mut().zip(states) {
-            if !p.rve.restore_committed_state(&s.u, &s.history, s.time, s.strain) {
+            if !p.rve.restore_committed_state(&s.u, &s.history, s.time, s.strain) || !p.rve.restore_committed_linearization(s.linearization.clone()) {
                 return Err(format!("the saved RVE state of element {} does not fit its mesh", p.label));
             }
             p.committed = s.committed;

@@ -1,5 +1,5 @@
 //! The incremental run: time stepping with ramped boundary conditions, FE² localization and
-//! element elimination, stop criteria, and the result files of DESIGN.md §4. Every CSV row is
+//! element elimination, stop criteria, and the result files (README, "Outputs of a run"). Every CSV row is
 //! flushed when its step converges, so a run that fails late keeps what it already wrote.
 use crate::bifurcation::{det_q_curve, LocalizationCheck};
 use crate::checkpoint::{Checkpoint, CheckpointError};
@@ -106,14 +106,18 @@ pub struct RunTiming {
     pub global_solve: f64,
     /// Wall time inside the RVE pool's evaluate, commit and revert calls.
     pub rve_pool: f64,
-    /// RVE nonlinear solves summed over points (thread time; `None` on MPI ranks).
+    /// RVE nonlinear solves summed over points (thread time, all ranks; `None` without RVEs).
     pub rve_solve_summed: Option<f64>,
-    /// RVE tangents summed over points (thread time; `None` on MPI ranks).
+    /// RVE tangents summed over points (thread time, all ranks; `None` without RVEs).
     pub rve_tangent_summed: Option<f64>,
     /// Number of RVE evaluations in those sums.
     pub rve_evaluations: Option<usize>,
     /// RVE evaluations that failed (a point taken as failed), summed (thread time).
     pub rve_failed_summed: Option<f64>,
+    /// RVE Newton iterations of the run, all points, failed evaluations included.
+    pub rve_newton_iterations: Option<usize>,
+    /// Numeric factorizations of RVE tangents of the run (Newton and condensation).
+    pub rve_factorizations: Option<usize>,
     /// Bifurcation checks and elimination, without the RVE VTU written for eliminated points.
     pub localization: f64,
     /// Global and RVE VTU/PVD files.
@@ -176,6 +180,8 @@ impl Clocks {
             rve_tangent_summed: cost.map(|c| c.tangent.as_secs_f64()),
             rve_evaluations: cost.map(|c| c.evaluations),
             rve_failed_summed: cost.map(|c| c.failed.as_secs_f64()),
+            rve_newton_iterations: cost.map(|c| c.counts.newton_iterations),
+            rve_factorizations: cost.map(|c| c.counts.factorizations),
             localization: self.localization.as_secs_f64(),
             vtu: self.vtu.as_secs_f64(),
             csv: self.csv.as_secs_f64(),
@@ -234,6 +240,7 @@ struct Outputs {
     bifurcation: BufWriter<File>,
     curves: BufWriter<File>,
     eliminated: BufWriter<File>,
+    solver_steps: BufWriter<File>,
     global_pvd: PvdSeries,
     rve_pvd: Vec<(u64, PvdSeries)>,
 }
@@ -255,7 +262,11 @@ fn csv(dir: &Path, name: &str, header: &str) -> Result<BufWriter<File>, RunError
 }
 
 /// CSV outputs in checkpoint order.
-const CSV_FILES: [&str; 5] = ["load_displacement.csv", "tangents.csv", "bifurcation.csv", "bifurcation_curves.csv", "eliminated.csv"];
+const CSV_FILES: [&str; 6] = ["load_displacement.csv", "tangents.csv", "bifurcation.csv", "bifurcation_curves.csv", "eliminated.csv", "solver_steps.csv"];
+
+/// Header of `solver_steps.csv`: the work of each converged step (the RVE columns are empty
+/// in a run without RVEs).
+const SOLVER_STEPS_HEADER: &str = "step,time,global_iterations,cutbacks,rve_evaluations,rve_newton_iterations,rve_factorizations";
 
 /// Truncates `name` to `len` bytes (dropping rows written after the checkpoint) and appends.
 fn reopen(dir: &Path, name: &str, len: u64) -> Result<BufWriter<File>, RunError> {
@@ -277,7 +288,7 @@ impl Outputs {
         for &label in &ck.rve_series {
             rve_pvd.push((label, PvdSeries::resume(&dir.join(format!("rve_{label}.pvd")), t)?));
         }
-        let mut next = || w.next().expect("five CSV files");
+        let mut next = || w.next().expect("one writer per CSV file");
         Ok(Outputs {
             dir: dir.to_path_buf(),
             load_displacement: next(),
@@ -285,13 +296,14 @@ impl Outputs {
             bifurcation: next(),
             curves: next(),
             eliminated: next(),
+            solver_steps: next(),
             global_pvd: PvdSeries::resume(&dir.join("global.pvd"), t)?,
             rve_pvd,
         })
     }
 
     fn csv_lengths(&self) -> Result<Vec<u64>, RunError> {
-        [&self.load_displacement, &self.tangents, &self.bifurcation, &self.curves, &self.eliminated]
+        [&self.load_displacement, &self.tangents, &self.bifurcation, &self.curves, &self.eliminated, &self.solver_steps]
             .iter()
             .zip(CSV_FILES)
             .map(|(w, name)| w.get_ref().metadata().map(|m| m.len()).map_err(io_err(&self.dir.join(name))))
@@ -308,6 +320,7 @@ impl Outputs {
             bifurcation: csv(dir, "bifurcation.csv", "step,time,element,det_min,theta_min_deg,det_ratio")?,
             curves: csv(dir, "bifurcation_curves.csv", "step,time,element,theta_deg,detQ")?,
             eliminated: csv(dir, "eliminated.csv", "step,time,element")?,
+            solver_steps: csv(dir, "solver_steps.csv", SOLVER_STEPS_HEADER)?,
             global_pvd: PvdSeries::new(&dir.join("global.pvd")),
             rve_pvd: Vec::new(),
         })
@@ -320,6 +333,7 @@ impl Outputs {
             (&mut self.bifurcation, "bifurcation.csv"),
             (&mut self.curves, "bifurcation_curves.csv"),
             (&mut self.eliminated, "eliminated.csv"),
+            (&mut self.solver_steps, "solver_steps.csv"),
         ] {
             w.flush().map_err(io_err(&self.dir.join(name)))?;
         }
@@ -358,6 +372,7 @@ impl Simulation {
         };
         let mut clocks = Clocks::default();
         let cost_before = self.pool.as_ref().and_then(|p| p.rve_cost());
+        let mut cost_last_step = cost_before;
         let load_dofs: Vec<usize> = self.load_bc().map(|b| b.nodes.iter().map(|&n| dof(n, b.component)).collect()).unwrap_or_default();
         let load_end = self.load_bc().map_or(0.0, |b| b.end_value);
         let checkpoint_path = s.out_dir.join("checkpoint.bin");
@@ -405,6 +420,13 @@ impl Simulation {
                 summary.peak_load = load;
             }
             writeln!(out.load_displacement, "{step},{t},{},{load}", frac * load_end).map_err(io_err(&s.out_dir))?;
+            let cost_now = self.pool.as_ref().and_then(|p| p.rve_cost());
+            let rve = cost_now.zip(cost_last_step).map_or([String::new(), String::new(), String::new()], |(now, last)| {
+                let c = now.since(&last);
+                [c.evaluations.to_string(), c.counts.newton_iterations.to_string(), c.counts.factorizations.to_string()]
+            });
+            cost_last_step = cost_now;
+            writeln!(out.solver_steps, "{step},{t},{},{},{},{},{}", info.iterations, info.cutbacks, rve[0], rve[1], rve[2]).map_err(io_err(&s.out_dir))?;
             let (started, vtu_before) = (Instant::now(), clocks.vtu);
             let newly = self.localize_and_eliminate(&mut out, step, t, &mut summary, &mut clocks.vtu)?;
             clocks.localization += started.elapsed().saturating_sub(clocks.vtu - vtu_before);
@@ -599,6 +621,8 @@ pub fn write_summary(path: &Path, s: &Summary) -> Result<(), RunError> {
             "rve_tangent_summed": s.timing.rve_tangent_summed,
             "rve_evaluations": s.timing.rve_evaluations,
             "rve_failed_summed": s.timing.rve_failed_summed,
+            "rve_newton_iterations": s.timing.rve_newton_iterations,
+            "rve_factorizations": s.timing.rve_factorizations,
             "localization": s.timing.localization,
             "vtu": s.timing.vtu,
             "csv": s.timing.csv,

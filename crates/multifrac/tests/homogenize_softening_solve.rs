@@ -64,12 +64,13 @@ fn newton_converges_quadratically_on_a_softening_rve() {
 // Source: homogenize::Rve::solve_to — continuation fractions are trials of the same step from the
 // committed history, so the end state is the single step's solution and the condensed tangent is its
 // consistent tangent (derivative of σ̄ with respect to ε̄ of full re-solves).
-// Setup: the damaging cell after 8 steps; Newton limited to 3 iterations, which the large mixed increment
-// to ε̄ = (14e-3, 3e-3, 2e-3) cannot meet directly, so continuation runs (asserted); the same step solved
-// directly with 40 iterations; central differences h = 1e-7 of σ̄ over full re-solves from the committed
+// Setup: the damaging cell after 8 steps; the large mixed increment to ε̄ = (14e-3, 3e-3, 2e-3) solved
+// directly with 40 iterations (tolerance 1e-14; 3 iterations from the predictor, measured), then again
+// from the same start with Newton limited to one iteration fewer than that and tolerance 1e-12, which it
+// cannot meet directly, so continuation runs (asserted); central differences h = 1e-7 of σ̄ over full re-solves from the committed
 // state (40 iterations, tolerance 1e-14).
-// Expected: stresses of the continued and the direct solve within 1e-9 relative (both converged to
-// 1e-14 of the force scale... of the step; the gap is their tolerance, not a path effect); C* within 1e-5
+// Expected: stresses of the continued and the direct solve within 1e-9 relative (converged to 1e-12 and
+// 1e-14 of the force scale of the step; the gap is their tolerance, not a path effect); C* within 1e-5
 // of the FD tangent (FD truncation ~h²·C‴ and round-off 1e-14/h ≈ 1e-7, relative to |C*|).
 #[test]
 fn continued_solve_matches_the_direct_one_and_its_tangent_is_consistent() {
@@ -79,11 +80,13 @@ fn continued_solve_matches_the_direct_one_and_its_tangent_is_consistent() {
     rve.set_newton(settings(40, 1e-14));
     load(&mut rve, 8);
     let direct = rve.evaluate(&target, 0.1).unwrap();
+    let direct_iterations = rve.last_cost().counts.newton_iterations;
+    assert!(direct_iterations >= 2, "the step should need Newton iterations: {direct_iterations}");
     rve.revert();
 
-    rve.set_newton(settings(3, 1e-14));
+    rve.set_newton(settings(direct_iterations - 1, 1e-12));
     let continued = rve.evaluate(&target, 0.1).unwrap();
-    assert!(rve.last_continuation_solves() > 0, "the 3-iteration limit should force continuation");
+    assert!(rve.last_continuation_solves() > 0, "a limit below the direct solve's {direct_iterations} iterations should force continuation");
     assert!((continued.stress - direct.stress).norm() / direct.stress.norm() < 1e-9, "continued {:?} vs direct {:?}", continued.stress, direct.stress);
     rve.revert();
 
