@@ -14,9 +14,13 @@
 //! #   min_gap (0), border_gap (= min_gap; kept by particles that do not cross the RVE border —
 //! #   the packing is periodic, crossing particles are clipped), seed (0),
 //! #   image = "micro.png" (write the microstructure), image_pixel_size (= width / 512)
-//! # image (Case I): file, width, height (= width), threshold (Otsu), invert (false),
-//! #   min_area_px (20) or min_area (physical units), convexing (0.2), simplify_tol_px (0.5),
-//! #   touching = "separate" | "merge", min_gap (0)
+//! # image (Case I): file, width, height (= width), threshold = "otsu" (default) | "adaptive"
+//! #   | a gray level in [0, 1], background_radius_px (off; about the largest particle diameter
+//! #   in px), adaptive_window_px (101), adaptive_offset (0.05), invert (false), fill_holes
+//! #   (true), close_radius_px (1), open_radius_px (0), min_area_px (20) or min_area (physical
+//! #   units), min_area_rel (0.1 of the median region), convexing (0.2), simplify_tol_px (0.5),
+//! #   touching = "separate" (split at necks) | "merge", min_gap (¼ of the shortest boundary
+//! #   segment); writes FILE_particles.csv and FILE_size_distribution.csv
 //! # homogeneous: width, height (= width)  (matrix only)
 //! # import (Case II): file (.inp/.msh/.vtu triangle mesh with sets Phase1, Phase2, CZ)
 //! # specimen: specimen = "tension" | "shear" (width, height) | "three_point_bending" (span,
@@ -134,6 +138,7 @@ struct RawGeometry {
     invert: Option<bool>,
     min_area_px: Option<f64>,
     min_area: Option<f64>,
+    min_area_rel: Option<f64>,
     convexing: Option<f64>,
     simplify_tol_px: Option<f64>,
     touching: Option<String>,
@@ -236,6 +241,7 @@ fn kind_keys(kind: &str) -> Option<&'static [&'static str]> {
             "close_radius_px",
             "min_area_px",
             "min_area",
+            "min_area_rel",
             "convexing",
             "simplify_tol_px",
             "touching",
@@ -407,6 +413,7 @@ fn build_job(src: &Source, base: &Path, raw: &RawPrep, cohesive: Option<Cohesive
                 (None, Some(a)) => MinArea::Physical(a),
                 (None, None) => seg.min_area,
             };
+            seg.min_area_rel = g.min_area_rel.unwrap_or(seg.min_area_rel);
             if let Some(c) = g.convexing {
                 seg.convexing = c;
             }
@@ -867,11 +874,13 @@ fn segmentation_report(seg: &Segmentation, cfg: &SegmentConfig, png: Option<Path
     };
     let bg = cfg.background_radius_px.map(|r| format!(", background corrected (radius {r} px)")).unwrap_or_default();
     eprintln!(
-        "  image: {}×{} px, {how}{bg}; {} particles kept, {} specks removed; {} hole pixels filled, {} pixels cut between touching particles; gap {}{}",
+        "  image: {}×{} px, {how}{bg}; {} particles kept, {} specks removed (< min_area), {} small regions removed (< {} × the median area); {} hole pixels filled, {} pixels cut between touching particles; gap {}{}",
         seg.image_size[0],
         seg.image_size[1],
         seg.particles_found,
         seg.specks_removed,
+        seg.small_removed,
+        cfg.min_area_rel,
         seg.holes_filled_px,
         seg.split_line_px,
         num(seg.gap),

@@ -121,7 +121,7 @@ fn coins_with_adaptive_threshold() {
 fn bad_image_keys_exit_2_naming_the_line_and_key() {
     let dir = workdir("bad");
     let prep = |extra: &str| format!("[geometry]\nkind = \"image\"\nfile = \"cell.png\"\nwidth = 1.0\n{extra}\n[mesh]\nmax_size = 0.1\n");
-    let cases: [(&str, &str, &[&str]); 7] = [
+    let cases: [(&str, &str, &[&str]); 8] = [
         ("name", "threshold = \"local\"", &["geometry.threshold", "\"otsu\", \"adaptive\""]),
         ("level", "threshold = 1.5", &["geometry.threshold", "[0, 1]"]),
         ("nan_radius", "background_radius_px = nan", &["geometry.background_radius_px", "NaN"]),
@@ -129,6 +129,7 @@ fn bad_image_keys_exit_2_naming_the_line_and_key() {
         ("window_small", "threshold = \"adaptive\"\nadaptive_window_px = 1.0", &["geometry.adaptive_window_px"]),
         ("open", "open_radius_px = 999", &["geometry.open_radius_px", "0 to 255"]),
         ("gap", "min_gap = -0.1", &["geometry.min_gap"]),
+        ("rel", "min_area_rel = 2.0", &["geometry.min_area_rel", "[0, 1]"]),
     ];
     for (name, extra, needles) in cases {
         let cfg = dir.join(format!("{name}.toml"));

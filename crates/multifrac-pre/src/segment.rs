@@ -66,6 +66,10 @@ pub struct SegmentConfig {
     /// eats into the particles.
     pub background_radius_px: Option<f64>,
     pub min_area: MinArea,
+    /// Regions smaller than this fraction of the median region area are dropped too (specks of
+    /// background that a correction or a local threshold leaves; default 0.1, i.e. particles
+    /// under about a third of the median diameter; 0 keeps them, flagged `small`).
+    pub min_area_rel: f64,
     /// Fill holes inside particles (default on): a particle's dark relief is not matrix.
     pub fill_holes: bool,
     /// Binary closing (bridges cracks and gaps in a textured particle's rim, before the holes
@@ -93,6 +97,7 @@ impl SegmentConfig {
             invert: false,
             background_radius_px: None,
             min_area: MinArea::Pixels(20.0),
+            min_area_rel: DEFAULT_MIN_AREA_REL,
             fill_holes: true,
             open_radius_px: 0,
             close_radius_px: 1,
@@ -126,6 +131,7 @@ impl SegmentConfig {
                 return Err(crate::error::invalid(key, r, &format!("an integer from 0 to {MAX_MORPHOLOGY_RADIUS_PX}")));
             }
         }
+        check_range("image.min_area_rel", self.min_area_rel, 0.0, 1.0, true)?;
         check_range("image.convexing", self.convexing, 0.0, 1.0, true)?;
         check_range("image.simplify_tol_px", self.simplify_tol_px, 0.0, 100.0, true)?;
         if let Some(gap) = self.min_gap {
@@ -134,6 +140,9 @@ impl SegmentConfig {
         Ok(())
     }
 }
+
+/// Default [`SegmentConfig::min_area_rel`].
+pub const DEFAULT_MIN_AREA_REL: f64 = 0.1;
 
 /// Largest opening/closing radius (imageproc's binary morphology takes a `u8`).
 pub const MAX_MORPHOLOGY_RADIUS_PX: u32 = 255;
@@ -150,7 +159,8 @@ pub enum Flag {
     /// Touches the image border and is larger than [`BORDER_REGION_FACTOR`] × the median: a
     /// region filling a border stretch, e.g. brighter background at an image edge.
     BorderRegion,
-    /// Area below [`SMALL_FACTOR`] × the median: a speck that min_area kept.
+    /// Area below [`SMALL_FACTOR`] × the median: a speck kept because `min_area_rel` is set
+    /// below its default.
     Small,
     /// The final polygon has less than [`SHRUNK_FRACTION`] of its region's area: shrunk to keep
     /// the gap to a neighbour it overlapped, or cut by convexing/conditioning.
@@ -202,9 +212,11 @@ pub struct ParticleInfo {
 pub struct Segmentation {
     /// Global threshold used (Otsu's or the given one; for adaptive: the mean offset over the image).
     pub threshold: f64,
-    /// Particles kept and specks removed.
+    /// Particles kept, specks removed (below `min_area`) and small regions removed (below
+    /// `min_area_rel` × the median).
     pub particles_found: usize,
     pub specks_removed: usize,
+    pub small_removed: usize,
     /// Hole pixels filled and watershed-line pixels cut between split particles.
     pub holes_filled_px: usize,
     pub split_line_px: usize,
@@ -415,6 +427,10 @@ pub fn segment_image_for_mesh(img: &GrayImage, cfg: &SegmentConfig, source_name:
             parts.push(Part { poly: clipped, area_px: comp.area, traced: traced * sx * sy, hull: hull * sx * sy, touches });
         }
     }
+    let med = median(parts.iter().map(|p| p.traced).collect());
+    let before = parts.len();
+    parts.retain(|p| p.traced >= cfg.min_area_rel * med);
+    let small = before - parts.len();
     if parts.is_empty() {
         return Err(PreError::NoParticles { source_name: source_name.into(), threshold: t, min_area_px: min_px });
     }
@@ -429,6 +445,7 @@ pub fn segment_image_for_mesh(img: &GrayImage, cfg: &SegmentConfig, source_name:
         threshold: t,
         particles_found: parts.len(),
         specks_removed: specks,
+        small_removed: small,
         holes_filled_px: holes,
         split_line_px: lines,
         gap,

@@ -76,12 +76,12 @@ fn check_coins(seg: &Segmentation, what: &str) {
 }
 
 /// Source: issue 18 (done-when on a photograph of separated light particles under uneven
-/// lighting). Setup: coins.png, background_radius_px = 50 (the documented rule: about the
-/// largest particle diameter, here 64 px; 40 and 60 are checked too), otherwise defaults.
-/// Expected: see [`check_coins`].
+/// lighting). Setup: coins.png, background_radius_px = 64 (the documented rule: about the
+/// largest particle diameter, here 64 px) and 35, 50, 100, 120 (the documented range, about
+/// half to twice that diameter), otherwise defaults. Expected: see [`check_coins`].
 #[test]
 fn coins_with_background_correction() {
-    for r in [40.0, 50.0, 60.0] {
+    for r in [35.0, 50.0, 64.0, 100.0, 120.0] {
         let mut cfg = coins_cfg();
         cfg.background_radius_px = Some(r);
         let seg = segment_file(&image("coins.png"), &cfg).unwrap();
