@@ -15,8 +15,8 @@
 //! #   the packing is periodic, crossing particles are clipped), seed (0),
 //! #   image = "micro.png" (write the microstructure), image_pixel_size (= width / 512)
 //! # image (Case I): file, width, height (= width), threshold = "otsu" (default) | "adaptive"
-//! #   | a gray level in [0, 1], background_radius_px (off; about the largest particle diameter
-//! #   in px), adaptive_window_px (101), adaptive_offset (0.05), invert (false), fill_holes
+//! #   | a gray level in [0, 1], background_radius_px (automatic when Otsu's pass flags a
+//! #   border region; 0 = off; about the largest particle diameter in px), adaptive_window_px (101), adaptive_offset (0.05), invert (false), fill_holes
 //! #   (true), close_radius_px (1), open_radius_px (0), min_area_px (20) or min_area (physical
 //! #   units), min_area_rel (0.1 of the median region), convexing (0.2), simplify_tol_px (0.5),
 //! #   touching = "separate" (split at necks) | "merge", min_gap (¼ of the shortest boundary
@@ -402,7 +402,9 @@ fn build_job(src: &Source, base: &Path, raw: &RawPrep, cohesive: Option<Cohesive
             let width = need(src, g.width, "width", for_kind)?;
             let mut seg = SegmentConfig::new(width, g.height.unwrap_or(width));
             seg.threshold = threshold_mode(src, g)?;
-            seg.background_radius_px = g.background_radius_px;
+            // background_radius_px = 0 turns the correction off, automatic one included.
+            seg.background_radius_px = g.background_radius_px.filter(|&r| r != 0.0);
+            seg.auto_background = g.background_radius_px.is_none();
             seg.invert = g.invert.unwrap_or(false);
             seg.fill_holes = g.fill_holes.unwrap_or(seg.fill_holes);
             seg.open_radius_px = g.open_radius_px.unwrap_or(seg.open_radius_px);
@@ -872,7 +874,13 @@ fn segmentation_report(seg: &Segmentation, cfg: &SegmentConfig, png: Option<Path
         Threshold::Fixed(t) => format!("threshold {t:.3}"),
         Threshold::Adaptive { window_px, offset } => format!("adaptive threshold (window {window_px} px, offset {offset})"),
     };
-    let bg = cfg.background_radius_px.map(|r| format!(", background corrected (radius {r} px)")).unwrap_or_default();
+    let bg = match (seg.background_radius_px, seg.background_auto) {
+        (Some(r), true) => format!(
+            ", background corrected automatically (radius {r} px: Otsu alone took a bright border region for particle; set background_radius_px to choose the radius, 0 to turn it off)"
+        ),
+        (Some(r), false) => format!(", background corrected (radius {r} px)"),
+        (None, _) => String::new(),
+    };
     eprintln!(
         "  image: {}×{} px, {how}{bg}; {} particles kept, {} specks removed (< min_area), {} small regions removed (< {} × the median area); {} hole pixels filled, {} pixels cut between touching particles; gap {}{}",
         seg.image_size[0],
@@ -927,7 +935,7 @@ fn segmentation_report(seg: &Segmentation, cfg: &SegmentConfig, png: Option<Path
         let marked = png.map(|p| format!(" (marked yellow in {})", p.display())).unwrap_or_default();
         eprintln!("  warning: {} of {} particles are doubtful{marked}: check the segmentation before using this mesh", flagged.len(), seg.particles.len());
         let uneven = seg.particles.iter().any(|p| p.flags.iter().any(|f| matches!(f, multifrac_pre::segment::Flag::BorderRegion | multifrac_pre::segment::Flag::Large)));
-        if uneven && cfg.background_radius_px.is_none() {
+        if uneven && seg.background_radius_px.is_none() {
             // About 1.5 × the diameter of a typical (unflagged) particle, in pixels.
             let px = (seg.pixel_size[0] * seg.pixel_size[1]).sqrt();
             let typical: Vec<f64> = seg.particles.iter().filter(|p| p.flags.is_empty()).map(|p| p.d_eq).collect();

@@ -76,7 +76,8 @@ fn coins_example_finds_every_coin_and_writes_the_report() {
 
 /// Source: issue 18 (Otsu's global threshold on this photograph takes the bright top-left
 /// background for particle; "a mesh with a wrong microstructure is written without a
-/// warning"). Setup: coins.toml without background_radius_px. Expected: the mesh is still
+/// warning"). Setup: coins.toml with background_radius_px = 0 (correction off, the automatic
+/// one included). Expected: the mesh is still
 /// written (exit 0: the user decides), but stderr warns about a particle that is a large
 /// region at the image border, says how many are doubtful, points at the segmentation figure
 /// and suggests background_radius_px; the CSV has that particle with the border_region flag.
@@ -84,7 +85,7 @@ fn coins_example_finds_every_coin_and_writes_the_report() {
 fn coins_with_plain_otsu_warn_and_suggest_background_correction() {
     let dir = workdir("otsu");
     let text = std::fs::read_to_string(dir.join("coins.toml")).unwrap();
-    let plain: String = text.lines().filter(|l| !l.starts_with("background_radius_px")).map(|l| format!("{l}\n")).collect();
+    let plain = text.replace("background_radius_px = 50", "background_radius_px = 0");
     assert_ne!(plain, text);
     std::fs::write(dir.join("plain.toml"), plain).unwrap();
     let o = mesh(&dir, "plain.toml");
@@ -95,6 +96,24 @@ fn coins_with_plain_otsu_warn_and_suggest_background_correction() {
     }
     let rows = csv_rows(&dir.join("plain_particles.csv"), PARTICLES_HEADER);
     assert!(rows.iter().any(|r| r[9].split(';').any(|f| f == "border_region")), "no border_region row");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Source: issue 18 (done-when: the default settings). Setup: coins.toml without
+/// background_radius_px. Expected: exit 0, the report says the background was corrected
+/// automatically and how to choose or turn it off, 24 particles kept, no warning.
+#[test]
+fn coins_with_default_settings() {
+    let dir = workdir("default");
+    let text = std::fs::read_to_string(dir.join("coins.toml")).unwrap();
+    let plain: String = text.lines().filter(|l| !l.starts_with("background_radius_px")).map(|l| format!("{l}\n")).collect();
+    assert_ne!(plain, text);
+    std::fs::write(dir.join("default.toml"), plain).unwrap();
+    let o = mesh(&dir, "default.toml");
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("background corrected automatically") && err.contains("0 to turn it off"), "{err}");
+    assert!(err.contains("24 particles kept") && !err.contains("warning"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -65,6 +65,11 @@ pub struct SegmentConfig {
     /// least the radius of the largest particle (about its diameter is safe): a smaller radius
     /// eats into the particles.
     pub background_radius_px: Option<f64>,
+    /// With no `background_radius_px`: when the plain segmentation has a `border_region`
+    /// particle (the mark of uneven lighting), segment again with the background corrected at
+    /// [`auto_background_radius`] and keep that result if it has fewer border regions and no
+    /// more flagged particles (default on).
+    pub auto_background: bool,
     pub min_area: MinArea,
     /// Regions smaller than this fraction of the median region area are dropped too (specks of
     /// background that a correction or a local threshold leaves; default 0.1, i.e. particles
@@ -96,6 +101,7 @@ impl SegmentConfig {
             threshold: Threshold::Otsu,
             invert: false,
             background_radius_px: None,
+            auto_background: true,
             min_area: MinArea::Pixels(20.0),
             min_area_rel: DEFAULT_MIN_AREA_REL,
             fill_holes: true,
@@ -222,6 +228,10 @@ pub struct Segmentation {
     pub split_line_px: usize,
     /// The gap enforced between particles (given or default).
     pub gap: f64,
+    /// Background correction radius used (given, or chosen by `auto_background`), and whether
+    /// it was chosen automatically.
+    pub background_radius_px: Option<f64>,
+    pub background_auto: bool,
     /// Particle polygons in physical coordinates (y up), counter-clockwise, clipped.
     pub geometry: Geometry,
     /// One entry per polygon of `geometry.particles`, same order (particle k is `k + 1` in reports).
@@ -359,9 +369,43 @@ fn score(gray: &[f64], w: usize, h: usize, cfg: &SegmentConfig) -> (Vec<f64>, f6
     }
 }
 
+/// Radius (pixels) of the automatic background correction after a plain segmentation `s`:
+/// 1.2 × the largest equivalent diameter among the particles that are not border regions (the
+/// background opening must not eat into any particle; half to twice the diameter works, see
+/// the README), or a sixth of the smaller image side when every particle is a border region.
+pub fn auto_background_radius(s: &Segmentation) -> f64 {
+    let px = (s.pixel_size[0] * s.pixel_size[1]).sqrt();
+    let d = s.particles.iter().filter(|p| !p.flags.contains(&Flag::BorderRegion)).map(|p| (4.0 * p.region_area / std::f64::consts::PI).sqrt() / px).fold(0.0, f64::max);
+    let r = if d > 0.0 { 1.2 * d } else { s.image_size[0].min(s.image_size[1]) as f64 / 6.0 };
+    r.clamp(1.0, 10_000.0).round()
+}
+
 /// Segments with the default gap computed for a mesh of `min_segments` boundary segments
-/// per particle and largest element `max_size`.
+/// per particle and largest element `max_size` (with the automatic background correction of
+/// [`SegmentConfig::auto_background`]).
 pub fn segment_image_for_mesh(img: &GrayImage, cfg: &SegmentConfig, source_name: &str, min_segments: usize, max_size: f64) -> Result<Segmentation, PreError> {
+    let first = segment_once(img, cfg, source_name, min_segments, max_size);
+    let auto = cfg.auto_background && cfg.background_radius_px.is_none() && !matches!(cfg.threshold, Threshold::Adaptive { .. });
+    let first = match first {
+        Ok(s) if auto => s,
+        other => return other,
+    };
+    let border = |s: &Segmentation| s.particles.iter().filter(|p| p.flags.contains(&Flag::BorderRegion)).count();
+    if border(&first) == 0 {
+        return Ok(first);
+    }
+    let r = auto_background_radius(&first);
+    let again = SegmentConfig { background_radius_px: Some(r), ..cfg.clone() };
+    match segment_once(img, &again, source_name, min_segments, max_size) {
+        Ok(mut s) if border(&s) < border(&first) && s.flagged().len() <= first.flagged().len() => {
+            s.background_auto = true;
+            Ok(s)
+        }
+        _ => Ok(first),
+    }
+}
+
+fn segment_once(img: &GrayImage, cfg: &SegmentConfig, source_name: &str, min_segments: usize, max_size: f64) -> Result<Segmentation, PreError> {
     cfg.validate()?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w < 2 || h < 2 {
@@ -449,6 +493,8 @@ pub fn segment_image_for_mesh(img: &GrayImage, cfg: &SegmentConfig, source_name:
         holes_filled_px: holes,
         split_line_px: lines,
         gap,
+        background_radius_px: cfg.background_radius_px,
+        background_auto: false,
         geometry: Geometry { rect, particles: parts.into_iter().map(|p| p.poly).collect() },
         particles,
         pixel_size: [sx, sy],

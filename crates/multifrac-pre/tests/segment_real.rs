@@ -89,6 +89,16 @@ fn coins_with_background_correction() {
     }
 }
 
+/// Source: issue 18 (done-when: the default settings). Setup: coins.png, every default: the
+/// plain Otsu pass has a border region, so the background is corrected automatically.
+/// Expected: the correction was automatic, and see [`check_coins`].
+#[test]
+fn coins_with_default_settings() {
+    let seg = segment_file(&image("coins.png"), &coins_cfg()).unwrap();
+    assert!(seg.background_auto, "no automatic background correction");
+    check_coins(&seg, "defaults");
+}
+
 /// Source: issue 18 (local threshold as the alternative). Setup: coins.png, threshold =
 /// adaptive with the default window (101 px, wider than every coin) and offset 0.05.
 /// Expected: see [`check_coins`].
@@ -101,13 +111,13 @@ fn coins_with_adaptive_threshold() {
 }
 
 /// Source: issue 18 (the report of the failing case: Otsu's global threshold, ≈ 0.42, takes
-/// the bright top-left background for particle). Setup: coins.png with every default.
-/// Expected: the doubt is reported — a particle flagged as a border region and large (the
+/// the bright top-left background for particle). Setup: coins.png, Otsu alone
+/// (auto_background off). Expected: the doubt is reported — a particle flagged as a border region and large (the
 /// background merged with coins; its region is several times the median coin), i.e. the
 /// segmentation does not silently claim success.
 #[test]
 fn coins_with_plain_otsu_report_the_bright_corner() {
-    let seg = segment_file(&image("coins.png"), &coins_cfg()).unwrap();
+    let seg = segment_file(&image("coins.png"), &SegmentConfig { auto_background: false, ..coins_cfg() }).unwrap();
     assert!((seg.threshold - 0.42).abs() < 0.01, "Otsu threshold {}", seg.threshold);
     let bad: Vec<&ParticleInfo> = seg.particles.iter().filter(|p| p.flags.contains(&Flag::BorderRegion) && p.flags.contains(&Flag::Large)).collect();
     assert!(!bad.is_empty(), "no large border region flagged: {:?}", seg.particles.iter().map(|p| &p.flags).collect::<Vec<_>>());

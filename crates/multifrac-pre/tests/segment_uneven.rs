@@ -112,16 +112,34 @@ fn background_correction_recovers_particles_under_a_gradient() {
 }
 
 /// Source: issue 18 (Otsu's global threshold fails under uneven light and must say so).
-/// Setup: the same image with the default settings. The top-left matrix (up to 150) is brighter
-/// than the bottom-right particles (110), so no global threshold separates them. Expected:
-/// the segmentation flags at least one particle as a border region (the bright corner taken as
-/// particle) — a wrong microstructure is not silent.
+/// Setup: the same image, Otsu alone (auto_background off). The top-left matrix (up to 150)
+/// is brighter than the bottom-right particles (110), so no global threshold separates them.
+/// Expected: the segmentation flags at least one particle as a border region (the bright corner
+/// taken as particle) — a wrong microstructure is not silent.
 #[test]
 fn otsu_under_a_gradient_flags_the_bright_corner() {
     let img = render_uneven(512, 512, &known(), true);
-    let seg = segment_image(&img, &SegmentConfig::new(1.0, 1.0), "uneven").unwrap();
+    let cfg = SegmentConfig { auto_background: false, ..SegmentConfig::new(1.0, 1.0) };
+    let seg = segment_image(&img, &cfg, "uneven").unwrap();
     let border: Vec<usize> = seg.flagged().into_iter().filter(|&k| seg.particles[k].flags.contains(&Flag::BorderRegion)).collect();
     assert!(!border.is_empty(), "no border region flagged: {:?}", seg.particles.iter().map(|p| (&p.flags, p.touches_border)).collect::<Vec<_>>());
+}
+
+/// Source: issue 18 (the default settings on uneven light). Setup: the same image, every
+/// default: Otsu's pass flags a border region, so the background is corrected automatically
+/// at 1.2 × the largest other particle's diameter. Expected: the correction was applied
+/// automatically, the 12 particles each within 3 % of πab (as with the radius given), none
+/// flagged.
+#[test]
+fn default_settings_correct_the_background_automatically() {
+    let img = render_uneven(512, 512, &known(), true);
+    let seg = segment_image(&img, &SegmentConfig::new(1.0, 1.0), "uneven").unwrap();
+    assert!(seg.background_auto && seg.background_radius_px.is_some(), "no automatic correction");
+    assert_eq!(seg.particles_found, 12);
+    for (k, err) in match_known(&seg, &known(), 1.0) {
+        assert!(err.abs() < 0.03, "particle {k}: area error {err:.4}");
+    }
+    assert!(seg.flagged().is_empty(), "flagged: {:?}", seg.flagged());
 }
 
 /// Source: issue 18 (local threshold). Setup: the uneven image with relief, threshold =
