@@ -65,15 +65,17 @@ pub struct SegmentConfig {
     /// least the radius of the largest particle (about its diameter is safe): a smaller radius
     /// eats into the particles.
     pub background_radius_px: Option<f64>,
-    /// With no `background_radius_px`: when the plain segmentation has a `border_region`
-    /// particle (the mark of uneven lighting), segment again with the background corrected at
-    /// [`auto_background_radius`] and keep that result if it has fewer border regions and no
-    /// more flagged particles (default on).
+    /// With no `background_radius_px`: segment again with the background corrected at
+    /// [`auto_background_radius`] and keep that result if it has no more flagged particles and
+    /// either fewer marks of uneven lighting (border regions; large regions of low solidity) or
+    /// more particles including every plain one (dim particles a global threshold missed)
+    /// (default on).
     pub auto_background: bool,
     pub min_area: MinArea,
     /// Regions smaller than this fraction of the median region area are dropped too (specks of
     /// background that a correction or a local threshold leaves; default 0.1, i.e. particles
-    /// under about a third of the median diameter; 0 keeps them, flagged `small`).
+    /// under about a third of the median diameter; 0 keeps them, flagged `small`), except solid
+    /// ones (solidity ≥ [`LOW_SOLIDITY`]) cut by the image border: clipped particles.
     pub min_area_rel: f64,
     /// Fill holes inside particles (default on): a particle's dark relief is not matrix.
     pub fill_holes: bool,
@@ -370,12 +372,14 @@ fn score(gray: &[f64], w: usize, h: usize, cfg: &SegmentConfig) -> (Vec<f64>, f6
 }
 
 /// Radius (pixels) of the automatic background correction after a plain segmentation `s`:
-/// 1.2 × the largest equivalent diameter among the particles that are not border regions (the
-/// background opening must not eat into any particle; half to twice the diameter works, see
-/// the README), or a sixth of the smaller image side when every particle is a border region.
+/// 1.2 × the largest equivalent diameter among the particles that show no uneven lighting
+/// (not border regions, not large with low solidity: the background opening must not eat into
+/// any particle; half to twice the diameter works, see the README), or a sixth of the smaller
+/// image side when there is no such particle.
 pub fn auto_background_radius(s: &Segmentation) -> f64 {
     let px = (s.pixel_size[0] * s.pixel_size[1]).sqrt();
-    let d = s.particles.iter().filter(|p| !p.flags.contains(&Flag::BorderRegion)).map(|p| (4.0 * p.region_area / std::f64::consts::PI).sqrt() / px).fold(0.0, f64::max);
+    let plain = |p: &&ParticleInfo| !(p.flags.contains(&Flag::BorderRegion) || p.flags.contains(&Flag::Large) && p.flags.contains(&Flag::LowSolidity));
+    let d = s.particles.iter().filter(plain).map(|p| (4.0 * p.region_area / std::f64::consts::PI).sqrt() / px).fold(0.0, f64::max);
     let r = if d > 0.0 { 1.2 * d } else { s.image_size[0].min(s.image_size[1]) as f64 / 6.0 };
     r.clamp(1.0, 10_000.0).round()
 }
@@ -390,19 +394,34 @@ pub fn segment_image_for_mesh(img: &GrayImage, cfg: &SegmentConfig, source_name:
         Ok(s) if auto => s,
         other => return other,
     };
-    let border = |s: &Segmentation| s.particles.iter().filter(|p| p.flags.contains(&Flag::BorderRegion)).count();
-    if border(&first) == 0 {
-        return Ok(first);
-    }
-    let r = auto_background_radius(&first);
-    let again = SegmentConfig { background_radius_px: Some(r), ..cfg.clone() };
+    let again = SegmentConfig { background_radius_px: Some(auto_background_radius(&first)), ..cfg.clone() };
     match segment_once(img, &again, source_name, min_segments, max_size) {
-        Ok(mut s) if border(&s) < border(&first) && s.flagged().len() <= first.flagged().len() => {
+        Ok(mut s) if better_after_correction(&first, &s) => {
             s.background_auto = true;
             Ok(s)
         }
         _ => Ok(first),
     }
+}
+
+/// Particles that show uneven lighting: border regions, and large regions of low solidity
+/// (bright background taken as particle, with particles inside it).
+fn uneven_marks(s: &Segmentation) -> usize {
+    s.particles.iter().filter(|p| p.flags.contains(&Flag::BorderRegion) || p.flags.contains(&Flag::Large) && p.flags.contains(&Flag::LowSolidity)).count()
+}
+
+/// Whether the background-corrected segmentation `c` replaces the plain one `p`: it never has
+/// more flagged particles, and either it has fewer marks of uneven lighting, or (dim particles
+/// that the global threshold missed) it has more particles and contains every plain one (each
+/// plain centroid inside a corrected particle).
+fn better_after_correction(p: &Segmentation, c: &Segmentation) -> bool {
+    if c.flagged().len() > p.flagged().len() {
+        return false;
+    }
+    if uneven_marks(c) < uneven_marks(p) {
+        return true;
+    }
+    uneven_marks(c) == 0 && c.particles_found > p.particles_found && p.particles.iter().all(|q| c.geometry.particles.iter().any(|poly| crate::geometry::contains(poly, q.centroid)))
 }
 
 fn segment_once(img: &GrayImage, cfg: &SegmentConfig, source_name: &str, min_segments: usize, max_size: f64) -> Result<Segmentation, PreError> {
@@ -473,7 +492,10 @@ fn segment_once(img: &GrayImage, cfg: &SegmentConfig, source_name: &str, min_seg
     }
     let med = median(parts.iter().map(|p| p.traced).collect());
     let before = parts.len();
-    parts.retain(|p| p.traced >= cfg.min_area_rel * med);
+    // A small region cut by the image border is kept when it is solid (a particle clipped by
+    // the RVE border: its periodic image may be whole on the other side); a ragged one there is
+    // background left over by the correction.
+    parts.retain(|p| p.traced >= cfg.min_area_rel * med || p.touches && p.hull > 0.0 && p.traced / p.hull >= LOW_SOLIDITY);
     let small = before - parts.len();
     if parts.is_empty() {
         return Err(PreError::NoParticles { source_name: source_name.into(), threshold: t, min_area_px: min_px });

@@ -142,6 +142,40 @@ fn default_settings_correct_the_background_automatically() {
     assert!(seg.flagged().is_empty(), "flagged: {:?}", seg.flagged());
 }
 
+/// Source: issue 18 (particles lost silently to a global threshold). Setup: the 12 particles
+/// with relief, matrix rising from 30 (right edge) to 90 (left edge), particles 60 above the
+/// matrix: the right-hand particles (≈ 90–100) are no brighter than the left-hand matrix, so
+/// Otsu's threshold drops them without any particle looking wrong. Expected: Otsu alone finds
+/// fewer than 12; the defaults (automatic correction: more particles, every plain one
+/// included, no flag) find the 12, each within 3 % of πab.
+#[test]
+fn default_settings_recover_dim_particles() {
+    let shapes = known();
+    let img = GrayImage::from_fn(512, 512, |i, j| {
+        let (mut cover, mut dark) = (0u32, 0u32);
+        for a in 0..8 {
+            for b in 0..8 {
+                let (x, y) = (i as f64 + (a as f64 + 0.5) / 8.0, j as f64 + (b as f64 + 0.5) / 8.0);
+                if shapes.iter().any(|e| inside(e, x, y, 1.0)) {
+                    cover += 1;
+                    dark += (shapes.iter().any(|e| inside(e, x, y, 0.7)) && (x / 2.5).sin() * (y / 2.5).sin() > 0.3) as u32;
+                }
+            }
+        }
+        let bg = 90.0 - 60.0 * i as f64 / 512.0;
+        Luma([(bg + 60.0 * cover as f64 / 64.0 - 40.0 * dark as f64 / 64.0).round() as u8])
+    });
+    let plain = segment_image(&img, &SegmentConfig { auto_background: false, ..SegmentConfig::new(1.0, 1.0) }, "dim").unwrap();
+    assert!(plain.particles_found < 12, "Otsu alone found all {} (the test image is too easy)", plain.particles_found);
+    let seg = segment_image(&img, &SegmentConfig::new(1.0, 1.0), "dim").unwrap();
+    assert!(seg.background_auto, "no automatic correction");
+    assert_eq!(seg.particles_found, 12);
+    for (k, err) in match_known(&seg, &known(), 1.0) {
+        assert!(err.abs() < 0.03, "particle {k}: area error {err:.4}");
+    }
+    assert!(seg.flagged().is_empty(), "flagged: {:?}", seg.flagged());
+}
+
 /// Source: issue 18 (local threshold). Setup: the uneven image with relief, threshold =
 /// adaptive, window 151 px (wider than the largest particle, 80 px), offset 0.05. Expected: the
 /// 12 particles, each area within 5 % of πab (the local mean rises near a particle, which moves
