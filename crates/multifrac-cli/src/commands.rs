@@ -177,6 +177,20 @@ pub fn convert(input: &Path, output: &Path, plane: &str) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `multifrac tile`: the `nx × ny` tiling of a periodic cell (multifrac::tiling).
+pub fn tile(cell: &Path, nx: usize, ny: usize, output: &Path, plane: &str) -> Result<ExitCode> {
+    let plane = Plane::from_name(plane).ok_or_else(|| BadInput(format!("--plane {plane}: expected strain or stress")))?;
+    let mf = multifrac::io::read_mesh(cell).map_err(|e| BadInput(e.to_string()))?;
+    for w in &mf.warnings {
+        eprintln!("warning: {w}");
+    }
+    let block = multifrac::tiling::tile_periodic_cell(&mf.mesh, nx, ny).map_err(|e| BadInput(format!("{}: {e}", cell.display())))?;
+    multifrac::io::write_mesh(output, &block, mf.plane.unwrap_or(plane)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let seams = block.element_set(multifrac::seams::SEAM_SET).map_or(0, |s| s.len());
+    eprintln!("{} tiled {nx} × {ny} → {} ({} nodes, {} elements, {seams} cohesive elements between tiles)", cell.display(), output.display(), block.num_nodes(), block.num_cells());
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Draws figures and report.html; a plotting failure is reported but does not fail the run.
 fn draw(dir: &Path) {
     match multifrac_plot::plot_results_dir(dir) {

@@ -84,6 +84,21 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Tile a periodic cell mesh NX × NY times with cohesive elements between the tiles (set
+    /// BorderCohesive): the DNS specimen of an FE² run whose RVE is that cell with
+    /// bc = "periodic" and border_cohesive; node sets Left, Right, Bottom, Top, Corner.
+    Tile {
+        cell: PathBuf,
+        #[arg(long)]
+        nx: usize,
+        #[arg(long)]
+        ny: usize,
+        #[arg(long)]
+        out: PathBuf,
+        /// Element type for .inp output: strain (CPE3) or stress (CPS3).
+        #[arg(long, default_value = "strain")]
+        plane: String,
+    },
     /// Convert meshes between .inp, .msh and .vtu (by extension).
     Convert {
         input: PathBuf,
@@ -106,6 +121,7 @@ fn main() -> ExitCode {
         Command::Mesh { config, out } => prep::mesh(&config, out),
         Command::Compare { runs, labels, out } => compare::compare(&runs, labels.as_deref(), &out),
         Command::Convert { input, output, plane } => commands::convert(&input, &output, &plane),
+        Command::Tile { cell, nx, ny, out, plane } => commands::tile(&cell, nx, ny, &out, &plane),
     };
     match result {
         Ok(code) => code,

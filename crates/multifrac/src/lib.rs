@@ -19,4 +19,5 @@ pub mod seams;
 pub mod simulation;
 pub mod solver;
 pub mod state;
+pub mod tiling;
 pub mod voigt;
