@@ -166,3 +166,32 @@ fn bad_image_keys_exit_2_naming_the_line_and_key() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Source: issue 18 ("when meshing does fail the error names the particles and the place and
+/// says which key to change"). Setup: an L of two thin ellipses (one particle: no neck at the
+/// corner) with a disc in its notch, rendered by the library's microstructure renderer (unit
+/// RVE, 400 px); segmented with convexing = 0 (the L becomes its convex hull, which covers the
+/// disc) and min_gap = 0: the two are only shrunk until they no longer overlap, so they touch.
+/// Expected: exit 2, the message names `geometry.min_gap` at its line, the two particles by
+/// number and a place in the notch (x, y ∈ [0.3, 0.7]).
+#[test]
+fn touching_particles_without_a_gap_name_the_particles_and_the_key() {
+    use multifrac_pre::generate::{Microstructure, Particle};
+    let dir = workdir("touching");
+    let ell = |c: [f64; 2], a: f64, b: f64| Particle { center: c, a, b, angle: 0.0 };
+    let m = Microstructure {
+        rect: multifrac_pre::geometry::Rect::new(1.0, 1.0),
+        particles: vec![ell([0.45, 0.3], 0.25, 0.05), ell([0.25, 0.5], 0.05, 0.25), Particle::circle([0.4, 0.45], 0.06)],
+    };
+    multifrac_pre::pipeline::write_microstructure_png(&dir.join("l.png"), &m, 400).unwrap();
+    let text = "[geometry]\nkind = \"image\"\nfile = \"l.png\"\nwidth = 1.0\nconvexing = 0.0\nmin_gap = 0.0\n\n[mesh]\nmax_size = 0.05\n";
+    std::fs::write(dir.join("l.toml"), text).unwrap();
+    let o = mesh(&dir, "l.toml");
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(&format!("{}:6:", dir.join("l.toml").display())) && err.contains("geometry.min_gap"), "{err}");
+    assert!(err.contains("particles 1 and 2"), "{err}");
+    let at: Vec<f64> = err.split("near (").nth(1).and_then(|r| r.split(')').next()).map(|s| s.split(", ").map(|v| v.trim().parse().unwrap()).collect()).unwrap_or_default();
+    assert!(at.len() == 2 && at.iter().all(|v| (0.3..=0.7).contains(v)), "place {at:?} in: {err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -123,7 +123,7 @@ pub fn run(cfg: &PrepConfig) -> Result<PrepOutput, PreError> {
             let (mesh, stats) = mesh_geometry(&geo, &cfg.mesh).map_err(|e| match (e, &segmentation) {
                 (PreError::ParticlesTooClose { a, b, at, what, .. }, Some(s)) => {
                     let how = if segment_gap_given(&cfg.source) { "given" } else { "the default, a quarter of the shortest boundary segment" };
-                    PreError::ParticlesTooClose { a, b, at, what, gap: format!(", now {:.4e}: {how}", s.gap) }
+                    PreError::ParticlesTooClose { a, b, at, what, gap: format!(", now {}: {how}", if s.gap == 0.0 { "0".to_string() } else { format!("{:.3e}", s.gap) }) }
                 }
                 (e, _) => e,
             })?;
