@@ -12,11 +12,74 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Default results directory: `results/<config stem>/`.
+/// Default results directory `results/<config's folder>/<config stem>/`: configs of the same
+/// name in different folders (the examples have three `beam.toml`) get their own.
 fn default_out(config: &Path) -> PathBuf {
-    PathBuf::from("results").join(config.file_stem().unwrap_or_default())
+    let stem = config.file_stem().unwrap_or_default();
+    let folder = std::path::absolute(config).ok().and_then(|p| p.parent().and_then(|d| d.file_name()).map(|n| n.to_owned()));
+    match folder {
+        Some(f) => PathBuf::from("results").join(f).join(stem),
+        None => PathBuf::from("results").join(stem),
+    }
 }
 
-pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots: bool, resume: bool) -> Result<ExitCode> {
+/// What a run writes into its results directory (files, and the folders `vtk/`, `figures/`);
+/// `rve_<label>.pvd` series are matched by pattern.
+const RUN_OUTPUTS: [&str; 14] = [
+    "summary.json",
+    "config.toml",
+    "load_displacement.csv",
+    "tangents.csv",
+    "bifurcation.csv",
+    "bifurcation_curves.csv",
+    "eliminated.csv",
+    "solver_steps.csv",
+    "checkpoint.bin",
+    "global.pvd",
+    "report.html",
+    "summary.json.tmp",
+    "vtk",
+    "figures",
+];
+
+fn is_run_output(name: &str) -> bool {
+    RUN_OUTPUTS.contains(&name) || (name.starts_with("rve_") && name.ends_with(".pvd"))
+}
+
+/// Makes `out` ready for a fresh run of `config`: a directory without results is used as is; the
+/// results of an earlier run of the same config (its `config.toml` copy is byte-identical) are
+/// cleared, so no file of a longer earlier run survives; the results of another run are refused
+/// (exit 2) unless `force` clears them. Only files a run writes are removed.
+fn prepare_out_dir(out: &Path, config: &Path, force: bool) -> Result<()> {
+    let entries: Vec<std::fs::DirEntry> = match std::fs::read_dir(out) {
+        Ok(rd) => rd.collect::<std::io::Result<_>>().with_context(|| format!("cannot list {}", out.display()))?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(anyhow::anyhow!("cannot list {}: {e}", out.display())),
+    };
+    let ours: Vec<PathBuf> = entries.iter().filter(|e| is_run_output(&e.file_name().to_string_lossy())).map(|e| e.path()).collect();
+    if ours.is_empty() {
+        return Ok(());
+    }
+    let same_config = match (std::fs::read(out.join("config.toml")), std::fs::read(config)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if !same_config && !force {
+        let what = if out.join("config.toml").exists() { format!("its config.toml differs from {}", config.display()) } else { "it has no config.toml".into() };
+        return Err(BadInput(format!(
+            "{}: holds the results of another run ({what}); use --force to clear them, --resume to continue that run, or --out for another directory",
+            out.display()
+        ))
+        .into());
+    }
+    for path in ours {
+        let removed = if path.is_dir() { std::fs::remove_dir_all(&path) } else { std::fs::remove_file(&path) };
+        removed.with_context(|| format!("cannot clear {}", path.display()))?;
+    }
+    Ok(())
+}
+
+pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots: bool, resume: bool, force: bool) -> Result<ExitCode> {
     if let Some(n) = threads {
         if n == 0 {
             return Err(BadInput("--threads: expected at least 1".into()).into());
@@ -33,6 +96,12 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
         return c.serve(config);
     }
     let out = out.unwrap_or_else(|| default_out(config));
+    if resume && force {
+        return Err(BadInput("--resume continues the run in the directory, --force clears it: give one of them".into()).into());
+    }
+    if !resume {
+        prepare_out_dir(&out, config, force)?;
+    }
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     eprintln!("multifrac: reading {}", config.display());
     if resume && !out.join("checkpoint.bin").exists() {

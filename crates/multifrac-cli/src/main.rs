@@ -40,6 +40,9 @@ enum Command {
         /// Continue from the last checkpoint in the results directory.
         #[arg(long)]
         resume: bool,
+        /// Clear the results of another run found in the results directory.
+        #[arg(long)]
+        force: bool,
     },
     /// Homogenize an RVE in its virgin state: prints C* as JSON.
     Homogenize {
@@ -112,7 +115,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { config, out, threads, no_plots, resume } => commands::run(&config, out, threads, no_plots, resume),
+        Command::Run { config, out, threads, no_plots, resume, force } => commands::run(&config, out, threads, no_plots, resume, force),
         Command::Homogenize { rve, tangent, bc } => commands::homogenize(&rve, &tangent, bc.as_deref()),
         Command::Bifurcation { tangent, step_deg } => commands::bifurcation(&tangent, step_deg),
         Command::Drive { config, out } => drive::drive(&config, out),
