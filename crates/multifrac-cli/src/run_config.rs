@@ -8,7 +8,7 @@ use multifrac::material::BulkLaw;
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::{CellRole, Model};
 use multifrac::multiscale::{Coupling, LinkedPool, RvePool};
-use multifrac::simulation::{Dirichlet, RunSettings, Simulation, StopCriteria};
+use multifrac::simulation::{AdaptiveSteps, ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RunSettings, Simulation, StopCriteria};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Strain;
 use serde::Deserialize;
@@ -35,6 +35,32 @@ struct RawRun {
     solver: Option<RawSolver>,
     output: Option<RawOutput>,
     checkpoint: Option<RawCheckpoint>,
+    arc_length: Option<RawArcLength>,
+    time_step: Option<RawTimeStep>,
+}
+
+/// `[arc_length]` (with `[analysis] control = "arc_length"`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawArcLength {
+    increment: Option<f64>,
+    stop_load_fraction: Option<f64>,
+    target_iterations: Option<usize>,
+    norm: Option<String>,
+}
+
+/// `[time_step]` (time control): adaptive step size.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTimeStep {
+    adaptive: bool,
+    min_dt: Option<f64>,
+    max_dt: Option<f64>,
+    grow: Option<f64>,
+    shrink: Option<f64>,
+    easy_iterations: Option<usize>,
+    hard_iterations: Option<usize>,
+    stop_load_fraction: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -51,8 +77,10 @@ struct RawAnalysis {
     plane: String,
     #[serde(default = "one")]
     thickness: f64,
-    time: f64,
+    time: Option<f64>,
     steps: usize,
+    #[serde(default = "time_control")]
+    control: String,
     #[serde(default = "nested")]
     coupling: String,
     #[serde(default = "condensation")]
@@ -61,6 +89,9 @@ struct RawAnalysis {
 
 fn strain() -> String {
     "strain".into()
+}
+fn time_control() -> String {
+    "time".into()
 }
 fn nested() -> String {
     "nested".into()
@@ -201,11 +232,36 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     if !(a.thickness > 0.0 && a.thickness.is_finite()) {
         return Err(src.error("analysis", "thickness", format!("{}: expected a finite value > 0", a.thickness)));
     }
-    if !(a.time > 0.0 && a.time.is_finite()) {
-        return Err(src.error("analysis", "time", format!("{}: expected a finite end time > 0", a.time)));
-    }
+    let arc_length = match a.control.as_str() {
+        "time" => false,
+        "arc_length" => true,
+        other => return Err(src.error("analysis", "control", format!("\"{other}\": expected \"time\" or \"arc_length\""))),
+    };
+    // Under arc length the load factor is the run's time: an end time has no meaning.
+    let end_time = match (a.time, arc_length) {
+        (Some(_), true) => return Err(src.error("analysis", "time", "has no meaning under control = \"arc_length\" (the load factor is the time): remove it")),
+        (None, true) => 1.0,
+        (Some(t), false) if t > 0.0 && t.is_finite() => t,
+        (Some(t), false) => return Err(src.error("analysis", "time", format!("{t}: expected a finite end time > 0"))),
+        (None, false) => return Err(src.error("analysis", "", "missing key `time`: expected the end time (> 0) of the time-controlled run")),
+    };
     if a.steps == 0 {
         return Err(src.error("analysis", "steps", "0: expected at least 1 step"));
+    }
+    if arc_length && a.kind != "single" {
+        return Err(src.error("analysis", "control", "\"arc_length\" is for single-scale runs: expected kind = \"single\" (FE² runs use control = \"time\")"));
+    }
+    if !arc_length && raw.arc_length.is_some() {
+        return Err(src.error("arc_length", "", "the [arc_length] table needs `control = \"arc_length\"` in [analysis]"));
+    }
+    if arc_length && raw.time_step.is_some() {
+        return Err(src.error("time_step", "", "[time_step] applies to control = \"time\"; under arc length the step adapts through [arc_length]"));
+    }
+    if raw.checkpoint.is_some() && raw.time_step.as_ref().is_some_and(|t| t.adaptive) {
+        return Err(src.error("checkpoint", "", "checkpoints are not supported with an adaptive [time_step] yet (a resumed run would not reproduce the step sizes)"));
+    }
+    if arc_length && raw.checkpoint.is_some() {
+        return Err(src.error("checkpoint", "", "checkpoints are not supported under control = \"arc_length\" yet"));
     }
     let coupling = match a.coupling.as_str() {
         "nested" => Coupling::Nested,
@@ -242,7 +298,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         }
     }
     let mut assignment = assign_materials(&src, &mesh, &materials, &plain)?;
-    let dt0 = a.time / a.steps as f64;
+    let dt0 = end_time / a.steps as f64;
     let mut rves: BTreeMap<String, Arc<RveDefinition>> = BTreeMap::new();
     let mut pool_links = Vec::new();
     for (set, link) in links {
@@ -299,6 +355,41 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     let roles = check_all_assigned(&src, &mesh, &assignment.roles)?;
     let dirichlet = boundary_conditions(&src, &mesh, &raw.bc)?;
     let forces_end = loads(&src, &mesh, a.thickness, &raw.load)?;
+    let load_measure = load_measure(&src, &mesh, a.thickness, &raw.load)?;
+    let control = if arc_length {
+        // Rate-dependent laws need a time step that the load factor does not give.
+        for (set, name) in &plain {
+            if let Some(m @ (RawMaterial::Viscoelastic { .. } | RawMaterial::AllenSearcy { .. })) = raw.materials.get(name) {
+                let kind = if matches!(m, RawMaterial::Viscoelastic { .. }) { "viscoelastic" } else { "allen_searcy" };
+                return Err(src.error(
+                    &format!("materials.{name}"),
+                    "model",
+                    format!("\"{kind}\" is rate-dependent (assigned to {set}): control = \"arc_length\" needs rate-independent laws (elastic, anisotropic_elastic, bilinear, exponential); use control = \"time\""),
+                ));
+            }
+        }
+        for (i, bc) in raw.bc.iter().enumerate() {
+            for (key, v) in [("ux", bc.ux), ("uy", bc.uy)] {
+                if v.is_some_and(|v| v != 0.0) {
+                    return Err(src.error(
+                        &format!("bc.{i}"),
+                        key,
+                        format!(
+                            "{}: under control = \"arc_length\" [[bc]] entries are fixed supports (expected 0); the load is the [[load]] reference scaled by the load factor",
+                            v.unwrap_or_default()
+                        ),
+                    ));
+                }
+            }
+        }
+        if load_measure.is_none() {
+            return Err(src.error("analysis", "control", "\"arc_length\" needs at least one [[load]] entry (the reference load)"));
+        }
+        Control::ArcLength(arc_length_settings(&src, raw.arc_length.as_ref())?)
+    } else {
+        Control::Time
+    };
+    let adaptive = raw.time_step.as_ref().map(|t| adaptive_steps(&src, t, dt0)).transpose()?.flatten();
     let localization = match &raw.localization {
         Some(l) => Some(LocalizationCheck::new(l.tolerance).map_err(|e| src.error("localization", "tolerance", e))?),
         None if a.kind == "fe2" => Some(LocalizationCheck::new(0.01).expect("valid default")),
@@ -343,8 +434,10 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         checkpoint_every: raw.checkpoint.as_ref().map(|c| c.every_steps),
         resume,
         config_hash,
-        end_time: a.time,
+        end_time,
         steps: a.steps,
+        control,
+        adaptive,
         newton,
         localization,
         stop,
@@ -352,7 +445,93 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         vtk_every: output.and_then(|o| o.vtk_every).unwrap_or(1).max(1),
         watch: output.map(|o| o.watch.clone()).unwrap_or_default(),
     };
-    Ok(RunPlan { simulation: Simulation { model, pool, dirichlet, forces_end, settings }, kind: a.kind.clone() })
+    Ok(RunPlan { simulation: Simulation { model, pool, dirichlet, forces_end, load_measure, settings }, kind: a.kind.clone() })
+}
+
+/// `[arc_length]` validated (defaults: increment 0.02, stop at 5 % of the peak, 5 target
+/// iterations, the norm over cohesive openings).
+fn arc_length_settings(src: &Source, raw: Option<&RawArcLength>) -> Result<ArcLengthSettings, BadInput> {
+    let mut s = ArcLengthSettings::default();
+    let Some(r) = raw else { return Ok(s) };
+    if let Some(v) = r.increment {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(src.error("arc_length", "increment", format!("{v}: expected a finite load-factor increment > 0 (a fraction of the [[load]] reference)")));
+        }
+        s.increment = v;
+    }
+    if let Some(v) = r.stop_load_fraction {
+        if !(0.0..1.0).contains(&v) {
+            return Err(src.error("arc_length", "stop_load_fraction", format!("{v}: expected a fraction of the peak load in [0, 1)")));
+        }
+        s.stop_load_fraction = v;
+    }
+    if let Some(v) = r.target_iterations {
+        if v == 0 {
+            return Err(src.error("arc_length", "target_iterations", "0: expected at least 1 Newton iteration per step"));
+        }
+        s.target_iterations = v;
+    }
+    if let Some(n) = &r.norm {
+        s.norm = match n.as_str() {
+            "openings" => ArcNorm::Openings,
+            "displacements" => ArcNorm::Displacements,
+            other => return Err(src.error("arc_length", "norm", format!("\"{other}\": expected \"openings\" or \"displacements\""))),
+        };
+    }
+    Ok(s)
+}
+
+/// `[time_step]` validated; `None` when `adaptive = false`. Defaults: Δt within
+/// [Δt₀/1024, 4Δt₀] (Δt₀ = time/steps), ×1.5 after ≤ 4 iterations, ×0.5 after > 10 or a cut-back.
+fn adaptive_steps(src: &Source, t: &RawTimeStep, dt0: f64) -> Result<Option<AdaptiveSteps>, BadInput> {
+    if !t.adaptive {
+        return Ok(None);
+    }
+    let positive = |key: &str, v: Option<f64>, default: f64| -> Result<f64, BadInput> {
+        match v {
+            Some(v) if !(v > 0.0 && v.is_finite()) => Err(src.error("time_step", key, format!("{v}: expected a finite step size > 0"))),
+            Some(v) => Ok(v),
+            None => Ok(default),
+        }
+    };
+    let min_dt = positive("min_dt", t.min_dt, dt0 / 1024.0)?;
+    let max_dt = positive("max_dt", t.max_dt, 4.0 * dt0)?;
+    if min_dt > max_dt {
+        return Err(src.error("time_step", "min_dt", format!("{min_dt}: expected min_dt ≤ max_dt ({max_dt})")));
+    }
+    let grow = t.grow.unwrap_or(1.5);
+    if !(grow >= 1.0 && grow.is_finite()) {
+        return Err(src.error("time_step", "grow", format!("{grow}: expected a finite factor ≥ 1")));
+    }
+    let shrink = t.shrink.unwrap_or(0.5);
+    if !(shrink > 0.0 && shrink < 1.0) {
+        return Err(src.error("time_step", "shrink", format!("{shrink}: expected a factor in (0, 1)")));
+    }
+    let easy_iterations = t.easy_iterations.unwrap_or(4);
+    let hard_iterations = t.hard_iterations.unwrap_or(10);
+    if hard_iterations < easy_iterations {
+        return Err(src.error("time_step", "hard_iterations", format!("{hard_iterations}: expected at least easy_iterations ({easy_iterations})")));
+    }
+    if let Some(f) = t.stop_load_fraction {
+        if !(0.0..1.0).contains(&f) {
+            return Err(src.error("time_step", "stop_load_fraction", format!("{f}: expected a fraction of the peak load in [0, 1)")));
+        }
+    }
+    Ok(Some(AdaptiveSteps { min_dt, max_dt, easy_iterations, hard_iterations, grow, shrink, stop_load_fraction: t.stop_load_fraction }))
+}
+
+/// The first `[[load]]` node set and the unit direction of its total force (`None` without loads
+/// or when that force is zero).
+fn load_measure(src: &Source, mesh: &Mesh, thickness: f64, raw: &[RawLoad]) -> Result<Option<LoadMeasure>, BadInput> {
+    let Some(first) = raw.first() else { return Ok(None) };
+    let f = loads(src, mesh, thickness, std::slice::from_ref(first))?;
+    let total = [(0..mesh.num_nodes()).map(|n| f[dof(n, 0)]).sum::<f64>(), (0..mesh.num_nodes()).map(|n| f[dof(n, 1)]).sum::<f64>()];
+    let len = total[0].hypot(total[1]);
+    if len <= 0.0 || !len.is_finite() {
+        return Ok(None);
+    }
+    let nodes = node_set(src, "load.0", mesh, &first.nset)?;
+    Ok(Some(LoadMeasure { set: first.nset.clone(), nodes, direction: [total[0] / len, total[1] / len] }))
 }
 
 fn newton_settings(src: &Source, s: Option<&RawSolver>) -> Result<NewtonSettings, BadInput> {

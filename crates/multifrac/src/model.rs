@@ -936,6 +936,50 @@ impl Model {
     }
 }
 
+/// Primitives of the path-following controls (`simulation::arc_length`): the control owns
+/// the load factor and the constraint, the model evaluates, factorizes and commits. Single-scale
+/// models only (no external points).
+impl Model {
+    /// Evaluates every active cell at the current `u` and writes the free-DOF residual
+    /// `f_ext − f_int` into `rhs`; returns its relative norm (as Newton measures it). The
+    /// tangent of this state is then ready for [`Model::factorize_and_solve`].
+    pub fn assemble_residual(&mut self, dt: f64, f_ext: &[f64], rhs: &mut [f64]) -> Result<f64, SolverError> {
+        self.factor_fresh = false;
+        self.assemble(dt, &mut None)?;
+        Ok(self.residual(f_ext, rhs))
+    }
+
+    /// Factorizes the tangent of the last [`Model::assemble_residual`] and solves it in place for
+    /// every right-hand side (entries at prescribed DOFs are zeroed first, so the solutions are
+    /// zero there). One factorization, any number of back-substitutions.
+    pub fn factorize_and_solve(&mut self, rhs: &mut [&mut [f64]]) -> Result<(), SolverError> {
+        if !self.factor_fresh {
+            if !self.tangent_fresh {
+                return Err(SolverError::Singular("factorize_and_solve needs a fresh assembly".into()));
+            }
+            self.counts.newton_iterations += 1;
+            self.factorize_tangent()?;
+        }
+        for r in rhs.iter_mut() {
+            for (d, v) in r.iter_mut().enumerate() {
+                if self.constraints.is_fixed(d) {
+                    *v = 0.0;
+                }
+            }
+            self.solver.solve_in_place(r)?;
+            if r.iter().any(|v| !v.is_finite()) {
+                return Err(SolverError::NonFinite("solution"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Discards the trial state: history and displacements back to the committed ones.
+    pub fn revert_trial(&mut self) {
+        self.revert_step(&mut None);
+    }
+}
+
 impl TieModes {
     /// Adds one cell's `k_e g_e` and `k_eᵀ g_e` (`k_e` row-major over the cell's node DOFs).
     fn accumulate(&mut self, nodes: &[usize], k_e: &[f64]) {

@@ -1,6 +1,8 @@
-//! The incremental run: time stepping with ramped boundary conditions, FE² localization and
-//! element elimination, stop criteria, and the result files (README, "Outputs of a run"). Every CSV row is
+//! The incremental run: time stepping with ramped boundary conditions (fixed or adaptive step
+//! size) or arc-length control ([`arc_length`]), FE² localization and element elimination, stop
+//! criteria, and the result files (README, "Outputs of a run"). Every CSV row is
 //! flushed when its step converges, so a run that fails late keeps what it already wrote.
+pub mod arc_length;
 use crate::bifurcation::{det_q_curve, LocalizationCheck};
 use crate::checkpoint::{Checkpoint, CheckpointError};
 use crate::dof::dof;
@@ -10,6 +12,7 @@ use crate::model::{Model, PointPool, StepInfo};
 use crate::multiscale::{LinkedPool, RveCost};
 use crate::solver::NewtonSettings;
 use crate::voigt::{Strain, Tangent};
+pub use arc_length::{arc_length_obstacle, ArcLengthSettings, ArcNorm, LoadMeasure};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -38,11 +41,43 @@ pub struct StopCriteria {
     pub below_peak_fraction: Option<f64>,
 }
 
+/// How the load is applied.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Control {
+    /// `[[bc]]` values and `[[load]]` forces ramp linearly with time (the default).
+    #[default]
+    Time,
+    /// The `[[load]]` forces are a reference load scaled by the load factor of an arc-length
+    /// constraint; `[[bc]]` entries are fixed supports (single scale, rate-independent laws).
+    ArcLength(ArcLengthSettings),
+}
+
+/// Adaptive step size under time control: after a step that converged in at most
+/// `easy_iterations` Newton iterations without cut-backs Δt grows by `grow`, after one that
+/// needed more than `hard_iterations` or a cut-back it shrinks by `shrink`, always within
+/// [`min_dt`, `max_dt`]; a step that fails after its cut-backs is retried from the last
+/// converged state with Δt shrunk (while Δt > `min_dt`). `steps` then bounds the number of steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdaptiveSteps {
+    pub min_dt: f64,
+    pub max_dt: f64,
+    pub easy_iterations: usize,
+    pub hard_iterations: usize,
+    pub grow: f64,
+    pub shrink: f64,
+    /// After the peak, end the run (completed) when |load| < this fraction of the peak.
+    pub stop_load_fraction: Option<f64>,
+}
+
 /// Run controls.
 #[derive(Debug, Clone)]
 pub struct RunSettings {
     pub end_time: f64,
     pub steps: usize,
+    /// Time stepping (default) or arc length.
+    pub control: Control,
+    /// Adaptive time-step size (time control only; `None`: Δt = end_time/steps, halved on failure).
+    pub adaptive: Option<AdaptiveSteps>,
     pub newton: NewtonSettings,
     pub localization: Option<LocalizationCheck>,
     pub stop: StopCriteria,
@@ -228,8 +263,12 @@ pub struct Simulation {
     pub model: Model,
     pub pool: Option<Box<dyn LinkedPool>>,
     pub dirichlet: Vec<Dirichlet>,
-    /// External nodal forces at the end time (full DOF vector).
+    /// External nodal forces at the end time (full DOF vector); under arc length, the reference
+    /// load that the load factor scales.
     pub forces_end: Vec<f64>,
+    /// The first `[[load]]` node set and its direction: where an arc-length run reads its
+    /// load–displacement curve.
+    pub load_measure: Option<LoadMeasure>,
     pub settings: RunSettings,
 }
 
@@ -350,9 +389,12 @@ impl Simulation {
 
     /// Runs all steps, calling `progress` after each converged step.
     pub fn run(&mut self, progress: &mut dyn FnMut(&Progress)) -> Result<Summary, RunError> {
+        if let Control::ArcLength(arc) = self.settings.control {
+            return self.run_arc_length(arc, progress);
+        }
         let start = Instant::now();
         let s = self.settings.clone();
-        if s.steps == 0 || !(s.end_time > 0.0) {
+        if s.steps == 0 || s.end_time <= 0.0 || s.end_time.is_nan() {
             return Err(RunError::Invalid("steps must be ≥ 1 and time > 0".into()));
         }
         let dt = s.end_time / s.steps as f64;
@@ -391,27 +433,60 @@ impl Simulation {
             }
             (1, out)
         };
+        // Adaptive step size: the next Δt, and the committed time it starts from.
+        let mut dt_next = s.adaptive.map_or(dt, |a| dt.clamp(a.min_dt, a.max_dt));
         for step in first_step..=s.steps {
-            let t = step as f64 * dt;
-            let frac = t / s.end_time;
-            for bc in &self.dirichlet {
-                for &n in &bc.nodes {
-                    self.model.prescribe(dof(n, bc.component), frac * bc.end_value);
+            let mut retries = 0usize;
+            let advanced = loop {
+                let (t, h) = match s.adaptive {
+                    None => (step as f64 * dt, dt),
+                    Some(_) => {
+                        let t0 = self.model.time;
+                        let h = dt_next.min(s.end_time - t0);
+                        (if h < dt_next { s.end_time } else { t0 + h }, h)
+                    }
+                };
+                let frac = t / s.end_time;
+                for bc in &self.dirichlet {
+                    for &n in &bc.nodes {
+                        self.model.prescribe(dof(n, bc.component), frac * bc.end_value);
+                    }
                 }
-            }
-            let f: Vec<f64> = self.forces_end.iter().map(|v| v * frac).collect();
-            self.model.set_external_forces(&f);
-            let mut timed_pool = self.pool.as_mut().map(|p| TimedPool { inner: p.as_mut() as &mut dyn PointPool, wall: &mut clocks.rve_pool });
-            let pool = timed_pool.as_mut().map(|p| p as &mut dyn PointPool);
-            let advanced = timed(&mut clocks.advance, || self.model.advance(dt, &s.newton, pool));
-            let info = match advanced {
-                Ok(info) => info,
-                Err(e) => {
+                let f: Vec<f64> = self.forces_end.iter().map(|v| v * frac).collect();
+                self.model.set_external_forces(&f);
+                let mut timed_pool = self.pool.as_mut().map(|p| TimedPool { inner: p.as_mut() as &mut dyn PointPool, wall: &mut clocks.rve_pool });
+                let pool = timed_pool.as_mut().map(|p| p as &mut dyn PointPool);
+                match timed(&mut clocks.advance, || self.model.advance(h, &s.newton, pool)) {
+                    Ok(info) => break Ok((info, t, frac)),
+                    // A failed step (its converged sub-steps stay committed) is retried from the
+                    // committed time with a shorter step while the bound allows.
+                    Err(e) => match s.adaptive {
+                        Some(a) if dt_next > a.min_dt => {
+                            retries += 1;
+                            dt_next = (dt_next * a.shrink).max(a.min_dt);
+                        }
+                        _ => break Err((e, t)),
+                    },
+                }
+            };
+            let (mut info, t, frac) = match advanced {
+                Ok(v) => v,
+                Err((e, t)) => {
                     summary.status = Status::NotConverged;
                     summary.messages.push(format!("step {step} (t = {t:.6}): {e}"));
                     break;
                 }
             };
+            if let Some(a) = s.adaptive {
+                info.cutbacks += retries;
+                dt_next = if info.cutbacks == 0 && info.iterations <= a.easy_iterations {
+                    (dt_next * a.grow).min(a.max_dt)
+                } else if info.cutbacks > 0 || info.iterations > a.hard_iterations {
+                    (dt_next * a.shrink).max(a.min_dt)
+                } else {
+                    dt_next
+                };
+            }
             summary.steps_completed = step;
             summary.iterations.push(info.iterations);
             summary.cutbacks += info.cutbacks;
@@ -430,7 +505,8 @@ impl Simulation {
             let (started, vtu_before) = (Instant::now(), clocks.vtu);
             let newly = self.localize_and_eliminate(&mut out, step, t, &mut summary, &mut clocks.vtu)?;
             clocks.localization += started.elapsed().saturating_sub(clocks.vtu - vtu_before);
-            let last = step == s.steps;
+            let reached_end = s.adaptive.is_some() && self.model.time >= s.end_time * (1.0 - 1e-12);
+            let last = step == s.steps || reached_end;
             if step % s.vtk_every.max(1) == 0 || last || !newly.is_empty() {
                 timed(&mut clocks.vtu, || self.write_global_vtu(&mut out, step, t))?;
             }
@@ -446,12 +522,24 @@ impl Simulation {
                     break;
                 }
             }
+            if let Some(fr) = s.adaptive.and_then(|a| a.stop_load_fraction) {
+                if load.abs() < fr * summary.peak_load.abs() {
+                    summary.messages.push(format!("step {step}: load {load:.4e} below {fr} of the peak {:.4e} ([time_step] stop_load_fraction)", summary.peak_load));
+                    break;
+                }
+            }
+            if reached_end {
+                break;
+            }
             if let Some(fr) = s.stop.below_peak_fraction {
                 if summary.peak_load != 0.0 && load.abs() < fr * summary.peak_load.abs() && !summary.eliminated.is_empty() {
                     summary.status = Status::StoppedGlobalFailure;
                     summary.messages.push(format!("step {step}: load {load:.4e} below {fr} of the peak {:.4e}", summary.peak_load));
                     break;
                 }
+            }
+            if reached_end {
+                break;
             }
         }
         summary.peak_load = summary.peak_load.abs();
@@ -479,7 +567,7 @@ impl Simulation {
                 Ok(loc) => {
                     writeln!(out.bifurcation, "{step},{t},{},{},{},{}", p.label, loc.minimum.det_min, loc.minimum.theta_min_deg(), loc.ratio.ratio).map_err(io_err(&path))?;
                     let watched = self.settings.watch.contains(&p.label);
-                    if loc.localized || (watched && step % every == 0) {
+                    if loc.localized || (watched && step.is_multiple_of(every)) {
                         if let Ok(curve) = det_q_curve(&p.committed.tangent, 1.0) {
                             for (th, d) in curve {
                                 writeln!(out.curves, "{step},{t},{},{th},{d}", p.label).map_err(io_err(&path))?;
@@ -518,7 +606,7 @@ impl Simulation {
         if !labels.is_empty() && summary.first_localization_step.is_none() {
             summary.first_localization_step = Some(step);
         }
-        if step % every == 0 {
+        if step.is_multiple_of(every) {
             for (i, p) in infos.iter().enumerate().filter(|(_, p)| self.settings.watch.contains(&p.label) && !p.localized) {
                 timed(vtu, || write_rve_vtu(out, pool.as_mut(), i, p.label, step, t))?;
             }

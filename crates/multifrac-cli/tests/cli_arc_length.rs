@@ -1,0 +1,129 @@
+//! `multifrac run` under `control = "arc_length"` through the built binary: the snap-back example
+//! (`examples/snapback/strip.toml`) against its closed form, the same strip under displacement
+//! control ending at its peak, and the located errors of the new keys.
+//!
+//! Source of the closed form: VERIFICATION.md "Path following", re-derived in
+//! `crates/multifrac/tests/arc_length_strip.rs`: u = σL/E + δ(σ), δ = σ/K0 before the peak and
+//! δ_c − (δ_c − δ_0)σ/σ_c after it. Here L = 2000 mm, E = 30000 MPa (ν = 0, uniaxial), σ_c = 3 MPa,
+//! G_c = 0.1 N/mm (δ_c = 0.0667 mm), K0 = 1e4 N/mm³ (δ_0 = 3e-4 mm), cross-section 50 × 50 mm²,
+//! reference traction 3 MPa (λ = σ/σ_c, load = 7500 N·λ). Snap-back since L > E(δ_c − δ_0)/σ_c = 664 mm.
+//!
+//! Expected and tolerances:
+//! - every row of `load_displacement.csv` on the closed form within 1e-6 mm (5e-6 of the peak
+//!   displacement 0.2 mm): the discrete problem is exact for the uniform state, so only the
+//!   Newton tolerance (1e-8 relative) is left; `time` = λ and `load` = 7500·λ to 1e-9; the
+//!   post-peak points have u decreasing (snap-back) down to the first load below 5 % of the peak.
+//! - displacement control (`strip_displacement.toml`, 0.3 mm in 100 steps) cannot follow a
+//!   snap-back: exit 1, `not_converged`, with the last kept load within 2 % below the peak
+//!   (steps of 0.003 mm against a peak displacement of 0.2003 mm).
+//! - bad inputs exit 2 with `file:line` and the key named, never a panic.
+mod common;
+use common::{bin, csv, tmpdir};
+use std::path::{Path, PathBuf};
+
+const E: f64 = 30000.0;
+const L: f64 = 2000.0;
+const SIGMA_C: f64 = 3.0;
+const DELTA_C: f64 = 2.0 * 0.1 / SIGMA_C;
+const K0: f64 = 1e4;
+const DELTA_0: f64 = SIGMA_C / K0;
+const AREA: f64 = 50.0 * 50.0;
+
+fn example(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/snapback").join(name)
+}
+
+fn closed_form(sigma: f64, post: bool) -> f64 {
+    sigma * L / E + if post { DELTA_C - (DELTA_C - DELTA_0) * sigma / SIGMA_C } else { sigma / K0 }
+}
+
+#[test]
+fn snapback_example_follows_its_closed_form_under_arc_length() {
+    let out = tmpdir("arc-snapback").join("out");
+    let o = bin().args(["run", example("strip.toml").to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "completed");
+    let header = std::fs::read_to_string(out.join("load_displacement.csv")).unwrap();
+    assert!(header.starts_with("step,time,displacement,load\n"));
+    let rows = csv(&out.join("load_displacement.csv"));
+    let peak = rows.iter().map(|r| r[3]).fold(0.0, f64::max);
+    let k_peak = rows.iter().position(|r| r[3] == peak).unwrap();
+    assert!((peak / (SIGMA_C * AREA) - 1.0).abs() < 0.02, "peak {peak} N vs σ_c·A = {}", SIGMA_C * AREA);
+    for (k, r) in rows.iter().enumerate() {
+        let (lambda, u, load) = (r[1], r[2], r[3]);
+        assert!((load - 7500.0 * lambda).abs() <= 1e-9 * 7500.0, "row {k}: load {load} ≠ 7500·λ ({lambda})");
+        let sigma = load / AREA;
+        let err = (u - closed_form(sigma, k > k_peak)).abs();
+        assert!(err <= 1e-6, "row {k}: u = {u}, σ = {sigma}: {err:.3e} mm from the closed form");
+    }
+    let post = &rows[k_peak..];
+    assert!(post.windows(2).all(|w| w[1][2] < w[0][2] && w[1][3] < w[0][3]), "past the peak u and the load decrease");
+    assert!(post.last().unwrap()[2] < 0.4 * rows[k_peak][2], "the branch goes back to less than 40 % of the peak displacement");
+    let last = post.last().unwrap()[3];
+    assert!(last < 0.05 * peak && post[post.len() - 2][3] >= 0.05 * peak, "stops at the first load below 5 % of the peak ({last})");
+}
+
+#[test]
+fn the_same_strip_under_displacement_control_stops_at_its_peak() {
+    let out = tmpdir("arc-snapback-disp").join("out");
+    let o = bin().args(["run", example("strip_displacement.toml").to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "not_converged");
+    let rows = csv(&out.join("load_displacement.csv"));
+    let last = rows.last().unwrap()[3];
+    assert!(last < SIGMA_C * AREA && last > 0.98 * SIGMA_C * AREA, "last converged load {last}, peak {}", SIGMA_C * AREA);
+}
+
+/// The strip config with each `from` replaced by its `to` (must occur), in a scratch directory
+/// with the mesh.
+fn mutated(dir: &Path, edits: &[(&str, &str)]) -> (PathBuf, String) {
+    let mut text = std::fs::read_to_string(example("strip.toml")).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "`{from}` not in strip.toml");
+        text = text.replacen(from, to, 1);
+    }
+    std::fs::copy(example("strip.inp"), dir.join("strip.inp")).unwrap();
+    let cfg = dir.join("strip.toml");
+    std::fs::write(&cfg, &text).unwrap();
+    (cfg, text)
+}
+
+#[test]
+fn bad_arc_length_inputs_exit_2_naming_file_line_and_key() {
+    // (what, edits, key named in the message, text of the line it must point at)
+    let visco = "[materials.visco]\nmodel = \"viscoelastic\"\nE_inf = 30000.0\nprony = [[10000.0, 1.0]]\nnu = 0.0\n\n[assign]";
+    let cases: &[(&str, &[(&str, &str)], &str, &str)] = &[
+        ("unknown control", &[("control = \"arc_length\"", "control = \"arclength\"")], "analysis.control", "control ="),
+        ("non-zero support", &[("ux = 0.0", "ux = 0.1")], "bc.0.ux", "ux = 0.1"),
+        ("rate-dependent law", &[("[assign]", visco), ("Bulk = \"concrete\"", "Bulk = \"visco\"")], "materials.visco.model", "model = \"viscoelastic\""),
+        ("NaN increment", &[("increment = 0.02", "increment = nan")], "arc_length.increment", "increment = nan"),
+        ("negative increment", &[("increment = 0.02", "increment = -0.1")], "arc_length.increment", "increment = -0.1"),
+        ("stop fraction out of range", &[("stop_load_fraction = 0.05", "stop_load_fraction = 1.5")], "arc_length.stop_load_fraction", "stop_load_fraction = 1.5"),
+        ("zero target iterations", &[("stop_load_fraction = 0.05", "stop_load_fraction = 0.05\ntarget_iterations = 0")], "arc_length.target_iterations", "target_iterations = 0"),
+        ("unknown norm", &[("stop_load_fraction = 0.05", "stop_load_fraction = 0.05\nnorm = \"energy\"")], "arc_length.norm", "norm = \"energy\""),
+        ("end time under arc length", &[("steps = 600", "steps = 600\ntime = 1.0")], "analysis.time", "time = 1.0"),
+        ("FE² under arc length", &[("kind = \"single\"", "kind = \"fe2\"")], "analysis.control", "control ="),
+        ("[arc_length] under time control", &[("control = \"arc_length\"", "time = 1.0")], "arc_length", "[arc_length]"),
+        ("checkpoints under arc length", &[("[output]", "[checkpoint]\nevery_steps = 5\n\n[output]")], "checkpoint", "[checkpoint]"),
+        ("no reference load", &[("[[load]]                   # the reference load, scaled by λ\nnset = \"Right\"\ntx = 3.0", "")], "analysis.control", "control ="),
+        ("adaptive steps under arc length", &[("[output]", "[time_step]\nadaptive = true\n\n[output]")], "time_step", "[time_step]"),
+    ];
+    let dir = tmpdir("arc-bad");
+    for &(what, edits, key, line_text) in cases {
+        let (cfg, text) = mutated(&dir, edits);
+        let line = text.lines().position(|l| l.trim_start().starts_with(line_text)).map(|i| i + 1).unwrap_or_else(|| panic!("{what}: no line `{line_text}`"));
+        let o = bin().args(["check", cfg.to_str().unwrap()]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains(&format!("strip.toml:{line}:")) && err.contains(&format!("`{key}`")), "{what}: expected strip.toml:{line} and `{key}` in: {err}");
+        assert!(!err.contains("panicked"), "{what}: {err}");
+    }
+    // An unknown key is refused by the parser with its line and name.
+    let (cfg, _) = mutated(&dir, &[("increment = 0.02", "incremnt = 0.02")]);
+    let o = bin().args(["check", cfg.to_str().unwrap()]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("line 12") && err.contains("unknown field `incremnt`"), "{err}");
+}

@@ -1,0 +1,380 @@
+//! Arc-length control of single-scale runs: the reference load f̂ (the `[[load]]` entries) is
+//! scaled by a load factor λ that is an unknown of each step, so the run follows the equilibrium
+//! path through limit points (the peak) and snap-backs (where the displacement decreases).
+//!
+//! **Constraint.** Crisfield's cylindrical arc length (M. A. Crisfield, "A fast
+//! incremental/iterative solution procedure that handles 'snap-through'", Computers & Structures
+//! 13, 1981; "An arc-length method including line searches and accelerations", IJNME 19, 1983):
+//! every step satisfies ‖Δw‖² = Δl² with no load term (ψ = 0), solved per Newton iteration as a
+//! quadratic in the load-factor correction. The norm is taken, by default, over the
+//! **openings of the cohesive interfaces** — Δw = the increments of u_top − u_bottom at every
+//! cohesive node pair — rather than over all DOFs: the "local" arc length of G. A. May and Y. Duan
+//! (IJNME 40, 1997) and the relative-displacement control of M. G. D. Geers (IJNME 46, 1999).
+//!
+//! *Why this choice.* With one crack, the global displacement norm is dominated by the elastic
+//! bulk, whose displacements retrace their rise after a snap-back peak: in that norm the path
+//! turns back by nearly 180° there, and the sphere around the peak state meets it close to where
+//! it came from. Measured on the snap-back strip of `tests/arc_length_strip.rs` (L = 5× the
+//! snap-back length): the all-DOF norm stops at the peak (step 51, Newton not converged after 25
+//! iterations on each of 6 halved arcs), the opening norm follows the closed form to 5 % of the
+//! peak in 105 steps without a cut-back. The crack openings grow monotonically along the whole
+//! path — up to the peak, down the snap-back branch and along the tail — so a sphere in that
+//! norm meets the path once ahead, and the angle criterion below picks it.
+//! A dissipation-based constraint (Gutiérrez, Commun. Numer. Meth. Engng 20, 2004; Verhoosel,
+//! Remmers and Gutiérrez, IJNME 77, 2009) is linear in the unknowns (no root to choose), but it is singular on an
+//! undamaged state (no energy is released before damage starts), so it needs a second control
+//! for the rise to the peak and a switch; the opening norm handles both phases with one
+//! constraint. Without cohesive elements (or `norm = "displacements"`) the norm is over all free
+//! DOFs, Crisfield's original form.
+//!
+//! **Roots.** Of the two roots of the quadratic, the one whose new increment makes the smaller
+//! angle with the increment before the iteration (the larger dot product in the norm) is taken
+//! (Crisfield 1981); a negative discriminant takes the vertex −b/(2a), the point of least
+//! constraint violation, and iterates on. The predictor's sign follows the previous converged
+//! increment: sign(Δw_prev · w(K⁻¹f̂)) (Feng, Perić and Owen, Computers & Structures 58, 1996),
+//! which turns λ down at a limit point without tracking the sign of det K.
+//!
+//! **Steps.** The first step has Δλ = `increment`, which fixes the first arc Δl. After a
+//! converged step the arc is scaled by √(target/iterations), clamped to [½, 2] (Crisfield's
+//! rule), and capped so that the next |Δλ| stays below `increment` (the curve is resolved at
+//! least as finely in load as before the peak); a step that fails is retried on a halved arc up
+//! to `max_cutbacks` times. The history is rate-independent (rate-dependent laws are refused),
+//! so λ is also the run's `time`.
+use super::{io_err, timed, write_summary, Clocks, Outputs, Progress, RunError, RunTiming, Simulation, Status, Summary};
+use crate::material::{BulkLaw, CohesiveLaw};
+use crate::mesh::Cell;
+use crate::model::{CellRole, Model, StepInfo};
+use crate::solver::{NewtonSettings, SolverError};
+use std::io::Write;
+use std::time::Instant;
+
+/// The norm the arc is measured in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ArcNorm {
+    /// Openings u_top − u_bottom of every cohesive node pair (all free DOFs without cohesive cells).
+    Openings,
+    /// All free DOFs (Crisfield's original cylindrical arc length).
+    Displacements,
+}
+
+/// Controls of an arc-length run (`[arc_length]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArcLengthSettings {
+    /// Load-factor increment of the first step (fraction of the reference load); also the
+    /// largest |Δλ| of a step.
+    pub increment: f64,
+    /// After the peak, the run ends when |load| < this fraction of the peak.
+    pub stop_load_fraction: f64,
+    /// Newton iterations aimed at per step (the arc grows after easier steps, shrinks after harder ones).
+    pub target_iterations: usize,
+    pub norm: ArcNorm,
+}
+
+impl Default for ArcLengthSettings {
+    fn default() -> Self {
+        ArcLengthSettings { increment: 0.02, stop_load_fraction: 0.05, target_iterations: 5, norm: ArcNorm::Openings }
+    }
+}
+
+/// Where the load–displacement curve of an arc-length run is read: the first `[[load]]` node set
+/// and the unit direction of its reference force.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadMeasure {
+    pub set: String,
+    pub nodes: Vec<usize>,
+    pub direction: [f64; 2],
+}
+
+/// Why a model cannot run under arc length, or `None`: external (RVE) points, or a rate-dependent
+/// law (viscoelastic bulk, Allen–Searcy), whose response depends on a time step λ does not give.
+pub fn arc_length_obstacle(model: &Model) -> Option<String> {
+    if model.num_external() > 0 {
+        return Some("arc-length control is for single-scale runs: the model has two-way linked RVE points".into());
+    }
+    if model.bulk_laws.iter().any(|l| matches!(l, BulkLaw::Viscoelastic(_))) {
+        return Some("arc-length control needs rate-independent materials: a viscoelastic bulk law is assigned".into());
+    }
+    if model.cohesive_laws.iter().any(|l| matches!(l, CohesiveLaw::AllenSearcy(_))) {
+        return Some("arc-length control needs rate-independent materials: an Allen–Searcy (viscoelastic) cohesive law is assigned".into());
+    }
+    None
+}
+
+/// How a step is sized.
+#[derive(Debug, Clone, Copy)]
+enum Spec {
+    /// The first step: this load-factor increment (it fixes the arc).
+    First(f64),
+    /// Later steps: this arc radius.
+    Arc(f64),
+}
+
+/// The state of the path following between steps.
+struct Path {
+    /// Reference load with the prescribed DOFs zeroed.
+    fhat: Vec<f64>,
+    /// DOF pairs (top, bottom) whose differences form the norm; empty: all free DOFs.
+    pairs: Vec<(usize, usize)>,
+    free: Vec<bool>,
+    lambda: f64,
+    /// Arc radius of the next step (`None` before the first).
+    arc: Option<f64>,
+    /// Increment of the last converged step.
+    previous: Option<(Vec<f64>, f64)>,
+}
+
+impl Path {
+    fn dot(&self, a: &[f64], b: &[f64]) -> f64 {
+        if self.pairs.is_empty() {
+            a.iter().zip(b).zip(&self.free).filter(|(_, f)| **f).map(|((x, y), _)| x * y).sum()
+        } else {
+            self.pairs.iter().map(|&(t, s)| (a[t] - a[s]) * (b[t] - b[s])).sum()
+        }
+    }
+
+    /// One step as `spec` says. On success the
+    /// trial state is left in the model (not committed); returns the iterations, the increment
+    /// (Δu, Δλ) and the arc used.
+    fn attempt(&self, model: &mut Model, spec: Spec, newton: &NewtonSettings) -> Result<(usize, Vec<f64>, f64, f64), SolverError> {
+        let n = model.num_dofs();
+        let u0 = model.committed_u().to_vec();
+        let mut rhs = vec![0.0; n];
+        let f0: Vec<f64> = self.fhat.iter().map(|v| v * self.lambda).collect();
+        model.assemble_residual(1.0, &f0, &mut rhs)?;
+        let mut uf = self.fhat.clone();
+        model.factorize_and_solve(&mut [&mut uf])?;
+        let uf_norm = self.dot(&uf, &uf).sqrt();
+        if !(uf_norm > 0.0 && uf_norm.is_finite()) {
+            return Err(SolverError::Singular("the reference load produces no increment in the arc-length norm (no cohesive opening moves)".into()));
+        }
+        let (mut dlam, arc) = match spec {
+            Spec::First(d) => (d, d * uf_norm),
+            Spec::Arc(a) => {
+                let sign = match &self.previous {
+                    Some((du, dl)) => {
+                        let d = self.dot(du, &uf);
+                        if d != 0.0 {
+                            d.signum()
+                        } else {
+                            dl.signum()
+                        }
+                    }
+                    None => 1.0,
+                };
+                (sign * a / uf_norm, a)
+            }
+        };
+        let mut du: Vec<f64> = uf.iter().map(|v| v * dlam).collect();
+        let mut u = u0.clone();
+        for it in 0..=newton.max_iterations {
+            for d in 0..n {
+                u[d] = u0[d] + du[d];
+            }
+            model.set_initial_guess(&u);
+            let f: Vec<f64> = self.fhat.iter().map(|v| v * (self.lambda + dlam)).collect();
+            let rel = model.assemble_residual(1.0, &f, &mut rhs)?;
+            if !rel.is_finite() {
+                return Err(SolverError::NonFinite("residual"));
+            }
+            if rel <= newton.residual_tol || rel == 0.0 {
+                return Ok((it, du, dlam, arc));
+            }
+            if it == newton.max_iterations {
+                return Err(SolverError::NotConverged { iterations: it, residual: rel });
+            }
+            let mut ur = rhs.clone();
+            let mut uf = self.fhat.clone();
+            model.factorize_and_solve(&mut [&mut ur, &mut uf])?;
+            // ‖du + ur + r·uf‖² = arc²: a r² + b r + c = 0.
+            let w: Vec<f64> = du.iter().zip(&ur).map(|(a, b)| a + b).collect();
+            let a = self.dot(&uf, &uf);
+            let b = 2.0 * self.dot(&uf, &w);
+            let c = self.dot(&w, &w) - arc * arc;
+            let disc = b * b - 4.0 * a * c;
+            let r = if disc >= 0.0 {
+                let q = -0.5 * (b + b.signum() * disc.sqrt());
+                let roots = if q != 0.0 { [q / a, c / q] } else { [0.0, 0.0] };
+                // The root whose increment keeps closest to the direction of the current one.
+                let score = |r: f64| self.dot(&du, &w) + r * self.dot(&du, &uf);
+                if score(roots[0]) >= score(roots[1]) {
+                    roots[0]
+                } else {
+                    roots[1]
+                }
+            } else {
+                -b / (2.0 * a)
+            };
+            if !r.is_finite() {
+                return Err(SolverError::NonFinite("arc-length constraint"));
+            }
+            for d in 0..n {
+                du[d] = w[d] + r * uf[d];
+            }
+            dlam += r;
+        }
+        unreachable!("the loop returns at max_iterations")
+    }
+}
+
+/// DOF pairs (top, bottom) of every active cohesive element's facing nodes (1–4, 2–3), x and y,
+/// each pair once.
+fn opening_pairs(model: &Model) -> Vec<(usize, usize)> {
+    let mut pairs = std::collections::BTreeSet::new();
+    for (c, cell) in model.mesh.cells.iter().enumerate() {
+        if let (Cell::Cohesive4(n), CellRole::Cohesive(_), true) = (cell, model.roles()[c], model.active()[c]) {
+            for (bottom, top) in [(n[0], n[3]), (n[1], n[2])] {
+                for comp in 0..2 {
+                    pairs.insert((2 * top + comp, 2 * bottom + comp));
+                }
+            }
+        }
+    }
+    pairs.into_iter().collect()
+}
+
+impl Simulation {
+    /// The run under arc-length control (see the module documentation).
+    pub(super) fn run_arc_length(&mut self, arc: ArcLengthSettings, progress: &mut dyn FnMut(&Progress)) -> Result<Summary, RunError> {
+        let start = Instant::now();
+        let s = self.settings.clone();
+        if let Some(why) = arc_length_obstacle(&self.model) {
+            return Err(RunError::Invalid(why));
+        }
+        if self.pool.is_some() {
+            return Err(RunError::Invalid("arc-length control is for single-scale runs (an RVE pool is attached)".into()));
+        }
+        if let Some(bc) = self.dirichlet.iter().find(|d| d.end_value != 0.0) {
+            return Err(RunError::Invalid(format!(
+                "under arc-length control [[bc]] entries are fixed supports: set {} has {} = {}",
+                bc.set,
+                ["ux", "uy"][bc.component],
+                bc.end_value
+            )));
+        }
+        if s.resume || s.checkpoint_every.is_some() {
+            return Err(RunError::Invalid("checkpoints are not supported under arc-length control".into()));
+        }
+        let valid = arc.increment > 0.0 && arc.increment.is_finite() && (0.0..1.0).contains(&arc.stop_load_fraction);
+        if !valid || arc.target_iterations == 0 || s.steps == 0 {
+            return Err(RunError::Invalid("arc length: increment > 0, stop_load_fraction in [0, 1), target iterations ≥ 1 and steps ≥ 1 expected".into()));
+        }
+        let measure = self.load_measure.clone().ok_or_else(|| RunError::Invalid("arc-length control needs a [[load]] reference load".into()))?;
+        for bc in &self.dirichlet {
+            for &n in &bc.nodes {
+                self.model.prescribe(2 * n + bc.component, 0.0);
+            }
+        }
+        let free: Vec<bool> = (0..self.model.num_dofs()).map(|d| !self.model.constraints().is_fixed(d)).collect();
+        let fhat: Vec<f64> = self.forces_end.iter().zip(&free).map(|(f, &free)| if free { *f } else { 0.0 }).collect();
+        let reference: f64 = (0..fhat.len() / 2).map(|n| fhat[2 * n] * measure.direction[0] + fhat[2 * n + 1] * measure.direction[1]).sum();
+        if reference == 0.0 || !reference.is_finite() || fhat.iter().any(|v| !v.is_finite()) {
+            return Err(RunError::Invalid("arc-length control needs a non-zero, finite reference load on free DOFs".into()));
+        }
+        let pairs = match arc.norm {
+            ArcNorm::Openings => opening_pairs(&self.model),
+            ArcNorm::Displacements => Vec::new(),
+        };
+        let mut path = Path { fhat, pairs, free, lambda: 0.0, arc: None, previous: None };
+        let displacement =
+            |m: &Model| measure.nodes.iter().map(|&n| m.u[2 * n] * measure.direction[0] + m.u[2 * n + 1] * measure.direction[1]).sum::<f64>() / measure.nodes.len() as f64;
+
+        let mut summary = Summary {
+            status: Status::Completed,
+            steps_completed: 0,
+            peak_load: 0.0,
+            eliminated: Vec::new(),
+            first_localization_step: None,
+            wall_seconds: 0.0,
+            iterations: Vec::new(),
+            cutbacks: 0,
+            dofs: self.model.num_dofs(),
+            linked_points: 0,
+            messages: Vec::new(),
+            timing: RunTiming::default(),
+        };
+        let mut clocks = Clocks::default();
+        let mut out = Outputs::create(&s.out_dir)?;
+        // Under arc length λ may fall: the PVD series is indexed by the step number.
+        timed(&mut clocks.vtu, || self.write_global_vtu(&mut out, 0, 0.0))?;
+        writeln!(out.load_displacement, "0,0,0,0").map_err(io_err(&s.out_dir))?;
+        let mut arc_cap = f64::INFINITY;
+        for step in 1..=s.steps {
+            let mut info = StepInfo::default();
+            // The first step has no arc yet: its cut-backs halve the load increment instead.
+            let mut spec = match path.arc {
+                None => Spec::First(arc.increment),
+                Some(a) => Spec::Arc(a),
+            };
+            let advanced = loop {
+                match timed(&mut clocks.advance, || path.attempt(&mut self.model, spec, &s.newton)) {
+                    Ok(ok) => break Ok(ok),
+                    Err(e) => {
+                        self.model.revert_trial();
+                        if info.cutbacks >= s.newton.max_cutbacks {
+                            break Err(e);
+                        }
+                        info.cutbacks += 1;
+                        spec = match spec {
+                            Spec::First(d) => Spec::First(0.5 * d),
+                            Spec::Arc(a) => Spec::Arc(0.5 * a),
+                        };
+                    }
+                }
+            };
+            let (iterations, du, dlam, used) = match advanced {
+                Ok(v) => v,
+                Err(e) => {
+                    summary.status = Status::NotConverged;
+                    summary.messages.push(format!("step {step} (λ = {:.6}): {e} after {} arc cut-backs", path.lambda, info.cutbacks));
+                    break;
+                }
+            };
+            path.lambda += dlam;
+            let f: Vec<f64> = path.fhat.iter().map(|v| v * path.lambda).collect();
+            self.model.set_external_forces(&f);
+            self.model.commit_trial(dlam).map_err(|e| RunError::Invalid(e.to_string()))?;
+            info.iterations = iterations;
+            info.substeps = 1;
+            // Next arc: Crisfield's √(target/iterations), within [½, 2], no growth after a cut-back,
+            // and capped so that |Δλ| stays below the first increment.
+            let mut factor = (arc.target_iterations as f64 / iterations.max(1) as f64).sqrt().clamp(0.5, 2.0);
+            if info.cutbacks > 0 {
+                factor = factor.min(1.0);
+            }
+            if dlam != 0.0 {
+                arc_cap = used * arc.increment / dlam.abs();
+            }
+            path.arc = Some((used * factor).min(arc_cap.max(used * 0.5)));
+            path.previous = Some((du, dlam));
+
+            summary.steps_completed = step;
+            summary.iterations.push(iterations);
+            summary.cutbacks += info.cutbacks;
+            let load = path.lambda * reference;
+            if load.abs() > summary.peak_load.abs() {
+                summary.peak_load = load;
+            }
+            let lam = path.lambda;
+            writeln!(out.load_displacement, "{step},{lam},{},{load}", displacement(&self.model)).map_err(io_err(&s.out_dir))?;
+            writeln!(out.solver_steps, "{step},{lam},{iterations},{},,,", info.cutbacks).map_err(io_err(&s.out_dir))?;
+            let below = load.abs() < arc.stop_load_fraction * summary.peak_load.abs();
+            if step % s.vtk_every.max(1) == 0 || step == s.steps || below {
+                timed(&mut clocks.vtu, || self.write_global_vtu(&mut out, step, step as f64))?;
+            }
+            timed(&mut clocks.csv, || out.flush())?;
+            progress(&Progress { step, steps: s.steps, time: lam, info, load, eliminated_total: 0, rves: 0 });
+            if below {
+                summary.messages.push(format!("step {step}: load {load:.4e} below {} of the peak {:.4e}", arc.stop_load_fraction, summary.peak_load));
+                break;
+            }
+        }
+        if summary.status == Status::Completed && summary.messages.is_empty() {
+            summary.messages.push(format!("arc length: the step limit ({}) was reached", s.steps));
+        }
+        summary.peak_load = summary.peak_load.abs();
+        summary.wall_seconds = start.elapsed().as_secs_f64();
+        summary.timing = clocks.timing(summary.wall_seconds, None, None);
+        write_summary(&s.out_dir.join("summary.json"), &summary)?;
+        Ok(summary)
+    }
+}

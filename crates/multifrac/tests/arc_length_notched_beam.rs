@@ -1,0 +1,117 @@
+//! Petersson's notched beam under arc-length *force* control: the mid-span load is a reference
+//! force scaled by the load factor, and the run follows the curve over the peak and down the
+//! softening branch, against the same published numbers as the displacement-control test
+//! (`structural_notched_beam.rs`), and with the same energy identity.
+//!
+//! Source: P.-E. Petersson, TVBM-1006, Lund (1981), through the code_aster validation case
+//! SSNP166 (manual V6.03.166, modeling A), which reproduces Petersson's experimental curve:
+//! F = 778 N at a mid-span deflection of 0.365 mm ("near the peak") and F = 592 N at 0.607 mm
+//! (post-peak). Setup as in `structural_notched_beam.rs` (span 2000 mm, depth 200 mm, thickness
+//! 50 mm, 100 mm notch, E = 30000 MPa, ν = 0.2, plane strain, exponential law σ_c = 3.3 MPa,
+//! G_c = 0.137 N/mm, K0 = 1e5 N/mm³, the same mesh), except the loading: a reference force of
+//! 1000 N downwards shared by the two copies of the top mid-span node, supports as there.
+//! The deflection is the mean uy of those two nodes; the load is λ × 1000 N.
+//!
+//! Expected and tolerances:
+//! - peak, P(0.365 mm), P(0.607 mm) within 2.5 % of 778 / 778 / 592 N, for the reasons given in
+//!   `structural_notched_beam.rs` (mesh and CST bending stiffness ≈ 1 %; a 10 % error in G_c moves
+//!   the peak ≈ 3 %). Under force control the load is applied at a node pair instead of
+//!   prescribed there, which changes nothing at equilibrium.
+//! - the deflection grows monotonically (this beam has no snap-back in its mid-span deflection:
+//!   the displacement-controlled experiment and code_aster follow it), so the curve can be read
+//!   at a deflection.
+//! - energy identity: ∫P dδ down to 1 % of the peak plus the closed-form tail P_end·δ_end/(n − 1)
+//!   of the cracked hinge (P ∝ δ^(−n), n from the last two points) equals
+//!   (G_c + σ_c²/(2K0))·b·ligament within 2 %, as in the displacement-control test (there the
+//!   tail is ≈ 1.5 % of the total and the last Lobatto point at the top never opens).
+mod common_struct;
+use multifrac::dof::dof;
+use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
+use multifrac::mesh::Cell;
+use multifrac::model::{CellRole, Model};
+use multifrac::simulation::{ArcLengthSettings, Control, Dirichlet, LoadMeasure, RunSettings, Simulation, Status};
+use multifrac::solver::NewtonSettings;
+use multifrac::voigt::Plane;
+
+const SIGMA_C: f64 = 3.3;
+const G_C: f64 = 0.137;
+const K0: f64 = 1e5;
+const B: f64 = 50.0;
+const LIGAMENT: f64 = 100.0;
+const REFERENCE: f64 = 1000.0;
+
+fn load_at(curve: &[(f64, f64)], d: f64) -> f64 {
+    let k = curve.iter().position(|p| p.0 >= d).expect("curve reaches d");
+    let ((d0, p0), (d1, p1)) = (curve[k - 1], curve[k]);
+    p0 + (p1 - p0) * (d - d0) / (d1 - d0)
+}
+
+#[test]
+fn petersson_beam_under_arc_length_force_control_matches_published_curve() {
+    let mesh = common_struct::notched_beam(2000.0, 200.0, 100.0, 5.0, 100.0, 1.2, 50.0, 3).mesh;
+    let roles = mesh.cells.iter().map(|c| if matches!(c, Cell::Tri3(_)) { CellRole::Bulk(0) } else { CellRole::Cohesive(0) }).collect();
+    let (sup, pin, load) = (mesh.node_sets["Supports"].clone(), mesh.node_sets["Pin"].clone(), mesh.node_sets["Load"].clone());
+    let law = CohesiveLaw::RateIndependent(RateIndependent::new(Softening::Exponential, SIGMA_C, G_C, K0, 1.0, K0).unwrap());
+    let model = Model::new(mesh, Plane::Strain, B, vec![BulkLaw::elastic(30000.0, 0.2).unwrap()], vec![law], roles, None).unwrap();
+    let mut forces = vec![0.0; model.num_dofs()];
+    for &n in &load {
+        forces[dof(n, 1)] = -REFERENCE / load.len() as f64;
+    }
+    let dir = std::env::temp_dir().join(format!("multifrac-arc-petersson-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let settings = RunSettings {
+        end_time: 1.0,
+        steps: 1000,
+        control: Control::ArcLength(ArcLengthSettings { increment: 0.02, stop_load_fraction: 0.01, ..Default::default() }),
+        adaptive: None,
+        newton: NewtonSettings::default(),
+        localization: None,
+        stop: Default::default(),
+        out_dir: dir.clone(),
+        vtk_every: 100000,
+        watch: Vec::new(),
+        checkpoint_every: None,
+        resume: false,
+        config_hash: 0,
+    };
+    let mut sim = Simulation {
+        model,
+        pool: None,
+        dirichlet: vec![Dirichlet { set: "Supports".into(), nodes: sup, component: 1, end_value: 0.0 }, Dirichlet { set: "Pin".into(), nodes: pin, component: 0, end_value: 0.0 }],
+        forces_end: forces,
+        load_measure: Some(LoadMeasure { set: "Load".into(), nodes: load, direction: [0.0, -1.0] }),
+        settings,
+    };
+    let t = std::time::Instant::now();
+    let summary = sim.run(&mut |_| {}).unwrap();
+    let curve: Vec<(f64, f64)> = std::fs::read_to_string(dir.join("load_displacement.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (v[2], v[3])
+        })
+        .collect();
+    println!("{} steps, {} cut-backs, {:.1} s, last δ = {:.3} mm", summary.steps_completed, summary.cutbacks, t.elapsed().as_secs_f64(), curve.last().unwrap().0);
+    assert_eq!(summary.status, Status::Completed, "{:?}", summary.messages);
+    for w in curve.windows(2) {
+        assert!(w[1].0 > w[0].0, "deflection decreases between {w:?}");
+    }
+    let peak = curve.iter().map(|p| p.1).fold(0.0, f64::max);
+    let (p1, p2) = (load_at(&curve, 0.365), load_at(&curve, 0.607));
+    println!("peak {peak:.1} N, P(0.365) = {p1:.1} N, P(0.607) = {p2:.1} N");
+    for (what, got, reference) in [("peak", peak, 778.0), ("P(0.365 mm)", p1, 778.0), ("P(0.607 mm)", p2, 592.0)] {
+        assert!((got / reference - 1.0).abs() < 0.025, "{what} = {got:.1} N, code_aster/Petersson {reference} N");
+    }
+    let last = curve.last().unwrap().1;
+    assert!(last < 0.01 * peak, "ends below 1 % of the peak: {last}");
+    let work: f64 = curve.windows(2).map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0)).sum();
+    let ((da, pa), (db, pb)) = (curve[curve.len() - 2], curve[curve.len() - 1]);
+    let n = (pa / pb).ln() / (db / da).ln();
+    assert!(n > 1.5, "tail exponent {n}");
+    let tail = pb * db / (n - 1.0);
+    let expected = (G_C + SIGMA_C * SIGMA_C / (2.0 * K0)) * B * LIGAMENT;
+    println!("work {work:.2} + tail {tail:.2} (n = {n:.2}) vs G_c·area {expected:.2}");
+    assert!(((work + tail) / expected - 1.0).abs() < 0.02, "external work {:.2} vs {expected:.2}", work + tail);
+}
