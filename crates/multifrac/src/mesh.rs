@@ -148,6 +148,9 @@ pub enum Warning {
     Clockwise { at: Location, label: u64, reoriented: bool },
     /// Input the reader does not use (e.g. an Abaqus `*Material` block), skipped.
     Skipped { at: Location, what: String },
+    /// Nodes no element uses (a Gmsh export's geometry points, originals left by a node
+    /// duplication), removed as Abaqus ignores them: they would carry DOFs without stiffness.
+    UnusedNodes { at: Location, labels: Vec<u64>, emptied_sets: Vec<String> },
 }
 
 impl std::fmt::Display for Warning {
@@ -160,8 +163,23 @@ impl std::fmt::Display for Warning {
                 write!(f, "{at}: triangle {label} is clockwise; expected counter-clockwise")
             }
             Warning::Skipped { at, what } => write!(f, "{at}: skipped {what}"),
+            Warning::UnusedNodes { at, labels, emptied_sets } => {
+                let shown: Vec<String> = labels.iter().take(8).map(|l| l.to_string()).collect();
+                let more = if labels.len() > 8 { ", …" } else { "" };
+                write!(f, "{at}: {} node(s) used by no element ignored (labels {}{more})", labels.len(), shown.join(", "))?;
+                if !emptied_sets.is_empty() {
+                    write!(f, "; node set(s) {} held only such nodes and were dropped", emptied_sets.join(", "))?;
+                }
+                Ok(())
+            }
         }
     }
+}
+
+/// Keeps the entries of `v` whose flag in `used` is set.
+fn retain_used<T>(v: &mut Vec<T>, used: &[bool]) {
+    let mut flags = used.iter();
+    v.retain(|_| flags.next().copied().unwrap_or(false));
 }
 
 /// What a validation message is about, so a reader can map it to its file line.
@@ -190,6 +208,45 @@ impl Mesh {
     /// see [`Mesh::orient_triangles`]). Errors name the labels involved.
     pub fn validate(&self) -> Result<Vec<Warning>, MeshError> {
         self.validate_at(&|_| Location::whole("mesh"))
+    }
+
+    /// Removes the nodes no cell uses, renumbering the others in order (labels kept) and
+    /// dropping them from the node sets; a set left empty is dropped. Returns the removed
+    /// nodes' original indices and the dropped sets' names.
+    pub fn remove_unused_nodes(&mut self) -> (Vec<usize>, Vec<String>) {
+        let mut used = vec![false; self.nodes.len()];
+        for cell in &self.cells {
+            cell.nodes().iter().for_each(|&n| used[n] = true);
+        }
+        let removed: Vec<usize> = (0..self.nodes.len()).filter(|&n| !used[n]).collect();
+        if removed.is_empty() {
+            return (removed, Vec::new());
+        }
+        let mut new_index = vec![usize::MAX; self.nodes.len()];
+        let mut next = 0;
+        for (n, &u) in used.iter().enumerate() {
+            if u {
+                new_index[n] = next;
+                next += 1;
+            }
+        }
+        retain_used(&mut self.nodes, &used);
+        retain_used(&mut self.node_labels, &used);
+        for cell in &mut self.cells {
+            match cell {
+                Cell::Tri3(t) => t.iter_mut().for_each(|n| *n = new_index[*n]),
+                Cell::Cohesive4(q) => q.iter_mut().for_each(|n| *n = new_index[*n]),
+            }
+        }
+        let mut emptied = Vec::new();
+        for (name, set) in &mut self.node_sets {
+            *set = set.iter().filter(|&&n| used[n]).map(|&n| new_index[n]).collect();
+            if set.is_empty() {
+                emptied.push(name.clone());
+            }
+        }
+        self.node_sets.retain(|_, s| !s.is_empty());
+        (removed, emptied)
     }
 
     /// Flips every clockwise triangle to counter-clockwise (swaps its last two nodes) and

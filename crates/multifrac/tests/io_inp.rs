@@ -263,7 +263,8 @@ fn round_trip_preserves_everything() {
     assert_eq!(read_inp(&path).unwrap().mesh, mesh);
 }
 
-// Setup: sets with more than 16 members. Expected: at most 16 labels per data line.
+// Setup: sets with more than 16 members. Expected: at most 16 labels per data line; read back,
+// the set's nodes (used by no element) are ignored.
 #[test]
 fn writer_puts_16_labels_per_line() {
     let mut mesh = sample_mesh();
@@ -279,7 +280,11 @@ fn writer_puts_16_labels_per_line() {
     let after: Vec<&str> = text.lines().skip_while(|l| *l != "*Nset, nset=Many").skip(1).take(3).collect();
     let counts: Vec<usize> = after.iter().map(|l| l.split(',').count()).collect();
     assert_eq!(counts, vec![16, 16, 8]);
-    assert_eq!(parse_inp(&text, "w.inp").unwrap().mesh, mesh);
+    // The 40 nodes are used by no element: reading ignores them (and the set left empty).
+    let mut expected = mesh.clone();
+    let (removed, emptied) = expected.remove_unused_nodes();
+    assert_eq!((removed.len(), emptied), (40, vec!["Many".to_string()]));
+    assert_eq!(parse_inp(&text, "w.inp").unwrap().mesh, expected);
 }
 
 #[test]

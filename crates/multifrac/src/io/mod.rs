@@ -139,12 +139,22 @@ impl SourceMap {
     }
 
     /// Reorients clockwise triangles (one warning each), then validates the mesh.
-    fn finish(&self, mut mesh: Mesh, mut warnings: Vec<Warning>, plane: Option<Plane>) -> Result<MeshFile, MeshError> {
+    fn finish(mut self, mut mesh: Mesh, mut warnings: Vec<Warning>, plane: Option<Plane>) -> Result<MeshFile, MeshError> {
         if mesh.cells.is_empty() {
             return Err(MeshError::Invalid { at: Location::whole(&self.file), found: "no elements".into(), expected: "at least one triangle or cohesive element".into() });
         }
+        mesh.check_structure(&|item: Item| self.locate(item))?;
+        let before = mesh.node_labels.clone();
+        let (removed, emptied_sets) = mesh.remove_unused_nodes();
+        if let Some(&first) = removed.first() {
+            warnings.push(Warning::UnusedNodes { at: self.locate(Item::Node(first)), labels: removed.iter().map(|&n| before[n]).collect(), emptied_sets });
+            let mut k = 0;
+            self.nodes.retain(|_| {
+                k += 1;
+                removed.binary_search(&(k - 1)).is_err()
+            });
+        }
         let locate = |item: Item| self.locate(item);
-        mesh.check_structure(&locate)?;
         for i in mesh.orient_triangles() {
             warnings.push(Warning::Clockwise { at: self.locate(Item::Cell(i)), label: mesh.cell_labels[i], reoriented: true });
         }
