@@ -15,8 +15,9 @@
 //! #   the packing is periodic, crossing particles are clipped), seed (0),
 //! #   image = "micro.png" (write the microstructure), image_pixel_size (= width / 512)
 //! # image (Case I): file, width, height (= width), threshold = "otsu" (default) | "adaptive"
-//! #   | a gray level in [0, 1], background_radius_px (automatic when Otsu's pass flags a
-//! #   border region; 0 = off; about the largest particle diameter in px), adaptive_window_px (101), adaptive_offset (0.05), invert (false), fill_holes
+//! #   | a gray level in [0, 1], background_radius_px (unset: chosen automatically with the
+//! #   adaptive threshold as the alternative; 0 = plain Otsu; about the largest particle
+//! #   diameter in px), adaptive_window_px (101), adaptive_offset (0.05), invert (false), fill_holes
 //! #   (true), close_radius_px (1), open_radius_px (0), min_area_px (20) or min_area (physical
 //! #   units), min_area_rel (0.1 of the median region), convexing (0.2), simplify_tol_px (0.5),
 //! #   touching = "separate" (split at necks) | "merge", min_gap (¼ of the shortest boundary
@@ -72,7 +73,7 @@ use multifrac_pre::geometry::Rect;
 use multifrac_pre::mesher::{mesh_stats, MeshConfig, PARTICLE_SET};
 use multifrac_pre::pipeline::{self, PrepConfig, PrepOutput, Source as PrepSource};
 use multifrac_pre::renumber::renumber_rcm;
-use multifrac_pre::segment::{MinArea, SegmentConfig, Segmentation, Threshold, Touching, ADAPTIVE_OFFSET, ADAPTIVE_WINDOW_PX};
+use multifrac_pre::segment::{AutoChoice, MinArea, SegmentConfig, Segmentation, Threshold, Touching, ADAPTIVE_OFFSET, ADAPTIVE_WINDOW_PX};
 use multifrac_pre::templates::{build_specimen, Notch, Specimen, TemplateConfig};
 use multifrac_pre::PreError;
 use serde::Deserialize;
@@ -874,12 +875,19 @@ fn segmentation_report(seg: &Segmentation, cfg: &SegmentConfig, png: Option<Path
         Threshold::Fixed(t) => format!("threshold {t:.3}"),
         Threshold::Adaptive { window_px, offset } => format!("adaptive threshold (window {window_px} px, offset {offset})"),
     };
-    let bg = match (seg.background_radius_px, seg.background_auto) {
-        (Some(r), true) => format!(
-            ", background corrected automatically (radius {r} px: Otsu alone took a bright border region for particle; set background_radius_px to choose the radius, 0 to turn it off)"
-        ),
-        (Some(r), false) => format!(", background corrected (radius {r} px)"),
-        (None, _) => String::new(),
+    let how = match seg.auto_choice {
+        Some(AutoChoice::Adaptive { window_px }) => format!("adaptive threshold (window {window_px:.0} px, offset {ADAPTIVE_OFFSET})"),
+        _ => how,
+    };
+    let bg = match (seg.auto_choice, seg.background_radius_px) {
+        (Some(AutoChoice::Background { radius_px }), _) => format!(", background corrected (radius {radius_px} px)"),
+        (None, Some(r)) => format!(", background corrected (radius {r} px)"),
+        _ => String::new(),
+    };
+    let bg = if seg.auto_choice.is_some() {
+        format!("{bg}, chosen automatically because Otsu alone flagged more particles or found fewer (background_radius_px or threshold to choose, background_radius_px = 0 for Otsu alone)")
+    } else {
+        bg
     };
     eprintln!(
         "  image: {}×{} px, {how}{bg}; {} particles kept, {} specks removed (< min_area), {} small regions removed (< {} × the median area); {} hole pixels filled, {} pixels cut between touching particles; gap {}{}",

@@ -65,11 +65,11 @@ pub struct SegmentConfig {
     /// least the radius of the largest particle (about its diameter is safe): a smaller radius
     /// eats into the particles.
     pub background_radius_px: Option<f64>,
-    /// With no `background_radius_px`: segment again with the background corrected at
-    /// [`auto_background_radius`] and keep that result if it has no more flagged particles and
-    /// either fewer marks of uneven lighting (border regions; large regions of low solidity) or
-    /// more particles including every plain one (dim particles a global threshold missed)
-    /// (default on).
+    /// With threshold Otsu and no `background_radius_px`: also segment with the background
+    /// corrected at [`auto_background_radius`] r and with the adaptive threshold (window
+    /// 2 r / 1.2 + 1, twice the largest particle), and keep a candidate that is better: fewer
+    /// flagged particles, or as many flagged and more particles including every plain one.
+    /// Default on.
     pub auto_background: bool,
     pub min_area: MinArea,
     /// Regions smaller than this fraction of the median region area are dropped too (specks of
@@ -230,10 +230,10 @@ pub struct Segmentation {
     pub split_line_px: usize,
     /// The gap enforced between particles (given or default).
     pub gap: f64,
-    /// Background correction radius used (given, or chosen by `auto_background`), and whether
-    /// it was chosen automatically.
+    /// Background correction radius used (given, or chosen by `auto_background`).
     pub background_radius_px: Option<f64>,
-    pub background_auto: bool,
+    /// What `auto_background` chose instead of plain Otsu, if anything.
+    pub auto_choice: Option<AutoChoice>,
     /// Particle polygons in physical coordinates (y up), counter-clockwise, clipped.
     pub geometry: Geometry,
     /// One entry per polygon of `geometry.particles`, same order (particle k is `k + 1` in reports).
@@ -389,39 +389,49 @@ pub fn auto_background_radius(s: &Segmentation) -> f64 {
 /// [`SegmentConfig::auto_background`]).
 pub fn segment_image_for_mesh(img: &GrayImage, cfg: &SegmentConfig, source_name: &str, min_segments: usize, max_size: f64) -> Result<Segmentation, PreError> {
     let first = segment_once(img, cfg, source_name, min_segments, max_size);
-    let auto = cfg.auto_background && cfg.background_radius_px.is_none() && !matches!(cfg.threshold, Threshold::Adaptive { .. });
-    let first = match first {
+    let auto = cfg.auto_background && cfg.background_radius_px.is_none() && cfg.threshold == Threshold::Otsu;
+    let mut best = match first {
         Ok(s) if auto => s,
         other => return other,
     };
-    let again = SegmentConfig { background_radius_px: Some(auto_background_radius(&first)), ..cfg.clone() };
-    match segment_once(img, &again, source_name, min_segments, max_size) {
-        Ok(mut s) if better_after_correction(&first, &s) => {
-            s.background_auto = true;
-            Ok(s)
+    let plain = best.clone();
+    let r = auto_background_radius(&plain);
+    let candidates = [
+        (SegmentConfig { background_radius_px: Some(r), ..cfg.clone() }, AutoChoice::Background { radius_px: r }),
+        (
+            SegmentConfig { threshold: Threshold::Adaptive { window_px: 2.0 * r / 1.2 + 1.0, offset: ADAPTIVE_OFFSET }, ..cfg.clone() },
+            AutoChoice::Adaptive { window_px: 2.0 * r / 1.2 + 1.0 },
+        ),
+    ];
+    for (c, choice) in candidates {
+        if let Ok(mut s) = segment_once(img, &c, source_name, min_segments, max_size) {
+            if better_segmentation(&best, &s) {
+                s.auto_choice = Some(choice);
+                best = s;
+            }
         }
-        _ => Ok(first),
     }
+    Ok(best)
 }
 
-/// Particles that show uneven lighting: border regions, and large regions of low solidity
-/// (bright background taken as particle, with particles inside it).
-fn uneven_marks(s: &Segmentation) -> usize {
-    s.particles.iter().filter(|p| p.flags.contains(&Flag::BorderRegion) || p.flags.contains(&Flag::Large) && p.flags.contains(&Flag::LowSolidity)).count()
+/// What the automatic choice of [`SegmentConfig::auto_background`] took instead of plain Otsu.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AutoChoice {
+    /// Otsu after background correction at this radius.
+    Background { radius_px: f64 },
+    /// The adaptive threshold with this window (offset [`ADAPTIVE_OFFSET`]).
+    Adaptive { window_px: f64 },
 }
 
-/// Whether the background-corrected segmentation `c` replaces the plain one `p`: it never has
-/// more flagged particles, and either it has fewer marks of uneven lighting, or (dim particles
-/// that the global threshold missed) it has more particles and contains every plain one (each
-/// plain centroid inside a corrected particle).
-fn better_after_correction(p: &Segmentation, c: &Segmentation) -> bool {
-    if c.flagged().len() > p.flagged().len() {
-        return false;
-    }
-    if uneven_marks(c) < uneven_marks(p) {
+/// Whether candidate `c` replaces segmentation `b`: fewer flagged particles, or as many and
+/// more particles including every one of `b` (each centroid of `b` inside a particle of `c`: dim
+/// particles a global threshold lost).
+fn better_segmentation(b: &Segmentation, c: &Segmentation) -> bool {
+    let (fb, fc) = (b.flagged().len(), c.flagged().len());
+    if fc < fb {
         return true;
     }
-    uneven_marks(c) == 0 && c.particles_found > p.particles_found && p.particles.iter().all(|q| c.geometry.particles.iter().any(|poly| crate::geometry::contains(poly, q.centroid)))
+    fc == fb && c.particles_found > b.particles_found && b.particles.iter().all(|q| c.geometry.particles.iter().any(|poly| crate::geometry::contains(poly, q.centroid)))
 }
 
 fn segment_once(img: &GrayImage, cfg: &SegmentConfig, source_name: &str, min_segments: usize, max_size: f64) -> Result<Segmentation, PreError> {
@@ -516,7 +526,7 @@ fn segment_once(img: &GrayImage, cfg: &SegmentConfig, source_name: &str, min_seg
         split_line_px: lines,
         gap,
         background_radius_px: cfg.background_radius_px,
-        background_auto: false,
+        auto_choice: None,
         geometry: Geometry { rect, particles: parts.into_iter().map(|p| p.poly).collect() },
         particles,
         pixel_size: [sx, sy],

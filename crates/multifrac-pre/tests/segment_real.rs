@@ -95,7 +95,7 @@ fn coins_with_background_correction() {
 #[test]
 fn coins_with_default_settings() {
     let seg = segment_file(&image("coins.png"), &coins_cfg()).unwrap();
-    assert!(seg.background_auto, "no automatic background correction");
+    assert!(matches!(seg.auto_choice, Some(AutoChoice::Background { .. })), "no automatic background correction: {:?}", seg.auto_choice);
     check_coins(&seg, "defaults");
 }
 
@@ -143,5 +143,36 @@ fn cell_micrograph() {
         assert!(err.abs() < 0.15, "background {bg:?}: area {:.0} ({:+.1} %)", p.area, 100.0 * err);
         let c = seg.to_pixels(p.centroid);
         assert!((c[0] - 429.0).hypot(c[1] - 374.0) < 5.0, "centroid {c:?}");
+    }
+}
+
+/// Source: issue 18 (the default settings on other uneven lighting than the photograph's own).
+/// Setup: coins.png with a lighting change added here (gray g in 0–255, x, y in px, w × h the
+/// image): (a) brighter towards the bottom-right, g + 45 (x/w + y/h); (b) a vignette,
+/// g (1 − 0.275 ρ²) with ρ² = ((x − w/2)/(w/2))² + ((y − h/2)/(h/2))²; (c) a side light,
+/// 0.8 g + 110 (x/w)², steep at the right edge. The coins are those of the photograph, so the
+/// hand count and sizes still hold (a multiplicative or additive change of the levels does not
+/// move the edges, which sit half-way between the local levels). Every default (the automatic
+/// choice between plain Otsu, background correction and the adaptive threshold). Expected:
+/// see [`check_coins`].
+#[test]
+fn coins_under_other_lighting_with_default_settings() {
+    let img = image::open(image("coins.png")).unwrap().to_luma8();
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    let relit = |f: &dyn Fn(f64, f64, f64) -> f64| {
+        image::GrayImage::from_fn(img.width(), img.height(), |i, j| {
+            let g = img.get_pixel(i, j).0[0] as f64;
+            image::Luma([f(g, i as f64, j as f64).round().clamp(0.0, 255.0) as u8])
+        })
+    };
+    type Light = Box<dyn Fn(f64, f64, f64) -> f64>;
+    let cases: [(&str, Light); 3] = [
+        ("bottom-right", Box::new(move |g, x, y| g + 45.0 * (x / w + y / h))),
+        ("vignette", Box::new(move |g, x, y| g * (1.0 - 0.275 * (((x - w / 2.0) / (w / 2.0)).powi(2) + ((y - h / 2.0) / (h / 2.0)).powi(2))))),
+        ("side light", Box::new(move |g, x, _| 0.8 * g + 110.0 * (x / w).powi(2))),
+    ];
+    for (name, f) in cases {
+        let seg = segment_image(&relit(&*f), &coins_cfg(), name).unwrap();
+        check_coins(&seg, name);
     }
 }

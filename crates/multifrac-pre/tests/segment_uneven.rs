@@ -134,7 +134,7 @@ fn otsu_under_a_gradient_flags_the_bright_corner() {
 fn default_settings_correct_the_background_automatically() {
     let img = render_uneven(512, 512, &known(), true);
     let seg = segment_image(&img, &SegmentConfig::new(1.0, 1.0), "uneven").unwrap();
-    assert!(seg.background_auto && seg.background_radius_px.is_some(), "no automatic correction");
+    assert!(seg.auto_choice.is_some(), "no automatic choice");
     assert_eq!(seg.particles_found, 12);
     for (k, err) in match_known(&seg, &known(), 1.0) {
         assert!(err.abs() < 0.03, "particle {k}: area error {err:.4}");
@@ -168,7 +168,7 @@ fn default_settings_recover_dim_particles() {
     let plain = segment_image(&img, &SegmentConfig { auto_background: false, ..SegmentConfig::new(1.0, 1.0) }, "dim").unwrap();
     assert!(plain.particles_found < 12, "Otsu alone found all {} (the test image is too easy)", plain.particles_found);
     let seg = segment_image(&img, &SegmentConfig::new(1.0, 1.0), "dim").unwrap();
-    assert!(seg.background_auto, "no automatic correction");
+    assert!(seg.auto_choice.is_some(), "no automatic choice");
     assert_eq!(seg.particles_found, 12);
     for (k, err) in match_known(&seg, &known(), 1.0) {
         assert!(err.abs() < 0.03, "particle {k}: area error {err:.4}");
