@@ -22,6 +22,11 @@ pub struct TriContour {
     pub edges: bool,
     /// Segments drawn as thick black lines on top (failed cohesive elements).
     pub cracks: Vec<[[f64; 2]; 2]>,
+    /// Segments coloured by their value on the colour-bar scale, drawn over the triangles
+    /// (cohesive elements by their damage).
+    pub segments: Vec<([[f64; 2]; 2], f64)>,
+    /// Fixed colour-bar range (e.g. damage 0–1); `None`: the range of the values.
+    pub limits: Option<(f64, f64)>,
 }
 
 /// Blue → cyan → green → yellow → red, the usual FE contour scale; `t` in [0, 1].
@@ -70,10 +75,14 @@ impl TriContour {
         (padded(x0, x1, 0.02), padded(y0, y1, 0.02))
     }
 
-    /// Value range of the finite values (None without values or without finite ones).
+    /// Colour-bar range: the fixed limits, else that of the finite triangle and segment values
+    /// (None without any).
     fn value_range(&self) -> Option<(f64, f64)> {
-        let v = self.values.as_ref()?;
-        let (lo, hi) = v.iter().filter(|x| x.is_finite()).fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        if self.limits.is_some() {
+            return self.limits;
+        }
+        let all = self.values.iter().flatten().chain(self.segments.iter().map(|s| &s.1));
+        let (lo, hi) = all.filter(|x| x.is_finite()).fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
         (lo <= hi).then(|| padded(lo, hi, 0.0))
     }
 
@@ -127,7 +136,7 @@ impl Drawing for TriContour {
             _ => vec![mesh_fill; self.triangles.len()],
         };
         chart.draw_series(self.triangles.iter().zip(&fills).map(|(t, &c)| Polygon::new(tri_pts(t), c.filled()))).map_err(|e| e.to_string())?;
-        let show_edges = self.edges || range.is_none();
+        let show_edges = self.edges || (self.values.is_none() && self.segments.is_empty());
         // Outlines in the fill colour close the hairline seams between neighbouring fills.
         chart
             .draw_series(self.triangles.iter().zip(&fills).map(|(t, &c)| {
@@ -137,6 +146,12 @@ impl Drawing for TriContour {
                 PathElement::new(p, colour.stroke_width(1))
             }))
             .map_err(|e| e.to_string())?;
+        if let Some((lo, hi)) = range {
+            let colour = |v: f64| colour_map((v - lo) / (hi - lo));
+            chart
+                .draw_series(self.segments.iter().map(|(p, v)| PathElement::new(vec![(p[0][0], p[0][1]), (p[1][0], p[1][1])], colour(*v).stroke_width(2))))
+                .map_err(|e| e.to_string())?;
+        }
         chart.draw_series(self.cracks.iter().map(|s| PathElement::new(vec![(s[0][0], s[0][1]), (s[1][0], s[1][1])], BLACK.stroke_width(4)))).map_err(|e| e.to_string())?;
         if let Some((lo, hi)) = range {
             draw_colour_bar(&bar, lo, hi, &self.field_label)?;

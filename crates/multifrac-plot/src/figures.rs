@@ -48,22 +48,33 @@ impl Figures {
 
     /// Load against displacement, eliminations as red markers on the curve and dashed lines.
     pub(crate) fn load_displacement(&mut self, ld: &[LoadStep], eliminated: Option<&[Elimination]>) -> Result<(), PlotError> {
-        let curve = Series { label: "load".into(), points: ld.iter().map(|r| (r.displacement, r.load)).collect(), style: SeriesStyle::Line };
+        // |load| against |displacement|: a beam pressed down has both negative, and a curve in
+        // the third quadrant reads badly; the caption states the signs of the file.
+        let curve = Series { label: "load".into(), points: ld.iter().map(|r| (r.displacement.abs(), r.load.abs())).collect(), style: SeriesStyle::Line };
+        let peak = ld.iter().max_by(|a, b| a.load.abs().total_cmp(&b.load.abs()));
+        let signs = match peak {
+            Some(p) if p.load < 0.0 || p.displacement < 0.0 => format!(
+                " Absolute values: at the peak load_displacement.csv has displacement {} and load {} (negative: against the axis).",
+                if p.displacement < 0.0 { "< 0" } else { "≥ 0" },
+                if p.load < 0.0 { "< 0" } else { "≥ 0" }
+            ),
+            _ => " Absolute values (both positive in load_displacement.csv).".into(),
+        };
         let mut series = vec![curve];
         let mut vlines = Vec::new();
-        let mut caption = String::from("Load against prescribed displacement.");
+        let mut caption = format!("Load against prescribed displacement.{signs}");
         if let Some(el) = eliminated {
             let mut steps: Vec<usize> = el.iter().map(|e| e.step).collect();
             steps.sort_unstable();
             steps.dedup();
-            let events: Vec<(f64, f64)> = steps.iter().filter_map(|s| ld.iter().find(|r| r.step == *s)).map(|r| (r.displacement, r.load)).collect();
+            let events: Vec<(f64, f64)> = steps.iter().filter_map(|s| ld.iter().find(|r| r.step == *s)).map(|r| (r.displacement.abs(), r.load.abs())).collect();
             if events.len() < steps.len() {
                 self.notes.push(format!("{} elimination step(s) are not in load_displacement.csv and are not marked", steps.len() - events.len()));
             }
             vlines = events.iter().map(|p| p.0).collect();
             caption = format!(
                 "Load against prescribed displacement; red markers and dashed lines: steps with \
-                 element elimination ({} elements in {} steps).",
+                 element elimination ({} elements in {} steps).{signs}",
                 el.len(),
                 events.len()
             );
@@ -73,9 +84,9 @@ impl Figures {
         } else {
             self.notes.push("eliminated.csv not found: no elimination events marked".into());
         }
-        let panel = Panel { x_label: "displacement".into(), y_label: "load".into(), series, vlines, ..Panel::default() };
+        let panel = Panel { x_label: "|displacement|".into(), y_label: "|load|".into(), series, vlines, ..Panel::default() };
         let name = "load_displacement".to_string();
-        let fig = plot_panels(&self.stem(&name), "Load–displacement", &[panel])?;
+        let fig = plot_panels(&self.stem(&name), "Load against prescribed displacement", &[panel])?;
         self.push(name, caption, fig);
         Ok(())
     }
@@ -113,12 +124,30 @@ impl Figures {
         Ok(())
     }
 
-    /// C*_ij against time, one figure per watched element: diagonal and coupling terms.
-    pub(crate) fn tangents(&mut self, rows: &[TangentRow]) -> Result<(), PlotError> {
+    /// C*_ij against time, diagonal and coupling terms: one figure per watched element
+    /// (`[output] watch`), else for the first eliminated element, else the first point — a
+    /// figure per linked point would bury the report (40 in the main job).
+    pub(crate) fn tangents(&mut self, rows: &[TangentRow], watched: &[String], eliminated: Option<&[Elimination]>) -> Result<(), PlotError> {
         const NAMES: [&str; 9] = ["C11", "C12", "C13", "C21", "C22", "C23", "C31", "C32", "C33"];
         const DIAG: [usize; 3] = [0, 4, 8];
         const OFF: [usize; 6] = [1, 3, 2, 6, 5, 7];
-        for el in elements_in_order(rows.iter().map(|r| r.element.as_str())) {
+        let present = elements_in_order(rows.iter().map(|r| r.element.as_str()));
+        let mut chosen: Vec<String> = present.iter().filter(|e| watched.contains(e)).cloned().collect();
+        let why = if chosen.is_empty() {
+            let first_eliminated = eliminated.and_then(|el| el.iter().map(|e| e.element.clone()).find(|e| present.contains(e)));
+            let (el, why) = match first_eliminated {
+                Some(e) => (e, "the first eliminated element"),
+                None => (present.first().cloned().unwrap_or_default(), "the first linked point"),
+            };
+            chosen.push(el);
+            why
+        } else {
+            "watched"
+        };
+        if chosen.len() < present.len() {
+            self.notes.push(format!("C* figures for {} of the {} linked points in tangents.csv ({why}; set [output] watch to choose)", chosen.len(), present.len()));
+        }
+        for el in chosen {
             let mine: Vec<&TangentRow> = rows.iter().filter(|r| r.element == el).collect();
             let series = |ks: &[usize]| -> Vec<Series> { ks.iter().map(|&k| Series::line(NAMES[k], mine.iter().map(|r| (r.time, r.c[k])).collect())).collect() };
             let panels = [
@@ -126,8 +155,8 @@ impl Figures {
                 Panel { title: "coupling terms".into(), x_label: "time".into(), y_label: "C*".into(), series: series(&OFF), ..Panel::default() },
             ];
             let name = format!("tangents_{}", file_label(&el));
-            let fig = plot_panels(&self.stem(&name), &format!("Homogenized tangent C* of element {el}"), &panels)?;
-            self.push(name, format!("Components of the homogenized tangent C* (Voigt xx, yy, xy) of element {el} against time."), fig);
+            let fig = plot_panels(&self.stem(&name), &format!("Homogenized tangent C* of element {el} ({why}) against time"), &panels)?;
+            self.push(name, format!("Components of the homogenized tangent C* (Voigt xx, yy, xy) of element {el} ({why}) against time."), fig);
         }
         Ok(())
     }
@@ -290,46 +319,64 @@ impl Figures {
         Ok(())
     }
 
-    /// σ_xx on one RVE's last written step, cohesive elements with damage ≥ 0.99 as cracks.
+    /// One RVE at its last written step on its deformed mesh, displacements magnified so the
+    /// largest is 5 % of the cell size (the factor is in the caption), every cohesive element
+    /// drawn along its mid-line coloured by its damage (0 blue → 1 red), triangles grey: opened
+    /// cracks show as gaps and red lines.
     pub(crate) fn rve_contour(&mut self, element: &str, vtu: &Path) -> Result<(), PlotError> {
         let mesh = VtuMesh::read(vtu)?;
-        let sxx = sigma_xx(&mesh);
         let damage = mesh.cell_array("damage");
-        let mut c = TriContour { field_label: "σ_xx".into(), points: mesh.points.clone(), ..TriContour::default() };
-        let mut values = Vec::new();
+        let (x0, x1, y0, y1) = mesh.points.iter().fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |b, p| (b.0.min(p[0]), b.1.max(p[0]), b.2.min(p[1]), b.3.max(p[1])));
+        let size = (x1 - x0).max(y1 - y0);
+        let (points, magnification) = match mesh.point_array("displacement").filter(|a| a.components >= 2) {
+            Some(u) => {
+                let at = |n: usize| [u.values[n * u.components], u.values[n * u.components + 1]];
+                let largest = (0..mesh.points.len()).map(|n| at(n)[0].hypot(at(n)[1])).filter(|v| v.is_finite()).fold(0.0f64, f64::max);
+                let m = if largest > 0.0 && size > 0.0 { 0.05 * size / largest } else { 0.0 };
+                (mesh.points.iter().enumerate().map(|(n, p)| [p[0] + m * at(n)[0], p[1] + m * at(n)[1]]).collect(), Some(m))
+            }
+            None => {
+                self.notes.push(format!("{}: no point data `displacement`: RVE drawn undeformed", vtu.display()));
+                (mesh.points.clone(), None)
+            }
+        };
+        let mut c = TriContour { field_label: "damage".into(), points, limits: Some((0.0, 1.0)), ..TriContour::default() };
+        let mut cracked = 0;
         for cell in 0..mesh.n_cells() {
             let n = mesh.cell(cell);
             match mesh.types[cell] {
-                VTK_TRIANGLE => {
-                    c.triangles.push([n[0], n[1], n[2]]);
-                    values.push(sxx.as_ref().map_or(f64::NAN, |s| s[cell]));
-                }
-                // Cohesive: nodes 1–2 bottom face, 3–4 top (node 4 faces node 1); the crack
-                // runs between the face midpoints so it shows even if the faces have opened.
-                VTK_QUAD if damage.is_some_and(|d| d.values[cell * d.components] >= CRACK_DAMAGE) => {
-                    let p = |i: usize| mesh.points[n[i]];
+                VTK_TRIANGLE => c.triangles.push([n[0], n[1], n[2]]),
+                // Cohesive: nodes 1–2 bottom face, 3–4 top (node 4 faces node 1); the mid-line
+                // runs between the face midpoints, so it stays visible when the faces open.
+                VTK_QUAD => {
+                    let d = damage.map_or(f64::NAN, |d| d.values[cell * d.components]);
+                    let p = |i: usize| c.points[n[i]];
                     let mid = |a: [f64; 2], b: [f64; 2]| [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
-                    c.cracks.push([mid(p(0), p(3)), mid(p(1), p(2))]);
+                    c.segments.push(([mid(p(0), p(3)), mid(p(1), p(2))], d));
+                    cracked += usize::from(d >= CRACK_DAMAGE);
                 }
                 _ => {}
             }
         }
-        if sxx.is_some() {
-            c.values = Some(values);
-        } else {
-            self.notes.push(format!("{}: no cell data `sigma_xx` or `stress`: RVE drawn as a mesh", vtu.display()));
-        }
+        // Most damaged on top.
+        c.segments.sort_by(|a, b| a.1.total_cmp(&b.1));
         if damage.is_none() {
-            self.notes.push(format!("{}: no cell data `damage`: no cracks drawn", vtu.display()));
+            self.notes.push(format!("{}: no cell data `damage`: cohesive elements not coloured", vtu.display()));
         }
         let stem = file_stem(vtu);
-        c.title = format!("RVE of element {element}, {stem}");
-        let cracks = c.cracks.len();
+        let shape = match magnification {
+            Some(m) => format!("deformed, displacements × {}", crate::draw::tick(m, m)),
+            None => "undeformed".into(),
+        };
+        c.title = format!("Damage in the RVE of element {element} ({stem}, {shape})");
         let name = format!("rve_{}", file_label(element));
         let fig = plot_contour(&self.stem(&name), &c)?;
         self.push(
             name,
-            format!("σ_xx in the RVE of element {element} at its last written step ({stem}); black lines: {cracks} cohesive element(s) with damage ≥ {CRACK_DAMAGE}."),
+            format!(
+                "RVE of element {element} at its last written step ({stem}), {shape}: every cohesive element drawn along its mid-line coloured by its damage (0 blue to 1 red; {cracked} of {} at ≥ {CRACK_DAMAGE}), bulk triangles grey.",
+                c.segments.len()
+            ),
             fig,
         );
         Ok(())

@@ -41,14 +41,35 @@ pub(crate) fn escape(s: &str) -> String {
     out
 }
 
-/// Summary values as a reader wants them: strings bare, lists comma-separated.
+/// Summary values as a reader wants them: strings bare, integers exact, other numbers to four
+/// significant digits, lists comma-separated (long ones shortened), objects as `key: value`.
 fn show_value(v: &serde_json::Value) -> String {
     match v {
         serde_json::Value::String(s) => s.clone(),
         serde_json::Value::Null => "—".into(),
+        serde_json::Value::Number(n) if n.is_i64() || n.is_u64() => n.to_string(),
+        serde_json::Value::Number(n) => n.as_f64().map_or_else(|| n.to_string(), significant),
         serde_json::Value::Array(a) if a.is_empty() => "none".into(),
+        serde_json::Value::Array(a) if a.len() > 24 => {
+            let head: Vec<String> = a.iter().take(20).map(show_value).collect();
+            format!("{}, … ({} values)", head.join(", "), a.len())
+        }
         serde_json::Value::Array(a) => a.iter().map(show_value).collect::<Vec<_>>().join(", "),
+        serde_json::Value::Object(o) => o.iter().map(|(k, v)| format!("{k}: {}", show_value(v))).collect::<Vec<_>>().join("; "),
         other => other.to_string(),
+    }
+}
+
+/// `x` with four significant digits, without a trailing exponent for ordinary magnitudes.
+fn significant(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return x.to_string();
+    }
+    let digits = 3 - x.abs().log10().floor() as i32;
+    if (-3..=6).contains(&(3 - digits)) {
+        format!("{:.*}", digits.max(0) as usize, x)
+    } else {
+        format!("{x:.3e}")
     }
 }
 
@@ -89,11 +110,22 @@ pub(crate) fn write_report(dir: &Path, r: &ReportInput) -> Result<PathBuf, PlotE
     h.push_str("<h2 id=\"summary\">Summary</h2>\n");
     match r.summary {
         Some(m) => {
-            h.push_str("<table>\n<tbody>\n");
-            for (k, v) in m {
-                let _ = writeln!(h, "<tr><td class=\"k\">{}</td><td class=\"k\">{}</td></tr>", escape(k), escape(&show_value(v)));
+            // Nested objects (the timing) get their own table below.
+            let table = |h: &mut String, rows: &mut dyn Iterator<Item = (&String, &serde_json::Value)>| {
+                h.push_str("<table>\n<tbody>\n");
+                for (k, v) in rows {
+                    let _ = writeln!(h, "<tr><td class=\"k\">{}</td><td class=\"k\">{}</td></tr>", escape(k), escape(&show_value(v)));
+                }
+                h.push_str("</tbody>\n</table>\n");
+            };
+            table(&mut h, &mut m.iter().filter(|(_, v)| !v.is_object()));
+            for (k, v) in m.iter().filter(|(_, v)| v.is_object()) {
+                let title = if k == "timing" { "Timing (seconds; counts where named)".to_string() } else { k.clone() };
+                let _ = writeln!(h, "<h3 id=\"{}\">{}</h3>", escape(k), escape(&title));
+                if let Some(o) = v.as_object() {
+                    table(&mut h, &mut o.iter());
+                }
             }
-            h.push_str("</tbody>\n</table>\n");
         }
         None => h.push_str("<p>No summary.json in this directory.</p>\n"),
     }
@@ -167,6 +199,21 @@ mod tests {
         for (plain, enc) in cases {
             assert_eq!(base64(plain.as_bytes()), enc, "{plain}");
         }
+    }
+
+    // Source: the rounding rule of `significant` (four significant digits, plain notation
+    // from 1e-3 to 1e6). Expected: exact strings; integers and text untouched.
+    #[test]
+    fn summary_values_are_rounded_for_reading() {
+        use serde_json::json;
+        assert_eq!(show_value(&json!(36.81045205923479)), "36.81");
+        assert_eq!(show_value(&json!(0.0046934)), "0.004693");
+        assert_eq!(show_value(&json!(1.2e-7)), "1.200e-7");
+        assert_eq!(show_value(&json!(9080)), "9080");
+        assert_eq!(show_value(&json!([1, 2.5, "x"])), "1, 2.500, x");
+        assert_eq!(show_value(&json!({"a": 1.23456, "b": null})), "a: 1.235; b: —");
+        let long: Vec<u32> = (0..30).collect();
+        assert!(show_value(&json!(long)).ends_with(", … (30 values)"));
     }
 
     // Source: HTML5 spec character references. Expected: the five markup characters escaped,

@@ -99,6 +99,15 @@ pub(crate) fn tangents(dir: &Path) -> Result<Option<Vec<TangentRow>>, PlotError>
     )
 }
 
+/// Element labels the run watched (`[output] watch` of its `config.toml` copy); empty when the
+/// copy is absent, unreadable or has no such key (the figures then pick their own elements).
+pub(crate) fn watched(dir: &Path) -> Vec<String> {
+    let Ok(text) = std::fs::read_to_string(dir.join("config.toml")) else { return Vec::new() };
+    let Ok(doc) = text.parse::<toml::Table>() else { return Vec::new() };
+    let list = doc.get("output").and_then(|o| o.get("watch")).and_then(|w| w.as_array());
+    list.map(|a| a.iter().filter_map(|v| v.as_integer()).map(|v| v.to_string()).collect()).unwrap_or_default()
+}
+
 pub(crate) fn solver_steps(dir: &Path) -> Result<Option<Vec<SolverStep>>, PlotError> {
     read_optional(
         dir,

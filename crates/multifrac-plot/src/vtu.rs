@@ -26,6 +26,7 @@ pub(crate) struct VtuMesh {
     pub offsets: Vec<usize>,
     pub types: Vec<u8>,
     pub cell_data: Vec<VtuArray>,
+    pub point_data: Vec<VtuArray>,
 }
 
 impl VtuMesh {
@@ -46,6 +47,10 @@ impl VtuMesh {
 
     pub(crate) fn cell_array(&self, name: &str) -> Option<&VtuArray> {
         self.cell_data.iter().find(|a| a.name == name)
+    }
+
+    pub(crate) fn point_array(&self, name: &str) -> Option<&VtuArray> {
+        self.point_data.iter().find(|a| a.name == name)
     }
 }
 
@@ -92,6 +97,7 @@ fn parse(path: &Path, text: &str) -> Result<VtuMesh, PlotError> {
     let mut points_nc = 3;
     let (mut conn, mut offs, mut types) = (None, None, None);
     let mut cell_data = Vec::new();
+    let mut point_data = Vec::new();
     let mut pos = 0;
     while let Some(lt) = text[pos..].find('<') {
         let start = pos + lt + 1;
@@ -141,7 +147,8 @@ fn parse(path: &Path, text: &str) -> Result<VtuMesh, PlotError> {
                         _ => {}
                     },
                     Section::CellData => cell_data.push(VtuArray { name: label, components: components.max(1), values }),
-                    Section::PointData | Section::None => {}
+                    Section::PointData => point_data.push(VtuArray { name: label, components: components.max(1), values }),
+                    Section::None => {}
                 }
             }
             _ => {}
@@ -191,7 +198,12 @@ fn parse(path: &Path, text: &str) -> Result<VtuMesh, PlotError> {
             return Err(err(path, format!("CellData `{}`: {} values, expected {} cells × {} components", a.name, a.values.len(), types.len(), a.components)));
         }
     }
-    Ok(VtuMesh { points, connectivity, offsets, types, cell_data })
+    for a in &point_data {
+        if a.values.len() != a.components * points.len() {
+            return Err(err(path, format!("PointData `{}`: {} values, expected {} points × {} components", a.name, a.values.len(), points.len(), a.components)));
+        }
+    }
+    Ok(VtuMesh { points, connectivity, offsets, types, cell_data, point_data })
 }
 
 #[cfg(test)]

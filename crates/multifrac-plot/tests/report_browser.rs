@@ -151,7 +151,7 @@ fn results_dir() -> PathBuf {
         r#"{"status": "stopped_global_failure", "steps_completed": 15, "peak_load": 24.000000000000004,
  "eliminated": [41, 42], "first_localization_step": 10, "wall_seconds": 1.5}"#,
     );
-    write(&d.join("config.toml"), "[analysis]\nkind = \"fe2\"\nsteps = 15\n");
+    write(&d.join("config.toml"), "[analysis]\nkind = \"fe2\"\nsteps = 15\n[output]\nwatch = [41, 42]\n");
     let (mut ld, mut tg, mut bf) = (String::from("step,time,displacement,load\n"), String::new(), String::new());
     tg.push_str("step,time,element,C11,C12,C13,C21,C22,C23,C31,C32,C33\n");
     bf.push_str("step,time,element,det_min,theta_min_deg,det_ratio\n");

@@ -22,9 +22,19 @@ fn write(path: &Path, text: &str) {
 
 /// An ASCII VTU in the layout of VTK's XML UnstructuredGrid format.
 fn vtu(points: &[[f64; 2]], cells: &[Vec<usize>], types: &[u8], cell_data: &[(&str, usize, Vec<f64>)]) -> String {
+    vtu_with_points(points, cells, types, &[], cell_data)
+}
+
+/// [`vtu`] with point data arrays too.
+fn vtu_with_points(points: &[[f64; 2]], cells: &[Vec<usize>], types: &[u8], point_data: &[(&str, usize, Vec<f64>)], cell_data: &[(&str, usize, Vec<f64>)]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">", points.len(), cells.len());
-    s.push_str("<CellData>\n");
+    s.push_str("<PointData>\n");
+    for (name, nc, v) in point_data {
+        let vals: Vec<String> = v.iter().map(|x| format!("{x:e}")).collect();
+        let _ = writeln!(s, "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{nc}\" format=\"ascii\">\n{}\n</DataArray>", vals.join(" "));
+    }
+    s.push_str("</PointData>\n<CellData>\n");
     for (name, nc, v) in cell_data {
         let vals: Vec<String> = v.iter().map(|x| format!("{x:e}")).collect();
         let _ = writeln!(s, "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{nc}\" format=\"ascii\">\n{}\n</DataArray>", vals.join(" "));
@@ -95,7 +105,8 @@ fn global_cell(label: usize) -> usize {
 }
 
 /// RVE: 10 × 10 triangles on the unit square, split at x = 0.5 by a column of 10 cohesive
-/// quads (duplicated nodes); quads `0..cracked` carry damage 1.0, the rest 0.2.
+/// quads (duplicated nodes); quads `0..cracked` carry damage 1.0, the rest 0.2; displacement:
+/// the right half moved by 0.004 in x (an opened crack), the left half at rest.
 fn rve_vtu(cracked: usize) -> String {
     let (mut pts, mut cells) = grid(10, 10, 1.0, 1.0);
     // Duplicate the x = 0.5 column of nodes for the right half's triangles.
@@ -136,7 +147,9 @@ fn rve_vtu(cracked: usize) -> String {
             }
         })
         .collect();
-    vtu(&pts, &cells, &types, &[("sigma_xx", 1, sxx), ("damage", 1, damage)])
+    let right: Vec<bool> = (0..pts.len()).map(|n| dup.contains(&n) || pts[n][0] > 0.5 + 1e-9).collect();
+    let u: Vec<f64> = right.iter().flat_map(|&r| [if r { 0.004 } else { 0.0 }, 0.0]).collect();
+    vtu_with_points(&pts, &cells, &types, &[("displacement", 2, u)], &[("sigma_xx", 1, sxx), ("damage", 1, damage)])
 }
 
 /// A complete synthetic results directory.
@@ -147,7 +160,7 @@ fn full_dir(tag: &str, removed: &[usize], cracked: usize) -> PathBuf {
         r#"{"status": "stopped_global_failure", "steps_completed": 20, "peak_load": 42.5,
  "eliminated": [7, 8, 9], "first_localization_step": 11, "wall_seconds": 3.25, "extra_key": {"a": 1}}"#,
     );
-    write(&d.join("config.toml"), "[analysis]\nkind = \"fe2\" # a < b & c\n");
+    write(&d.join("config.toml"), "[analysis]\nkind = \"fe2\" # a < b & c\n[output]\nwatch = [7, 8]\n");
     let mut ld = String::from("step,time,displacement,load\n");
     for s in 0..20 {
         let u = 0.05 * s as f64;
@@ -372,8 +385,10 @@ fn full_results_dir_gives_all_figures_and_a_self_contained_report() {
 // Setup: the same directory twice, once with 4 global cells eliminated and 10 cracked cohesive
 // elements in the RVE, once with none. Expected: removing cells leaves more white pixels in
 // the global contour (4 of 160 cells ≈ 2.5 % of the mesh area ≈ 5000 px at this size; the
-// floor 1000 leaves room for edge effects); the cracks add black pixels along a line of ~800 px
-// at 4 px width (floor 1500 px), so the markings come from the data, not the axes.
+// floor 1000 leaves room for edge effects); the cracked elements are drawn in the exact top
+// colour of the damage scale (210, 0, 0) along a line of ~800 px at 2 px width (floor 1000 px;
+// damage 0.2 and the colour bar's strips are never exactly that colour); the largest
+// displacement 0.004 is magnified to 5 % of the unit cell: × 12.5 in the caption.
 #[test]
 fn eliminated_cells_are_removed_and_cracks_are_drawn() {
     let with = full_dir("with", &[38, 39, 40, 41], 10);
@@ -384,10 +399,13 @@ fn eliminated_cells_are_removed_and_cracks_are_drawn() {
     let g1 = load_png(&with.join("figures/global_sigma_xx.png"));
     let g0 = load_png(&without.join("figures/global_sigma_xx.png"));
     assert!(g1.count(white) > g0.count(white) + 1000, "{} vs {}", g1.count(white), g0.count(white));
-    let black = [0, 0, 0];
+    let red = [210, 0, 0];
     let r1 = load_png(&with.join("figures/rve_7.png"));
     let r0 = load_png(&without.join("figures/rve_7.png"));
-    assert!(r1.count(black) > r0.count(black) + 1500, "{} vs {}", r1.count(black), r0.count(black));
+    assert!(r1.count(red) > r0.count(red) + 1000, "{} vs {}", r1.count(red), r0.count(red));
+    let rep = plot_results_dir(&with).unwrap();
+    let caption = &rep.figures.iter().find(|f| f.name == "rve_7").unwrap().caption;
+    assert!(caption.contains("displacements × 12.5") && caption.contains("10 of 10 at ≥ 0.99"), "{caption}");
     std::fs::remove_dir_all(&with).ok();
     std::fs::remove_dir_all(&without).ok();
 }
@@ -497,5 +515,32 @@ fn solver_work_without_rve_counts_shows_the_global_iterations() {
     let fig = rep.figures.iter().find(|f| f.name == "solver_work").expect("figure written");
     assert!(fig.caption.contains("no RVE counts"), "{}", fig.caption);
     assert_eq!(check_figure(&d, "solver_work").palette_colours(40), 1);
+    std::fs::remove_dir_all(&d).ok();
+}
+
+// Setup: a beam pressed down (displacement and load negative in load_displacement.csv) with
+// C* rows of three points, no [output] watch in config.toml, and element 9 eliminated.
+// Expected: the curve is drawn as |load| against |displacement| and the caption says the file's
+// values are negative; one C* figure, for the eliminated element 9, with a note that says how
+// to choose others.
+#[test]
+fn signs_are_stated_and_unwatched_points_get_no_c_figure() {
+    let d = temp_dir("signs");
+    write(&d.join("config.toml"), "[analysis]\nkind = \"fe2\"\n");
+    write(&d.join("load_displacement.csv"), "step,time,displacement,load\n0,0,0,0\n1,0.1,-0.1,-2\n2,0.2,-0.2,-3\n3,0.3,-0.3,-1\n");
+    write(&d.join("eliminated.csv"), "step,time,element\n3,0.3,9\n");
+    let mut tg = String::from("step,time,element,C11,C12,C13,C21,C22,C23,C31,C32,C33\n");
+    for s in 0..4 {
+        for el in [7, 8, 9] {
+            let _ = writeln!(tg, "{s},{},{el},{},1,0,1,{},0,0,0,{}", 0.1 * s as f64, 10.0 - s as f64, 9.0 - 0.5 * s as f64, 4.0);
+        }
+    }
+    write(&d.join("tangents.csv"), &tg);
+    let rep = plot_results_dir(&d).unwrap();
+    let ld = rep.figures.iter().find(|f| f.name == "load_displacement").unwrap();
+    assert!(ld.caption.contains("Absolute values") && ld.caption.contains("load < 0"), "{}", ld.caption);
+    let c: Vec<&str> = rep.figures.iter().filter(|f| f.name.starts_with("tangents_")).map(|f| f.name.as_str()).collect();
+    assert_eq!(c, ["tangents_9"]);
+    assert!(rep.notes.iter().any(|n| n.contains("1 of the 3 linked points") && n.contains("[output] watch")), "{:?}", rep.notes);
     std::fs::remove_dir_all(&d).ok();
 }
