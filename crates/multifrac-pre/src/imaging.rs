@@ -1,9 +1,9 @@
 //! Pixel-level image operations of the segmentation: background (illumination) estimate, local
 //! mean for adaptive thresholds, hole filling, binary opening/closing, and the split of
 //! touching particles by a watershed on the distance transform. Images are row-major `f64` or
-//! `bool` slices of `w × h`; imageproc supplies the Gaussian, the binary morphology and the
-//! exact Euclidean distance transform.
-use image::{GrayImage, ImageBuffer, Luma};
+//! `bool` slices of `w × h`; imageproc supplies the binary morphology and the exact Euclidean
+//! distance transform.
+use image::{GrayImage, Luma};
 use imageproc::distance_transform::{euclidean_squared_distance_transform, Norm};
 use std::collections::VecDeque;
 
@@ -55,16 +55,29 @@ fn square_filter(g: &[f64], w: usize, h: usize, r: usize, max: bool) -> Vec<f64>
 /// Large-scale background of light particles on a darker matrix: the gray opening by a square
 /// of half-width `r` (erosion then dilation: it removes every bright feature that cannot hold
 /// that square, i.e. particles of radius below about 1.4 r, and keeps the slowly varying matrix
-/// level), smoothed by a Gaussian of σ = r / 2 (imageproc) so its blocky steps do not print
-/// into the corrected image. Like a rolling ball, it never lies above the image before
+/// level), smoothed by a Gaussian of σ = r / 2 ([`gaussian_smooth`]) so its blocky steps do not
+/// print into the corrected image. Like a rolling ball, it never lies above the image before
 /// smoothing.
 pub fn background(g: &[f64], w: usize, h: usize, r: f64) -> Vec<f64> {
     let k = r.round().max(1.0) as usize;
     let opened = square_filter(&square_filter(g, w, h, k, false), w, h, k, true);
-    let img: ImageBuffer<Luma<f32>, Vec<f32>> = ImageBuffer::from_fn(w as u32, h as u32, |x, y| Luma([opened[y as usize * w + x as usize] as f32]));
-    let sigma = (0.5 * r).max(0.5) as f32;
-    let smooth = imageproc::filter::gaussian_blur_f32(&img, sigma);
-    smooth.pixels().map(|p| p.0[0] as f64).collect()
+    gaussian_smooth(&opened, w, h, (0.5 * r).max(0.5))
+}
+
+/// Gaussian smoothing of standard deviation `sigma` (pixels) as three passes of a box mean of
+/// half-width b with 3·((2b + 1)² − 1)/12 closest to σ² (the central limit: three boxes match
+/// the Gaussian to a few per cent; O(N) whatever σ, where a sampled kernel of 6σ taps
+/// (imageproc's `gaussian_blur_f32`) costs seconds on a photograph at σ ≈ 50 px).
+pub fn gaussian_smooth(g: &[f64], w: usize, h: usize, sigma: f64) -> Vec<f64> {
+    let b = (((4.0 * sigma * sigma + 1.0).sqrt() - 1.0) / 2.0).round().max(0.0) as usize;
+    if b == 0 {
+        return g.to_vec();
+    }
+    let mut out = g.to_vec();
+    for _ in 0..3 {
+        out = local_mean(&out, w, h, b);
+    }
+    out
 }
 
 /// Mean gray level over the square window of side `2r + 1` centred on each pixel, clipped to
@@ -188,6 +201,57 @@ fn find(parent: &mut [usize], mut i: usize) -> usize {
 /// splits: every basin is a part of one connected particle region, so no particle is created
 /// where the mask has none, and a region without a neck stays whole.
 pub fn split_touching(mask: &mut [bool], w: usize, h: usize) -> usize {
+    // Each 8-connected region on its own, in its bounding box with a one-pixel frame (matrix
+    // where it lies inside the image): the distance transform then costs the particles' area,
+    // not the image's.
+    let mut seen = vec![false; w * h];
+    let mut lines = 0;
+    let mut stack = Vec::new();
+    for s in 0..w * h {
+        if !mask[s] || seen[s] {
+            continue;
+        }
+        let mut pix = Vec::new();
+        let mut bb = [usize::MAX, usize::MAX, 0, 0];
+        seen[s] = true;
+        stack.push(s);
+        while let Some(p) = stack.pop() {
+            pix.push(p);
+            let (x, y) = (p % w, p / w);
+            bb = [bb[0].min(x), bb[1].min(y), bb[2].max(x), bb[3].max(y)];
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                    if nx >= 0 && ny >= 0 && nx < w as i64 && ny < h as i64 {
+                        let q = ny as usize * w + nx as usize;
+                        if mask[q] && !seen[q] {
+                            seen[q] = true;
+                            stack.push(q);
+                        }
+                    }
+                }
+            }
+        }
+        let (x0, y0) = (bb[0].saturating_sub(1), bb[1].saturating_sub(1));
+        let (x1, y1) = ((bb[2] + 1).min(w - 1), (bb[3] + 1).min(h - 1));
+        let (cw, ch) = (x1 - x0 + 1, y1 - y0 + 1);
+        let mut local = vec![false; cw * ch];
+        for &p in &pix {
+            local[(p / w - y0) * cw + (p % w - x0)] = true;
+        }
+        let kept = local.clone();
+        lines += split_region(&mut local, cw, ch);
+        for (i, (&k, &l)) in kept.iter().zip(&local).enumerate() {
+            if k && !l {
+                mask[(y0 + i / cw) * w + x0 + i % cw] = false;
+            }
+        }
+    }
+    lines
+}
+
+/// [`split_touching`] on one region (the whole mask is one or more regions).
+fn split_region(mask: &mut [bool], w: usize, h: usize) -> usize {
     let d = distance_to_matrix(mask, w, h);
     let mut order: Vec<usize> = (0..w * h).filter(|&p| mask[p]).collect();
     order.sort_by(|&a, &b| d[b].total_cmp(&d[a]).then(a.cmp(&b)));
@@ -277,4 +341,70 @@ pub fn split_touching(mask: &mut [bool], w: usize, h: usize) -> usize {
         }
     }
     lines
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Source: definition of the box mean. Setup: a 7 × 5 ramp-and-noise image, r = 2.
+    /// Expected: each value equals the brute-force mean over the clipped window (1e-12: sums of
+    /// a few numbers of order 1).
+    #[test]
+    fn local_mean_matches_brute_force() {
+        let (w, h) = (7, 5);
+        let g: Vec<f64> = (0..w * h).map(|i| ((i * 37) % 11) as f64 / 11.0 + 0.01 * i as f64).collect();
+        let m = local_mean(&g, w, h, 2);
+        for y in 0..h {
+            for x in 0..w {
+                let (mut s, mut n) = (0.0, 0.0);
+                for yy in y.saturating_sub(2)..(y + 3).min(h) {
+                    for xx in x.saturating_sub(2)..(x + 3).min(w) {
+                        s += g[yy * w + xx];
+                        n += 1.0;
+                    }
+                }
+                assert!((m[y * w + x] - s / n).abs() < 1e-12);
+            }
+        }
+    }
+
+    /// Source: variance of a sum of three independent uniform box kernels, 3·((2b + 1)² − 1)/12.
+    /// Setup: a unit impulse in the middle of a 201² image, σ = 10 → b = 10. Expected: the
+    /// smoothed impulse keeps its mass (1e-12) and its variance along x is 3·(21² − 1)/12 = 110
+    /// (1e-9), i.e. σ² = 100 to the 10 % that an integer half-width allows at σ = 10.
+    #[test]
+    fn gaussian_smooth_has_the_box_cascade_variance() {
+        let n = 201;
+        let mut g = vec![0.0; n * n];
+        g[100 * n + 100] = 1.0;
+        let s = gaussian_smooth(&g, n, n, 10.0);
+        let mass: f64 = s.iter().sum();
+        assert!((mass - 1.0).abs() < 1e-12, "mass {mass}");
+        let var: f64 = (0..n * n).map(|i| s[i] * ((i % n) as f64 - 100.0).powi(2)).sum();
+        assert!((var - 110.0).abs() < 1e-9, "variance {var}");
+    }
+
+    /// Source: definition of the gray opening (erosion then dilation by a square). Setup: a flat
+    /// level 0.2 with a bright 5 × 5 block (0.9) and a 30 × 30 bright plateau (0.7), r = 4.
+    /// Expected: the opening (before smoothing) removes the block (it cannot hold a 9 × 9 square)
+    /// and keeps the plateau: 0.2 at the block's centre, 0.7 at the plateau's (exact).
+    #[test]
+    fn opening_removes_small_bright_features_only() {
+        let (w, h) = (80, 60);
+        let mut g = vec![0.2; w * h];
+        for y in 10..15 {
+            for x in 10..15 {
+                g[y * w + x] = 0.9;
+            }
+        }
+        for y in 20..50 {
+            for x in 40..70 {
+                g[y * w + x] = 0.7;
+            }
+        }
+        let o = square_filter(&square_filter(&g, w, h, 4, false), w, h, 4, true);
+        assert_eq!(o[12 * w + 12], 0.2);
+        assert_eq!(o[35 * w + 55], 0.7);
+    }
 }

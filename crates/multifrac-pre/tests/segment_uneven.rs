@@ -43,6 +43,12 @@ fn render_uneven(w: u32, h: u32, shapes: &[E], relief: bool) -> GrayImage {
     })
 }
 
+/// The 512² uneven image with relief of [`known`], rendered once for all tests.
+fn uneven_image() -> &'static GrayImage {
+    static IMG: std::sync::OnceLock<GrayImage> = std::sync::OnceLock::new();
+    IMG.get_or_init(|| render_uneven(512, 512, &known(), true))
+}
+
 /// Twelve separated particles (discs r = 18–36 px, ellipses of aspect 2), none within 12 px
 /// of another or of the border.
 fn known() -> Vec<E> {
@@ -94,10 +100,10 @@ fn match_known(seg: &Segmentation, shapes: &[E], w: f64) -> Vec<(usize, f64)> {
 /// holed: hole pixels are reported), and no particle flagged.
 #[test]
 fn background_correction_recovers_particles_under_a_gradient() {
-    let img = render_uneven(512, 512, &known(), true);
+    let img = uneven_image();
     let mut cfg = SegmentConfig::new(1.0, 1.0);
     cfg.background_radius_px = Some(72.0);
-    let seg = segment_image(&img, &cfg, "uneven").unwrap();
+    let seg = segment_image(img, &cfg, "uneven").unwrap();
     assert_eq!(seg.particles_found, 12);
     let m = match_known(&seg, &known(), 1.0);
     let mut ks: Vec<usize> = m.iter().map(|x| x.0).collect();
@@ -118,9 +124,9 @@ fn background_correction_recovers_particles_under_a_gradient() {
 /// taken as particle) — a wrong microstructure is not silent.
 #[test]
 fn otsu_under_a_gradient_flags_the_bright_corner() {
-    let img = render_uneven(512, 512, &known(), true);
+    let img = uneven_image();
     let cfg = SegmentConfig { auto_background: false, ..SegmentConfig::new(1.0, 1.0) };
-    let seg = segment_image(&img, &cfg, "uneven").unwrap();
+    let seg = segment_image(img, &cfg, "uneven").unwrap();
     let border: Vec<usize> = seg.flagged().into_iter().filter(|&k| seg.particles[k].flags.contains(&Flag::BorderRegion)).collect();
     assert!(!border.is_empty(), "no border region flagged: {:?}", seg.particles.iter().map(|p| (&p.flags, p.touches_border)).collect::<Vec<_>>());
 }
@@ -132,8 +138,8 @@ fn otsu_under_a_gradient_flags_the_bright_corner() {
 /// flagged.
 #[test]
 fn default_settings_correct_the_background_automatically() {
-    let img = render_uneven(512, 512, &known(), true);
-    let seg = segment_image(&img, &SegmentConfig::new(1.0, 1.0), "uneven").unwrap();
+    let img = uneven_image();
+    let seg = segment_image(img, &SegmentConfig::new(1.0, 1.0), "uneven").unwrap();
     assert!(seg.auto_choice.is_some(), "no automatic choice");
     assert_eq!(seg.particles_found, 12);
     for (k, err) in match_known(&seg, &known(), 1.0) {
@@ -182,10 +188,10 @@ fn default_settings_recover_dim_particles() {
 /// the boundary inward by a fraction of a pixel more than Otsu after correction does).
 #[test]
 fn adaptive_threshold_recovers_particles_under_a_gradient() {
-    let img = render_uneven(512, 512, &known(), true);
+    let img = uneven_image();
     let mut cfg = SegmentConfig::new(1.0, 1.0);
     cfg.threshold = Threshold::Adaptive { window_px: 151.0, offset: 0.05 };
-    let seg = segment_image(&img, &cfg, "uneven").unwrap();
+    let seg = segment_image(img, &cfg, "uneven").unwrap();
     assert_eq!(seg.particles_found, 12);
     for (k, err) in match_known(&seg, &known(), 1.0) {
         assert!(err.abs() < 0.05, "particle {k}: area error {err:.4}");
