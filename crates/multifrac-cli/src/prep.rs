@@ -741,7 +741,10 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
             (r, Some(cfg.fraction))
         }
     };
-    let res = result.map_err(|e| pre_error(&src, e))?;
+    let res = match result {
+        Ok(r) => r,
+        Err(e) => return Err(pre_error(&src, explain_mesh_failure(e, &job, &out)).into()),
+    };
     let mut written: Vec<String> = Vec::new();
     let mut save = |p: PathBuf, r: Result<(), PreError>| -> Result<()> {
         r.map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -796,6 +799,27 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
     }
     report(&res, &written, raw.mesh.as_ref().and_then(|m| m.periodic).unwrap_or(false));
     Ok(ExitCode::SUCCESS)
+}
+
+/// A mesh failure between two segmented particles: the segmentation is redone (cheap) and its
+/// particle table and figure written with the two particles marked, so the numbers in the
+/// message can be found; the error says where they are.
+fn explain_mesh_failure(e: PreError, job: &Job, out: &Path) -> PreError {
+    let (PreError::ParticlesTooClose { a, b, at, what, gap }, Job::Pipeline(PrepConfig { source: PrepSource::Image { path, segment }, mesh, .. })) = (&e, job) else {
+        return e;
+    };
+    let Ok(seg) = multifrac_pre::segment::segment_file_for_mesh(path, segment, mesh.min_boundary_segments, mesh.max_size) else {
+        return e;
+    };
+    let (csv, png) = (with_suffix(out, "_particles.csv"), with_suffix(out, "_segmentation.png"));
+    let wrote_csv = std::fs::write(&csv, particles_csv(&seg)).is_ok();
+    let wrote_png = pipeline::write_segmentation_png_marked(&png, path, &seg, &[a - 1, b - 1]).is_ok();
+    let files = match (wrote_csv, wrote_png) {
+        (true, true) => format!("; the particles are listed in {} and marked yellow in {}", csv.display(), png.display()),
+        (true, false) => format!("; the particles are listed in {}", csv.display()),
+        _ => String::new(),
+    };
+    PreError::ParticlesTooClose { a: *a, b: *b, at: *at, what: what.clone(), gap: format!("{gap}{files}") }
 }
 
 /// Bins of the equivalent-diameter distribution.

@@ -173,7 +173,8 @@ fn bad_image_keys_exit_2_naming_the_line_and_key() {
 /// RVE, 400 px); segmented with convexing = 0 (the L becomes its convex hull, which covers the
 /// disc) and min_gap = 0: the two are only shrunk until they no longer overlap, so they touch.
 /// Expected: exit 2, the message names `geometry.min_gap` at its line, the two particles by
-/// number and a place in the notch (x, y ∈ [0.3, 0.7]).
+/// number and a place in the notch (x, y ∈ [0.3, 0.7]), and the particle table (2 rows) and
+/// segmentation figure it wrote so the numbers can be found; no mesh.
 #[test]
 fn touching_particles_without_a_gap_name_the_particles_and_the_key() {
     use multifrac_pre::generate::{Microstructure, Particle};
@@ -193,5 +194,10 @@ fn touching_particles_without_a_gap_name_the_particles_and_the_key() {
     assert!(err.contains("particles 1 and 2"), "{err}");
     let at: Vec<f64> = err.split("near (").nth(1).and_then(|r| r.split(')').next()).map(|s| s.split(", ").map(|v| v.trim().parse().unwrap()).collect()).unwrap_or_default();
     assert!(at.len() == 2 && at.iter().all(|v| (0.3..=0.7).contains(v)), "place {at:?} in: {err}");
+    // The particle table and the figure are written for the failure, and named.
+    let rows = csv_rows(&dir.join("l_particles.csv"), PARTICLES_HEADER);
+    assert_eq!(rows.len(), 2);
+    assert!(err.contains("l_particles.csv") && err.contains("l_segmentation.png") && dir.join("l_segmentation.png").is_file(), "{err}");
+    assert!(!dir.join("l.inp").exists());
     std::fs::remove_dir_all(&dir).ok();
 }

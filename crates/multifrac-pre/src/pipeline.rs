@@ -186,7 +186,13 @@ pub fn write_microstructure_png(path: &Path, m: &Microstructure, px_width: u32) 
 /// PNG of the source image with the found boundaries drawn over it (Figure A.5): red, and
 /// the flagged (doubtful) particles in yellow inside a yellow box.
 pub fn write_segmentation_png(path: &Path, image_path: &Path, s: &Segmentation) -> Result<(), PreError> {
+    write_segmentation_png_marked(path, image_path, s, &s.flagged())
+}
+
+/// [`write_segmentation_png`] with the particles `marked` (0-based) in yellow instead of the
+/// flagged ones (e.g. the two that failed to mesh).
+pub fn write_segmentation_png_marked(path: &Path, image_path: &Path, s: &Segmentation, marked: &[usize]) -> Result<(), PreError> {
     let img = image::open(image_path).map_err(|e| PreError::Image { path: image_path.display().to_string(), message: e.to_string() })?;
     let polys: Vec<Vec<_>> = s.geometry.particles.iter().map(|p| p.iter().map(|&q| s.to_pixels(q)).collect()).collect();
-    save(|| boundaries_marked(&img.to_luma8(), &polys, &s.flagged()).save(path), path)
+    save(|| boundaries_marked(&img.to_luma8(), &polys, marked).save(path), path)
 }
