@@ -57,7 +57,8 @@ fn count(s: &Value, path: &Path, key: &str) -> Result<u64, BadInput> {
     field(s, path, key)?.as_u64().ok_or_else(|| BadInput(format!("{}: `{key}`: expected a non-negative integer", path.display())))
 }
 
-/// DOFs of one RVE: twice the `NumberOfPoints` of the first `vtk/rve_*.vtu` (by name).
+/// DOFs of one RVE: twice the node count of the first `vtk/rve_*.vtu` (by name), read with
+/// the solver's VTU reader.
 fn rve_dofs(dir: &Path) -> Result<Option<u64>, BadInput> {
     let vtk = dir.join("vtk");
     let Ok(entries) = std::fs::read_dir(&vtk) else { return Ok(None) };
@@ -65,14 +66,8 @@ fn rve_dofs(dir: &Path) -> Result<Option<u64>, BadInput> {
         entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("rve_") && n.ends_with(".vtu"))).collect();
     files.sort();
     let Some(file) = files.first() else { return Ok(None) };
-    let text = std::fs::read_to_string(file).map_err(|e| BadInput(format!("{}: cannot read ({e})", file.display())))?;
-    let points = text
-        .split("NumberOfPoints=\"")
-        .nth(1)
-        .and_then(|rest| rest.split('"').next())
-        .and_then(|n| n.parse::<u64>().ok())
-        .ok_or_else(|| BadInput(format!("{}: no NumberOfPoints=\"N\" attribute (expected a VTK UnstructuredGrid)", file.display())))?;
-    Ok(Some(2 * points))
+    let mesh = multifrac::io::read_vtu(file).map_err(|e| BadInput(e.to_string()))?;
+    Ok(Some(2 * mesh.mesh.num_nodes() as u64))
 }
 
 /// Reads one results directory.

@@ -276,14 +276,10 @@ impl Figures {
 
     /// The macro crack as the method grew it: each eliminated element of the global mesh
     /// coloured by the step of its elimination, intact elements grey. Cells are matched to
-    /// `eliminated.csv` by the VTU cell array `label` (the mesh's element labels).
+    /// `eliminated.csv` by their element labels (the VTU's `label` array).
     pub(crate) fn elimination_sequence(&mut self, vtu: &Path, eliminated: &[Elimination]) -> Result<(), PlotError> {
         let mesh = VtuMesh::read(vtu)?;
-        let Some(labels) = mesh.cell_array("label") else {
-            self.notes.push(format!("{}: no cell data `label`: elimination sequence skipped", vtu.display()));
-            return Ok(());
-        };
-        let step_of = |label: f64| eliminated.iter().find(|e| e.element.parse::<f64>().is_ok_and(|l| l == label)).map(|e| e.step as f64);
+        let step_of = |label: u64| eliminated.iter().find(|e| e.element.parse::<u64>().is_ok_and(|l| l == label)).map(|e| e.step as f64);
         let mut c = TriContour { field_label: "elimination step".into(), points: mesh.points.clone(), edges: true, ..TriContour::default() };
         let mut values = Vec::new();
         for cell in 0..mesh.n_cells() {
@@ -292,7 +288,7 @@ impl Figures {
             }
             let n = mesh.cell(cell);
             c.triangles.push([n[0], n[1], n[2]]);
-            values.push(step_of(labels.values[cell * labels.components]).unwrap_or(f64::NAN));
+            values.push(step_of(mesh.cell_labels[cell]).unwrap_or(f64::NAN));
         }
         let shown = values.iter().filter(|v| v.is_finite()).count();
         if shown < eliminated.len() {
@@ -393,6 +389,36 @@ fn sigma_xx(mesh: &VtuMesh) -> Option<Vec<f64>> {
         return Some(a.values.iter().step_by(a.components).copied().collect());
     }
     mesh.cell_array("stress").map(|a| a.values.iter().step_by(a.components).copied().collect())
+}
+
+/// The last file of the run's series `dir/<pvd>` (its index of the VTU files it wrote), or,
+/// in a directory without that `.pvd`, the highest-numbered `vtk/<prefix><key>_<step>.vtu`.
+pub(crate) fn last_written(dir: &Path, pvd: &str, vtk: &Path, prefix: &str, key: &str) -> Result<Option<PathBuf>, PlotError> {
+    let index = dir.join(pvd);
+    if index.is_file() {
+        return crate::vtu::last_in_series(&index);
+    }
+    Ok(last_vtu_files(vtk, prefix)?.into_iter().find(|(k, _)| k == key).map(|(_, p)| p))
+}
+
+/// The RVEs with a VTU series: `(element label, last file)` from every `dir/rve_<label>.pvd`,
+/// or, without any, from the highest-numbered `vtk/rve_<label>_<step>.vtu` per label.
+pub(crate) fn rve_series(dir: &Path, vtk: &Path) -> Result<Vec<(String, PathBuf)>, PlotError> {
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| PlotError::io(dir, e))? {
+        let path = entry.map_err(|e| PlotError::io(dir, e))?.path();
+        let label = path.file_name().and_then(|n| n.to_str()).and_then(|n| n.strip_prefix("rve_")).and_then(|n| n.strip_suffix(".pvd")).map(str::to_string);
+        if let Some(label) = label {
+            if let Some(last) = crate::vtu::last_in_series(&path)? {
+                found.push((label, last));
+            }
+        }
+    }
+    if found.is_empty() {
+        return last_vtu_files(vtk, "rve_");
+    }
+    found.sort_by(|a, b| (a.0.parse::<u64>().ok(), &a.0).cmp(&(b.0.parse::<u64>().ok(), &b.0)));
+    Ok(found)
 }
 
 /// The `.vtu` files of `vtk/` named `<prefix><key>_<step>.vtu`: for each key the one with the

@@ -73,19 +73,19 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
     }
     let vtk = dir.join("vtk");
     if vtk.is_dir() {
-        match figures::last_vtu_files(&vtk, "global_")?.into_iter().find(|(k, _)| k.is_empty()) {
-            Some((_, path)) => {
+        match figures::last_written(dir, "global.pvd", &vtk, "global_", "")? {
+            Some(path) => {
                 figs.global_contour(&path)?;
                 match eliminated.as_deref() {
                     Some(el) if !el.is_empty() => figs.elimination_sequence(&path, el)?,
                     _ => figs.notes.push("no eliminated elements: elimination sequence skipped".into()),
                 }
             }
-            None => missing(&mut figs, "vtk/global_*.vtu", "global σ_xx contour"),
+            None => missing(&mut figs, "global.pvd / vtk/global_*.vtu", "global σ_xx contour"),
         }
-        let rves = figures::last_vtu_files(&vtk, "rve_")?;
+        let rves = figures::rve_series(dir, &vtk)?;
         if rves.is_empty() {
-            missing(&mut figs, "vtk/rve_*_*.vtu", "RVE contours");
+            missing(&mut figs, "rve_*.pvd / vtk/rve_*_*.vtu", "RVE contours");
         }
         for (element, path) in rves {
             figs.rve_contour(&element, &path)?;

@@ -36,7 +36,8 @@ fn vtu_with_points(points: &[[f64; 2]], cells: &[Vec<usize>], types: &[u8], poin
     }
     s.push_str("</PointData>\n<CellData>\n");
     for (name, nc, v) in cell_data {
-        let vals: Vec<String> = v.iter().map(|x| format!("{x:e}")).collect();
+        // Labels are integers (the readers refuse "1e0" there).
+        let vals: Vec<String> = v.iter().map(|x| if *name == "label" { format!("{x}") } else { format!("{x:e}") }).collect();
         let _ = writeln!(s, "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{nc}\" format=\"ascii\">\n{}\n</DataArray>", vals.join(" "));
     }
     s.push_str("</CellData>\n<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n");
@@ -542,5 +543,24 @@ fn signs_are_stated_and_unwatched_points_get_no_c_figure() {
     let c: Vec<&str> = rep.figures.iter().filter(|f| f.name.starts_with("tangents_")).map(|f| f.name.as_str()).collect();
     assert_eq!(c, ["tangents_9"]);
     assert!(rep.notes.iter().any(|n| n.contains("1 of the 3 linked points") && n.contains("[output] watch")), "{:?}", rep.notes);
+    std::fs::remove_dir_all(&d).ok();
+}
+
+// Setup: the full directory, whose vtk/ holds global_00000.vtu and global_00019.vtu, with a
+// global.pvd that lists only step 0 (as when vtk/ keeps a file another run left) and an
+// rve_7.pvd listing rve_7_00000.vtu. Expected: the figures take the run's own index, not the
+// highest-numbered file: captions name global_00000 and rve_7_00000.
+#[test]
+fn figures_follow_the_runs_pvd_index() {
+    let d = full_dir("pvd", &[38, 39, 40, 41], 10);
+    let pvd = |file: &str| {
+        format!("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n<DataSet timestep=\"0\" file=\"{file}\"/>\n</Collection>\n</VTKFile>\n")
+    };
+    write(&d.join("global.pvd"), &pvd("vtk/global_00000.vtu"));
+    write(&d.join("rve_7.pvd"), &pvd("vtk/rve_7_00000.vtu"));
+    let rep = plot_results_dir(&d).unwrap();
+    let caption = |name: &str| rep.figures.iter().find(|f| f.name == name).map(|f| f.caption.clone()).unwrap_or_default();
+    assert!(caption("global_sigma_xx").contains("global_00000"), "{}", caption("global_sigma_xx"));
+    assert!(caption("rve_7").contains("rve_7_00000"), "{}", caption("rve_7"));
     std::fs::remove_dir_all(&d).ok();
 }

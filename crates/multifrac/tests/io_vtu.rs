@@ -133,11 +133,12 @@ fn reader_errors() {
     assert_has(&error(&w.replace("3 7 10 13", "3 8 10 13")), &[&format!("t.vtu:{offsets_line}"), "offset 8 of cell 1", "expected 7"]);
     let e = error(&w.replacen("format=\"ascii\"", "format=\"binary\"", 1));
     assert_has(&e, &["format Some(\"binary\")", "expected format=\"ascii\""]);
-    assert_has(&error(&w.replace("</Cells>", "")), &["</Piece> inside <Cells>", "expected </Cells>"]);
+    // quick-xml's wording: "expected `</Cells>`, but `</Piece>` was found".
+    assert_has(&error(&w.replace("</Cells>", "")), &["expected `</Cells>`", "`</Piece>` was found"]);
     assert_has(&error(&w.replace("NumberOfPoints=\"7\"", "NumberOfPoints=\"8\"")), &["21 values in DataArray", "expected 24 values"]);
     assert_has(&error(&w.replace("12345.678 0", "12345.678 1")), &["point 6 has z = 1", "expected a 2D mesh"]);
     assert_has(&error(&w.replace("12345.678 0", "abc 0")), &["'abc'", "expected finite numbers"]);
-    assert_has(&error(&w.replace("&amp;", "&bogus;")), &["unknown entity &bogus;", "expected &lt;"]);
+    assert_has(&error(&w.replace("&amp;", "&bogus;")), &["attribute 'Name' in <DataArray>", "unrecognized entity `bogus`", "expected &lt;"]);
     assert_has(&error("<VTKFile type=\"PolyData\"></VTKFile>"), &["t.vtu:1", "expected <VTKFile type=\"UnstructuredGrid\">"]);
     assert_has(&error(""), &["no root element", "expected an XML document"]);
     // Collinear triangle 40 (nodes 3, 2, 4 → 3, 2, 1 all on y = 0): error names its label.

@@ -26,7 +26,7 @@ mod results;
 pub use inp::{parse_inp, read_inp, write_inp, write_inp_file};
 pub use msh::{parse_msh, read_msh, write_msh, write_msh_file};
 pub use results::write_model_vtu;
-pub use vtu::{parse_vtu, read_pvd, read_vtu, write_pvd, write_vtu, Field, PvdSeries};
+pub use vtu::{parse_vtu, read_pvd, read_vtu, read_vtu_with_data, write_pvd, write_vtu, DataArray, Field, PvdSeries, VtuFile};
 
 /// A mesh read from a file.
 #[derive(Debug, Clone, PartialEq)]

@@ -143,8 +143,52 @@ pub fn read_vtu(path: &Path) -> Result<MeshFile, MeshError> {
     parse_vtu(&read_text(path)?, &path.display().to_string())
 }
 
+/// A named data array of a `.vtu`: `components` values per point or per cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DataArray {
+    pub name: String,
+    pub components: usize,
+    pub values: Vec<f64>,
+}
+
+/// A `.vtu` with its point and cell data (what the figures of a results directory read), in
+/// the order of the mesh's nodes and cells.
+#[derive(Debug, Clone)]
+pub struct VtuFile {
+    pub mesh: MeshFile,
+    pub point_data: Vec<DataArray>,
+    pub cell_data: Vec<DataArray>,
+}
+
+/// Reads a `.vtu` with its data arrays. The mesh's nodes and cells keep the file's order
+/// except that nodes used by no cell are dropped (see [`MeshFile`]); point data follow.
+pub fn read_vtu_with_data(path: &Path) -> Result<VtuFile, MeshError> {
+    let text = read_text(path)?;
+    let name = path.display().to_string();
+    let (mesh, file_labels, point_data, cell_data) = parse_vtu_parts(&text, &name)?;
+    // Point data in the order of the kept nodes: labels are unique, so a node's label finds
+    // its row in the file.
+    let row: BTreeMap<u64, usize> = file_labels.iter().enumerate().map(|(i, &l)| (l, i)).collect();
+    let rows: Vec<usize> = mesh.mesh.node_labels.iter().map(|l| row[l]).collect();
+    let point_data = point_data
+        .into_iter()
+        .map(|a| {
+            let nc = a.components;
+            let values = rows.iter().flat_map(|&r| a.values[r * nc..(r + 1) * nc].iter().copied()).collect();
+            DataArray { values, ..a }
+        })
+        .collect();
+    Ok(VtuFile { mesh, point_data, cell_data })
+}
+
 /// Parses `.vtu` text; `source_name` is used in messages.
 pub fn parse_vtu(text: &str, source_name: &str) -> Result<MeshFile, MeshError> {
+    parse_vtu_parts(text, source_name).map(|parts| parts.0)
+}
+
+/// The mesh, the file's node labels (before unused nodes are dropped), and the point and cell
+/// data arrays other than labels and sets (numbers, `NumberOfComponents` per entry).
+fn parse_vtu_parts(text: &str, source_name: &str) -> Result<(MeshFile, Vec<u64>, Vec<DataArray>, Vec<DataArray>), MeshError> {
     let mut map = SourceMap::new(source_name);
     let root = xml::parse(text, &map)?;
     if root.name != "VTKFile" || root.attr("type") != Some("UnstructuredGrid") {
@@ -211,6 +255,23 @@ pub fn parse_vtu(text: &str, source_name: &str) -> Result<MeshFile, MeshError> {
     let cell_data_arrays = data_arrays(piece.child("CellData").unwrap_or(&empty));
     mesh.node_labels = labels(&point_arrays, n_points, &map)?;
     mesh.cell_labels = labels(&cell_data_arrays, n_cells, &map)?;
+    let file_labels = mesh.node_labels.clone();
+    let fields = |list: &[(&str, &Element)], n: usize| -> Result<Vec<DataArray>, MeshError> {
+        list.iter()
+            .filter(|(name, _)| *name != "label" && !name.starts_with("set:") && !name.starts_with("nset:"))
+            .map(|(name, a)| {
+                let components: usize = a
+                    .attr("NumberOfComponents")
+                    .map_or(Some(1), |v| v.trim().parse().ok())
+                    .filter(|&c| c > 0)
+                    .ok_or_else(|| err(&map, a, format!("NumberOfComponents={:?} of DataArray '{name}'", a.attr("NumberOfComponents")), "a positive integer"))?;
+                let count = n.checked_mul(components).ok_or_else(|| err(&map, a, format!("{components} components"), "a size that fits"))?;
+                Ok(DataArray { name: name.to_string(), components, values: values(a, count, &map)? })
+            })
+            .collect()
+    };
+    let point_data = fields(&point_arrays, n_points)?;
+    let cell_data = fields(&cell_data_arrays, n_cells)?;
     mesh.node_sets = sets(&point_arrays, "nset:", n_points, &map)?;
     mesh.element_sets = sets(&cell_data_arrays, "set:", n_cells, &map)?;
     map.nodes = vec![point_array.line; n_points];
@@ -218,7 +279,7 @@ pub fn parse_vtu(text: &str, source_name: &str) -> Result<MeshFile, MeshError> {
     map.node_sets = mesh.node_sets.keys().map(|k| (k.clone(), line_of(&point_arrays, "nset:", k))).collect();
     map.element_sets = mesh.element_sets.keys().map(|k| (k.clone(), line_of(&cell_data_arrays, "set:", k))).collect();
     map.whole = piece.line;
-    map.finish(mesh, Vec::new(), None)
+    Ok((map.finish(mesh, Vec::new(), None)?, file_labels, point_data, cell_data))
 }
 
 fn err(map: &SourceMap, e: &Element, found: String, expected: &str) -> MeshError {
