@@ -19,5 +19,6 @@ pub mod seams;
 pub mod simulation;
 pub mod solver;
 pub mod state;
+pub mod supports;
 pub mod tiling;
 pub mod voigt;
