@@ -54,6 +54,7 @@ struct RawArcLength {
 #[serde(deny_unknown_fields)]
 struct RawTimeStep {
     adaptive: bool,
+    max_steps: Option<usize>,
     min_dt: Option<f64>,
     max_dt: Option<f64>,
     grow: Option<f64>,
@@ -389,7 +390,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     } else {
         Control::Time
     };
-    let adaptive = raw.time_step.as_ref().map(|t| adaptive_steps(&src, t, dt0)).transpose()?.flatten();
+    let adaptive = raw.time_step.as_ref().map(|t| adaptive_steps(&src, t, dt0, a.steps)).transpose()?.flatten();
     let localization = match &raw.localization {
         Some(l) => Some(LocalizationCheck::new(l.tolerance).map_err(|e| src.error("localization", "tolerance", e))?),
         None if a.kind == "fe2" => Some(LocalizationCheck::new(0.01).expect("valid default")),
@@ -435,9 +436,10 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         resume,
         config_hash,
         end_time,
-        steps: a.steps,
+        // With adaptive steps, `steps` gives the first Δt and `max_steps` bounds the run.
+        steps: adaptive.map_or(a.steps, |(_, max)| max),
         control,
-        adaptive,
+        adaptive: adaptive.map(|(a, _)| a),
         newton,
         localization,
         stop,
@@ -481,11 +483,20 @@ fn arc_length_settings(src: &Source, raw: Option<&RawArcLength>) -> Result<ArcLe
     Ok(s)
 }
 
-/// `[time_step]` validated; `None` when `adaptive = false`. Defaults: Δt within
-/// [Δt₀/1024, 4Δt₀] (Δt₀ = time/steps), ×1.5 after ≤ 4 iterations, ×0.5 after > 10 or a cut-back.
-fn adaptive_steps(src: &Source, t: &RawTimeStep, dt0: f64) -> Result<Option<AdaptiveSteps>, BadInput> {
+/// `[time_step]` validated; `None` when `adaptive = false`. The first Δt is Δt₀ = time/steps;
+/// defaults: Δt within [Δt₀/1024, Δt₀], ×1.5 after ≤ 4 iterations, ×0.5 after > 10 or a
+/// cut-back, at most `max_steps` = 20 × steps steps.
+fn adaptive_steps(src: &Source, t: &RawTimeStep, dt0: f64, steps: usize) -> Result<Option<(AdaptiveSteps, usize)>, BadInput> {
     if !t.adaptive {
+        let set = [t.max_steps.is_some(), t.min_dt.is_some(), t.max_dt.is_some(), t.grow.is_some(), t.shrink.is_some()];
+        if set.iter().any(|&b| b) || t.easy_iterations.is_some() || t.hard_iterations.is_some() || t.stop_load_fraction.is_some() {
+            return Err(src.error("time_step", "adaptive", "false: the other [time_step] keys need adaptive = true"));
+        }
         return Ok(None);
+    }
+    let max_steps = t.max_steps.unwrap_or(20 * steps);
+    if max_steps < steps {
+        return Err(src.error("time_step", "max_steps", format!("{max_steps}: expected at least [analysis] steps ({steps})")));
     }
     let positive = |key: &str, v: Option<f64>, default: f64| -> Result<f64, BadInput> {
         match v {
@@ -495,7 +506,7 @@ fn adaptive_steps(src: &Source, t: &RawTimeStep, dt0: f64) -> Result<Option<Adap
         }
     };
     let min_dt = positive("min_dt", t.min_dt, dt0 / 1024.0)?;
-    let max_dt = positive("max_dt", t.max_dt, 4.0 * dt0)?;
+    let max_dt = positive("max_dt", t.max_dt, dt0)?;
     if min_dt > max_dt {
         return Err(src.error("time_step", "min_dt", format!("{min_dt}: expected min_dt ≤ max_dt ({max_dt})")));
     }
@@ -517,7 +528,7 @@ fn adaptive_steps(src: &Source, t: &RawTimeStep, dt0: f64) -> Result<Option<Adap
             return Err(src.error("time_step", "stop_load_fraction", format!("{f}: expected a fraction of the peak load in [0, 1)")));
         }
     }
-    Ok(Some(AdaptiveSteps { min_dt, max_dt, easy_iterations, hard_iterations, grow, shrink, stop_load_fraction: t.stop_load_fraction }))
+    Ok(Some((AdaptiveSteps { initial_dt: dt0, min_dt, max_dt, easy_iterations, hard_iterations, grow, shrink, stop_load_fraction: t.stop_load_fraction }, max_steps)))
 }
 
 /// The first `[[load]]` node set and the unit direction of its total force (`None` without loads

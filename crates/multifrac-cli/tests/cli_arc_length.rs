@@ -90,11 +90,14 @@ fn mutated(dir: &Path, edits: &[(&str, &str)]) -> (PathBuf, String) {
     (cfg, text)
 }
 
+/// (what, edits `(from, to)`, key named in the message, text of the line it must point at).
+type Case<'a> = (&'a str, &'a [(&'a str, &'a str)], &'a str, &'a str);
+
 #[test]
 fn bad_arc_length_inputs_exit_2_naming_file_line_and_key() {
     // (what, edits, key named in the message, text of the line it must point at)
     let visco = "[materials.visco]\nmodel = \"viscoelastic\"\nE_inf = 30000.0\nprony = [[10000.0, 1.0]]\nnu = 0.0\n\n[assign]";
-    let cases: &[(&str, &[(&str, &str)], &str, &str)] = &[
+    let cases: &[Case] = &[
         ("unknown control", &[("control = \"arc_length\"", "control = \"arclength\"")], "analysis.control", "control ="),
         ("non-zero support", &[("ux = 0.0", "ux = 0.1")], "bc.0.ux", "ux = 0.1"),
         ("rate-dependent law", &[("[assign]", visco), ("Bulk = \"concrete\"", "Bulk = \"visco\"")], "materials.visco.model", "model = \"viscoelastic\""),
@@ -126,4 +129,39 @@ fn bad_arc_length_inputs_exit_2_naming_file_line_and_key() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("line 12") && err.contains("unknown field `incremnt`"), "{err}");
+}
+
+/// `[time_step]` (adaptive steps under time control): bad values exit 2 naming file, line and key.
+#[test]
+fn bad_time_step_inputs_exit_2_naming_file_line_and_key() {
+    let base = std::fs::read_to_string(example("strip_displacement.toml")).unwrap();
+    let dir = tmpdir("time-step-bad");
+    std::fs::copy(example("strip.inp"), dir.join("strip.inp")).unwrap();
+    let cases: &[(&str, &str, &str, &str)] = &[
+        ("shrink ≥ 1", "adaptive = true\nshrink = 2.0", "time_step.shrink", "shrink = 2.0"),
+        ("grow < 1", "adaptive = true\ngrow = 0.5", "time_step.grow", "grow = 0.5"),
+        ("NaN bound", "adaptive = true\nmin_dt = nan", "time_step.min_dt", "min_dt = nan"),
+        ("min above max", "adaptive = true\nmin_dt = 0.5\nmax_dt = 0.1", "time_step.min_dt", "min_dt = 0.5"),
+        ("fewer steps than [analysis]", "adaptive = true\nmax_steps = 10", "time_step.max_steps", "max_steps = 10"),
+        ("hard below easy", "adaptive = true\neasy_iterations = 5\nhard_iterations = 2", "time_step.hard_iterations", "hard_iterations = 2"),
+        ("stop fraction out of range", "adaptive = true\nstop_load_fraction = 1.0", "time_step.stop_load_fraction", "stop_load_fraction = 1.0"),
+        ("keys without adaptive", "adaptive = false\nmax_dt = 0.1", "time_step.adaptive", "adaptive = false"),
+        ("checkpoints with adaptive steps", "adaptive = true\n\n[checkpoint]\nevery_steps = 5", "checkpoint", "[checkpoint]"),
+    ];
+    for &(what, table, key, line_text) in cases {
+        let text = base.replacen("[output]", &format!("[time_step]\n{table}\n\n[output]"), 1);
+        let cfg = dir.join("strip.toml");
+        std::fs::write(&cfg, &text).unwrap();
+        let line = text.lines().position(|l| l.trim_start().starts_with(line_text)).map(|i| i + 1).unwrap();
+        let o = bin().args(["check", cfg.to_str().unwrap()]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains(&format!("strip.toml:{line}:")) && err.contains(&format!("`{key}`")), "{what}: expected strip.toml:{line} and `{key}` in: {err}");
+        assert!(!err.contains("panicked"), "{what}: {err}");
+    }
+    // A valid table passes `check`.
+    let text = base.replacen("[output]", "[time_step]\nadaptive = true\nmax_steps = 400\nstop_load_fraction = 0.3\n\n[output]", 1);
+    std::fs::write(dir.join("strip.toml"), &text).unwrap();
+    let o = bin().args(["check", dir.join("strip.toml").to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }

@@ -56,9 +56,13 @@ pub enum Control {
 /// `easy_iterations` Newton iterations without cut-backs Δt grows by `grow`, after one that
 /// needed more than `hard_iterations` or a cut-back it shrinks by `shrink`, always within
 /// [`min_dt`, `max_dt`]; a step that fails after its cut-backs is retried from the last
-/// converged state with Δt shrunk (while Δt > `min_dt`). `steps` then bounds the number of steps.
+/// converged state with Δt below the shortest sub-step those cut-backs tried (× `shrink`), while
+/// Δt > `min_dt`. `steps` then bounds the number of steps. A resumed run restarts at
+/// `initial_dt` (checkpoints do not carry the step size).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AdaptiveSteps {
+    /// Δt of the first step.
+    pub initial_dt: f64,
     pub min_dt: f64,
     pub max_dt: f64,
     pub easy_iterations: usize,
@@ -434,16 +438,20 @@ impl Simulation {
             (1, out)
         };
         // Adaptive step size: the next Δt, and the committed time it starts from.
-        let mut dt_next = s.adaptive.map_or(dt, |a| dt.clamp(a.min_dt, a.max_dt));
+        let mut dt_next = s.adaptive.map_or(dt, |a| a.initial_dt.clamp(a.min_dt, a.max_dt));
         for step in first_step..=s.steps {
             let mut retries = 0usize;
             let advanced = loop {
                 let (t, h) = match s.adaptive {
                     None => (step as f64 * dt, dt),
                     Some(_) => {
+                        // The step that reaches the end time lands on it exactly.
                         let t0 = self.model.time;
-                        let h = dt_next.min(s.end_time - t0);
-                        (if h < dt_next { s.end_time } else { t0 + h }, h)
+                        if t0 + dt_next >= s.end_time * (1.0 - 1e-12) {
+                            (s.end_time, s.end_time - t0)
+                        } else {
+                            (t0 + dt_next, dt_next)
+                        }
                     }
                 };
                 let frac = t / s.end_time;
@@ -459,11 +467,12 @@ impl Simulation {
                 match timed(&mut clocks.advance, || self.model.advance(h, &s.newton, pool)) {
                     Ok(info) => break Ok((info, t, frac)),
                     // A failed step (its converged sub-steps stay committed) is retried from the
-                    // committed time with a shorter step while the bound allows.
+                    // committed time, shorter than the shortest sub-step its cut-backs tried, while
+                    // the bound allows.
                     Err(e) => match s.adaptive {
                         Some(a) if dt_next > a.min_dt => {
                             retries += 1;
-                            dt_next = (dt_next * a.shrink).max(a.min_dt);
+                            dt_next = (dt_next * 0.5f64.powi(s.newton.max_cutbacks as i32) * a.shrink).max(a.min_dt);
                         }
                         _ => break Err((e, t)),
                     },
@@ -540,6 +549,10 @@ impl Simulation {
             }
             if reached_end {
                 break;
+            }
+            if step == s.steps && s.adaptive.is_some() {
+                summary.status = Status::NotConverged;
+                summary.messages.push(format!("step {step}: the step limit was reached at t = {:.6}, before the end time {}", self.model.time, s.end_time));
             }
         }
         summary.peak_load = summary.peak_load.abs();
