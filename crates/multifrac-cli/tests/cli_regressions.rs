@@ -36,7 +36,8 @@ fn prep_image_without_png_extension_is_bad_input_at_its_line() {
 // with `max_size = 3.0000000000000004e-9` asked the structured grid for ~8e20 triangles; the
 // child grew past 5 GB in the 10 s limit (it would have exhausted the memory). The same holds
 // for the unstructured mesher (a `single` cell with a tiny max_size). Setup: both configs, with
-// max_size on line 9. Expected: exit 2 at once, naming prep.toml:9, `mesh.max_size` and the limit.
+// max_size on line 9. Expected: exit 2 before any meshing, naming prep.toml:9, `mesh.max_size`
+// and the limit (a regression would try to mesh: a stuck test, no wall-clock limit needed).
 #[test]
 fn tiny_max_size_is_bad_input_not_memory_exhaustion() {
     let specimen = "[geometry]\nkind = \"specimen\"\nspecimen = \"four_point_bending\"\nw = 120.0\nh = 30.0\na = 10.0\nb = 40.0\n[mesh]\nmax_size = 3.0000000000000004e-9\n";
@@ -46,11 +47,9 @@ fn tiny_max_size_is_bad_input_not_memory_exhaustion() {
         let cfg = dir.join("prep.toml");
         std::fs::write(&cfg, text).unwrap();
         let out = dir.join("m.inp");
-        let start = std::time::Instant::now();
         let o = Command::new(env!("CARGO_BIN_EXE_multifrac")).args(["mesh", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{name}: {err}");
-        assert!(start.elapsed() < std::time::Duration::from_secs(5), "{name}: took {:?}", start.elapsed());
         for part in ["prep.toml:9", "`mesh.max_size`", "at most 5e6"] {
             assert!(err.contains(part), "{name}: message {err:?} lacks {part:?}");
         }

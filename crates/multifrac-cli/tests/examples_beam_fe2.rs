@@ -116,9 +116,11 @@ fn main_job_localizes_eliminates_and_stops() {
 /// same Δt), past its peak (t = 2.35 s, step 47, in the full run) and its first eliminations (step 59),
 /// to keep CI short. Tolerances: the first five steps are essentially elastic (damage ≤ a few
 /// %, equal in both runs up to the rate) so the loads agree within 2 % (0.4 % measured at
-/// step 5); the peak must rise by at least 10 % (we measure +24.3 %; the reference's 25 % is a
-/// single published pair, so only the direction and a clear margin are asserted) and by less
-/// than 60 % (a lower A cannot more than undo the damage).
+/// step 5); the peak must rise by the reference's 25 % within 8 points (we measure +24.3 %):
+/// the reference's pair is for its fibre-composite beam (Fig. 5.19) and this is the circle-RVE
+/// beam of §5.3 with the same laws, so the figure is a like-for-like trend, not the same model;
+/// 8 points leave room for that difference and not for a rate that barely matters (< 17 %) or
+/// one that undoes the damage (> 33 %).
 #[test]
 fn lower_damage_rate_raises_the_peak_load() {
     let full = std::fs::read_to_string(example("damage_rate/beam_A15.toml")).unwrap();
@@ -139,7 +141,7 @@ fn lower_damage_rate_raises_the_peak_load() {
     let (out20, s20) = main_job();
     let (p15, p20) = (s15["peak_load"].as_f64().unwrap(), s20["peak_load"].as_f64().unwrap());
     let rise = p15 / p20 - 1.0;
-    assert!((0.10..0.60).contains(&rise), "peak load A=1.5 {p15} vs A=2.0 {p20}: rise {rise:.3}");
+    assert!((rise - 0.25).abs() <= 0.08, "peak load A=1.5 {p15} vs A=2.0 {p20}: rise {rise:.3}, reference +0.25");
     let (l15, l20) = (csv(&out15.join("load_displacement.csv")), csv(&out20.join("load_displacement.csv")));
     for (a, b) in l15.iter().zip(&l20).skip(1).take(5) {
         assert!((a[3] / b[3] - 1.0).abs() < 0.02, "early loads differ: {} vs {}", a[3], b[3]);
