@@ -117,6 +117,7 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
     if !resume {
         std::fs::copy(config, out.join("config.toml")).ok();
     }
+    check_supported(config, &plan.simulation)?;
     let sim = &mut plan.simulation;
     eprintln!(
         "multifrac: {} analysis, {} DOFs, {} linked RVE points, {} steps → {}",
@@ -161,10 +162,19 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
     Ok(if summary.status == Status::NotConverged { ExitCode::from(1) } else { ExitCode::SUCCESS })
 }
 
+/// Every body of the (global) model must be held against rigid motion by the `[[bc]]` entries
+/// (multifrac::supports): an unsupported body makes the tangent singular, and a solver may then
+/// return a meaningless answer (zero load) instead of failing.
+fn check_supported(config: &Path, sim: &multifrac::simulation::Simulation) -> Result<(), BadInput> {
+    let fixed: Vec<(usize, usize)> = sim.dirichlet.iter().flat_map(|d| d.nodes.iter().map(move |&n| (n, d.component))).collect();
+    multifrac::supports::check_supports(&sim.model.mesh, &fixed).map_err(|e| BadInput(format!("{}: [[bc]]: {e}", config.display())))
+}
+
 pub fn check(config: &Path) -> Result<ExitCode> {
     let tmp = std::env::temp_dir().join(format!("multifrac-check-{}", std::process::id()));
     let plan = build_run(config, &tmp, false)?;
     let sim = &plan.simulation;
+    check_supported(config, sim)?;
     out!(
         "{}: OK ({} analysis, {} nodes, {} elements, {} DOFs, {} linked RVE points, {} boundary conditions)",
         config.display(),
