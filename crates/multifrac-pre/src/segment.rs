@@ -149,6 +149,9 @@ impl SegmentConfig {
     }
 }
 
+/// Particles covering more than this fraction of the image leave no matrix to mesh: an error.
+pub const MAX_COVERED_FRACTION: f64 = 0.99;
+
 /// Default [`SegmentConfig::min_area_rel`].
 pub const DEFAULT_MIN_AREA_REL: f64 = 0.1;
 
@@ -516,6 +519,19 @@ fn segment_once(img: &GrayImage, cfg: &SegmentConfig, source_name: &str, min_seg
         Touching::Separate => separate(parts, gap, &rect),
         Touching::Merge => merge(parts, gap, &rect),
     };
+    if parts.is_empty() {
+        return Err(PreError::NoParticles { source_name: source_name.into(), threshold: t, min_area_px: min_px });
+    }
+    let covered: f64 = parts.iter().map(|p| signed_area(&p.poly).abs()).sum();
+    if covered >= MAX_COVERED_FRACTION * rect.area() {
+        return Err(PreError::Image {
+            path: source_name.into(),
+            message: format!(
+                "the particles cover {:.1} % of the image, leaving no matrix (threshold {t:.3}): are the particles darker than the matrix (invert = true), or is the threshold too low?",
+                100.0 * covered / rect.area()
+            ),
+        });
+    }
     let particles = describe(&parts);
     Ok(Segmentation {
         threshold: t,

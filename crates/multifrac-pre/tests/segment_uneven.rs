@@ -313,3 +313,14 @@ fn bad_segmentation_parameters_name_the_key() {
     check(SegmentConfig { threshold: Threshold::Fixed(f64::NAN), ..base.clone() }, "image.threshold");
     check(SegmentConfig { min_gap: Some(-1.0), ..base }, "image.min_gap");
 }
+
+/// Source: house rules (bad input gives a clear error, never a panic or a mesh without matrix).
+/// Setup: a 64² one-pixel checkerboard (its light pixels form one 8-connected region whose
+/// holes are filled: the whole image). Expected: an Image error naming the source and saying
+/// there is no matrix (before, the mesh was made and its export failed on an empty Phase1).
+#[test]
+fn particles_filling_the_image_are_an_error() {
+    let checker = GrayImage::from_fn(64, 64, |i, j| Luma([if (i + j) % 2 == 0 { 255 } else { 0 }]));
+    let e = segment_image(&checker, &SegmentConfig::new(1.0, 1.0), "checker.png").unwrap_err();
+    assert!(matches!(e, PreError::Image { .. }) && e.to_string().contains("checker.png") && e.to_string().contains("no matrix"), "{e}");
+}
