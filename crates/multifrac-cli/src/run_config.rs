@@ -8,7 +8,7 @@ use multifrac::material::BulkLaw;
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::{CellRole, Model};
 use multifrac::multiscale::{Coupling, LinkedPool, RvePool};
-use multifrac::simulation::{AdaptiveSteps, ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RunSettings, Simulation, StopCriteria};
+use multifrac::simulation::{AdaptiveSteps, ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RelativeDisplacement, RunSettings, Simulation, StopCriteria};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Strain;
 use serde::Deserialize;
@@ -47,6 +47,16 @@ struct RawArcLength {
     stop_load_fraction: Option<f64>,
     target_iterations: Option<usize>,
     norm: Option<String>,
+    relative: Option<RawRelative>,
+}
+
+/// `[arc_length.relative]`: indirect displacement control of w = (mean u(to) − mean u(from))·direction.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRelative {
+    from: String,
+    to: String,
+    direction: [f64; 2],
 }
 
 /// `[time_step]` (time control): adaptive step size.
@@ -386,7 +396,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         if load_measure.is_none() {
             return Err(src.error("analysis", "control", "\"arc_length\" needs at least one [[load]] entry (the reference load)"));
         }
-        Control::ArcLength(arc_length_settings(&src, raw.arc_length.as_ref())?)
+        Control::ArcLength(arc_length_settings(&src, &mesh, raw.arc_length.as_ref())?)
     } else {
         Control::Time
     };
@@ -452,7 +462,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
 
 /// `[arc_length]` validated (defaults: increment 0.02, stop at 5 % of the peak, 5 target
 /// iterations, the norm over cohesive openings).
-fn arc_length_settings(src: &Source, raw: Option<&RawArcLength>) -> Result<ArcLengthSettings, BadInput> {
+fn arc_length_settings(src: &Source, mesh: &Mesh, raw: Option<&RawArcLength>) -> Result<ArcLengthSettings, BadInput> {
     let mut s = ArcLengthSettings::default();
     let Some(r) = raw else { return Ok(s) };
     if let Some(v) = r.increment {
@@ -479,6 +489,26 @@ fn arc_length_settings(src: &Source, raw: Option<&RawArcLength>) -> Result<ArcLe
             "displacements" => ArcNorm::Displacements,
             other => return Err(src.error("arc_length", "norm", format!("\"{other}\": expected \"openings\" or \"displacements\""))),
         };
+    }
+    if let Some(rel) = &r.relative {
+        if r.norm.is_some() {
+            return Err(src.error("arc_length", "norm", "[arc_length.relative] replaces the arc by a relative-displacement control: give one of the two"));
+        }
+        let table = "arc_length.relative";
+        let set = |key: &str, name: &str| {
+            mesh.node_set(name).filter(|n| !n.is_empty()).map(|n| n.to_vec()).ok_or_else(|| {
+                src.error(table, key, format!("node set `{name}` is not in the mesh or is empty (sets: {})", mesh.node_sets.keys().cloned().collect::<Vec<_>>().join(", ")))
+            })
+        };
+        let (from, to) = (set("from", &rel.from)?, set("to", &rel.to)?);
+        if rel.from == rel.to {
+            return Err(src.error(table, "to", format!("\"{}\": expected a node set other than `from`", rel.to)));
+        }
+        let len = rel.direction[0].hypot(rel.direction[1]);
+        if !(len.is_finite() && len > 0.0) {
+            return Err(src.error(table, "direction", format!("{:?}: expected a finite non-zero vector [x, y]", rel.direction)));
+        }
+        s.norm = ArcNorm::Relative(RelativeDisplacement { from, to, direction: [rel.direction[0] / len, rel.direction[1] / len] });
     }
     Ok(s)
 }

@@ -16,6 +16,8 @@
 //! - displacement control (`strip_displacement.toml`, 0.3 mm in 100 steps) cannot follow a
 //!   snap-back: exit 1, `not_converged`, with the last kept load within 2 % below the peak
 //!   (steps of 0.003 mm against a peak displacement of 0.2003 mm).
+//! - the same rows and bounds for `strip_opening.toml`, where the crack opening (CrackRight −
+//!   CrackLeft) is the controlled quantity instead of an arc;
 //! - bad inputs exit 2 with `file:line` and the key named, never a panic.
 mod common;
 use common::{bin, csv, tmpdir};
@@ -39,8 +41,17 @@ fn closed_form(sigma: f64, post: bool) -> f64 {
 
 #[test]
 fn snapback_example_follows_its_closed_form_under_arc_length() {
-    let out = tmpdir("arc-snapback").join("out");
-    let o = bin().args(["run", example("strip.toml").to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
+    follows_closed_form("strip.toml");
+}
+
+#[test]
+fn snapback_example_follows_its_closed_form_under_crack_opening_control() {
+    follows_closed_form("strip_opening.toml");
+}
+
+fn follows_closed_form(config: &str) {
+    let out = tmpdir(&format!("arc-{config}")).join("out");
+    let o = bin().args(["run", example(config).to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "completed");
@@ -111,6 +122,30 @@ fn bad_arc_length_inputs_exit_2_naming_file_line_and_key() {
         ("[arc_length] under time control", &[("control = \"arc_length\"", "time = 1.0")], "arc_length", "[arc_length]"),
         ("checkpoints under arc length", &[("[output]", "[checkpoint]\nevery_steps = 5\n\n[output]")], "checkpoint", "[checkpoint]"),
         ("no reference load", &[("[[load]]                   # the reference load, scaled by λ\nnset = \"Right\"\ntx = 3.0", "")], "analysis.control", "control ="),
+        (
+            "unknown relative set",
+            &[("stop_load_fraction = 0.05", "stop_load_fraction = 0.05\n\n[arc_length.relative]\nfrom = \"Lft\"\nto = \"Right\"\ndirection = [1.0, 0.0]")],
+            "arc_length.relative.from",
+            "from = \"Lft\"",
+        ),
+        (
+            "same set twice",
+            &[("stop_load_fraction = 0.05", "stop_load_fraction = 0.05\n\n[arc_length.relative]\nfrom = \"Right\"\nto = \"Right\"\ndirection = [1.0, 0.0]")],
+            "arc_length.relative.to",
+            "to = \"Right\"",
+        ),
+        (
+            "zero direction",
+            &[("stop_load_fraction = 0.05", "stop_load_fraction = 0.05\n\n[arc_length.relative]\nfrom = \"Left\"\nto = \"Right\"\ndirection = [0.0, 0.0]")],
+            "arc_length.relative.direction",
+            "direction = [0.0, 0.0]",
+        ),
+        (
+            "norm and relative",
+            &[("stop_load_fraction = 0.05", "stop_load_fraction = 0.05\nnorm = \"openings\"\n\n[arc_length.relative]\nfrom = \"Left\"\nto = \"Right\"\ndirection = [1.0, 0.0]")],
+            "arc_length.norm",
+            "norm = \"openings\"",
+        ),
         ("adaptive steps under arc length", &[("[output]", "[time_step]\nadaptive = true\n\n[output]")], "time_step", "[time_step]"),
     ];
     let dir = tmpdir("arc-bad");

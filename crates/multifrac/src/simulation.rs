@@ -12,7 +12,7 @@ use crate::model::{Model, PointPool, StepInfo};
 use crate::multiscale::{LinkedPool, RveCost};
 use crate::solver::NewtonSettings;
 use crate::voigt::{Strain, Tangent};
-pub use arc_length::{arc_length_obstacle, ArcLengthSettings, ArcNorm, LoadMeasure};
+pub use arc_length::{arc_length_obstacle, ArcLengthSettings, ArcNorm, LoadMeasure, RelativeDisplacement};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -42,7 +42,7 @@ pub struct StopCriteria {
 }
 
 /// How the load is applied.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub enum Control {
     /// `[[bc]]` values and `[[load]]` forces ramp linearly with time (the default).
     #[default]
@@ -393,7 +393,7 @@ impl Simulation {
 
     /// Runs all steps, calling `progress` after each converged step.
     pub fn run(&mut self, progress: &mut dyn FnMut(&Progress)) -> Result<Summary, RunError> {
-        if let Control::ArcLength(arc) = self.settings.control {
+        if let Control::ArcLength(arc) = self.settings.control.clone() {
             return self.run_arc_length(arc, progress);
         }
         let start = Instant::now();

@@ -24,12 +24,17 @@
 //!   of the cracked hinge (P ∝ δ^(−n), n from the last two points) equals
 //!   (G_c + σ_c²/(2K0))·b·ligament within 2 %, as in the displacement-control test (there the
 //!   tail is ≈ 1.5 % of the total and the last Lobatto point at the top never opens).
+//!
+//! Second test — the same beam under indirect displacement control of the crack-mouth opening
+//! (CMOD: ux of the right lip minus ux of the left lip of the notch mouth, the two copies of the
+//! bottom mid-span node, grows by the step's increment), as experimentalists run notched beams:
+//! the same published numbers and tolerances, the CMOD strictly increasing at every step.
 mod common_struct;
 use multifrac::dof::dof;
 use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::Cell;
 use multifrac::model::{CellRole, Model};
-use multifrac::simulation::{ArcLengthSettings, Control, Dirichlet, LoadMeasure, RunSettings, Simulation, Status};
+use multifrac::simulation::{ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RelativeDisplacement, RunSettings, Simulation, Status, Summary};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Plane;
 
@@ -46,9 +51,12 @@ fn load_at(curve: &[(f64, f64)], d: f64) -> f64 {
     p0 + (p1 - p0) * (d - d0) / (d1 - d0)
 }
 
-#[test]
-fn petersson_beam_under_arc_length_force_control_matches_published_curve() {
-    let mesh = common_struct::notched_beam(2000.0, 200.0, 100.0, 5.0, 100.0, 1.2, 50.0, 3).mesh;
+/// Runs the beam under arc-length control with `norm`; returns the summary and the curve
+/// `(deflection, load)`.
+fn run_beam(norm: impl FnOnce(&common_struct::SplitGrid) -> ArcNorm, name: &str) -> (Summary, Vec<(f64, f64)>) {
+    let g = common_struct::notched_beam(2000.0, 200.0, 100.0, 5.0, 100.0, 1.2, 50.0, 3);
+    let norm = norm(&g);
+    let mesh = g.mesh.clone();
     let roles = mesh.cells.iter().map(|c| if matches!(c, Cell::Tri3(_)) { CellRole::Bulk(0) } else { CellRole::Cohesive(0) }).collect();
     let (sup, pin, load) = (mesh.node_sets["Supports"].clone(), mesh.node_sets["Pin"].clone(), mesh.node_sets["Load"].clone());
     let law = CohesiveLaw::RateIndependent(RateIndependent::new(Softening::Exponential, SIGMA_C, G_C, K0, 1.0, K0).unwrap());
@@ -57,12 +65,12 @@ fn petersson_beam_under_arc_length_force_control_matches_published_curve() {
     for &n in &load {
         forces[dof(n, 1)] = -REFERENCE / load.len() as f64;
     }
-    let dir = std::env::temp_dir().join(format!("multifrac-arc-petersson-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("multifrac-arc-petersson-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let settings = RunSettings {
         end_time: 1.0,
         steps: 1000,
-        control: Control::ArcLength(ArcLengthSettings { increment: 0.02, stop_load_fraction: 0.01, ..Default::default() }),
+        control: Control::ArcLength(ArcLengthSettings { increment: 0.02, stop_load_fraction: 0.01, norm, ..Default::default() }),
         adaptive: None,
         newton: NewtonSettings::default(),
         localization: None,
@@ -93,13 +101,17 @@ fn petersson_beam_under_arc_length_force_control_matches_published_curve() {
             (v[2], v[3])
         })
         .collect();
-    println!("{} steps, {} cut-backs, {:.1} s, last δ = {:.3} mm", summary.steps_completed, summary.cutbacks, t.elapsed().as_secs_f64(), curve.last().unwrap().0);
+    println!("{name}: {} steps, {} cut-backs, {:.1} s, last δ = {:.3} mm", summary.steps_completed, summary.cutbacks, t.elapsed().as_secs_f64(), curve.last().unwrap().0);
+    (summary, curve)
+}
+/// The published numbers and the energy identity (see the header).
+fn check_against_petersson(summary: &Summary, curve: &[(f64, f64)]) {
     assert_eq!(summary.status, Status::Completed, "{:?}", summary.messages);
     for w in curve.windows(2) {
         assert!(w[1].0 > w[0].0, "deflection decreases between {w:?}");
     }
     let peak = curve.iter().map(|p| p.1).fold(0.0, f64::max);
-    let (p1, p2) = (load_at(&curve, 0.365), load_at(&curve, 0.607));
+    let (p1, p2) = (load_at(curve, 0.365), load_at(curve, 0.607));
     println!("peak {peak:.1} N, P(0.365) = {p1:.1} N, P(0.607) = {p2:.1} N");
     for (what, got, reference) in [("peak", peak, 778.0), ("P(0.365 mm)", p1, 778.0), ("P(0.607 mm)", p2, 592.0)] {
         assert!((got / reference - 1.0).abs() < 0.025, "{what} = {got:.1} N, code_aster/Petersson {reference} N");
@@ -114,4 +126,24 @@ fn petersson_beam_under_arc_length_force_control_matches_published_curve() {
     let expected = (G_C + SIGMA_C * SIGMA_C / (2.0 * K0)) * B * LIGAMENT;
     println!("work {work:.2} + tail {tail:.2} (n = {n:.2}) vs G_c·area {expected:.2}");
     assert!(((work + tail) / expected - 1.0).abs() < 0.02, "external work {:.2} vs {expected:.2}", work + tail);
+}
+
+#[test]
+fn petersson_beam_under_arc_length_force_control_matches_published_curve() {
+    let (summary, curve) = run_beam(|_| ArcNorm::Openings, "force");
+    check_against_petersson(&summary, &curve);
+}
+
+#[test]
+fn petersson_beam_under_crack_mouth_opening_control_matches_published_curve() {
+    let (summary, curve) = run_beam(
+        |g| {
+            let mouth = g.nodes_at([1000.0, 0.0], 1e-6);
+            let (to, from): (Vec<usize>, Vec<usize>) = mouth.iter().partition(|&&n| g.far_copy[n]);
+            assert_eq!((from.len(), to.len()), (1, 1), "one node on each lip of the notch mouth");
+            ArcNorm::Relative(RelativeDisplacement { from, to, direction: [1.0, 0.0] })
+        },
+        "cmod",
+    );
+    check_against_petersson(&summary, &curve);
 }

@@ -28,13 +28,15 @@
 //!   displacement 0.0101, so linear
 //!   interpolation is exact on both branches) within 1e-6 in load (1e-6 of σ_c: Newton
 //!   tolerance again), and both follow the closed form.
+//! - snap-back strip under indirect displacement control of the interface opening (right copy
+//!   minus left copy of the split nodes, along x): the same closed-form check, 1e-6.
 mod common_struct;
 use common_struct::{split_grid, uniform, Split};
 use multifrac::dof::dof;
 use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::Cell;
 use multifrac::model::{CellRole, Model};
-use multifrac::simulation::{ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RunSettings, Simulation, Status};
+use multifrac::simulation::{ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RelativeDisplacement, RunSettings, Simulation, Status};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Plane;
 use std::path::{Path, PathBuf};
@@ -165,7 +167,7 @@ fn short_strip_gives_one_curve_under_displacement_and_arc_length_control() {
     let by_u = curve(&dir_t);
     assert_on_closed_form(l, &by_u, 1e-6);
     for (dir, norm) in [(&dir_a, ArcNorm::Openings), (&dir_d, ArcNorm::Displacements)] {
-        let s = strip(l, arc_control(norm), 0.0, 600, dir).run(&mut |_| {}).unwrap();
+        let s = strip(l, arc_control(norm.clone()), 0.0, 600, dir).run(&mut |_| {}).unwrap();
         assert_eq!(s.status, Status::Completed, "{norm:?}: {:?}", s.messages);
         let c = curve(dir);
         println!("{norm:?}: {} steps, {} cut-backs, peak {:.6}", s.steps_completed, s.cutbacks, s.peak_load);
@@ -178,4 +180,22 @@ fn short_strip_gives_one_curve_under_displacement_and_arc_length_control() {
         }
         assert!(worst <= 1e-6, "{norm:?}: arc-length load differs from the displacement-control curve by {worst:.3e}");
     }
+}
+
+#[test]
+fn snap_back_strip_under_opening_control_follows_the_closed_form() {
+    let l = 100.0;
+    let g = split_grid(&uniform(l, 20), &[0.0, 1.0], Split::Vertical(10), |_| true);
+    let (to, from): (Vec<usize>, Vec<usize>) = g.nodes_where(|p| (p[0] - l / 2.0).abs() < 1e-9).into_iter().partition(|&n| g.far_copy[n]);
+    assert_eq!((from.len(), to.len()), (2, 2));
+    let norm = ArcNorm::Relative(RelativeDisplacement { from, to, direction: [1.0, 0.0] });
+    let dir = out_dir("snapback-cmod");
+    let summary = strip(l, arc_control(norm), 0.0, 600, &dir).run(&mut |_| {}).unwrap();
+    assert_eq!(summary.status, Status::Completed, "{:?}", summary.messages);
+    let c = curve(&dir);
+    println!("opening control: {} steps, {} cut-backs, peak {:.6}", summary.steps_completed, summary.cutbacks, summary.peak_load);
+    let branches = assert_on_closed_form(l, &c, 1e-6);
+    let switch = branches.iter().position(|&b| b).expect("a post-peak branch");
+    assert!(branches[switch..].iter().all(|&b| b));
+    assert!(c.last().unwrap().1 < 0.05 * summary.peak_load && c[switch..].iter().filter(|p| p.1 > 0.1 && p.1 < 0.9).count() >= 10);
 }

@@ -34,6 +34,15 @@
 //! increment: sign(Δw_prev · w(K⁻¹f̂)) (Feng, Perić and Owen, Computers & Structures 58, 1996),
 //! which turns λ down at a limit point without tracking the sign of det K.
 //!
+//! **Indirect displacement control** ([`ArcNorm::Relative`]): the constraint is linear instead,
+//! w(u₀ + Δu) − w(u₀) = Δw with w = g·u a relative displacement (a crack-mouth opening: the
+//! mean displacement of one node set minus another's along a direction), so w grows by Δw > 0
+//! every step and λ follows — what experimentalists do when they run a notched beam on its CMOD
+//! (the "indirect displacement control" of de Borst, Computers & Structures 25, 1987). Each
+//! iteration solves g·(Δu + δu_r + r·δu_f) = Δw for r; no root to choose, and the path cannot
+//! reverse while the controlled opening keeps growing, which it does along every branch of a
+//! single crack. The step rules below apply with Δw in place of the arc.
+//!
 //! **Steps.** The first step has Δλ = `increment`, which fixes the first arc Δl. After a
 //! converged step the arc is scaled by √(target/iterations), clamped to [½, 2] (Crisfield's
 //! rule), and capped so that the next |Δλ| stays below `increment` (the curve is resolved at
@@ -48,17 +57,30 @@ use crate::solver::{NewtonSettings, SolverError};
 use std::io::Write;
 use std::time::Instant;
 
-/// The norm the arc is measured in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// The norm the arc is measured in, or the indirect displacement control that replaces it.
+#[derive(Debug, Clone, PartialEq)]
 pub enum ArcNorm {
     /// Openings u_top − u_bottom of every cohesive node pair (all free DOFs without cohesive cells).
     Openings,
     /// All free DOFs (Crisfield's original cylindrical arc length).
     Displacements,
+    /// Indirect displacement control: a relative displacement (e.g. the crack-mouth opening)
+    /// grows by the step's increment — a linear constraint instead of the arc.
+    Relative(RelativeDisplacement),
+}
+
+/// w = (mean u of `to` − mean u of `from`)·`direction`, the controlled quantity of
+/// [`ArcNorm::Relative`] (a CMOD: `from`/`to` the two lips of the notch mouth, `direction` across it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RelativeDisplacement {
+    pub from: Vec<usize>,
+    pub to: Vec<usize>,
+    /// Unit vector.
+    pub direction: [f64; 2],
 }
 
 /// Controls of an arc-length run (`[arc_length]`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ArcLengthSettings {
     /// Load-factor increment of the first step (fraction of the reference load); also the
     /// largest |Δλ| of a step.
@@ -115,6 +137,8 @@ struct Path {
     fhat: Vec<f64>,
     /// DOF pairs (top, bottom) whose differences form the norm; empty: all free DOFs.
     pairs: Vec<(usize, usize)>,
+    /// Indirect control: the functional g with w = g·u (then `pairs` is unused).
+    relative: Option<Vec<f64>>,
     free: Vec<bool>,
     lambda: f64,
     /// Arc radius of the next step (`None` before the first).
@@ -147,7 +171,19 @@ impl Path {
         if !(uf_norm > 0.0 && uf_norm.is_finite()) {
             return Err(SolverError::Singular("the reference load produces no increment in the arc-length norm (no cohesive opening moves)".into()));
         }
-        let (mut dlam, arc) = match spec {
+        // Indirect control: the "arc" is the increment of w = g·u, and w must grow.
+        if let Some(g) = &self.relative {
+            let gf = dotv(g, &uf);
+            let (dlam, dw) = match spec {
+                Spec::First(d) => (d, d * gf),
+                Spec::Arc(a) => (a / gf, a),
+            };
+            if !(dw > 0.0 && dlam.is_finite()) {
+                return Err(SolverError::Singular(format!("the controlled relative displacement does not open under the reference load (dw/dλ = {gf:.3e})")));
+            }
+            return self.iterate(model, &u0, uf, dlam, dw, newton);
+        }
+        let (dlam, arc) = match spec {
             Spec::First(d) => (d, d * uf_norm),
             Spec::Arc(a) => {
                 let sign = match &self.previous {
@@ -164,8 +200,16 @@ impl Path {
                 (sign * a / uf_norm, a)
             }
         };
+        self.iterate(model, &u0, uf, dlam, arc, newton)
+    }
+
+    /// Newton from the predictor (Δu, Δλ) = (dlam·uf, dlam) on the constraint of size `arc`
+    /// (the arc radius, or the increment of the relative displacement under indirect control).
+    fn iterate(&self, model: &mut Model, u0: &[f64], uf: Vec<f64>, mut dlam: f64, arc: f64, newton: &NewtonSettings) -> Result<(usize, Vec<f64>, f64, f64), SolverError> {
+        let n = model.num_dofs();
+        let mut rhs = vec![0.0; n];
         let mut du: Vec<f64> = uf.iter().map(|v| v * dlam).collect();
-        let mut u = u0.clone();
+        let mut u = u0.to_vec();
         for it in 0..=newton.max_iterations {
             for d in 0..n {
                 u[d] = u0[d] + du[d];
@@ -185,24 +229,11 @@ impl Path {
             let mut ur = rhs.clone();
             let mut uf = self.fhat.clone();
             model.factorize_and_solve(&mut [&mut ur, &mut uf])?;
-            // ‖du + ur + r·uf‖² = arc²: a r² + b r + c = 0.
             let w: Vec<f64> = du.iter().zip(&ur).map(|(a, b)| a + b).collect();
-            let a = self.dot(&uf, &uf);
-            let b = 2.0 * self.dot(&uf, &w);
-            let c = self.dot(&w, &w) - arc * arc;
-            let disc = b * b - 4.0 * a * c;
-            let r = if disc >= 0.0 {
-                let q = -0.5 * (b + b.signum() * disc.sqrt());
-                let roots = if q != 0.0 { [q / a, c / q] } else { [0.0, 0.0] };
-                // The root whose increment keeps closest to the direction of the current one.
-                let score = |r: f64| self.dot(&du, &w) + r * self.dot(&du, &uf);
-                if score(roots[0]) >= score(roots[1]) {
-                    roots[0]
-                } else {
-                    roots[1]
-                }
-            } else {
-                -b / (2.0 * a)
+            let r = match &self.relative {
+                // g·(du + ur + r·uf) = arc: linear.
+                Some(g) => (arc - dotv(g, &w)) / dotv(g, &uf),
+                None => self.root(&du, &w, &uf, arc),
             };
             if !r.is_finite() {
                 return Err(SolverError::NonFinite("arc-length constraint"));
@@ -214,6 +245,34 @@ impl Path {
         }
         unreachable!("the loop returns at max_iterations")
     }
+
+    /// The load-factor correction r with ‖w + r·uf‖ = arc (w = du + ur): of the quadratic's two
+    /// roots the one whose increment keeps closest to the direction of `du` (Crisfield 1981); the
+    /// vertex −b/(2a) when there is no real root.
+    fn root(&self, du: &[f64], w: &[f64], uf: &[f64], arc: f64) -> f64 {
+        // ‖w + r·uf‖² = arc²: a r² + b r + c = 0.
+        let a = self.dot(uf, uf);
+        let b = 2.0 * self.dot(uf, w);
+        let c = self.dot(w, w) - arc * arc;
+        let disc = b * b - 4.0 * a * c;
+        if disc >= 0.0 {
+            let q = -0.5 * (b + b.signum() * disc.sqrt());
+            let roots = if q != 0.0 { [q / a, c / q] } else { [0.0, 0.0] };
+            // The root whose increment keeps closest to the direction of the current one.
+            let score = |r: f64| self.dot(du, w) + r * self.dot(du, uf);
+            if score(roots[0]) >= score(roots[1]) {
+                roots[0]
+            } else {
+                roots[1]
+            }
+        } else {
+            -b / (2.0 * a)
+        }
+    }
+}
+
+fn dotv(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// DOF pairs (top, bottom) of every active cohesive element's facing nodes (1–4, 2–3), x and y,
@@ -270,11 +329,25 @@ impl Simulation {
         if reference == 0.0 || !reference.is_finite() || fhat.iter().any(|v| !v.is_finite()) {
             return Err(RunError::Invalid("arc-length control needs a non-zero, finite reference load on free DOFs".into()));
         }
-        let pairs = match arc.norm {
-            ArcNorm::Openings => opening_pairs(&self.model),
-            ArcNorm::Displacements => Vec::new(),
+        let (pairs, relative) = match &arc.norm {
+            ArcNorm::Openings => (opening_pairs(&self.model), None),
+            ArcNorm::Displacements => (Vec::new(), None),
+            ArcNorm::Relative(r) => {
+                let mut g = vec![0.0; self.model.num_dofs()];
+                for (nodes, sign) in [(&r.from, -1.0), (&r.to, 1.0)] {
+                    if nodes.is_empty() {
+                        return Err(RunError::Invalid("relative displacement control needs two non-empty node sets".into()));
+                    }
+                    for &node in nodes {
+                        for c in 0..2 {
+                            g[2 * node + c] += sign * r.direction[c] / nodes.len() as f64;
+                        }
+                    }
+                }
+                (Vec::new(), Some(g))
+            }
         };
-        let mut path = Path { fhat, pairs, free, lambda: 0.0, arc: None, previous: None };
+        let mut path = Path { fhat, pairs, relative, free, lambda: 0.0, arc: None, previous: None };
         let displacement =
             |m: &Model| measure.nodes.iter().map(|&n| m.u[2 * n] * measure.direction[0] + m.u[2 * n + 1] * measure.direction[1]).sum::<f64>() / measure.nodes.len() as f64;
 
