@@ -18,6 +18,11 @@
 //!   (steps of 0.003 mm against a peak displacement of 0.2003 mm).
 //! - the same rows and bounds for `strip_opening.toml`, where the crack opening (CrackRight −
 //!   CrackLeft) is the controlled quantity instead of an arc;
+//! - `beam_arc_length.toml` (Petersson's beam of examples/notched_beam under arc-length force
+//!   control): peak, P(0.365 mm) and P(0.607 mm) within 2.5 % of the code_aster SSNP166 /
+//!   Petersson values 778, 778 and 592 N (the tolerance of `structural_notched_beam.rs`, whose
+//!   header gives the reasons), the deflection increasing at every step, the run ending below 5 %
+//!   of the peak;
 //! - bad inputs exit 2 with `file:line` and the key named, never a panic.
 mod common;
 use common::{bin, csv, tmpdir};
@@ -199,4 +204,23 @@ fn bad_time_step_inputs_exit_2_naming_file_line_and_key() {
     std::fs::write(dir.join("strip.toml"), &text).unwrap();
     let o = bin().args(["check", dir.join("strip.toml").to_str().unwrap()]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn notched_beam_example_under_arc_length_matches_the_published_curve() {
+    let out = tmpdir("arc-beam").join("out");
+    let o = bin().args(["run", example("beam_arc_length.toml").to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = csv(&out.join("load_displacement.csv"));
+    assert!(rows.windows(2).all(|w| w[1][2] > w[0][2]), "the deflection grows at every step");
+    let at = |d: f64| {
+        let k = rows.iter().position(|r| r[2] >= d).unwrap();
+        let (a, b) = (&rows[k - 1], &rows[k]);
+        a[3] + (b[3] - a[3]) * (d - a[2]) / (b[2] - a[2])
+    };
+    let peak = rows.iter().map(|r| r[3]).fold(0.0, f64::max);
+    for (what, got, reference) in [("peak", peak, 778.0), ("P(0.365 mm)", at(0.365), 778.0), ("P(0.607 mm)", at(0.607), 592.0)] {
+        assert!((got / reference - 1.0).abs() < 0.025, "{what} = {got:.1} N, code_aster/Petersson {reference} N");
+    }
+    assert!(rows.last().unwrap()[3] < 0.05 * peak, "ends below 5 % of the peak");
 }
