@@ -69,6 +69,7 @@ pub struct SegmentConfig {
     /// corrected at [`auto_background_radius`] r and with the adaptive threshold (window
     /// 2 r / 1.2 + 1, twice the largest particle), and keep a candidate that is better: fewer
     /// flagged particles, or as many flagged and more particles including every plain one.
+    /// Skipped when the lighting is even ([`lighting_variation`] < [`EVEN_LIGHTING`]).
     /// Default on.
     pub auto_background: bool,
     pub min_area: MinArea,
@@ -399,6 +400,9 @@ pub fn segment_image_for_mesh(img: &GrayImage, cfg: &SegmentConfig, source_name:
     };
     let plain = best.clone();
     let r = auto_background_radius(&plain);
+    if lighting_variation(img, cfg.invert, plain.threshold, r) < EVEN_LIGHTING {
+        return Ok(plain);
+    }
     let candidates = [
         (SegmentConfig { background_radius_px: Some(r), ..cfg.clone() }, AutoChoice::Background { radius_px: r }),
         (
@@ -415,6 +419,40 @@ pub fn segment_image_for_mesh(img: &GrayImage, cfg: &SegmentConfig, source_name:
         }
     }
     Ok(best)
+}
+
+/// Below this [`lighting_variation`] the lighting counts as even and plain Otsu is kept
+/// without trying the alternatives (they correct lighting; this saves two segmentations).
+pub const EVEN_LIGHTING: f64 = 0.1;
+
+/// How uneven the lighting is: the spread (95th − 5th percentile) of the background estimate
+/// at radius `r` over the particle/matrix contrast at threshold `t` (mean gray above minus
+/// below). 0 for a flat background; 0.5 on the coins photograph, 0.35 on the cell micrograph.
+pub fn lighting_variation(img: &GrayImage, invert: bool, t: f64, r: f64) -> f64 {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let gray: Vec<f64> = img.pixels().map(|p| if invert { 1.0 - p.0[0] as f64 / 255.0 } else { p.0[0] as f64 / 255.0 }).collect();
+    let (mut hi, mut lo, mut nh, mut nl) = (0.0, 0.0, 0usize, 0usize);
+    for &g in &gray {
+        if g > t {
+            hi += g;
+            nh += 1;
+        } else {
+            lo += g;
+            nl += 1;
+        }
+    }
+    if nh == 0 || nl == 0 {
+        return 0.0;
+    }
+    let contrast = hi / nh as f64 - lo / nl as f64;
+    let mut bg = crate::imaging::background(&gray, w, h, r);
+    bg.sort_by(f64::total_cmp);
+    let q = |f: f64| bg[((bg.len() - 1) as f64 * f).round() as usize];
+    if contrast > 0.0 {
+        (q(0.95) - q(0.05)) / contrast
+    } else {
+        0.0
+    }
 }
 
 /// What the automatic choice of [`SegmentConfig::auto_background`] took instead of plain Otsu.

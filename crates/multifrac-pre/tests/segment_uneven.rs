@@ -324,3 +324,26 @@ fn particles_filling_the_image_are_an_error() {
     let e = segment_image(&checker, &SegmentConfig::new(1.0, 1.0), "checker.png").unwrap_err();
     assert!(matches!(e, PreError::Image { .. }) && e.to_string().contains("checker.png") && e.to_string().contains("no matrix"), "{e}");
 }
+
+/// Source: definition of [`lighting_variation`] (spread of the background over the contrast).
+/// Setup: 16 discs of r = 8 px on a 256² grid (every 64 px), 0.4 above the matrix; the matrix
+/// flat at 0.2, then a ramp 0.2 → 0.6 across x; threshold 0.5 resp. 0.6 (between the levels
+/// everywhere), radius 20 px. Expected: flat → 0 (1e-12); ramp → the 5–95 % spread of a ramp
+/// of 0.4 (0.36, less where the opening window is clipped at the sides) over the contrast 0.4
+/// (the discs are spread evenly along the ramp): in [0.75, 1.0].
+#[test]
+fn lighting_variation_measures_the_background_spread() {
+    let discs: Vec<E> = (0..16).map(|k| (32.0 + 64.0 * (k % 4) as f64, 32.0 + 64.0 * (k / 4) as f64, 8.0, 8.0, 0.0)).collect();
+    let img = |ramp: f64| {
+        GrayImage::from_fn(256, 256, |i, j| {
+            let (x, y) = (i as f64 + 0.5, j as f64 + 0.5);
+            let p = discs.iter().any(|e| inside(e, x, y, 1.0));
+            let b = 0.2 + ramp * x / 256.0;
+            Luma([((b + if p { 0.4 } else { 0.0 }) * 255.0).round() as u8])
+        })
+    };
+    let flat = lighting_variation(&img(0.0), false, 0.5, 20.0);
+    assert!(flat.abs() < 1e-12, "flat: {flat}");
+    let ramp = lighting_variation(&img(0.4), false, 0.6, 20.0);
+    assert!((0.75..=1.0).contains(&ramp), "ramp: {ramp}");
+}
