@@ -61,9 +61,10 @@ pub struct SegmentConfig {
     /// Particles darker than the matrix.
     pub invert: bool,
     /// Background correction: subtract the large-scale background ([`crate::imaging::background`],
-    /// a gray opening of this half-width, smoothed) before thresholding. `None` = off. Take at
-    /// least the radius of the largest particle (about its diameter is safe): a smaller radius
-    /// eats into the particles.
+    /// a gray opening of this half-width, smoothed) before thresholding. `None` = off (see
+    /// `auto_background`). Take about the largest particle's diameter (half to twice it gave
+    /// the same 24 coins on the coins photograph): a much smaller radius eats into the
+    /// particles, a much larger one follows the lighting less closely.
     pub background_radius_px: Option<f64>,
     /// With threshold Otsu and no `background_radius_px`: also segment with the background
     /// corrected at [`auto_background_radius`] r and with the adaptive threshold (window
