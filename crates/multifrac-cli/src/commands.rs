@@ -6,6 +6,7 @@ use crate::run_config::build_run;
 use anyhow::{Context, Result};
 use multifrac::bifurcation::{det_q_curve, det_q_minimum};
 use multifrac::homogenize::{BoundaryCondition, TangentMethod};
+use multifrac::io::layout;
 use multifrac::simulation::Status;
 use multifrac::voigt::{Plane, Strain, Tangent};
 use std::path::{Path, PathBuf};
@@ -23,29 +24,6 @@ fn default_out(config: &Path) -> PathBuf {
     }
 }
 
-/// What a run writes into its results directory (files, and the folders `vtk/`, `figures/`);
-/// `rve_<label>.pvd` series are matched by pattern.
-const RUN_OUTPUTS: [&str; 14] = [
-    "summary.json",
-    "config.toml",
-    "load_displacement.csv",
-    "tangents.csv",
-    "bifurcation.csv",
-    "bifurcation_curves.csv",
-    "eliminated.csv",
-    "solver_steps.csv",
-    "checkpoint.bin",
-    "global.pvd",
-    "report.html",
-    "summary.json.tmp",
-    "vtk",
-    "figures",
-];
-
-fn is_run_output(name: &str) -> bool {
-    RUN_OUTPUTS.contains(&name) || (name.starts_with("rve_") && name.ends_with(".pvd"))
-}
-
 /// Makes `out` ready for a fresh run of `config`: a directory without results is used as is; the
 /// results of an earlier run of the same config (its `config.toml` copy is byte-identical) are
 /// cleared, so no file of a longer earlier run survives; the results of another run are refused
@@ -56,16 +34,16 @@ fn prepare_out_dir(out: &Path, config: &Path, force: bool) -> Result<()> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
         Err(e) => return Err(anyhow::anyhow!("cannot list {}: {e}", out.display())),
     };
-    let ours: Vec<PathBuf> = entries.iter().filter(|e| is_run_output(&e.file_name().to_string_lossy())).map(|e| e.path()).collect();
+    let ours: Vec<PathBuf> = entries.iter().filter(|e| layout::is_run_output(&e.file_name().to_string_lossy())).map(|e| e.path()).collect();
     if ours.is_empty() {
         return Ok(());
     }
-    let same_config = match (std::fs::read(out.join("config.toml")), std::fs::read(config)) {
+    let same_config = match (std::fs::read(out.join(layout::CONFIG_COPY)), std::fs::read(config)) {
         (Ok(a), Ok(b)) => a == b,
         _ => false,
     };
     if !same_config && !force {
-        let what = if out.join("config.toml").exists() { format!("its config.toml differs from {}", config.display()) } else { "it has no config.toml".into() };
+        let what = if out.join(layout::CONFIG_COPY).exists() { format!("its config.toml differs from {}", config.display()) } else { "it has no config.toml".into() };
         return Err(BadInput(format!(
             "{}: holds the results of another run ({what}); use --force to clear them, --resume to continue that run, or --out for another directory",
             out.display()

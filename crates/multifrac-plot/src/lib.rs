@@ -19,6 +19,7 @@ pub use draw::{plot_panels, plot_xy, Figure, Panel, Series, SeriesStyle, PALETTE
 pub use error::PlotError;
 pub use figures::{FigureEntry, CRACK_DAMAGE};
 
+use multifrac::io::layout;
 use std::path::{Path, PathBuf};
 
 /// What [`plot_results_dir`] wrote.
@@ -47,7 +48,7 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
     let curves = results::bifurcation_curves(dir)?;
     let solver_steps = results::solver_steps(dir)?;
 
-    let mut figs = figures::Figures::new(dir.join("figures"));
+    let mut figs = figures::Figures::new(dir.join(layout::FIGURES_DIR));
     let missing = |figs: &mut figures::Figures, file: &str, what: &str| {
         figs.notes.push(format!("{file} not found: {what} skipped"));
     };
@@ -71,9 +72,9 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
         Some(rows) => figs.det_q_curves(rows)?,
         None => missing(&mut figs, "bifurcation_curves.csv", "det Q(θ) figures"),
     }
-    let vtk = dir.join("vtk");
+    let vtk = dir.join(layout::VTK_DIR);
     if vtk.is_dir() {
-        match figures::last_written(dir, "global.pvd", &vtk, "global_", "")? {
+        match figures::last_written(dir, layout::GLOBAL_PVD, &vtk, "global_", "")? {
             Some(path) => {
                 figs.global_contour(&path)?;
                 match eliminated.as_deref() {
@@ -94,7 +95,7 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
         missing(&mut figs, "vtk/", "contour figures");
     }
 
-    let config_path = dir.join("config.toml");
+    let config_path = dir.join(layout::CONFIG_COPY);
     let config = if config_path.is_file() { Some(std::fs::read_to_string(&config_path).map_err(|e| PlotError::io(&config_path, e))?) } else { None };
     let name = dir.canonicalize().ok().and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned())).unwrap_or_else(|| dir.display().to_string());
     let report = report::write_report(

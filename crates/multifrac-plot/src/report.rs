@@ -183,7 +183,7 @@ pub(crate) fn write_report(dir: &Path, r: &ReportInput) -> Result<PathBuf, PlotE
         None => h.push_str("<p>No load_displacement.csv in this directory.</p>\n"),
     }
     h.push_str("</body>\n</html>\n");
-    let path = dir.join("report.html");
+    let path = dir.join(multifrac::io::layout::REPORT);
     std::fs::write(&path, h).map_err(|e| PlotError::io(&path, e))?;
     Ok(path)
 }

@@ -4,6 +4,7 @@
 
 use crate::csv::CsvTable;
 use crate::PlotError;
+use multifrac::io::layout;
 use std::path::Path;
 
 /// One row of `load_displacement.csv`.
@@ -78,16 +79,16 @@ fn read_optional<T>(dir: &Path, name: &str, row: impl Fn(&CsvTable, &[usize], us
 pub(crate) fn load_displacement(dir: &Path) -> Result<Option<Vec<LoadStep>>, PlotError> {
     read_optional(
         dir,
-        "load_displacement.csv",
+        layout::LOAD_DISPLACEMENT.file,
         |t, c, r| Ok(LoadStep { step: t.usize(r, c[0])?, time: t.f64(r, c[1])?, displacement: t.f64(r, c[2])?, load: t.f64(r, c[3])? }),
-        &["step", "time", "displacement", "load"],
+        layout::LOAD_DISPLACEMENT.columns,
     )
 }
 
 pub(crate) fn tangents(dir: &Path) -> Result<Option<Vec<TangentRow>>, PlotError> {
     read_optional(
         dir,
-        "tangents.csv",
+        layout::TANGENTS.file,
         |t, c, r| {
             let mut cc = [0.0; 9];
             for (k, v) in cc.iter_mut().enumerate() {
@@ -95,14 +96,14 @@ pub(crate) fn tangents(dir: &Path) -> Result<Option<Vec<TangentRow>>, PlotError>
             }
             Ok(TangentRow { time: t.f64(r, c[0])?, element: t.text(r, c[1]).to_string(), c: cc })
         },
-        &["time", "element", "C11", "C12", "C13", "C21", "C22", "C23", "C31", "C32", "C33"],
+        &layout::TANGENTS.columns[1..],
     )
 }
 
 /// Element labels the run watched (`[output] watch` of its `config.toml` copy); empty when the
 /// copy is absent, unreadable or has no such key (the figures then pick their own elements).
 pub(crate) fn watched(dir: &Path) -> Vec<String> {
-    let Ok(text) = std::fs::read_to_string(dir.join("config.toml")) else { return Vec::new() };
+    let Ok(text) = std::fs::read_to_string(dir.join(layout::CONFIG_COPY)) else { return Vec::new() };
     let Ok(doc) = text.parse::<toml::Table>() else { return Vec::new() };
     let list = doc.get("output").and_then(|o| o.get("watch")).and_then(|w| w.as_array());
     list.map(|a| a.iter().filter_map(|v| v.as_integer()).map(|v| v.to_string()).collect()).unwrap_or_default()
@@ -111,7 +112,7 @@ pub(crate) fn watched(dir: &Path) -> Vec<String> {
 pub(crate) fn solver_steps(dir: &Path) -> Result<Option<Vec<SolverStep>>, PlotError> {
     read_optional(
         dir,
-        "solver_steps.csv",
+        layout::SOLVER_STEPS.file,
         |t, c, r| {
             let rve = if t.text(r, c[2]).is_empty() {
                 None
@@ -120,35 +121,36 @@ pub(crate) fn solver_steps(dir: &Path) -> Result<Option<Vec<SolverStep>>, PlotEr
             };
             Ok(SolverStep { step: t.usize(r, c[0])?, global_iterations: t.usize(r, c[1])?, rve })
         },
-        &["step", "global_iterations", "rve_evaluations", "rve_newton_iterations", "rve_factorizations"],
+        &[layout::SOLVER_STEPS.columns[0], layout::SOLVER_STEPS.columns[2], layout::SOLVER_STEPS.columns[4], layout::SOLVER_STEPS.columns[5], layout::SOLVER_STEPS.columns[6]],
     )
 }
 
 pub(crate) fn bifurcation(dir: &Path) -> Result<Option<Vec<BifurcationRow>>, PlotError> {
     read_optional(
         dir,
-        "bifurcation.csv",
+        layout::BIFURCATION.file,
         |t, c, r| Ok(BifurcationRow { time: t.f64(r, c[0])?, element: t.text(r, c[1]).to_string(), det_ratio: t.f64(r, c[2])? }),
-        &["time", "element", "det_ratio"],
+        &[layout::BIFURCATION.columns[1], layout::BIFURCATION.columns[2], layout::BIFURCATION.columns[5]],
     )
 }
 
 pub(crate) fn eliminated(dir: &Path) -> Result<Option<Vec<Elimination>>, PlotError> {
-    read_optional(dir, "eliminated.csv", |t, c, r| Ok(Elimination { step: t.usize(r, c[0])?, element: t.text(r, c[1]).to_string() }), &["step", "element"])
+    let columns = [layout::ELIMINATED.columns[0], layout::ELIMINATED.columns[2]];
+    read_optional(dir, layout::ELIMINATED.file, |t, c, r| Ok(Elimination { step: t.usize(r, c[0])?, element: t.text(r, c[1]).to_string() }), &columns)
 }
 
 pub(crate) fn bifurcation_curves(dir: &Path) -> Result<Option<Vec<CurvePoint>>, PlotError> {
     read_optional(
         dir,
-        "bifurcation_curves.csv",
+        layout::BIFURCATION_CURVES.file,
         |t, c, r| Ok(CurvePoint { step: t.usize(r, c[0])?, element: t.text(r, c[1]).to_string(), theta_deg: t.f64(r, c[2])?, det_q: t.f64(r, c[3])? }),
-        &["step", "element", "theta_deg", "detQ"],
+        &[layout::BIFURCATION_CURVES.columns[0], layout::BIFURCATION_CURVES.columns[2], layout::BIFURCATION_CURVES.columns[3], layout::BIFURCATION_CURVES.columns[4]],
     )
 }
 
 /// `summary.json` as a JSON object (any keys kept, sorted by key), or `None` if absent.
 pub(crate) fn summary(dir: &Path) -> Result<Option<serde_json::Map<String, serde_json::Value>>, PlotError> {
-    let path = dir.join("summary.json");
+    let path = dir.join(layout::SUMMARY);
     if !path.is_file() {
         return Ok(None);
     }

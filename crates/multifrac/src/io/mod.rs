@@ -10,6 +10,7 @@
 //!   `set:NAME`, 1 = member) and node sets (point data `nset:NAME`); other data is output only.
 //! - The plane idealization is stored only by `.inp` (CPE3 = strain, CPS3 = stress).
 mod inp;
+pub mod layout;
 mod msh;
 mod vtu;
 mod xml;
