@@ -65,7 +65,8 @@ fn main() {
         let cpu = r.cpu.map_or("n/a".into(), |c| format!("{c:.2}"));
         println!("{:>8} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {cpu:>6} {:>10.1e} {:>10.3}", r.dofs, r.read, r.setup, r.solves, r.total, r.self_check, r.condensed);
         println!("C* = {:?}", (0..3).map(|j| (0..3).map(|k| r.c[(j, k)]).collect::<Vec<_>>()).collect::<Vec<_>>());
-        failed |= !(r.self_check <= SELF_CHECK_TOL);
+        // NaN fails too: `partial_cmp` is not `Less`/`Equal` for it.
+        failed |= !matches!(r.self_check.partial_cmp(&SELF_CHECK_TOL), Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal));
         if let Some(dir) = &write_dir {
             if let Err(e) = write_case(&dir.join(format!("rve_{}", r.dofs)), &mesh, &def, &r) {
                 eprintln!("cannot write {}: {e}", dir.display());

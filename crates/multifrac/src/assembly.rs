@@ -323,9 +323,11 @@ mod tests {
 
     #[test]
     fn slots_transpose_and_diagonal_address_the_right_entries() {
-        let mut mesh = Mesh::default();
-        mesh.nodes = vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0], [2.0, 0.5]];
-        mesh.cells = vec![Cell::Tri3([0, 1, 2]), Cell::Tri3([0, 2, 3]), Cell::Cohesive4([1, 4, 5, 2]), Cell::Tri3([4, 6, 5])];
+        let mesh = Mesh {
+            nodes: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0], [2.0, 0.5]],
+            cells: vec![Cell::Tri3([0, 1, 2]), Cell::Tri3([0, 2, 3]), Cell::Cohesive4([1, 4, 5, 2]), Cell::Tri3([4, 6, 5])],
+            ..Mesh::default()
+        };
         let p = Pattern::new(&mesh);
         let (col_ptr, row_idx) = (p.symbolic.col_ptr(), p.symbolic.row_idx());
         let column_of = |k: usize| (0..p.num_dofs()).find(|&c| col_ptr[c] <= k && k < col_ptr[c + 1]).unwrap();

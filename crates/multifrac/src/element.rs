@@ -19,11 +19,10 @@ impl CstGeometry {
         if two_a == 0.0 || !two_a.is_finite() {
             return None;
         }
-        let mut grad = [[0.0; 2]; 3];
-        for a in 0..3 {
+        let grad = std::array::from_fn(|a| {
             let (j, k) = ((a + 1) % 3, (a + 2) % 3);
-            grad[a] = [(x[j][1] - x[k][1]) / two_a, (x[k][0] - x[j][0]) / two_a];
-        }
+            [(x[j][1] - x[k][1]) / two_a, (x[k][0] - x[j][0]) / two_a]
+        });
         Some(CstGeometry { area: 0.5 * two_a, grad })
     }
 
@@ -43,7 +42,7 @@ impl CstGeometry {
     /// Column `2a + i` of B as a Voigt vector.
     fn b_column(&self, col: usize) -> [f64; 3] {
         let [dx, dy] = self.grad[col / 2];
-        if col % 2 == 0 {
+        if col.is_multiple_of(2) {
             [dx, 0.0, dy]
         } else {
             [0.0, dy, dx]

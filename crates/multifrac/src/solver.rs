@@ -44,7 +44,8 @@ impl Default for NewtonSettings {
 enum Factor {
     /// Values of the Cholesky factor in the pattern's symbolic structure.
     Llt(Vec<f64>),
-    Lu(Lu<usize, f64>),
+    /// Boxed: the LU holds its factors inline, many times the Cholesky variant's size.
+    Lu(Box<Lu<usize, f64>>),
 }
 
 /// Factorization of a matrix in a shared [`Pattern`]: Cholesky when symmetric positive definite,
@@ -97,7 +98,7 @@ impl LinearSolver {
         self.use_lu = true;
         let sym = self.pattern.symbolic_lu().ok_or_else(|| SolverError::Singular("symbolic LU failed".into()))?;
         let lu = Lu::try_new_with_symbolic(sym.clone(), mat).map_err(|e| SolverError::Singular(format!("{e:?}")))?;
-        self.factor = Some(Factor::Lu(lu));
+        self.factor = Some(Factor::Lu(Box::new(lu)));
         Ok(())
     }
 

@@ -43,6 +43,7 @@ fn homogenize(plane: Plane, matrix: (f64, f64), inclusion: (f64, f64)) -> Result
 /// - shear: the square array is not isotropic, so HS is not a theorem for its two shear moduli;
 ///   the affine BC is an upper-type estimate, so the isotropic projection μ* is expected ≥ μ_HS⁻
 ///   (checked) while μ*, k* ≤ HS⁺ is not guaranteed (reported, not asserted).
+///
 /// Tolerances: bound checks are inequalities with 1e-12·|C| slack for round-off.
 #[test]
 fn circular_inclusion_lies_between_the_bounds() {

@@ -186,9 +186,12 @@ pub fn parse_vtu(text: &str, source_name: &str) -> Result<MeshFile, MeshError> {
     parse_vtu_parts(text, source_name).map(|parts| parts.0)
 }
 
-/// The mesh, the file's node labels (before unused nodes are dropped), and the point and cell
-/// data arrays other than labels and sets (numbers, `NumberOfComponents` per entry).
-fn parse_vtu_parts(text: &str, source_name: &str) -> Result<(MeshFile, Vec<u64>, Vec<DataArray>, Vec<DataArray>), MeshError> {
+/// What [`parse_vtu_parts`] returns: the mesh, the file's node labels (before unused nodes are
+/// dropped), and the point and cell data arrays other than labels and sets.
+type VtuParts = (MeshFile, Vec<u64>, Vec<DataArray>, Vec<DataArray>);
+
+/// Parses `.vtu` text into its [`VtuParts`].
+fn parse_vtu_parts(text: &str, source_name: &str) -> Result<VtuParts, MeshError> {
     let mut map = SourceMap::new(source_name);
     let root = xml::parse(text, &map)?;
     if root.name != "VTKFile" || root.attr("type") != Some("UnstructuredGrid") {

@@ -103,7 +103,7 @@ pub fn inclusion_cell(half: f64, radius: f64, m: usize, n_in: usize, n_out: usiz
             for k in 0..p {
                 let k1 = (k + 1) % p;
                 let (q0, q1, q2, q3) = (levels[l][k], levels[l][k1], levels[l + 1][k1], levels[l + 1][k]);
-                let tris = if (k % m + l) % 2 == 0 { [[q0, q1, q2], [q0, q2, q3]] } else { [[q0, q1, q3], [q1, q2, q3]] };
+                let tris = if (k % m + l).is_multiple_of(2) { [[q0, q1, q2], [q0, q2, q3]] } else { [[q0, q1, q3], [q1, q2, q3]] };
                 for t in tris {
                     set.push(push_triangle(&mut mesh, t));
                 }

@@ -47,8 +47,9 @@ pub fn split_grid(xs: &[f64], ys: &[f64], split: Split, bonded: impl Fn(f64) -> 
                 Split::Vertical(s) => i == s,
                 Split::Horizontal(s) => j == s,
             };
-            for copy in 0..if on_line { 2 } else { 1 } {
-                index[j * nx + i][copy] = mesh.nodes.len();
+            let copies = if on_line { 2 } else { 1 };
+            for (copy, slot) in index[j * nx + i].iter_mut().enumerate().take(copies) {
+                *slot = mesh.nodes.len();
                 mesh.nodes.push([xs[i], ys[j]]);
                 far_copy.push(copy == 1);
             }
