@@ -43,6 +43,19 @@
 //! reverse while the controlled opening keeps growing, which it does along every branch of a
 //! single crack. The step rules below apply with Δw in place of the arc.
 //!
+//! **Limits (measured).** Where many interfaces reach their strength together — the uniformly
+//! stressed cell of `examples/rve_tension`, cohesive elements on every matrix edge, pulled by a
+//! reference traction on `Right` — neither norm follows the softening branch: with the opening
+//! norm the arc stays at its pre-peak size while Newton takes ≈ 5 iterations per step, so the run
+//! creeps over the peak (400 steps reach 2.1e-4 mm at 3.075 N); with `target_iterations = 10`, or
+//! with the all-DOF norm, the path turns onto elastic unloading a few steps after the peak (it ends
+//! at 0.14 N with u ≈ 1.2e-5 mm: the secant back to the origin, no crack opened). Controlling the
+//! relative displacement of `Right` and `Left` instead follows it (to 0.138 N at 0.032 mm,
+//! 301 steps, 20 cut-backs — no better than the committed displacement control of that cell,
+//! 200 steps and 16 cut-backs, most of them at crack onset). A dissipation-based switch past the peak (Verhoosel et al. 2009)
+//! would exclude the unloading branch; it was tried and not kept: on Petersson's beam its
+//! predictor, nearly singular right after the peak, jumped to a compressive equilibrium.
+//!
 //! **Steps.** The first step has Δλ = `increment`, which fixes the first arc Δl. After a
 //! converged step the arc is scaled by √(target/iterations), clamped to [½, 2] (Crisfield's
 //! rule), and capped so that the next |Δλ| stays below `increment` (the curve is resolved at
