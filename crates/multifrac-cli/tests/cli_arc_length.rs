@@ -224,3 +224,37 @@ fn notched_beam_example_under_arc_length_matches_the_published_curve() {
     }
     assert!(rows.last().unwrap()[3] < 0.05 * peak, "ends below 5 % of the peak");
 }
+
+/// The cell of `examples/rve_tension` (cohesive elements on every matrix edge, bilinear laws at
+/// σ_c = 3 MPa) under arc length with the all-DOF norm, 120 steps. Without a guard the arc meets
+/// the elastic-unloading branch a few steps after the peak (measured: at step ≈ 85 the load
+/// starts falling along the secant to the origin, the end displacement with it, no crack
+/// opened). A 1 mm cell cannot snap back (L/E = 4e-5 against (δ_c − δ_0)/σ_c = 0.011), so on
+/// the true path the edge displacement never decreases: asserted at every step (to 1e-12 mm of
+/// round-off), with the peak passed (the load below its maximum at the end).
+#[test]
+fn arc_length_refuses_the_elastic_unloading_branch_of_a_many_crack_cell() {
+    let dir = tmpdir("arc-rve");
+    let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/meshes/rve_circle.inp");
+    let mut text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/rve_tension/rve_tension.toml")).unwrap();
+    for (from, to) in [
+        ("file = \"../meshes/rve_circle.inp\"", format!("file = {:?}", mesh.to_str().unwrap())),
+        ("time = 1.0\nsteps = 200\n", "control = \"arc_length\"\nsteps = 120\n".to_string()),
+        ("[[bc]]\nnset = \"Right\"\nux = 0.04\n", "[[load]]\nnset = \"Right\"\ntx = 3.0\n\n[arc_length]\nincrement = 0.02\nnorm = \"displacements\"\n".to_string()),
+    ] {
+        assert!(text.contains(from), "`{from}` not in rve_tension.toml");
+        text = text.replacen(from, &to, 1);
+    }
+    let cfg = dir.join("rve_arc.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let out = dir.join("out");
+    let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots", "--threads", "1"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = csv(&out.join("load_displacement.csv"));
+    assert_eq!(rows.len(), 121, "120 steps");
+    for w in rows.windows(2) {
+        assert!(w[1][2] >= w[0][2] - 1e-12, "the edge displacement decreases from step {} to {}: {w:?}", w[0][0], w[1][0]);
+    }
+    let peak = rows.iter().map(|r| r[3]).fold(0.0, f64::max);
+    assert!(rows.last().unwrap()[3] < peak, "past the peak");
+}

@@ -43,18 +43,26 @@
 //! reverse while the controlled opening keeps growing, which it does along every branch of a
 //! single crack. The step rules below apply with Δw in place of the arc.
 //!
-//! **Limits (measured).** Where many interfaces reach their strength together — the uniformly
-//! stressed cell of `examples/rve_tension`, cohesive elements on every matrix edge, pulled by a
-//! reference traction on `Right` — neither norm follows the softening branch: with the opening
-//! norm the arc stays at its pre-peak size while Newton takes ≈ 5 iterations per step, so the run
-//! creeps over the peak (400 steps reach 2.1e-4 mm at 3.075 N); with `target_iterations = 10`, or
-//! with the all-DOF norm, the path turns onto elastic unloading a few steps after the peak (it ends
-//! at 0.14 N with u ≈ 1.2e-5 mm: the secant back to the origin, no crack opened). Controlling the
-//! relative displacement of `Right` and `Left` instead follows it (to 0.138 N at 0.032 mm,
-//! 301 steps, 20 cut-backs — no better than the committed displacement control of that cell,
-//! 200 steps and 16 cut-backs, most of them at crack onset). A dissipation-based switch past the peak (Verhoosel et al. 2009)
-//! would exclude the unloading branch; it was tried and not kept: on Petersson's beam its
-//! predictor, nearly singular right after the peak, jumped to a compressive equilibrium.
+//! **Elastic unloading is refused.** Past the peak a second equilibrium branch exists: every
+//! interface unloads along its secant and the load falls back to the origin. An arc can meet it
+//! (measured on the cell of `examples/rve_tension`, all-DOF norm: at step 85 the path turned onto
+//! it, no crack opened). Once a step has released energy (damage grew), a later step that lowers
+//! the load while releasing none — ½ f̂·(λ₀Δu − Δλ u₀) ≤ 1e-9 of the stored energy, the energy
+//! balance of Gutiérrez (2004) for laws that unload along the secant — is refused and retried on
+//! a halved arc (`tests/cli_arc_length.rs`).
+//!
+//! **Limits (measured).** Where many interfaces reach their strength together — that uniformly
+//! stressed cell, cohesive elements on every matrix edge, pulled by a reference traction on
+//! `Right` — arc length does not get far past the peak: with the opening norm the arc stays at
+//! its pre-peak size while Newton takes ≈ 5 iterations per step (400 steps reach 2.1e-4 mm at
+//! 3.075 N); with the all-DOF norm the guard above keeps the path off the unloading branch but
+//! the arc, halved whenever the unloading root comes up, stays small (400 steps reach 3.0e-4 mm
+//! at 3.079 N, the peak 3.084 N). Controlling the relative displacement of `Right` and `Left`
+//! instead follows it to 0.138 N at 0.032 mm (301 steps, 20 cut-backs — no better than the
+//! committed displacement control of that cell, 200 steps and 16 cut-backs, most of them at
+//! crack onset). A full switch to dissipation control past the peak (Verhoosel et al. 2009) was
+//! tried and not kept: on Petersson's beam its predictor, nearly singular right after the peak,
+//! jumped to a compressive equilibrium.
 //!
 //! **Steps.** The first step has Δλ = `increment`, which fixes the first arc Δl. After a
 //! converged step the arc is scaled by √(target/iterations), clamped to [½, 2] (Crisfield's
@@ -135,6 +143,9 @@ pub fn arc_length_obstacle(model: &Model) -> Option<String> {
     None
 }
 
+/// Released energy below this fraction of the stored energy counts as none (elastic unloading).
+const UNLOADING_TOLERANCE: f64 = 1e-9;
+
 /// How a step is sized.
 #[derive(Debug, Clone, Copy)]
 enum Spec {
@@ -152,6 +163,8 @@ struct Path {
     pairs: Vec<(usize, usize)>,
     /// Indirect control: the functional g with w = g·u (then `pairs` is unused).
     relative: Option<Vec<f64>>,
+    /// The last converged step released energy (damage grew).
+    dissipating: bool,
     free: Vec<bool>,
     lambda: f64,
     /// Arc radius of the next step (`None` before the first).
@@ -161,6 +174,18 @@ struct Path {
 }
 
 impl Path {
+    /// Energy released by the step (Δu, Δλ) from the committed `u0` at the current λ: external
+    /// work minus the change of stored energy, ½ f̂·(λ₀Δu − Δλ u₀) for laws that unload along the
+    /// secant (Gutiérrez 2004; exact for ours at fixed damage, the contact penalty included).
+    fn released(&self, u0: &[f64], du: &[f64], dlam: f64) -> f64 {
+        0.5 * (self.lambda * dotv(&self.fhat, du) - dlam * dotv(&self.fhat, u0))
+    }
+
+    /// Energy stored at the committed state, ½ λ f̂·u₀.
+    fn stored(&self, u0: &[f64]) -> f64 {
+        0.5 * self.lambda * dotv(&self.fhat, u0)
+    }
+
     fn dot(&self, a: &[f64], b: &[f64]) -> f64 {
         if self.pairs.is_empty() {
             a.iter().zip(b).zip(&self.free).filter(|(_, f)| **f).map(|((x, y), _)| x * y).sum()
@@ -360,7 +385,7 @@ impl Simulation {
                 (Vec::new(), Some(g))
             }
         };
-        let mut path = Path { fhat, pairs, relative, free, lambda: 0.0, arc: None, previous: None };
+        let mut path = Path { fhat, pairs, relative, dissipating: false, free, lambda: 0.0, arc: None, previous: None };
         let displacement =
             |m: &Model| measure.nodes.iter().map(|&n| m.u[2 * n] * measure.direction[0] + m.u[2 * n + 1] * measure.direction[1]).sum::<f64>() / measure.nodes.len() as f64;
 
@@ -392,7 +417,17 @@ impl Simulation {
                 Some(a) => Spec::Arc(a),
             };
             let advanced = loop {
-                match timed(&mut clocks.advance, || path.attempt(&mut self.model, spec, &s.newton)) {
+                let attempt = timed(&mut clocks.advance, || path.attempt(&mut self.model, spec, &s.newton)).and_then(|ok| {
+                    // Past the peak, a step that releases no energy while the load falls is elastic
+                    // unloading — the other equilibrium branch, which the arc can also meet:
+                    // refused, and retried on a shorter arc.
+                    let released = path.released(self.model.committed_u(), &ok.1, ok.2);
+                    if path.dissipating && ok.2 < 0.0 && released <= UNLOADING_TOLERANCE * path.stored(self.model.committed_u()).abs() {
+                        return Err(SolverError::Singular("the step unloads elastically (no energy released)".into()));
+                    }
+                    Ok(ok)
+                });
+                match attempt {
                     Ok(ok) => break Ok(ok),
                     Err(e) => {
                         self.model.revert_trial();
@@ -415,6 +450,10 @@ impl Simulation {
                     break;
                 }
             };
+            if path.relative.is_none() {
+                let released = path.released(self.model.committed_u(), &du, dlam);
+                path.dissipating = released > UNLOADING_TOLERANCE * path.stored(self.model.committed_u()).abs();
+            }
             path.lambda += dlam;
             let f: Vec<f64> = path.fhat.iter().map(|v| v * path.lambda).collect();
             self.model.set_external_forces(&f);
