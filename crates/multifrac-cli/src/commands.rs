@@ -82,7 +82,7 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
     }
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     eprintln!("multifrac: reading {}", config.display());
-    if resume && !out.join("checkpoint.bin").exists() {
+    if resume && !out.join(layout::CHECKPOINT).exists() {
         return Err(BadInput(format!("--resume: {} has no checkpoint.bin (add [checkpoint] every_steps = N to the config)", out.display())).into());
     }
     #[cfg(feature = "mpi")]
@@ -93,7 +93,7 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
     #[cfg(not(feature = "mpi"))]
     let mut plan = build_run(config, &out, resume)?;
     if !resume {
-        std::fs::copy(config, out.join("config.toml")).ok();
+        std::fs::copy(config, out.join(layout::CONFIG_COPY)).ok();
     }
     check_supported(config, &plan.simulation)?;
     let sim = &mut plan.simulation;

@@ -75,13 +75,13 @@ fn read_run(label: String, dir: &Path) -> Result<RunFacts, BadInput> {
     if !dir.is_dir() {
         return Err(BadInput(format!("{}: not a results directory", dir.display())));
     }
-    let path = dir.join("summary.json");
+    let path = dir.join(multifrac::io::layout::SUMMARY);
     let text = std::fs::read_to_string(&path).map_err(|e| BadInput(format!("{}: cannot read ({e}); is the run finished?", path.display())))?;
     let s: Value = serde_json::from_str(&text).map_err(|e| BadInput(format!("{}:{}: {e}", path.display(), e.line())))?;
     let curve = multifrac_plot::read_load_curve(dir).map_err(|e| BadInput(e.to_string()))?;
     let peak = curve.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1)).filter(|p| p.1 > 0.0);
     let Some((displacement_at_peak, peak_load)) = peak else {
-        return Err(BadInput(format!("{}: no step with a non-zero load", dir.join("load_displacement.csv").display())));
+        return Err(BadInput(format!("{}: no step with a non-zero load", dir.join(multifrac::io::layout::LOAD_DISPLACEMENT.file).display())));
     };
     // Secant stiffness of the first step with a non-zero displacement (before any damage
     // has had time to grow much: the elastic stiffness of the discretization).

@@ -1056,16 +1056,16 @@ impl KernelContext<'_> {
                     let r = law.update(opening, self.dt, &committed[p * hl..(p + 1) * hl], &mut trial[p * hl..(p + 1) * hl]);
                     let mut tangent = r.tangent;
                     let reg = self.regularization[l];
-                    for i in 0..2 {
-                        if tangent[i][i].abs() < reg {
-                            tangent[i][i] += reg;
+                    for (i, row) in tangent.iter_mut().enumerate() {
+                        if row[i].abs() < reg {
+                            row[i] += reg;
                         }
                     }
                     g.add_point(w, weight, r.traction, &tangent, k64, f8);
                     o.damage = o.damage.max(r.damage);
-                    for i in 0..2 {
-                        o.opening[i] += 0.5 * opening[i];
-                        o.traction[i] += 0.5 * r.traction[i];
+                    for (i, (o_open, o_trac)) in o.opening.iter_mut().zip(o.traction.iter_mut()).enumerate() {
+                        *o_open += 0.5 * opening[i];
+                        *o_trac += 0.5 * r.traction[i];
                     }
                 }
                 *out = o;

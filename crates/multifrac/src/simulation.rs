@@ -6,7 +6,7 @@ pub mod arc_length;
 use crate::bifurcation::{det_q_curve, LocalizationCheck};
 use crate::checkpoint::{Checkpoint, CheckpointError};
 use crate::dof::dof;
-use crate::io::{write_model_vtu, PvdSeries};
+use crate::io::{layout, write_model_vtu, PvdSeries};
 use crate::material::BulkResponse;
 use crate::model::{Model, PointPool, StepInfo};
 use crate::multiscale::{LinkedPool, RveCost};
@@ -297,19 +297,13 @@ fn write_tangent_row(w: &mut impl Write, step: usize, t: f64, label: u64, c: &Ta
     writeln!(w, "{step},{t},{label},{},{},{},{},{},{},{},{},{}", c[(0, 0)], c[(0, 1)], c[(0, 2)], c[(1, 0)], c[(1, 1)], c[(1, 2)], c[(2, 0)], c[(2, 1)], c[(2, 2)])
 }
 
-fn csv(dir: &Path, name: &str, header: &str) -> Result<BufWriter<File>, RunError> {
-    let path = dir.join(name);
+/// Creates the CSV file of `layout` in `dir` with its header line.
+fn csv(dir: &Path, layout: &layout::CsvLayout) -> Result<BufWriter<File>, RunError> {
+    let path = dir.join(layout.file);
     let mut w = BufWriter::new(File::create(&path).map_err(io_err(&path))?);
-    writeln!(w, "{header}").map_err(io_err(&path))?;
+    writeln!(w, "{}", layout.header()).map_err(io_err(&path))?;
     Ok(w)
 }
-
-/// CSV outputs in checkpoint order.
-const CSV_FILES: [&str; 6] = ["load_displacement.csv", "tangents.csv", "bifurcation.csv", "bifurcation_curves.csv", "eliminated.csv", "solver_steps.csv"];
-
-/// Header of `solver_steps.csv`: the work of each converged step (the RVE columns are empty
-/// in a run without RVEs).
-const SOLVER_STEPS_HEADER: &str = "step,time,global_iterations,cutbacks,rve_evaluations,rve_newton_iterations,rve_factorizations";
 
 /// Truncates `name` to `len` bytes (dropping rows written after the checkpoint) and appends.
 fn reopen(dir: &Path, name: &str, len: u64) -> Result<BufWriter<File>, RunError> {
@@ -322,10 +316,10 @@ fn reopen(dir: &Path, name: &str, len: u64) -> Result<BufWriter<File>, RunError>
 
 impl Outputs {
     fn resume(dir: &Path, ck: &Checkpoint) -> Result<Outputs, RunError> {
-        if ck.csv_lengths.len() != CSV_FILES.len() {
+        if ck.csv_lengths.len() != layout::CSV_FILES.len() {
             return Err(RunError::Invalid("checkpoint output cursor is damaged".into()));
         }
-        let mut w = CSV_FILES.iter().zip(&ck.csv_lengths).map(|(n, l)| reopen(dir, n, *l)).collect::<Result<Vec<_>, _>>()?.into_iter();
+        let mut w = layout::CSV_FILES.iter().zip(&ck.csv_lengths).map(|(c, l)| reopen(dir, c.file, *l)).collect::<Result<Vec<_>, _>>()?.into_iter();
         let t = ck.model.time * (1.0 + 1e-12);
         let mut rve_pvd = Vec::new();
         for &label in &ck.rve_series {
@@ -340,7 +334,7 @@ impl Outputs {
             curves: next(),
             eliminated: next(),
             solver_steps: next(),
-            global_pvd: PvdSeries::resume(&dir.join("global.pvd"), t)?,
+            global_pvd: PvdSeries::resume(&dir.join(layout::GLOBAL_PVD), t)?,
             rve_pvd,
         })
     }
@@ -348,7 +342,7 @@ impl Outputs {
     fn csv_lengths(&self) -> Result<Vec<u64>, RunError> {
         [&self.load_displacement, &self.tangents, &self.bifurcation, &self.curves, &self.eliminated, &self.solver_steps]
             .iter()
-            .zip(CSV_FILES)
+            .zip(layout::CSV_FILES.map(|c| c.file))
             .map(|(w, name)| w.get_ref().metadata().map(|m| m.len()).map_err(io_err(&self.dir.join(name))))
             .collect()
     }
@@ -358,25 +352,25 @@ impl Outputs {
         std::fs::create_dir_all(&vtk).map_err(io_err(&vtk))?;
         Ok(Outputs {
             dir: dir.to_path_buf(),
-            load_displacement: csv(dir, "load_displacement.csv", "step,time,displacement,load")?,
-            tangents: csv(dir, "tangents.csv", "step,time,element,C11,C12,C13,C21,C22,C23,C31,C32,C33")?,
-            bifurcation: csv(dir, "bifurcation.csv", "step,time,element,det_min,theta_min_deg,det_ratio")?,
-            curves: csv(dir, "bifurcation_curves.csv", "step,time,element,theta_deg,detQ")?,
-            eliminated: csv(dir, "eliminated.csv", "step,time,element")?,
-            solver_steps: csv(dir, "solver_steps.csv", SOLVER_STEPS_HEADER)?,
-            global_pvd: PvdSeries::new(&dir.join("global.pvd")),
+            load_displacement: csv(dir, &layout::LOAD_DISPLACEMENT)?,
+            tangents: csv(dir, &layout::TANGENTS)?,
+            bifurcation: csv(dir, &layout::BIFURCATION)?,
+            curves: csv(dir, &layout::BIFURCATION_CURVES)?,
+            eliminated: csv(dir, &layout::ELIMINATED)?,
+            solver_steps: csv(dir, &layout::SOLVER_STEPS)?,
+            global_pvd: PvdSeries::new(&dir.join(layout::GLOBAL_PVD)),
             rve_pvd: Vec::new(),
         })
     }
 
     fn flush(&mut self) -> Result<(), RunError> {
         for (w, name) in [
-            (&mut self.load_displacement, "load_displacement.csv"),
-            (&mut self.tangents, "tangents.csv"),
-            (&mut self.bifurcation, "bifurcation.csv"),
-            (&mut self.curves, "bifurcation_curves.csv"),
-            (&mut self.eliminated, "eliminated.csv"),
-            (&mut self.solver_steps, "solver_steps.csv"),
+            (&mut self.load_displacement, layout::LOAD_DISPLACEMENT.file),
+            (&mut self.tangents, layout::TANGENTS.file),
+            (&mut self.bifurcation, layout::BIFURCATION.file),
+            (&mut self.curves, layout::BIFURCATION_CURVES.file),
+            (&mut self.eliminated, layout::ELIMINATED.file),
+            (&mut self.solver_steps, layout::SOLVER_STEPS.file),
         ] {
             w.flush().map_err(io_err(&self.dir.join(name)))?;
         }
@@ -421,7 +415,7 @@ impl Simulation {
         let mut cost_last_step = cost_before;
         let load_dofs: Vec<usize> = self.load_bc().map(|b| b.nodes.iter().map(|&n| dof(n, b.component)).collect()).unwrap_or_default();
         let load_end = self.load_bc().map_or(0.0, |b| b.end_value);
-        let checkpoint_path = s.out_dir.join("checkpoint.bin");
+        let checkpoint_path = s.out_dir.join(layout::CHECKPOINT);
         let (first_step, mut out) = if s.resume {
             let ck = Checkpoint::read(&checkpoint_path, s.config_hash)?;
             self.restore(&ck, &checkpoint_path, &mut summary)?;
@@ -558,7 +552,7 @@ impl Simulation {
         summary.peak_load = summary.peak_load.abs();
         summary.wall_seconds = start.elapsed().as_secs_f64();
         summary.timing = clocks.timing(summary.wall_seconds, cost_before, self.pool.as_ref().and_then(|p| p.rve_cost()));
-        write_summary(&s.out_dir.join("summary.json"), &summary)?;
+        write_summary(&s.out_dir.join(layout::SUMMARY), &summary)?;
         Ok(summary)
     }
 

@@ -499,7 +499,7 @@ impl Simulation {
         summary.peak_load = summary.peak_load.abs();
         summary.wall_seconds = start.elapsed().as_secs_f64();
         summary.timing = clocks.timing(summary.wall_seconds, None, None);
-        write_summary(&s.out_dir.join("summary.json"), &summary)?;
+        write_summary(&s.out_dir.join(crate::io::layout::SUMMARY), &summary)?;
         Ok(summary)
     }
 }
