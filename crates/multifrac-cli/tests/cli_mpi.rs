@@ -196,18 +196,16 @@ fn two_ranks_bad_input_exit_cleanly() {
 }
 
 /// Source: the MPI pool's contract: rank 0 sends Stop on every exit path, also when it fails
-/// after the distributed pool exists. Setup: a valid config whose results directory holds a
-/// plain file `vtk`, so rank 0 cannot create `vtk/` when the run starts (after every rank has
-/// built its RVEs). Expected: exit code 1 with the path named, and no hang.
+/// after the distributed pool exists. Setup: a config whose supports leave the beam free to
+/// slide in x (the `Pin` holds uy instead of ux), which rank 0 finds only after every rank has
+/// built its RVEs (the support check runs on the built model). Expected: exit code 2 naming
+/// the free motion, and no hang.
 #[test]
 fn two_ranks_failure_after_pool_exists_ends_all_ranks() {
     let dir = tmpdir("late");
-    let cfg = variant(&dir, &[("steps = 10", "steps = 1")]);
-    let out = dir.join("out");
-    std::fs::create_dir_all(&out).unwrap();
-    std::fs::write(out.join("vtk"), "not a directory").unwrap();
-    let o = run(&cfg, &out, 2, &[]);
+    let cfg = variant(&dir, &[("steps = 10", "steps = 1"), ("nset = \"Pin\"\nux = 0.0", "nset = \"Pin\"\nuy = 0.0")]);
+    let o = run(&cfg, &dir.join("out"), 2, &[]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("vtk"), "{err}");
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("translate in x"), "{err}");
 }
