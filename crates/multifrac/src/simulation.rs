@@ -134,6 +134,26 @@ pub struct Summary {
     pub timing: RunTiming,
 }
 
+impl Summary {
+    /// The summary of a run that has not taken a step yet.
+    pub(crate) fn starting(dofs: usize, linked_points: usize) -> Summary {
+        Summary {
+            status: Status::Completed,
+            steps_completed: 0,
+            peak_load: 0.0,
+            eliminated: Vec::new(),
+            first_localization_step: None,
+            wall_seconds: 0.0,
+            iterations: Vec::new(),
+            cutbacks: 0,
+            dofs,
+            linked_points,
+            messages: Vec::new(),
+            timing: RunTiming::default(),
+        }
+    }
+}
+
 /// Where the wall time of a run went (`summary.json` → `"timing"`, seconds). The wall parts
 /// (`global_solve`, `rve_pool`, `localization`, `vtu`, `csv`, `checkpoint`) are disjoint
 /// intervals of the run, so their sum never exceeds `total`; the RVE sums are thread time.
@@ -396,20 +416,7 @@ impl Simulation {
             return Err(RunError::Invalid("steps must be ≥ 1 and time > 0".into()));
         }
         let dt = s.end_time / s.steps as f64;
-        let mut summary = Summary {
-            status: Status::Completed,
-            steps_completed: 0,
-            peak_load: 0.0,
-            eliminated: Vec::new(),
-            first_localization_step: None,
-            wall_seconds: 0.0,
-            iterations: Vec::new(),
-            cutbacks: 0,
-            dofs: self.model.num_dofs(),
-            linked_points: self.pool.as_ref().map_or(0, |p| p.infos().len()),
-            messages: Vec::new(),
-            timing: RunTiming::default(),
-        };
+        let mut summary = Summary::starting(self.model.num_dofs(), self.pool.as_ref().map_or(0, |p| p.infos().len()));
         let mut clocks = Clocks::default();
         let cost_before = self.pool.as_ref().and_then(|p| p.rve_cost());
         let mut cost_last_step = cost_before;

@@ -70,7 +70,7 @@
 //! least as finely in load as before the peak); a step that fails is retried on a halved arc up
 //! to `max_cutbacks` times. The history is rate-independent (rate-dependent laws are refused),
 //! so λ is also the run's `time`.
-use super::{io_err, timed, write_summary, Clocks, Outputs, Progress, RunError, RunTiming, Simulation, Status, Summary};
+use super::{io_err, timed, write_summary, Clocks, Outputs, Progress, RunError, Simulation, Status, Summary};
 use crate::material::{BulkLaw, CohesiveLaw};
 use crate::mesh::Cell;
 use crate::model::{CellRole, Model, StepInfo};
@@ -389,20 +389,7 @@ impl Simulation {
         let displacement =
             |m: &Model| measure.nodes.iter().map(|&n| m.u[2 * n] * measure.direction[0] + m.u[2 * n + 1] * measure.direction[1]).sum::<f64>() / measure.nodes.len() as f64;
 
-        let mut summary = Summary {
-            status: Status::Completed,
-            steps_completed: 0,
-            peak_load: 0.0,
-            eliminated: Vec::new(),
-            first_localization_step: None,
-            wall_seconds: 0.0,
-            iterations: Vec::new(),
-            cutbacks: 0,
-            dofs: self.model.num_dofs(),
-            linked_points: 0,
-            messages: Vec::new(),
-            timing: RunTiming::default(),
-        };
+        let mut summary = Summary::starting(self.model.num_dofs(), 0);
         let mut clocks = Clocks::default();
         let mut out = Outputs::create(&s.out_dir)?;
         // Under arc length λ may fall: the PVD series is indexed by the step number.
