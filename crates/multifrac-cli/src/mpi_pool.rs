@@ -19,6 +19,7 @@ use multifrac::material::BulkResponse;
 use multifrac::model::PointPool;
 use multifrac::model::SolveCounts;
 use multifrac::multiscale::{LinkedPool, PointInfo, PointState, RveCost, RvePool};
+use multifrac::solver::PoolError;
 use multifrac::voigt::{Strain, Stress, Tangent};
 use std::cell::RefCell;
 use std::path::Path;
@@ -238,7 +239,7 @@ impl Cluster {
                 }
                 None => Ok(None),
             },
-            Err(e) => Err(e.to_string()),
+            Err(e) => Err(PoolError::Distributed(e.to_string())),
         };
         let mut ready = Writer::default();
         match &pool {
@@ -253,7 +254,7 @@ impl Cluster {
             }
             Err(e) => {
                 ready.u64(FAILED);
-                ready.string(e);
+                ready.string(&e.to_string());
             }
         }
         let root = self.world.process_at_rank(0);
@@ -295,7 +296,7 @@ fn serve_command(pool: &mut RvePool, tag: u64, cmd: &mut Reader) -> Option<Write
                 let n = cmd.usize()?;
                 let strains = (0..n).map(|_| cmd.strain()).collect::<Result<Vec<_>, _>>()?;
                 let mut out = vec![BulkResponse { stress: Stress::zeros(), szz: 0.0, tangent: Tangent::zeros() }; n];
-                pool.evaluate(&strains, dt, &mut out)?;
+                pool.evaluate(&strains, dt, &mut out).map_err(|e| e.to_string())?;
                 let mut w = ok();
                 out.iter().for_each(|r| w.response(r));
                 w.cost(&pool.rve_cost().unwrap_or_default());
@@ -311,7 +312,7 @@ fn serve_command(pool: &mut RvePool, tag: u64, cmd: &mut Reader) -> Option<Write
                 w.cost(&pool.rve_cost().unwrap_or_default());
                 w
             }
-            Err(e) => failed(e),
+            Err(e) => failed(e.to_string()),
         }),
         REVERT => {
             pool.revert();
@@ -332,7 +333,7 @@ fn serve_command(pool: &mut RvePool, tag: u64, cmd: &mut Reader) -> Option<Write
                 if i >= pool.points().len() {
                     return Err(format!("no local point {i}"));
                 }
-                pool.write_rve_vtu(i, Path::new(&path))?;
+                pool.write_rve_vtu(i, Path::new(&path)).map_err(|e| e.to_string())?;
                 Ok(ok())
             })()
             .unwrap_or_else(failed),
@@ -344,13 +345,13 @@ fn serve_command(pool: &mut RvePool, tag: u64, cmd: &mut Reader) -> Option<Write
                 states.iter().for_each(|s| w.point_state(s));
                 w
             }
-            Err(e) => failed(e),
+            Err(e) => failed(e.to_string()),
         }),
         RESTORE => Some(
             (|| {
                 let n = cmd.usize()?;
                 let states = (0..n).map(|_| cmd.state()).collect::<Result<Vec<_>, _>>()?;
-                pool.restore_states(&states)?;
+                pool.restore_states(&states).map_err(|e| e.to_string())?;
                 Ok(ok())
             })()
             .unwrap_or_else(failed),
@@ -378,7 +379,7 @@ impl MpiPool {
         let (n, size) = (spec.links.len(), link.size);
         let labels: Vec<(usize, u64)> = spec.links.iter().map(|(c, l, _)| (*c, *l)).collect();
         let mine = spec.links.into_iter().enumerate().filter(|(i, _)| owner(*i, size).0 == 0).map(|(_, l)| l).collect();
-        let local = RvePool::new(mine, spec.coupling, spec.method, spec.newton, spec.dt0);
+        let local = RvePool::new(mine, spec.coupling, spec.method, spec.newton, spec.dt0).map_err(|e| e.to_string());
         let mut mirror: Vec<PointInfo> = Vec::with_capacity(n);
         let virgin = BulkResponse { stress: Stress::zeros(), szz: 0.0, tangent: Tangent::zeros() };
         for &(cell, label) in &labels {
@@ -420,9 +421,9 @@ impl MpiPool {
     fn round(
         &mut self,
         msgs: Vec<Writer>,
-        local: impl FnOnce(&mut RvePool) -> Result<(), String>,
+        local: impl FnOnce(&mut RvePool) -> Result<(), PoolError>,
         mut read: impl FnMut(&mut Vec<PointInfo>, usize, &mut Reader) -> Result<(), String>,
-    ) -> Result<(), String> {
+    ) -> Result<(), PoolError> {
         for (r, m) in self.link.workers().zip(msgs) {
             self.link.send(r, m, true);
         }
@@ -431,7 +432,7 @@ impl MpiPool {
             let mut m = self.link.receive(r);
             let got = m.status().and_then(|_| read(&mut self.mirror, r, &mut m));
             if let (Err(e), None) = (got, &first) {
-                first = Some(e);
+                first = Some(PoolError::Distributed(e));
             }
         }
         first.map_or(Ok(()), Err)
@@ -452,7 +453,7 @@ impl MpiPool {
 }
 
 impl PointPool for MpiPool {
-    fn evaluate(&mut self, strains: &[Strain], dt: f64, out: &mut [BulkResponse]) -> Result<(), String> {
+    fn evaluate(&mut self, strains: &[Strain], dt: f64, out: &mut [BulkResponse]) -> Result<(), PoolError> {
         let (n, size) = (self.mirror.len(), self.link.size);
         let msgs = self
             .link
@@ -488,7 +489,7 @@ impl PointPool for MpiPool {
         Ok(())
     }
 
-    fn commit(&mut self) -> Result<(), String> {
+    fn commit(&mut self) -> Result<(), PoolError> {
         let (n, size) = (self.mirror.len(), self.link.size);
         let msgs = self.broadcast(COMMIT);
         let mut costs = vec![None; size];
@@ -541,7 +542,7 @@ impl LinkedPool for MpiPool {
         }
     }
 
-    fn write_rve_vtu(&mut self, i: usize, path: &Path) -> Result<(), String> {
+    fn write_rve_vtu(&mut self, i: usize, path: &Path) -> Result<(), PoolError> {
         match owner(i, self.link.size) {
             (0, k) => self.local.write_rve_vtu(k, path),
             (r, k) => {
@@ -549,12 +550,12 @@ impl LinkedPool for MpiPool {
                 w.u64(k as u64);
                 w.string(&path.to_string_lossy());
                 self.link.send(r, w, true);
-                self.link.receive(r).status().map_err(|e| format!("MPI rank {r}: {e}"))
+                Ok(self.link.receive(r).status().map_err(|e| format!("MPI rank {r}: {e}"))?)
             }
         }
     }
 
-    fn save_states(&mut self) -> Result<Vec<PointState>, String> {
+    fn save_states(&mut self) -> Result<Vec<PointState>, PoolError> {
         let (n, size) = (self.mirror.len(), self.link.size);
         let mut slots: Vec<Option<PointState>> = vec![None; n];
         let msgs = self.broadcast(SAVE);
@@ -576,13 +577,13 @@ impl LinkedPool for MpiPool {
         for (i, s) in owned(n, 0, size).zip(mine) {
             slots[i] = Some(s);
         }
-        slots.into_iter().enumerate().map(|(i, s)| s.ok_or_else(|| format!("no saved state for linked point {i}"))).collect()
+        slots.into_iter().enumerate().map(|(i, s)| s.ok_or_else(|| PoolError::State(format!("no saved state for linked point {i}")))).collect()
     }
 
-    fn restore_states(&mut self, states: &[PointState]) -> Result<(), String> {
+    fn restore_states(&mut self, states: &[PointState]) -> Result<(), PoolError> {
         let (n, size) = (self.mirror.len(), self.link.size);
         if states.len() != n {
-            return Err(format!("{} saved points for {n} linked points", states.len()));
+            return Err(PoolError::State(format!("{} saved points for {n} linked points", states.len())));
         }
         let msgs = self
             .link

@@ -221,7 +221,7 @@ pub struct PoolSpec {
 impl PoolSpec {
     /// The in-process (rayon) pool.
     pub fn in_process(self) -> Result<Option<Box<dyn LinkedPool>>, String> {
-        Ok(Some(Box::new(RvePool::new(self.links, self.coupling, self.method, self.newton, self.dt0)?)))
+        Ok(Some(Box::new(RvePool::new(self.links, self.coupling, self.method, self.newton, self.dt0).map_err(|e| e.to_string())?)))
     }
 }
 

@@ -5,7 +5,7 @@ use crate::dof::{dof, Constraints};
 use crate::element::{CohesiveGeometry, CohesiveIntegration, CstGeometry};
 use crate::material::{BulkLaw, BulkResponse, CohesiveLaw};
 use crate::mesh::{Cell, Mesh};
-use crate::solver::{LinearSolver, NewtonSettings, SolverError};
+use crate::solver::{LinearSolver, NewtonSettings, PoolError, SolverError};
 use crate::state::HistoryStore;
 use crate::voigt::{Plane, Strain, Stress};
 use rayon::prelude::*;
@@ -27,9 +27,9 @@ pub enum CellRole {
 /// points, so the pool can solve them in parallel (threads or MPI ranks).
 pub trait PointPool {
     /// Trial responses for `strains`, `dt` after the committed state.
-    fn evaluate(&mut self, strains: &[Strain], dt: f64, out: &mut [BulkResponse]) -> Result<(), String>;
+    fn evaluate(&mut self, strains: &[Strain], dt: f64, out: &mut [BulkResponse]) -> Result<(), PoolError>;
     /// Accepts the last trial state.
-    fn commit(&mut self) -> Result<(), String>;
+    fn commit(&mut self) -> Result<(), PoolError>;
     /// Discards the trial state.
     fn revert(&mut self);
 }
@@ -436,7 +436,7 @@ impl Model {
     /// Accepts the trial state of a converged step of length `dt`.
     fn commit_step(&mut self, dt: f64, pool: &mut Option<&mut dyn PointPool>) -> Result<(), SolverError> {
         if let Some(p) = pool.as_deref_mut() {
-            p.commit().map_err(SolverError::Point)?;
+            p.commit()?;
         }
         self.history.commit();
         self.u_committed.copy_from_slice(&self.u);
@@ -679,8 +679,8 @@ impl Model {
                     v[p] = e;
                     v
                 });
-            let pool = pool.as_deref_mut().ok_or_else(|| SolverError::Point("model has external points but no pool".into()))?;
-            pool.evaluate(&strains, dt, &mut external).map_err(SolverError::Point)?;
+            let pool = pool.as_deref_mut().ok_or(PoolError::Missing)?;
+            pool.evaluate(&strains, dt, &mut external)?;
         }
         self.values.fill(0.0);
         self.f_int.fill(0.0);

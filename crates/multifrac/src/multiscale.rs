@@ -4,7 +4,7 @@ use crate::homogenize::{EvaluateCost, Linearization, Rve, RveDefinition, Tangent
 use crate::io::write_model_vtu;
 use crate::material::BulkResponse;
 use crate::model::{PointPool, SolveCounts};
-use crate::solver::NewtonSettings;
+use crate::solver::{NewtonSettings, PoolError};
 use crate::voigt::{Strain, Tangent};
 use rayon::prelude::*;
 use std::path::Path;
@@ -58,11 +58,11 @@ pub trait LinkedPool: PointPool {
     /// Stops solving point `i` (its macro cell is eliminated).
     fn mark_localized(&mut self, i: usize);
     /// Writes the committed RVE of point `i` as VTU.
-    fn write_rve_vtu(&mut self, i: usize, path: &Path) -> Result<(), String>;
+    fn write_rve_vtu(&mut self, i: usize, path: &Path) -> Result<(), PoolError>;
     /// Committed states of all points, in pool order.
-    fn save_states(&mut self) -> Result<Vec<PointState>, String>;
+    fn save_states(&mut self) -> Result<Vec<PointState>, PoolError>;
     /// Restores states saved by [`LinkedPool::save_states`].
-    fn restore_states(&mut self, states: &[PointState]) -> Result<(), String>;
+    fn restore_states(&mut self, states: &[PointState]) -> Result<(), PoolError>;
     /// Summed cost of the RVE evaluations so far, all points (`None`: the pool cannot tell).
     fn rve_cost(&self) -> Option<RveCost> {
         None
@@ -167,14 +167,14 @@ pub struct RvePool {
 impl RvePool {
     /// One RVE per `(cell, label, definition)`; each starts virgin and its initial tangent is
     /// evaluated at zero strain with time step `dt0` (viscoelastic RVEs depend on it).
-    pub fn new(links: Vec<(usize, u64, Arc<RveDefinition>)>, coupling: Coupling, method: TangentMethod, settings: NewtonSettings, dt0: f64) -> Result<RvePool, String> {
+    pub fn new(links: Vec<(usize, u64, Arc<RveDefinition>)>, coupling: Coupling, method: TangentMethod, settings: NewtonSettings, dt0: f64) -> Result<RvePool, PoolError> {
         let points = links
             .into_par_iter()
             .map(|(cell, label, def)| {
                 let mut rve = def.instantiate();
                 rve.set_tangent_method(method);
                 rve.set_newton(settings);
-                let r = rve.evaluate(&Strain::zeros(), dt0).map_err(|e| format!("RVE of element {label}: {e}"))?;
+                let r = rve.evaluate(&Strain::zeros(), dt0).map_err(|source| PoolError::Rve { element: label, source })?;
                 rve.revert();
                 Ok(LinkedPoint {
                     cell,
@@ -186,7 +186,7 @@ impl RvePool {
                     localized: false,
                 })
             })
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, PoolError>>()?;
         Ok(RvePool { points, coupling, trial_dt: 0.0, cost: RveCost::default() })
     }
 
@@ -210,8 +210,8 @@ impl RvePool {
     /// solver failure of this global iteration (the global step is cut back, or the run ends
     /// `not_converged`), never a localization: only the bifurcation criterion on a converged
     /// tangent localizes a point. The first failing point (in point order) is reported.
-    fn solve_all(&mut self, strains: &[Strain], dt: f64) -> Result<Vec<BulkResponse>, String> {
-        let results: Vec<(Result<BulkResponse, String>, PointCost)> = self
+    fn solve_all(&mut self, strains: &[Strain], dt: f64) -> Result<Vec<BulkResponse>, PoolError> {
+        let results: Vec<(Result<BulkResponse, PoolError>, PointCost)> = self
             .points
             .par_iter_mut()
             .zip(strains.par_iter())
@@ -226,7 +226,7 @@ impl RvePool {
                 }
                 match p.rve.evaluate(e, dt) {
                     Ok(r) => (Ok(r), PointCost::Done(p.rve.last_cost())),
-                    Err(err) => (Err(format!("RVE of element {}: {err}", p.label)), PointCost::Failed(p.rve.last_cost())),
+                    Err(source) => (Err(PoolError::Rve { element: p.label, source }), PointCost::Failed(p.rve.last_cost())),
                 }
             })
             .collect();
@@ -249,7 +249,7 @@ impl RvePool {
 }
 
 impl PointPool for RvePool {
-    fn evaluate(&mut self, strains: &[Strain], dt: f64, out: &mut [BulkResponse]) -> Result<(), String> {
+    fn evaluate(&mut self, strains: &[Strain], dt: f64, out: &mut [BulkResponse]) -> Result<(), PoolError> {
         self.trial_dt = dt;
         match self.coupling {
             Coupling::Nested => {
@@ -267,7 +267,7 @@ impl PointPool for RvePool {
         Ok(())
     }
 
-    fn commit(&mut self) -> Result<(), String> {
+    fn commit(&mut self) -> Result<(), PoolError> {
         if self.coupling == Coupling::Staggered {
             let strains: Vec<Strain> = self.points.iter().map(|p| p.trial_strain).collect();
             self.solve_all(&strains, self.trial_dt)?;
@@ -298,11 +298,11 @@ impl LinkedPool for RvePool {
         self.points[i].localized = true;
     }
 
-    fn write_rve_vtu(&mut self, i: usize, path: &Path) -> Result<(), String> {
-        write_model_vtu(path, self.points[i].rve.model(), false).map_err(|e| e.to_string())
+    fn write_rve_vtu(&mut self, i: usize, path: &Path) -> Result<(), PoolError> {
+        write_model_vtu(path, self.points[i].rve.model(), false).map_err(|e| PoolError::Output(e.to_string()))
     }
 
-    fn save_states(&mut self) -> Result<Vec<PointState>, String> {
+    fn save_states(&mut self) -> Result<Vec<PointState>, PoolError> {
         Ok(self
             .points
             .iter()
@@ -313,13 +313,13 @@ impl LinkedPool for RvePool {
             .collect())
     }
 
-    fn restore_states(&mut self, states: &[PointState]) -> Result<(), String> {
+    fn restore_states(&mut self, states: &[PointState]) -> Result<(), PoolError> {
         if states.len() != self.points.len() {
-            return Err(format!("{} saved points for {} linked points", states.len(), self.points.len()));
+            return Err(PoolError::State(format!("{} saved points for {} linked points", states.len(), self.points.len())));
         }
         for (p, s) in self.points.iter_mut().zip(states) {
             if !p.rve.restore_committed_state(&s.u, &s.history, s.time, s.strain) || !p.rve.restore_committed_linearization(s.linearization.clone()) {
-                return Err(format!("the saved RVE state of element {} does not fit its mesh", p.label));
+                return Err(PoolError::State(format!("the saved RVE state of element {} does not fit its mesh", p.label)));
             }
             p.committed = s.committed;
             p.localized = s.localized;

@@ -10,7 +10,7 @@ use crate::io::{layout, write_model_vtu, PvdSeries};
 use crate::material::BulkResponse;
 use crate::model::{Model, PointPool, StepInfo};
 use crate::multiscale::{LinkedPool, RveCost};
-use crate::solver::NewtonSettings;
+use crate::solver::{NewtonSettings, PoolError};
 use crate::voigt::{Strain, Tangent};
 pub use arc_length::{arc_length_obstacle, ArcLengthSettings, ArcNorm, LoadMeasure, RelativeDisplacement};
 use std::fs::File;
@@ -194,14 +194,14 @@ struct TimedPool<'a> {
 }
 
 impl PointPool for TimedPool<'_> {
-    fn evaluate(&mut self, strains: &[Strain], dt: f64, out: &mut [BulkResponse]) -> Result<(), String> {
+    fn evaluate(&mut self, strains: &[Strain], dt: f64, out: &mut [BulkResponse]) -> Result<(), PoolError> {
         let t = Instant::now();
         let r = self.inner.evaluate(strains, dt, out);
         *self.wall += t.elapsed();
         r
     }
 
-    fn commit(&mut self) -> Result<(), String> {
+    fn commit(&mut self) -> Result<(), PoolError> {
         let t = Instant::now();
         let r = self.inner.commit();
         *self.wall += t.elapsed();
@@ -280,6 +280,9 @@ pub enum RunError {
     Invalid(String),
     #[error("{0}")]
     Checkpoint(#[from] CheckpointError),
+    /// The RVE pool failed outside a solve (saving or restoring states, writing an RVE).
+    #[error("{0}")]
+    Pool(#[from] PoolError),
 }
 
 /// A configured run.
@@ -631,7 +634,7 @@ impl Simulation {
     /// The state after `step` as a checkpoint.
     fn checkpoint(&mut self, out: &Outputs, step: usize, summary: &Summary) -> Result<Checkpoint, RunError> {
         let points = match self.pool.as_mut() {
-            Some(p) => Some(p.save_states().map_err(RunError::Invalid)?),
+            Some(p) => Some(p.save_states()?),
             None => None,
         };
         Ok(Checkpoint {
@@ -664,7 +667,7 @@ impl Simulation {
             bc.nodes = nodes.clone();
         }
         match (self.pool.as_mut(), &ck.points) {
-            (Some(pool), Some(states)) => pool.restore_states(states).map_err(|e| mismatch(&e))?,
+            (Some(pool), Some(states)) => pool.restore_states(states).map_err(|e| mismatch(&e.to_string()))?,
             (None, None) => {}
             _ => return Err(mismatch("linked RVE points")),
         }
@@ -688,7 +691,7 @@ impl Simulation {
 
 fn write_rve_vtu(out: &mut Outputs, pool: &mut dyn LinkedPool, i: usize, label: u64, step: usize, t: f64) -> Result<(), RunError> {
     let name = format!("rve_{label}_{step:05}.vtu");
-    pool.write_rve_vtu(i, &out.dir.join("vtk").join(&name)).map_err(RunError::Invalid)?;
+    pool.write_rve_vtu(i, &out.dir.join(layout::VTK_DIR).join(&name))?;
     let dir = out.dir.clone();
     let idx = match out.rve_pvd.iter().position(|(l, _)| *l == label) {
         Some(k) => k,

@@ -21,7 +21,40 @@ pub enum SolverError {
     NonFinite(&'static str),
     /// A material point (e.g. an RVE) failed.
     #[error("material point failed: {0}")]
-    Point(String),
+    Point(Box<PoolError>),
+}
+
+/// Why a pool of material points (the FE² RVEs) failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PoolError {
+    /// The RVE of a macro element did not solve.
+    #[error("RVE of element {element}: {source}")]
+    Rve { element: u64, source: SolverError },
+    /// The model has points evaluated by a pool but was given none.
+    #[error("model has external points but no pool")]
+    Missing,
+    /// Saved states that do not fit the pool (checkpoints).
+    #[error("{0}")]
+    State(String),
+    /// An RVE's VTU file could not be written.
+    #[error("{0}")]
+    Output(String),
+    /// A rank of a distributed pool failed or sent a malformed message (the text names it).
+    #[error("{0}")]
+    Distributed(String),
+}
+
+/// A distributed pool's messages arrive as text that already names the rank.
+impl From<String> for PoolError {
+    fn from(message: String) -> PoolError {
+        PoolError::Distributed(message)
+    }
+}
+
+impl From<PoolError> for SolverError {
+    fn from(e: PoolError) -> SolverError {
+        SolverError::Point(Box::new(e))
+    }
 }
 
 /// Newton–Raphson controls.

@@ -5,7 +5,7 @@ mod common;
 use multifrac::dof::dof;
 use multifrac::material::BulkResponse;
 use multifrac::model::{CellRole, Model, PointPool};
-use multifrac::solver::NewtonSettings;
+use multifrac::solver::{NewtonSettings, PoolError, SolverError};
 use multifrac::voigt::{isotropic_tangent, Plane, Strain};
 
 /// Linear elastic points whose commit fails while `failures_left > 0`; counts reverts and the
@@ -18,7 +18,7 @@ struct FlakyPool {
 }
 
 impl PointPool for FlakyPool {
-    fn evaluate(&mut self, strains: &[Strain], dt: f64, out: &mut [BulkResponse]) -> Result<(), String> {
+    fn evaluate(&mut self, strains: &[Strain], dt: f64, out: &mut [BulkResponse]) -> Result<(), PoolError> {
         let c = isotropic_tangent(Plane::Strain, 100.0, 0.25);
         self.trial_dt = dt;
         for (e, o) in strains.iter().zip(out.iter_mut()) {
@@ -26,10 +26,10 @@ impl PointPool for FlakyPool {
         }
         Ok(())
     }
-    fn commit(&mut self) -> Result<(), String> {
+    fn commit(&mut self) -> Result<(), PoolError> {
         if self.failures_left > 0 {
             self.failures_left -= 1;
-            return Err("RVE of element 1: did not converge in the commit solve".into());
+            return Err(PoolError::Rve { element: 1, source: SolverError::NotConverged { iterations: 3, residual: 1e-3 } });
         }
         self.committed_dts.push(self.trial_dt);
         Ok(())
@@ -74,7 +74,9 @@ fn a_failed_commit_is_reverted_and_cut_back() {
     let mut pool = FlakyPool { failures_left: 2, reverts: 0, committed_dts: vec![], trial_dt: 0.0 };
     let settings = NewtonSettings { max_cutbacks: 0, ..NewtonSettings::default() };
     let err = model.advance(1.0, &settings, Some(&mut pool)).unwrap_err();
-    assert!(err.to_string().contains("commit solve"), "{err}");
+    // The pool's error comes back typed, naming the element.
+    assert!(matches!(&err, SolverError::Point(p) if matches!(**p, PoolError::Rve { element: 1, .. })), "{err}");
+    assert!(err.to_string().contains("RVE of element 1"), "{err}");
     assert_eq!(model.time, 0.0);
     assert!(pool.committed_dts.is_empty());
 }
