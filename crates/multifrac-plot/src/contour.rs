@@ -1,7 +1,7 @@
 //! Filled-triangle contour plots with a colour bar, and mesh plots: cell-constant colours on
 //! linear triangles (what a CST field is), optional thick black segments for cracks.
 
-use crate::draw::{padded, render, tick, Drawing, Figure, FONT};
+use crate::draw::{padded, render, tick, DrawError, Drawing, Figure, FONT};
 use crate::PlotError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -98,7 +98,7 @@ impl TriContour {
 }
 
 impl Drawing for TriContour {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
         let (w, _) = root.dim_in_pixel();
         let (main, bar) = root.split_horizontally(w - BAR_WIDTH);
         let ((mut x0, mut x1), (mut y0, mut y1)) = self.bounds();
@@ -110,21 +110,9 @@ impl Drawing for TriContour {
         let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
         (x0, x1) = (cx - 0.5 * scale * pw, cx + 0.5 * scale * pw);
         (y0, y1) = (cy - 0.5 * scale * ph, cy + 0.5 * scale * ph);
-        let mut chart = ChartBuilder::on(&main)
-            .caption(&self.title, (FONT, 22))
-            .margin(MARGIN)
-            .x_label_area_size(X_AREA)
-            .y_label_area_size(Y_AREA)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .label_style((FONT, 15))
-            .x_label_formatter(&|v| tick(*v, x1 - x0))
-            .y_label_formatter(&|v| tick(*v, y1 - y0))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        let mut chart =
+            ChartBuilder::on(&main).caption(&self.title, (FONT, 22)).margin(MARGIN).x_label_area_size(X_AREA).y_label_area_size(Y_AREA).build_cartesian_2d(x0..x1, y0..y1)?;
+        chart.configure_mesh().disable_mesh().label_style((FONT, 15)).x_label_formatter(&|v| tick(*v, x1 - x0)).y_label_formatter(&|v| tick(*v, y1 - y0)).draw()?;
         let range = self.value_range();
         let edge = RGBColor(90, 90, 90);
         let mesh_fill = RGBColor(215, 215, 215);
@@ -135,24 +123,20 @@ impl Drawing for TriContour {
             (Some(v), Some((lo, hi))) => v.iter().map(|&x| if x.is_finite() { colour_map((x - lo) / (hi - lo)) } else { mesh_fill }).collect(),
             _ => vec![mesh_fill; self.triangles.len()],
         };
-        chart.draw_series(self.triangles.iter().zip(&fills).map(|(t, &c)| Polygon::new(tri_pts(t), c.filled()))).map_err(|e| e.to_string())?;
+        chart.draw_series(self.triangles.iter().zip(&fills).map(|(t, &c)| Polygon::new(tri_pts(t), c.filled())))?;
         let show_edges = self.edges || (self.values.is_none() && self.segments.is_empty());
         // Outlines in the fill colour close the hairline seams between neighbouring fills.
-        chart
-            .draw_series(self.triangles.iter().zip(&fills).map(|(t, &c)| {
-                let mut p = tri_pts(t);
-                p.push(p[0]);
-                let colour = if show_edges { edge } else { c };
-                PathElement::new(p, colour.stroke_width(1))
-            }))
-            .map_err(|e| e.to_string())?;
+        chart.draw_series(self.triangles.iter().zip(&fills).map(|(t, &c)| {
+            let mut p = tri_pts(t);
+            p.push(p[0]);
+            let colour = if show_edges { edge } else { c };
+            PathElement::new(p, colour.stroke_width(1))
+        }))?;
         if let Some((lo, hi)) = range {
             let colour = |v: f64| colour_map((v - lo) / (hi - lo));
-            chart
-                .draw_series(self.segments.iter().map(|(p, v)| PathElement::new(vec![(p[0][0], p[0][1]), (p[1][0], p[1][1])], colour(*v).stroke_width(2))))
-                .map_err(|e| e.to_string())?;
+            chart.draw_series(self.segments.iter().map(|(p, v)| PathElement::new(vec![(p[0][0], p[0][1]), (p[1][0], p[1][1])], colour(*v).stroke_width(2))))?;
         }
-        chart.draw_series(self.cracks.iter().map(|s| PathElement::new(vec![(s[0][0], s[0][1]), (s[1][0], s[1][1])], BLACK.stroke_width(4)))).map_err(|e| e.to_string())?;
+        chart.draw_series(self.cracks.iter().map(|s| PathElement::new(vec![(s[0][0], s[0][1]), (s[1][0], s[1][1])], BLACK.stroke_width(4))))?;
         if let Some((lo, hi)) = range {
             draw_colour_bar(&bar, lo, hi, &self.field_label)?;
         }
@@ -160,25 +144,22 @@ impl Drawing for TriContour {
     }
 }
 
-fn draw_colour_bar<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, lo: f64, hi: f64, label: &str) -> Result<(), String> {
+fn draw_colour_bar<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, lo: f64, hi: f64, label: &str) -> Result<(), DrawError> {
     let mut chart = ChartBuilder::on(area)
         .margin_top(CAPTION + MARGIN)
         .margin_bottom(MARGIN + X_AREA)
         .margin_right(8)
         .y_label_area_size(80)
         .caption(label, (FONT, 18))
-        .build_cartesian_2d(0.0..1.0, lo..hi)
-        .map_err(|e| e.to_string())?;
-    chart.configure_mesh().disable_mesh().disable_x_axis().label_style((FONT, 14)).y_label_formatter(&|v| tick(*v, hi - lo)).draw().map_err(|e| e.to_string())?;
+        .build_cartesian_2d(0.0..1.0, lo..hi)?;
+    chart.configure_mesh().disable_mesh().disable_x_axis().label_style((FONT, 14)).y_label_formatter(&|v| tick(*v, hi - lo)).draw()?;
     let n = 64;
-    chart
-        .draw_series((0..n).map(|k| {
-            let a = lo + (hi - lo) * k as f64 / n as f64;
-            let b = lo + (hi - lo) * (k + 1) as f64 / n as f64;
-            let c = colour_map((k as f64 + 0.5) / n as f64);
-            Rectangle::new([(0.0, a), (1.0, b)], c.filled())
-        }))
-        .map_err(|e| e.to_string())?;
+    chart.draw_series((0..n).map(|k| {
+        let a = lo + (hi - lo) * k as f64 / n as f64;
+        let b = lo + (hi - lo) * (k + 1) as f64 / n as f64;
+        let c = colour_map((k as f64 + 0.5) / n as f64);
+        Rectangle::new([(0.0, a), (1.0, b)], c.filled())
+    }))?;
     Ok(())
 }
 

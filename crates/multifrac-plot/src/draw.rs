@@ -44,9 +44,20 @@ pub struct Figure {
     pub svg: PathBuf,
 }
 
+/// A plotters drawing failure: its backend error, as plotters words it (the error type differs
+/// per backend, so only its message travels).
+#[derive(Debug)]
+pub(crate) struct DrawError(pub(crate) String);
+
+impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for DrawError {
+    fn from(e: DrawingAreaErrorKind<E>) -> DrawError {
+        DrawError(e.to_string())
+    }
+}
+
 /// Something that can draw itself on any plotters backend (so PNG and SVG share one code path).
 pub(crate) trait Drawing {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError>;
 }
 
 /// Draws `d` into `<path_stem>.png` and `<path_stem>.svg` at `size` pixels.
@@ -62,15 +73,15 @@ pub(crate) fn render(path_stem: &Path, size: (u32, u32), d: &impl Drawing) -> Re
     {
         let backend = TextFix(BitMapBackend::with_buffer(&mut buf, size));
         let root = backend.into_drawing_area();
-        let drawn = root.fill(&WHITE).map_err(|e| e.to_string()).and_then(|_| d.draw(&root)).and_then(|_| root.present().map_err(|e| e.to_string()));
-        drawn.map_err(|message| PlotError::Draw { path: png.clone(), message })?;
+        let drawn = root.fill(&WHITE).map_err(DrawError::from).and_then(|_| d.draw(&root)).and_then(|_| Ok(root.present()?));
+        drawn.map_err(|DrawError(message)| PlotError::Draw { path: png.clone(), message })?;
     }
     image::save_buffer_with_format(&png, &buf, w, h, image::ExtendedColorType::Rgb8, image::ImageFormat::Png)
         .map_err(|e| PlotError::Png { path: png.clone(), message: e.to_string() })?;
     {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
-        let drawn = root.fill(&WHITE).map_err(|e| e.to_string()).and_then(|_| d.draw(&root)).and_then(|_| root.present().map_err(|e| e.to_string()));
-        drawn.map_err(|message| PlotError::Draw { path: svg.clone(), message })?;
+        let drawn = root.fill(&WHITE).map_err(DrawError::from).and_then(|_| d.draw(&root)).and_then(|_| Ok(root.present()?));
+        drawn.map_err(|DrawError(message)| PlotError::Draw { path: svg.clone(), message })?;
     }
     Ok(Figure { png, svg })
 }
@@ -171,7 +182,7 @@ impl Panel {
         (padded(x0, x1, 0.02), padded(y0, y1, 0.05))
     }
 
-    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
         let area = if self.equal_aspect {
             // A square plotting region keeps circles round.
             let (w, h) = area.dim_in_pixel();
@@ -182,13 +193,7 @@ impl Panel {
             area.clone()
         };
         let ((x0, x1), (y0, y1)) = self.ranges();
-        let mut chart = ChartBuilder::on(&area)
-            .caption(&self.title, (FONT, 21))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(75)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| e.to_string())?;
+        let mut chart = ChartBuilder::on(&area).caption(&self.title, (FONT, 21)).margin(12).x_label_area_size(45).y_label_area_size(75).build_cartesian_2d(x0..x1, y0..y1)?;
         chart
             .configure_mesh()
             .x_desc(&self.x_label)
@@ -198,8 +203,7 @@ impl Panel {
             .x_label_formatter(&|v| tick(*v, x1 - x0))
             .y_label_formatter(&|v| tick(*v, y1 - y0))
             .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(|e| e.to_string())?;
+            .draw()?;
         let grey = RGBColor(190, 190, 190);
         for &r in &self.circles {
             let n = 180;
@@ -209,25 +213,25 @@ impl Panel {
                     (r * t.cos(), r * t.sin())
                 })
                 .collect();
-            chart.draw_series(std::iter::once(PathElement::new(ring, grey))).map_err(|e| e.to_string())?;
+            chart.draw_series(std::iter::once(PathElement::new(ring, grey)))?;
         }
         let red = RGBColor(200, 0, 0);
         for &v in self.vlines.iter().filter(|v| v.is_finite()) {
-            chart.draw_series(DashedLineSeries::new(vec![(v, y0), (v, y1)], 6, 4, red.stroke_width(1))).map_err(|e| e.to_string())?;
+            chart.draw_series(DashedLineSeries::new(vec![(v, y0), (v, y1)], 6, 4, red.stroke_width(1)))?;
         }
         let mut labelled = false;
         for (i, s) in self.series.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
             let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(finite).collect();
             if matches!(s.style, SeriesStyle::Line | SeriesStyle::LineAndMarkers) {
-                let ann = chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2))).map_err(|e| e.to_string())?;
+                let ann = chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?;
                 if !s.label.is_empty() {
                     labelled = true;
                     ann.label(&s.label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
                 }
             }
             if matches!(s.style, SeriesStyle::Markers | SeriesStyle::LineAndMarkers) {
-                let ann = chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(|e| e.to_string())?;
+                let ann = chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
                 if s.style == SeriesStyle::Markers && !s.label.is_empty() {
                     labelled = true;
                     ann.label(&s.label).legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
@@ -235,14 +239,7 @@ impl Panel {
             }
         }
         if labelled {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FONT, 15))
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(|e| e.to_string())?;
+            chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font((FONT, 15)).position(SeriesLabelPosition::UpperRight).draw()?;
         }
         Ok(())
     }
@@ -255,8 +252,8 @@ struct Panels<'a> {
 }
 
 impl Drawing for Panels<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let body = if self.title.is_empty() { root.clone() } else { root.titled(self.title, (FONT, 24)).map_err(|e| e.to_string())? };
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
+        let body = if self.title.is_empty() { root.clone() } else { root.titled(self.title, (FONT, 24))? };
         let n = self.panels.len().max(1);
         for (panel, area) in self.panels.iter().zip(body.split_evenly((n, 1))) {
             panel.draw_on(&area)?;
