@@ -42,6 +42,26 @@ const A: f64 = 2.0;
 const M: f64 = 0.2;
 const V: f64 = 0.1;
 
+/// Time-controlled run settings up to `end_time` (at most 400 steps) with `adaptive` steps, no
+/// outputs but the CSV files in `dir`.
+fn adaptive_run(end_time: f64, adaptive: AdaptiveSteps, dir: &std::path::Path) -> RunSettings {
+    RunSettings {
+        end_time,
+        steps: 400,
+        control: Control::Time,
+        adaptive: Some(adaptive),
+        newton: NewtonSettings::default(),
+        localization: None,
+        stop: Default::default(),
+        out_dir: dir.to_path_buf(),
+        vtk_every: 1000,
+        watch: Vec::new(),
+        checkpoint_every: None,
+        resume: false,
+        config_hash: 0,
+    }
+}
+
 fn closed_form(t: f64) -> f64 {
     let c = V;
     let alpha = (A * c.powf(M) * t.powf(M + 1.0) / (M + 1.0)).min(1.0);
@@ -59,30 +79,11 @@ fn adaptive_steps_follow_a_rate_dependent_interface_past_its_peak() {
     let dir = std::env::temp_dir().join(format!("multifrac-adaptive-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let dt0 = 0.05;
-    let settings = RunSettings {
-        end_time: t_end,
-        steps: 400,
-        control: Control::Time,
-        adaptive: Some(AdaptiveSteps {
-            initial_dt: dt0,
-            min_dt: dt0 / 64.0,
-            max_dt: 2.0 * dt0,
-            easy_iterations: 2,
-            hard_iterations: 3,
-            grow: 1.5,
-            shrink: 0.5,
-            stop_load_fraction: Some(0.3),
-        }),
-        newton: NewtonSettings::default(),
-        localization: None,
-        stop: Default::default(),
-        out_dir: dir.clone(),
-        vtk_every: 1000,
-        watch: Vec::new(),
-        checkpoint_every: None,
-        resume: false,
-        config_hash: 0,
-    };
+    let settings = adaptive_run(
+        t_end,
+        AdaptiveSteps { initial_dt: dt0, min_dt: dt0 / 64.0, max_dt: 2.0 * dt0, easy_iterations: 2, hard_iterations: 3, grow: 1.5, shrink: 0.5, stop_load_fraction: Some(0.3) },
+        &dir,
+    );
     let dirichlet = vec![
         Dirichlet { set: "Right".into(), nodes: g.nodes_where(|p| (p[0] - 2.0).abs() < 1e-9), component: 0, end_value: V * t_end },
         Dirichlet { set: "Left".into(), nodes: g.nodes_where(|p| p[0].abs() < 1e-9), component: 0, end_value: 0.0 },
@@ -131,30 +132,11 @@ fn adaptive_steps_grow_on_easy_steps_and_shrink_on_hard_ones() {
     let dir = std::env::temp_dir().join(format!("multifrac-adaptive-strip-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let dt0 = 0.05;
-    let settings = RunSettings {
-        end_time: 1.0,
-        steps: 400,
-        control: Control::Time,
-        adaptive: Some(AdaptiveSteps {
-            initial_dt: dt0,
-            min_dt: dt0 / 8.0,
-            max_dt: 2.0 * dt0,
-            easy_iterations: 1,
-            hard_iterations: 1,
-            grow: 1.5,
-            shrink: 0.5,
-            stop_load_fraction: None,
-        }),
-        newton: NewtonSettings::default(),
-        localization: None,
-        stop: Default::default(),
-        out_dir: dir.clone(),
-        vtk_every: 1000,
-        watch: Vec::new(),
-        checkpoint_every: None,
-        resume: false,
-        config_hash: 0,
-    };
+    let settings = adaptive_run(
+        1.0,
+        AdaptiveSteps { initial_dt: dt0, min_dt: dt0 / 8.0, max_dt: 2.0 * dt0, easy_iterations: 1, hard_iterations: 1, grow: 1.5, shrink: 0.5, stop_load_fraction: None },
+        &dir,
+    );
     let dirichlet = vec![
         Dirichlet { set: "Right".into(), nodes: g.nodes_where(|p| (p[0] - l).abs() < 1e-9), component: 0, end_value: delta_c },
         Dirichlet { set: "Left".into(), nodes: g.nodes_where(|p| p[0].abs() < 1e-9), component: 0, end_value: 0.0 },
