@@ -30,6 +30,7 @@
 //! bottom mid-span node, grows by the step's increment), as experimentalists run notched beams:
 //! the same published numbers and tolerances, the CMOD strictly increasing at every step.
 mod common_struct;
+use common_struct::petersson::{check_energy_identity, check_published_points, B, G_C, K0, SIGMA_C};
 use multifrac::dof::dof;
 use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::Cell;
@@ -38,18 +39,7 @@ use multifrac::simulation::{ArcLengthSettings, ArcNorm, Control, Dirichlet, Load
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Plane;
 
-const SIGMA_C: f64 = 3.3;
-const G_C: f64 = 0.137;
-const K0: f64 = 1e5;
-const B: f64 = 50.0;
-const LIGAMENT: f64 = 100.0;
 const REFERENCE: f64 = 1000.0;
-
-fn load_at(curve: &[(f64, f64)], d: f64) -> f64 {
-    let k = curve.iter().position(|p| p.0 >= d).expect("curve reaches d");
-    let ((d0, p0), (d1, p1)) = (curve[k - 1], curve[k]);
-    p0 + (p1 - p0) * (d - d0) / (d1 - d0)
-}
 
 /// Runs the beam under arc-length control with `norm`; returns the summary and the curve
 /// `(deflection, load)`.
@@ -92,15 +82,7 @@ fn run_beam(norm: impl FnOnce(&common_struct::SplitGrid) -> ArcNorm, name: &str)
     };
     let t = std::time::Instant::now();
     let summary = sim.run(&mut |_| {}).unwrap();
-    let curve: Vec<(f64, f64)> = std::fs::read_to_string(dir.join("load_displacement.csv"))
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-            (v[2], v[3])
-        })
-        .collect();
+    let curve = common_struct::load_displacement_curve(&dir);
     println!("{name}: {} steps, {} cut-backs, {:.1} s, last δ = {:.3} mm", summary.steps_completed, summary.cutbacks, t.elapsed().as_secs_f64(), curve.last().unwrap().0);
     (summary, curve)
 }
@@ -110,22 +92,10 @@ fn check_against_petersson(summary: &Summary, curve: &[(f64, f64)]) {
     for w in curve.windows(2) {
         assert!(w[1].0 > w[0].0, "deflection decreases between {w:?}");
     }
-    let peak = curve.iter().map(|p| p.1).fold(0.0, f64::max);
-    let (p1, p2) = (load_at(curve, 0.365), load_at(curve, 0.607));
-    println!("peak {peak:.1} N, P(0.365) = {p1:.1} N, P(0.607) = {p2:.1} N");
-    for (what, got, reference) in [("peak", peak, 778.0), ("P(0.365 mm)", p1, 778.0), ("P(0.607 mm)", p2, 592.0)] {
-        assert!((got / reference - 1.0).abs() < 0.025, "{what} = {got:.1} N, code_aster/Petersson {reference} N");
-    }
+    let peak = check_published_points(curve);
     let last = curve.last().unwrap().1;
     assert!(last < 0.01 * peak, "ends below 1 % of the peak: {last}");
-    let work: f64 = curve.windows(2).map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0)).sum();
-    let ((da, pa), (db, pb)) = (curve[curve.len() - 2], curve[curve.len() - 1]);
-    let n = (pa / pb).ln() / (db / da).ln();
-    assert!(n > 1.5, "tail exponent {n}");
-    let tail = pb * db / (n - 1.0);
-    let expected = (G_C + SIGMA_C * SIGMA_C / (2.0 * K0)) * B * LIGAMENT;
-    println!("work {work:.2} + tail {tail:.2} (n = {n:.2}) vs G_c·area {expected:.2}");
-    assert!(((work + tail) / expected - 1.0).abs() < 0.02, "external work {:.2} vs {expected:.2}", work + tail);
+    check_energy_identity(curve);
 }
 
 #[test]

@@ -102,18 +102,7 @@ fn strip(l: f64, control: Control, pull: f64, steps: usize, out: &Path) -> Simul
     Simulation { model, pool: None, dirichlet, forces_end: forces, load_measure, settings }
 }
 
-/// `(displacement, load)` rows of `load_displacement.csv`, the origin included.
-fn curve(dir: &Path) -> Vec<(f64, f64)> {
-    std::fs::read_to_string(dir.join("load_displacement.csv"))
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-            (v[2], v[3])
-        })
-        .collect()
-}
+use common_struct::load_displacement_curve as curve;
 
 fn arc_control(norm: ArcNorm) -> Control {
     Control::ArcLength(ArcLengthSettings { increment: 0.02, stop_load_fraction: 0.05, target_iterations: 5, norm })

@@ -29,18 +29,13 @@
 //!   the last Lobatto point at the compressed top corner never opens (its share of the ligament
 //!   is 0.3 % with the refined top row) and the tail is an extrapolation (≈ 1.5 % of the total).
 mod common_struct;
+use common_struct::petersson::{check_energy_identity, check_published_points, B, G_C, K0, SIGMA_C};
 use multifrac::dof::dof;
 use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::Cell;
 use multifrac::model::{CellRole, Model};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Plane;
-
-const SIGMA_C: f64 = 3.3;
-const G_C: f64 = 0.137;
-const K0: f64 = 1e5;
-const B: f64 = 50.0;
-const LIGAMENT: f64 = 100.0;
 
 /// The beam model and the DOFs of the loaded node pair.
 fn petersson_beam() -> (Model, Vec<usize>) {
@@ -56,13 +51,6 @@ fn petersson_beam() -> (Model, Vec<usize>) {
         model.prescribe(dof(n, 0), 0.0);
     }
     (model, load.iter().map(|&n| dof(n, 1)).collect())
-}
-
-/// Linear interpolation of the curve `(δ, P)` at `d`.
-fn load_at(curve: &[(f64, f64)], d: f64) -> f64 {
-    let k = curve.iter().position(|p| p.0 >= d).expect("curve reaches d");
-    let ((d0, p0), (d1, p1)) = (curve[k - 1], curve[k]);
-    p0 + (p1 - p0) * (d - d0) / (d1 - d0)
 }
 
 #[test]
@@ -85,20 +73,8 @@ fn petersson_beam_matches_published_curve_and_dissipates_g_c_times_ligament() {
         model.advance(1.0, &settings, None).unwrap_or_else(|e| panic!("δ = {d}: {e}"));
         curve.push((d, -model.reaction(&load)));
     }
-    let peak = curve.iter().map(|p| p.1).fold(0.0, f64::max);
-    let (p1, p2) = (load_at(&curve, 0.365), load_at(&curve, 0.607));
-    println!("peak {peak:.1} N, P(0.365) = {p1:.1} N, P(0.607) = {p2:.1} N");
-    for (what, got, reference) in [("peak", peak, 778.0), ("P(0.365 mm)", p1, 778.0), ("P(0.607 mm)", p2, 592.0)] {
-        assert!((got / reference - 1.0).abs() < 0.025, "{what} = {got:.1} N, code_aster/Petersson {reference} N");
-    }
-
-    let work: f64 = curve.windows(2).map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0)).sum();
-    let ((da, pa), (db, pb)) = (curve[curve.len() - 2], curve[curve.len() - 1]);
+    let peak = check_published_points(&curve);
+    let ((_, pa), (_, pb)) = (curve[curve.len() - 2], curve[curve.len() - 1]);
     assert!(pb < 0.01 * peak && pb < pa, "the beam is almost separated at the end");
-    let n = (pa / pb).ln() / (db / da).ln();
-    assert!(n > 1.5, "tail exponent {n}");
-    let tail = pb * db / (n - 1.0);
-    let expected = (G_C + SIGMA_C * SIGMA_C / (2.0 * K0)) * B * LIGAMENT;
-    println!("work {work:.2} + tail {tail:.2} (n = {n:.2}) vs G_c·area {expected:.2}");
-    assert!(((work + tail) / expected - 1.0).abs() < 0.02, "external work {:.2} vs {expected:.2}", work + tail);
+    check_energy_identity(&curve);
 }

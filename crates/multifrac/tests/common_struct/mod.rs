@@ -159,3 +159,62 @@ pub fn notched_beam(span: f64, depth: f64, notch: f64, h: f64, fine: f64, ratio:
     g.mesh.node_sets.insert("Load".into(), load);
     g
 }
+
+/// The `(displacement, load)` rows of `dir/load_displacement.csv`, the origin included.
+pub fn load_displacement_curve(dir: &std::path::Path) -> Vec<(f64, f64)> {
+    std::fs::read_to_string(dir.join("load_displacement.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (v[2], v[3])
+        })
+        .collect()
+}
+
+/// Petersson's notched beam (code_aster SSNP166): the ligament's exponential cohesive law and
+/// the checks of a computed `(deflection, load)` curve against the published values and the
+/// energy identity, shared by the displacement-, force- and CMOD-control tests.
+pub mod petersson {
+    /// Cohesive strength σ_c [MPa], fracture energy G_c [N/mm] (tail area), initial stiffness
+    /// K0 [N/mm³], thickness b [mm], ligament length [mm].
+    pub const SIGMA_C: f64 = 3.3;
+    pub const G_C: f64 = 0.137;
+    pub const K0: f64 = 1e5;
+    pub const B: f64 = 50.0;
+    pub const LIGAMENT: f64 = 100.0;
+
+    /// Linear interpolation of the curve `(δ, P)` at `d`.
+    pub fn load_at(curve: &[(f64, f64)], d: f64) -> f64 {
+        let k = curve.iter().position(|p| p.0 >= d).expect("curve reaches d");
+        let ((d0, p0), (d1, p1)) = (curve[k - 1], curve[k]);
+        p0 + (p1 - p0) * (d - d0) / (d1 - d0)
+    }
+
+    /// Peak and the loads at δ = 0.365 and 0.607 mm against SSNP166 / Petersson (778, 778,
+    /// 592 N) within 2.5 %; returns the peak.
+    pub fn check_published_points(curve: &[(f64, f64)]) -> f64 {
+        let peak = curve.iter().map(|p| p.1).fold(0.0, f64::max);
+        let (p1, p2) = (load_at(curve, 0.365), load_at(curve, 0.607));
+        println!("peak {peak:.1} N, P(0.365) = {p1:.1} N, P(0.607) = {p2:.1} N");
+        for (what, got, reference) in [("peak", peak, 778.0), ("P(0.365 mm)", p1, 778.0), ("P(0.607 mm)", p2, 592.0)] {
+            assert!((got / reference - 1.0).abs() < 0.025, "{what} = {got:.1} N, code_aster/Petersson {reference} N");
+        }
+        peak
+    }
+
+    /// The energy identity: the external work ∫P dδ (trapezoids) plus the power-law tail past
+    /// the last point, P ∝ δ^−n fitted on the last two (n > 1.5 required), equals
+    /// (G_c + σ_c²/(2K0))·b·ligament within 2 %.
+    pub fn check_energy_identity(curve: &[(f64, f64)]) {
+        let work: f64 = curve.windows(2).map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0)).sum();
+        let ((da, pa), (db, pb)) = (curve[curve.len() - 2], curve[curve.len() - 1]);
+        let n = (pa / pb).ln() / (db / da).ln();
+        assert!(n > 1.5, "tail exponent {n}");
+        let tail = pb * db / (n - 1.0);
+        let expected = (G_C + SIGMA_C * SIGMA_C / (2.0 * K0)) * B * LIGAMENT;
+        println!("work {work:.2} + tail {tail:.2} (n = {n:.2}) vs G_c·area {expected:.2}");
+        assert!(((work + tail) / expected - 1.0).abs() < 0.02, "external work {:.2} vs {expected:.2}", work + tail);
+    }
+}
