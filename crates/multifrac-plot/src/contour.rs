@@ -1,5 +1,6 @@
 //! Filled-triangle contour plots with a colour bar, and mesh plots: cell-constant colours on
-//! linear triangles (what a CST field is), optional thick black segments for cracks.
+//! linear triangles (what a CST field is), optional segments coloured on the same scale
+//! (cohesive elements by their damage).
 
 use crate::draw::{padded, render, tick, DrawError, Drawing, Figure, FONT};
 use crate::PlotError;
@@ -20,8 +21,6 @@ pub struct TriContour {
     pub values: Option<Vec<f64>>,
     /// Draw triangle edges (always on for a mesh without values).
     pub edges: bool,
-    /// Segments drawn as thick black lines on top (failed cohesive elements).
-    pub cracks: Vec<[[f64; 2]; 2]>,
     /// Segments coloured by their value on the colour-bar scale, drawn over the triangles
     /// (cohesive elements by their damage).
     pub segments: Vec<([[f64; 2]; 2], f64)>,
@@ -62,10 +61,10 @@ impl TriContour {
         Ok(())
     }
 
-    /// Bounding box of the points used by triangles and cracks.
+    /// Bounding box of the points used by triangles and segments.
     fn bounds(&self) -> ((f64, f64), (f64, f64)) {
         let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        let used = self.triangles.iter().flatten().map(|&i| self.points[i]).chain(self.cracks.iter().flatten().copied());
+        let used = self.triangles.iter().flatten().map(|&i| self.points[i]).chain(self.segments.iter().flat_map(|s| s.0));
         for p in used.filter(|p| p[0].is_finite() && p[1].is_finite()) {
             x0 = x0.min(p[0]);
             x1 = x1.max(p[0]);
@@ -136,7 +135,6 @@ impl Drawing for TriContour {
             let colour = |v: f64| colour_map((v - lo) / (hi - lo));
             chart.draw_series(self.segments.iter().map(|(p, v)| PathElement::new(vec![(p[0][0], p[0][1]), (p[1][0], p[1][1])], colour(*v).stroke_width(2))))?;
         }
-        chart.draw_series(self.cracks.iter().map(|s| PathElement::new(vec![(s[0][0], s[0][1]), (s[1][0], s[1][1])], BLACK.stroke_width(4))))?;
         if let Some((lo, hi)) = range {
             draw_colour_bar(&bar, lo, hi, &self.field_label)?;
         }
