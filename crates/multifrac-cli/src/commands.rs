@@ -1,5 +1,5 @@
 //! The subcommands.
-use crate::config::{parse_boundary_condition, read_rve_file};
+use crate::config::{parse_boundary_condition, read_rve_file, BOUNDARY_CONDITIONS};
 use crate::input::{BadInput, Source};
 use crate::output::out;
 use crate::run_config::build_run;
@@ -172,15 +172,25 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCod
         "probing" => TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE },
         other => return Err(BadInput(format!("--tangent {other}: expected condensation or probing")).into()),
     };
-    let bc = bc.map(|b| parse_boundary_condition(b).ok_or_else(|| BadInput(format!("--bc {b}: expected affine or periodic")))).transpose()?;
+    let bc = bc.map(|b| parse_boundary_condition(b).ok_or_else(|| BadInput(format!("--bc {b}: expected {}", BOUNDARY_CONDITIONS.replace('"', ""))))).transpose()?;
     let mut def = read_rve_file(rve)?;
     if let Some(bc) = bc {
         def = def.with_boundary_condition(bc).map_err(|e| BadInput(format!("{}: --bc: {e}", rve.display())))?;
     }
-    let mut r = def.instantiate();
-    r.set_tangent_method(method);
-    let resp = r.evaluate(&Strain::zeros(), 1.0).map_err(|e| anyhow::anyhow!("{}: RVE solve failed: {e}", rve.display()))?;
-    let c = resp.tangent;
+    let solve_failed = |e: multifrac::solver::SolverError| anyhow::anyhow!("{}: RVE solve failed: {e}", rve.display());
+    // Uniform traction standalone is stress-driven: C* = (dε̄/dσ̄)⁻¹ from unit stresses.
+    let c = if def.boundary_condition() == BoundaryCondition::Traction {
+        if method != TangentMethod::Condensation {
+            return Err(BadInput(format!("--tangent {tangent}: with bc = traction C* is the inverse of the stress-driven compliance (three unit-stress solves); probing applies to the strain-driven BCs")).into());
+        }
+        let mut r = def.stress_driven().map_err(|e| BadInput(format!("{}: {e}", rve.display())))?;
+        r.solve(&multifrac::voigt::Stress::zeros(), 1.0).map_err(solve_failed)?;
+        r.tangent().map_err(solve_failed)?
+    } else {
+        let mut r = def.instantiate();
+        r.set_tangent_method(method);
+        r.evaluate(&Strain::zeros(), 1.0).map_err(solve_failed)?.tangent
+    };
     let fractions: serde_json::Map<String, serde_json::Value> = def.volume_fractions().into_iter().map(|(k, v)| (k, v.into())).collect();
     let json = serde_json::json!({
         "C": (0..3).map(|i| (0..3).map(|j| c[(i, j)]).collect::<Vec<_>>()).collect::<Vec<_>>(),
@@ -188,7 +198,7 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCod
         "volume_fractions": fractions,
         "plane": if def.plane == Plane::Strain { "strain" } else { "stress" },
         "tangent": tangent,
-        "bc": match def.boundary_condition() { BoundaryCondition::Affine => "affine", BoundaryCondition::Periodic => "periodic" },
+        "bc": def.boundary_condition().name(),
         "border_cohesive": def.border_cohesive().map(|b| serde_json::json!({ "seams": b.cells.len(), "ghost_nodes": b.ghosts.len(), "anchor_node": def.mesh.node_labels[b.anchor] })),
     });
     out!("{}", serde_json::to_string_pretty(&json)?);

@@ -99,7 +99,9 @@ pub struct RawRve {
     pub plane: String,
     #[serde(default = "unit")]
     pub thickness: f64,
-    /// `"affine"` (default, eq. 3.2) or `"periodic"` (needs matching opposite edges).
+    /// `"affine"` (default, eq. 3.2), `"periodic"` (needs matching opposite edges), `"minimal"`
+    /// (weakly imposed average strain) or `"traction"` (uniform traction, eq. 3.1; strain-driven
+    /// in a run, where it is the minimal problem; stress-driven in `homogenize`).
     #[serde(default = "affine")]
     pub bc: String,
     /// A cohesive material of `[materials]` for seams across the periodic border (only with
@@ -114,13 +116,12 @@ fn affine() -> String {
     "affine".into()
 }
 
-/// Parses `"affine"`/`"periodic"`.
+/// The `bc` values, for messages.
+pub const BOUNDARY_CONDITIONS: &str = "\"affine\", \"periodic\", \"minimal\" or \"traction\"";
+
+/// Parses a `bc` value (see [`BOUNDARY_CONDITIONS`]).
 pub fn parse_boundary_condition(value: &str) -> Option<BoundaryCondition> {
-    match value {
-        "affine" => Some(BoundaryCondition::Affine),
-        "periodic" => Some(BoundaryCondition::Periodic),
-        _ => None,
-    }
+    [BoundaryCondition::Affine, BoundaryCondition::Periodic, BoundaryCondition::Minimal, BoundaryCondition::Traction].into_iter().find(|b| b.name() == value)
 }
 
 fn strain() -> String {
@@ -226,7 +227,7 @@ pub fn build_rve(src: &Source, base: &Path, prefix: &str, raw: &RawRve) -> Resul
     let a = assign_materials(src, &mesh, &materials, &assign)?;
     let roles = check_all_assigned(src, &mesh, &a.roles)?;
     let table = prefix.trim_end_matches('.');
-    let bc = parse_boundary_condition(&raw.bc).ok_or_else(|| src.error(table, "bc", format!("\"{}\": expected \"affine\" or \"periodic\"", raw.bc)))?;
+    let bc = parse_boundary_condition(&raw.bc).ok_or_else(|| src.error(table, "bc", format!("\"{}\": expected {BOUNDARY_CONDITIONS}", raw.bc)))?;
     let border = raw.border_cohesive.as_ref().map(|name| border_law(src, table, &materials, name, bc, &raw.bc)).transpose()?;
     let def = RveDefinition::new(mesh, plane, raw.thickness, a.bulk, a.cohesive, roles).map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
     match border {

@@ -49,7 +49,8 @@ enum Command {
         rve: PathBuf,
         #[arg(long, default_value = "condensation")]
         tangent: String,
-        /// `affine` or `periodic`; overrides the RVE file's `bc` key.
+        /// `affine`, `periodic`, `minimal` or `traction` (stress-driven: C* from unit stresses);
+        /// overrides the RVE file's `bc` key.
         #[arg(long)]
         bc: Option<String>,
     },

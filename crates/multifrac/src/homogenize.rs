@@ -10,6 +10,26 @@
 //! the second option: the same machinery with the tied nodes' offsets in place of the boundary
 //! values; the stresses, condensation and probes then work unchanged.
 //!
+//! The minimal kinematic boundary condition ([`BoundaryCondition::Minimal`]) imposes the average
+//! strain only weakly: the fluctuation w = u − ε̄·x satisfies ∫_∂Ω sym(w ⊗ n) dS = 0 and nothing
+//! else on the boundary (three linear multi-point constraints with Lagrange multipliers, see
+//! [`crate::model::mean_strain`]); the multipliers are a uniform boundary traction t = λ·n and
+//! equal the homogenized stress. Rigid motions: a node near the bottom-left corner is held at
+//! ε̄·x (translation) and the y-component of a node near the bottom-right corner at its ε̄·x
+//! (rotation). The constraint's antisymmetric part, the mean rotation of w, is left out and the
+//! rotation is pinned instead: a rigid rotation changes neither the strains nor the symmetric
+//! constraint, and at equilibrium the antisymmetric multiplier is zero (moment balance of the
+//! uniform traction), so σ̄ and C* are the same, while K stays positive definite on the free DOFs
+//! (Cholesky, the model's own pattern) instead of a saddle-point matrix. Both pinned reactions
+//! vanish at equilibrium (the uniform traction is self-equilibrated).
+//!
+//! The uniform traction BC of eq. 3.1 ([`BoundaryCondition::Traction`]) under a prescribed
+//! average strain, which is what the strain-driven FE² coupling asks of an RVE, is exactly the
+//! minimal kinematic problem (its multiplier is the uniform traction σ̄), so an [`Rve`] of a
+//! `Traction` definition runs it. Driven by a macro stress instead, it is [`StressDrivenRve`]
+//! (`multifrac homogenize --bc traction`): t = σ·n on the boundary, the average strain read
+//! from the boundary integral and C* = the inverse of the compliance.
+//!
 //! A periodic cell may also carry cohesive seams across its border
 //! ([`RveDefinition::with_border_cohesive`], see [`crate::seams`]): ghost nodes tied to the
 //! Left/Bottom nodes by the periods replace the edge ties, so the cell is exactly one tile of its
@@ -17,12 +37,14 @@
 use crate::assembly::Pattern;
 use crate::dof::dof;
 use crate::material::{BulkLaw, BulkResponse, CohesiveLaw};
-use crate::mesh::Mesh;
+use crate::mesh::{Cell, Mesh};
+use crate::model::mean_strain::MeanStrain;
 use crate::model::{CellRole, Model, ModelError, SolveCounts};
 use crate::periodic::periodic_ties;
 use crate::seams::{border_seams, SEAM_SET};
 use crate::solver::{NewtonSettings, SolverError};
 use crate::voigt::{isotropic_tangent, Plane, Strain, Stress, Tangent};
+use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -47,6 +69,22 @@ pub enum BoundaryCondition {
     Affine,
     /// Periodic fluctuations between opposite edges, corners on ε̄·x.
     Periodic,
+    /// Minimal kinematic: only the boundary average of the strain is ε̄ (weakly imposed).
+    Minimal,
+    /// Uniform traction t = σ̄·n (eq. 3.1); under a prescribed ε̄ (FE²) solved as [`Self::Minimal`].
+    Traction,
+}
+
+impl BoundaryCondition {
+    /// The config spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            BoundaryCondition::Affine => "affine",
+            BoundaryCondition::Periodic => "periodic",
+            BoundaryCondition::Minimal => "minimal",
+            BoundaryCondition::Traction => "traction",
+        }
+    }
 }
 
 /// Everything needed to instantiate RVEs of one microstructure; all RVEs built from one
@@ -64,12 +102,14 @@ pub struct RveDefinition {
     lo: [f64; 2],
     hi: [f64; 2],
     boundary: Vec<usize>,
-    /// Prescribed nodes and the vector ε̄ multiplies at each (its position from the origin, or
-    /// for a periodic tie its offset from its master).
-    levers: Vec<(usize, [f64; 2])>,
+    /// Prescribed DOFs and their values per unit ε̄_k (from ε̄·lever with the node's position
+    /// from the origin, or for a periodic tie its offset from its master).
+    levers: DofLevers,
     bc: BoundaryCondition,
     area: f64,
     border: Option<BorderCohesive>,
+    /// The average-strain constraint of the minimal BC.
+    mean: Option<MeanStrain>,
 }
 
 /// The cohesive seams across the border of a periodic RVE (see [`crate::seams`]).
@@ -114,8 +154,25 @@ impl RveDefinition {
         let origin = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
         let probe = Model::new(mesh.clone(), plane, thickness, bulk_laws.clone(), cohesive_laws.clone(), roles.clone(), Some(pattern.clone()))?;
         let area: f64 = (0..mesh.num_cells()).map(|c| probe.cell_area(c)).sum();
-        let levers = affine_levers(&mesh, &boundary, origin);
-        Ok(RveDefinition { mesh, plane, thickness, bulk_laws, cohesive_laws, roles, pattern, origin, lo, hi, boundary, levers, bc: BoundaryCondition::Affine, area, border: None })
+        let levers = dof_levers(affine_levers(&mesh, &boundary, origin));
+        Ok(RveDefinition {
+            mesh,
+            plane,
+            thickness,
+            bulk_laws,
+            cohesive_laws,
+            roles,
+            pattern,
+            origin,
+            lo,
+            hi,
+            boundary,
+            levers,
+            bc: BoundaryCondition::Affine,
+            area,
+            border: None,
+            mean: None,
+        })
     }
 
     /// The same RVE as a periodic cell whose border carries cohesive elements of `law` to its
@@ -166,7 +223,7 @@ impl RveDefinition {
         (def.lo, def.hi, def.origin) = (lo, hi, origin);
         let ties = seams.ties(&def.mesh, anchor, origin);
         def.pattern = Arc::new(Pattern::with_node_map(&def.mesh, ties.node_map));
-        def.levers = ties.levers;
+        def.levers = dof_levers(ties.levers);
         def.bc = BoundaryCondition::Periodic;
         def.border = Some(BorderCohesive { law: k, cells, ghosts: (seams.num_nodes..seams.num_nodes + seams.ghosts.len()).collect(), anchor });
         Ok(def)
@@ -179,30 +236,53 @@ impl RveDefinition {
 
     /// The same RVE with boundary condition `bc` (a periodic BC needs matching opposite edges;
     /// the error names the first node without a partner). An RVE with seams across its border
-    /// ([`Self::with_border_cohesive`]) is periodic already: `Periodic` keeps it as it is,
-    /// `Affine` is an error.
+    /// ([`Self::with_border_cohesive`]) is periodic already: `Periodic` keeps it as it is, any
+    /// other BC is an error.
     pub fn with_boundary_condition(mut self, bc: BoundaryCondition) -> Result<RveDefinition, ModelError> {
         if self.border.is_some() {
             return match bc {
                 BoundaryCondition::Periodic => Ok(self),
-                BoundaryCondition::Affine => {
-                    Err(ModelError::Invalid("cohesive seams across the border (border_cohesive) need the periodic boundary condition, not the affine one".into()))
-                }
+                other => Err(ModelError::Invalid(format!("cohesive seams across the border (border_cohesive) need the periodic boundary condition, not the {} one", other.name()))),
             };
         }
+        self.mean = None;
         match bc {
             BoundaryCondition::Affine => {
                 self.pattern = Arc::new(Pattern::new(&self.mesh));
-                self.levers = affine_levers(&self.mesh, &self.boundary, self.origin);
+                self.levers = dof_levers(affine_levers(&self.mesh, &self.boundary, self.origin));
             }
             BoundaryCondition::Periodic => {
                 let ties = periodic_ties(&self.mesh, self.lo, self.hi, self.origin).map_err(|e| ModelError::Invalid(e.to_string()))?;
                 self.pattern = Arc::new(Pattern::with_node_map(&self.mesh, ties.node_map));
-                self.levers = ties.levers;
+                self.levers = dof_levers(ties.levers);
+            }
+            BoundaryCondition::Minimal | BoundaryCondition::Traction => {
+                let (levers, mean) = minimal_constraint(&self.mesh, self.lo, self.hi, self.origin, self.thickness)?;
+                self.pattern = Arc::new(Pattern::new(&self.mesh));
+                self.levers = levers;
+                self.mean = Some(mean);
             }
         }
         self.bc = bc;
         Ok(self)
+    }
+
+    /// The RVE under uniform traction driven by a macro stress ([`StressDrivenRve`]), in the
+    /// virgin state, whatever this definition's own boundary condition (an RVE with seams
+    /// across its border is refused: those need the periodic BC).
+    pub fn stress_driven(&self) -> Result<StressDrivenRve, ModelError> {
+        if self.border.is_some() {
+            return Err(ModelError::Invalid("cohesive seams across the border (border_cohesive) need the periodic boundary condition, not the traction one".into()));
+        }
+        let (levers, constraint) = minimal_constraint(&self.mesh, self.lo, self.hi, self.origin, self.thickness)?;
+        let pattern = if self.pattern.node_map().is_none() { self.pattern.clone() } else { Arc::new(Pattern::new(&self.mesh)) };
+        let mut model = Model::new(self.mesh.clone(), self.plane, self.thickness, self.bulk_laws.clone(), self.cohesive_laws.clone(), self.roles.clone(), Some(pattern))?;
+        for &(d, _) in &levers {
+            model.prescribe(d, 0.0);
+        }
+        let to_traction =
+            constraint.per_mode().transpose().try_inverse().ok_or_else(|| ModelError::Invalid("traction BC: the boundary does not determine the average strain".into()))?;
+        Ok(StressDrivenRve { model, to_traction: to_traction * (self.area * self.thickness), constraint, settings: NewtonSettings::default(), dt: 0.0 })
     }
 
     /// The boundary condition.
@@ -257,6 +337,9 @@ impl RveDefinition {
         if self.bc == BoundaryCondition::Periodic {
             rve.model.set_condensation_modes(rve.modes.clone());
         }
+        if let Some(mean) = &self.mean {
+            rve.model.set_mean_strain_constraint(mean.clone());
+        }
         rve.prescribe(&Strain::zeros());
         rve
     }
@@ -267,16 +350,83 @@ fn affine_levers(mesh: &Mesh, boundary: &[usize], origin: [f64; 2]) -> Vec<(usiz
     boundary.iter().map(|&n| (n, [mesh.nodes[n][0] - origin[0], mesh.nodes[n][1] - origin[1]])).collect()
 }
 
-/// Full-DOF vectors of the prescribed values for unit ε̄ = e_xx, e_yy, γ_xy: `ε̄·lever` at every
-/// prescribed node (the affine boundary field, or the periodic offsets and corners).
-fn strain_modes(num_nodes: usize, levers: &[(usize, [f64; 2])]) -> Vec<Vec<f64>> {
+/// Prescribed DOFs with their values per unit ε̄_k.
+type DofLevers = Vec<(usize, [f64; 3])>;
+
+/// Prescribed DOFs of node levers `(node, lever)`: `ε̄·lever` per unit ε̄ = e_xx, e_yy, γ_xy.
+fn dof_levers(levers: Vec<(usize, [f64; 2])>) -> DofLevers {
+    levers.into_iter().flat_map(|(n, [x, y])| [(dof(n, 0), [x, 0.0, 0.5 * y]), (dof(n, 1), [0.0, y, 0.5 * x])]).collect()
+}
+
+/// The minimal BC on the box `lo`–`hi` (positions from `origin`, thickness `t`): the pins
+/// against rigid motion (see the module doc) as DOF levers, and the average-strain constraint:
+/// F from the outward box normals of the triangle edges on the box (each node gets half of each
+/// adjacent edge's length × normal), H = Fᵀ(affine field). Errors: a box side without triangle
+/// edges, pins too close to fix the rotation.
+fn minimal_constraint(mesh: &Mesh, lo: [f64; 2], hi: [f64; 2], origin: [f64; 2], t: f64) -> Result<(DofLevers, MeanStrain), ModelError> {
+    let size = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let tol = 1e-9 * size;
+    // Box sides as (axis, coordinate, outward normal sign).
+    let sides = [(0, lo[0], -1.0), (0, hi[0], 1.0), (1, lo[1], -1.0), (1, hi[1], 1.0)];
+    let mut area_normal = vec![[0.0f64; 2]; mesh.num_nodes()];
+    for cell in &mesh.cells {
+        let Cell::Tri3(nodes) = cell else { continue };
+        for e in 0..3 {
+            let (a, b) = (nodes[e], nodes[(e + 1) % 3]);
+            let (pa, pb) = (mesh.nodes[a], mesh.nodes[b]);
+            for &(axis, at, sign) in &sides {
+                if (pa[axis] - at).abs() <= tol && (pb[axis] - at).abs() <= tol {
+                    let half = 0.5 * (pa[1 - axis] - pb[1 - axis]).abs();
+                    area_normal[a][axis] += sign * half;
+                    area_normal[b][axis] += sign * half;
+                }
+            }
+        }
+    }
+    let on_boundary: Vec<usize> = (0..mesh.num_nodes()).filter(|&n| area_normal[n] != [0.0, 0.0]).collect();
+    let mut forces = Vec::with_capacity(2 * on_boundary.len());
+    for &n in &on_boundary {
+        let [ax, ay] = area_normal[n];
+        forces.push((dof(n, 0), [t * ax, 0.0, t * ay]));
+        forces.push((dof(n, 1), [0.0, t * ay, t * ax]));
+    }
+    let affine = dof_levers(on_boundary.iter().map(|&n| (n, [mesh.nodes[n][0] - origin[0], mesh.nodes[n][1] - origin[1]])).collect());
+    let mut per_mode = Matrix3::zeros();
+    for ((_, f), (_, g)) in forces.iter().zip(&affine) {
+        per_mode += Vector3::from(*f) * Vector3::from(*g).transpose();
+    }
+    // H = V_box·I for a box whose sides are all covered by triangle edges.
+    let box_volume = (hi[0] - lo[0]) * (hi[1] - lo[1]) * t;
+    if (0..3).any(|i| per_mode[(i, i)] < 1e-6 * box_volume) {
+        return Err(ModelError::Invalid("minimal/traction boundary condition: a side of the RVE's bounding box has no triangle edges on it".into()));
+    }
+    let nearest = |target: [f64; 2]| {
+        on_boundary.iter().copied().min_by(|&a, &b| {
+            let d = |n: usize| (mesh.nodes[n][0] - target[0]).hypot(mesh.nodes[n][1] - target[1]);
+            d(a).total_cmp(&d(b))
+        })
+    };
+    let (Some(a), Some(b)) = (nearest(lo), nearest([hi[0], lo[1]])) else {
+        return Err(ModelError::Invalid("minimal/traction boundary condition: the RVE has no boundary edges".into()));
+    };
+    if (mesh.nodes[b][0] - mesh.nodes[a][0]).abs() < 0.5 * (hi[0] - lo[0]) {
+        return Err(ModelError::Invalid("minimal/traction boundary condition: no two boundary nodes far enough apart along x to hold the rotation".into()));
+    }
+    let lever = |n: usize| [mesh.nodes[n][0] - origin[0], mesh.nodes[n][1] - origin[1]];
+    let mut levers = dof_levers(vec![(a, lever(a))]);
+    levers.push(dof_levers(vec![(b, lever(b))])[1]);
+    Ok((levers, MeanStrain::new(forces, per_mode)))
+}
+
+/// Full-DOF vectors of the prescribed values for unit ε̄ = e_xx, e_yy, γ_xy at every prescribed
+/// DOF (the affine boundary field, the periodic offsets and corners, or the minimal BC's pins).
+fn strain_modes(num_nodes: usize, levers: &[(usize, [f64; 3])]) -> Vec<Vec<f64>> {
     let n = 2 * num_nodes;
     let mut modes = vec![vec![0.0; n]; 3];
-    for &(node, [x, y]) in levers {
-        modes[0][dof(node, 0)] = x;
-        modes[1][dof(node, 1)] = y;
-        modes[2][dof(node, 0)] = 0.5 * y;
-        modes[2][dof(node, 1)] = 0.5 * x;
+    for &(d, g) in levers {
+        for k in 0..3 {
+            modes[k][d] = g[k];
+        }
     }
     modes
 }
@@ -294,7 +444,7 @@ struct Snapshot {
 /// evaluate (trial) / commit / revert.
 pub struct Rve {
     model: Model,
-    levers: Vec<(usize, [f64; 2])>,
+    levers: DofLevers,
     origin: [f64; 2],
     volume: f64,
     modes: Vec<Vec<f64>>,
@@ -495,12 +645,13 @@ impl Rve {
         }
     }
 
-    /// Prescribes `ε̄·lever` at every prescribed node for the next solve.
+    /// Prescribes `ε̄·lever` at every prescribed DOF (and the average strain of the minimal BC)
+    /// for the next solve.
     fn prescribe(&mut self, strain: &Strain) {
-        for &(n, [x, y]) in &self.levers {
-            self.model.prescribe(dof(n, 0), strain[0] * x + 0.5 * strain[2] * y);
-            self.model.prescribe(dof(n, 1), 0.5 * strain[2] * x + strain[1] * y);
+        for &(d, g) in &self.levers {
+            self.model.prescribe(d, strain[0] * g[0] + strain[1] * g[1] + strain[2] * g[2]);
         }
+        self.model.prescribe_mean_strain(strain);
     }
 
     /// Solves the RVE at macro strain `strain`, `dt` after the committed state, from the current
@@ -562,9 +713,14 @@ impl Rve {
         Ok(())
     }
 
-    /// σ̄ = (1/V) Σ_boundary sym(f ⊗ x) from the reactions, i.e. σ̄_j = g_j·f / V.
+    /// σ̄ = (1/V) Σ_boundary sym(f ⊗ x) from the reactions, i.e. σ̄_j = g_j·f / V; under the
+    /// minimal BC from the multiplier, the uniform boundary traction: σ̄ = Hᵀλ / V (= λ when the
+    /// triangles fill the box).
     pub fn boundary_stress(&self) -> Stress {
-        Stress::from_fn(|j, _| self.modes[j].iter().zip(&self.model.f_int).map(|(g, f)| g * f).sum::<f64>() / self.volume)
+        match self.model.mean_strain_forces() {
+            Some(f) => f / self.volume,
+            None => Stress::from_fn(|j, _| self.modes[j].iter().zip(&self.model.f_int).map(|(g, f)| g * f).sum::<f64>() / self.volume),
+        }
     }
 
     /// σ̄ = (1/A) Σ_e A_e σ_e over the triangles.
@@ -663,6 +819,88 @@ impl Rve {
         self.last_trial = None;
         self.save_committed();
         true
+    }
+}
+
+/// The RVE under the uniform boundary traction t = σ_t·n of eq. 3.1, driven by a macro stress:
+/// the stress-driven counterpart of the minimal BC (`multifrac homogenize --bc traction`). The
+/// boundary forces are `F σ_t` (F of [`crate::model::mean_strain`]) with σ_t chosen so that the
+/// homogenized stress (1/V) Σ sym(f ⊗ x) is the given σ̄; the average strain is read from the
+/// boundary integral, ε̄ = H⁻¹ Fᵀu = (1/V_box) ∫ sym(u ⊗ n) dS. Rigid motions are held by the
+/// minimal BC's pins, whose reactions vanish because the traction is self-equilibrated.
+pub struct StressDrivenRve {
+    model: Model,
+    /// F and H (its constraint is not imposed here: it only measures).
+    constraint: MeanStrain,
+    /// σ_t per unit σ̄: V H⁻ᵀ.
+    to_traction: Matrix3<f64>,
+    settings: NewtonSettings,
+    /// Time step of the last solve.
+    dt: f64,
+}
+
+impl StressDrivenRve {
+    /// Newton settings of the solves.
+    pub fn set_newton(&mut self, settings: NewtonSettings) {
+        self.settings = settings;
+    }
+
+    /// The underlying finite element model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// External forces `F σ_t` of the homogenized stress `stress`.
+    fn forces(&self, stress: &Stress) -> Vec<f64> {
+        let traction = self.to_traction * stress;
+        let mut f = vec![0.0; self.model.num_dofs()];
+        for &(d, g) in self.constraint.forces() {
+            f[d] = Vector3::from(g).dot(&traction);
+        }
+        f
+    }
+
+    /// Solves for the homogenized stress `stress`, `dt` after the committed state, from the
+    /// current displacements (one Newton solve, no cut-back; the caller chooses the steps).
+    /// Leaves a trial state (see [`Self::commit`]) and returns its average strain.
+    pub fn solve(&mut self, stress: &Stress, dt: f64) -> Result<Strain, SolverError> {
+        let f = self.forces(stress);
+        self.model.set_external_forces(&f);
+        self.model.solve_trial(1.0, dt, &self.settings)?;
+        self.dt = dt;
+        Ok(self.strain())
+    }
+
+    /// Accepts the last trial state.
+    pub fn commit(&mut self) -> Result<(), SolverError> {
+        self.model.commit_trial(self.dt)
+    }
+
+    /// Average strain of the current displacements.
+    pub fn strain(&self) -> Strain {
+        self.average_strain(&self.model.u)
+    }
+
+    /// H⁻¹ Fᵀu: the boundary average of sym(u ⊗ n) (H is V_box·I for a box covered by edges).
+    fn average_strain(&self, u: &[f64]) -> Strain {
+        let value = self.constraint.forces().iter().fold(Vector3::zeros(), |acc: Vector3<f64>, &(d, g)| acc + Vector3::from(g) * u[d]);
+        self.constraint.per_mode().lu().solve(&value).unwrap_or_else(Strain::zeros)
+    }
+
+    /// The consistent tangent dσ̄/dε̄ of the last solve: the compliance dε̄/dσ̄ from three
+    /// unit-stress load cases on the tangent of the converged state (factorized afresh), inverted.
+    pub fn tangent(&mut self) -> Result<Tangent, SolverError> {
+        let n = self.model.num_dofs();
+        let mut scratch = vec![0.0; n];
+        self.model.assemble_residual(self.dt, &vec![0.0; n], &mut scratch)?;
+        let mut columns: Vec<Vec<f64>> = (0..3).map(|k| self.forces(&Stress::from_fn(|i, _| if i == k { 1.0 } else { 0.0 }))).collect();
+        let mut views: Vec<&mut [f64]> = columns.iter_mut().map(|c| c.as_mut_slice()).collect();
+        self.model.factorize_and_solve(&mut views)?;
+        let mut compliance = Tangent::zeros();
+        for (k, x) in columns.iter().enumerate() {
+            compliance.set_column(k, &self.average_strain(x));
+        }
+        compliance.try_inverse().ok_or_else(|| SolverError::Singular("the RVE's compliance under uniform traction is singular".into()))
     }
 }
 

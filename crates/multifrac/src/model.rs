@@ -11,6 +11,9 @@ use crate::voigt::{Plane, Strain, Stress};
 use rayon::prelude::*;
 use std::sync::Arc;
 
+pub mod mean_strain;
+use mean_strain::MeanStrain;
+
 /// What a cell is made of.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CellRole {
@@ -199,6 +202,9 @@ pub struct Model {
     /// Relative residual at each iteration of the last Newton solve (convergence checks).
     newton_residuals: Vec<f64>,
     counts: SolveCounts,
+    /// The average-strain constraint of the minimal kinematic RVE boundary condition
+    /// ([`mean_strain`]), if any.
+    mean: Option<MeanStrain>,
 }
 
 /// Condensation modes `g` of a tied model with `K g` and `Kᵀ g` over the unreduced DOFs,
@@ -312,6 +318,7 @@ impl Model {
             tie_modes: None,
             newton_residuals: Vec::new(),
             counts: SolveCounts::default(),
+            mean: None,
             mesh,
         })
     }
@@ -373,6 +380,27 @@ impl Model {
     pub fn set_condensation_modes(&mut self, modes: Vec<Vec<f64>>) {
         let zeros = vec![vec![0.0; self.num_dofs()]; modes.len()];
         self.tie_modes = Some(TieModes { modes, k_g: zeros.clone(), kt_g: zeros });
+    }
+
+    /// Constrains the model's boundary average strain ([`mean_strain`]; the minimal kinematic RVE
+    /// boundary condition). Newton, the residual and [`Model::condense`] honour it; the
+    /// path-following primitives ([`Model::factorize_and_solve`]) do not.
+    pub(crate) fn set_mean_strain_constraint(&mut self, constraint: MeanStrain) {
+        self.mean = Some(constraint);
+    }
+
+    /// The constrained average strain at the end of the next step (no-op without the constraint).
+    pub(crate) fn prescribe_mean_strain(&mut self, strain: &Strain) {
+        if let Some(m) = self.mean.as_mut() {
+            m.set_strain(strain);
+        }
+    }
+
+    /// The forces conjugate to the constrained average strain, `Hᵀλ` with λ the multiplier of the
+    /// last evaluation (see [`mean_strain`]); `None` without the constraint.
+    pub(crate) fn mean_strain_forces(&self) -> Option<Stress> {
+        let unbalanced: Vec<f64> = self.f_int.iter().zip(&self.f_ext_target).map(|(i, e)| i - e).collect();
+        self.mean.as_ref().map(|m| m.per_mode().transpose() * m.multiplier(&unbalanced, &self.constraints))
     }
 
     /// Offsets of the ties at fraction `s` of the step that starts from `start_u`, and the
@@ -515,6 +543,10 @@ impl Model {
             }
         }
         self.ramp_ties(start_u, s);
+        if let Some(m) = self.mean.as_mut() {
+            m.ramp(start_u, s);
+            m.make_feasible(&mut self.u, &self.constraints);
+        }
     }
 
     /// Accepts the trial state left by [`Model::solve_trial`] at fraction 1 as the end of a step
@@ -537,6 +569,9 @@ impl Model {
                     rhs[dm] += f_ext[dof(slave, comp)] - self.f_int[dof(slave, comp)];
                 }
             }
+        }
+        if let Some(m) = &self.mean {
+            m.balance_residual(rhs, &self.constraints);
         }
         for r in rhs.iter() {
             r2 += r * r;
@@ -587,6 +622,9 @@ impl Model {
             self.factorize_tangent()?;
             let r0 = rhs.clone();
             self.solver.solve_in_place(&mut rhs)?;
+            if let Some(m) = &self.mean {
+                m.project_step(&self.u, &mut rhs, &self.constraints)?;
+            }
             let du = rhs.clone();
             rel = if pool.is_none() {
                 self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)?
@@ -756,6 +794,9 @@ impl Model {
         }
         let n = self.num_dofs();
         let m = modes.len();
+        if self.mean.is_some() {
+            return self.condense_mean_strain(modes);
+        }
         let (y, z) = match &self.tie_modes {
             Some(t) if !self.ties.is_empty() => {
                 if t.modes.as_slice() != modes {
@@ -807,12 +848,35 @@ impl Model {
         Ok(Condensation { matrix, response })
     }
 
+    /// [`Model::condense`] under the average-strain constraint ([`MeanStrain::condense`]).
+    fn condense_mean_strain(&mut self, modes: &[Vec<f64>]) -> Result<Condensation, SolverError> {
+        if !self.ties.is_empty() || modes.len() != 3 {
+            return Err(SolverError::Singular("the average-strain constraint condenses untied models onto the three strain modes".into()));
+        }
+        let k_g: Vec<Vec<f64>> = modes
+            .iter()
+            .map(|g| {
+                let mut y = vec![0.0; self.num_dofs()];
+                self.pattern.multiply(&self.values, g, &mut y);
+                y
+            })
+            .collect();
+        if !self.factor_fresh {
+            self.factorize_tangent()?;
+        }
+        let mean = self.mean.as_ref().ok_or_else(|| SolverError::Singular("no average-strain constraint".into()))?;
+        mean.condense(modes, &k_g, &mut self.solver, &self.constraints)
+    }
+
     /// Numeric factorization of the assembled tangent with its Dirichlet rows applied.
     fn factorize_tangent(&mut self) -> Result<(), SolverError> {
         self.pattern.apply_dirichlet(&mut self.values, &self.constraints);
         self.tangent_fresh = false;
         self.counts.factorizations += 1;
         self.solver.factorize(&self.values)?;
+        if let Some(m) = self.mean.as_mut() {
+            m.factorized(&mut self.solver, &self.constraints)?;
+        }
         self.factor_fresh = true;
         Ok(())
     }
