@@ -399,8 +399,9 @@ impl Model {
     /// The forces conjugate to the constrained average strain, `Hᵀλ` with λ the multiplier of the
     /// last evaluation (see [`mean_strain`]); `None` without the constraint.
     pub(crate) fn mean_strain_forces(&self) -> Option<Stress> {
+        let m = self.mean.as_ref()?;
         let unbalanced: Vec<f64> = self.f_int.iter().zip(&self.f_ext_target).map(|(i, e)| i - e).collect();
-        self.mean.as_ref().map(|m| m.per_mode().transpose() * m.multiplier(&unbalanced, &self.constraints))
+        Some(m.per_mode().transpose() * m.multiplier(&unbalanced, &self.constraints))
     }
 
     /// Offsets of the ties at fraction `s` of the step that starts from `start_u`, and the
