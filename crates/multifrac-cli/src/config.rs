@@ -6,6 +6,7 @@ use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw, Material, MaterialE
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::CellRole;
 use multifrac::voigt::{Plane, Tangent};
+use rayon::prelude::*;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -94,7 +95,8 @@ impl RawMaterial {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawRve {
-    pub mesh: String,
+    /// Required unless the run generates a realization per point (`[rve.NAME] generate`).
+    pub mesh: Option<String>,
     #[serde(default = "strain")]
     pub plane: String,
     #[serde(default = "unit")]
@@ -217,11 +219,18 @@ pub fn check_all_assigned(src: &Source, mesh: &Mesh, roles: &[Option<CellRole>])
 
 /// An RVE definition read from a raw table; `table` is the prefix for messages (e.g. `rve.circle.`).
 pub fn build_rve(src: &Source, base: &Path, prefix: &str, raw: &RawRve) -> Result<RveDefinition, BadInput> {
+    let table = prefix.trim_end_matches('.');
+    let file = raw.mesh.as_deref().ok_or_else(|| src.error(table, "", "missing key `mesh`: expected the RVE mesh file (.inp, .msh or .vtu)"))?;
+    let mesh = load_mesh(src, table, "mesh", base, file)?;
+    build_rve_on(src, prefix, raw, mesh, &format!("mesh {file}"))
+}
+
+/// [`build_rve`] on a given mesh (`what` names it in messages, e.g. "mesh rve.inp").
+pub fn build_rve_on(src: &Source, prefix: &str, raw: &RawRve, mesh: Mesh, what: &str) -> Result<RveDefinition, BadInput> {
     let plane = parse_plane(src, prefix.trim_end_matches('.'), &raw.plane)?;
     if !(raw.thickness > 0.0 && raw.thickness.is_finite()) {
         return Err(src.error(prefix.trim_end_matches('.'), "thickness", format!("{}: expected a finite value > 0", raw.thickness)));
     }
-    let mesh = load_mesh(src, prefix.trim_end_matches('.'), "mesh", base, &raw.mesh)?;
     let materials = build_materials(src, prefix, &raw.materials)?;
     let assign: Vec<(String, String)> = raw.assign.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
     let a = assign_materials(src, &mesh, &materials, &assign)?;
@@ -232,8 +241,8 @@ pub fn build_rve(src: &Source, base: &Path, prefix: &str, raw: &RawRve) -> Resul
     let def = RveDefinition::new(mesh, plane, raw.thickness, a.bulk, a.cohesive, roles).map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
     match border {
         // The seams replace the edge ties of the periodic BC (with_border_cohesive makes it periodic).
-        Some(law) => def.with_border_cohesive(law).map_err(|e| src.error(table, "border_cohesive", format!("{e} (mesh {})", raw.mesh))),
-        None => def.with_boundary_condition(bc).map_err(|e| src.error(table, "bc", format!("{e} (mesh {})", raw.mesh))),
+        Some(law) => def.with_border_cohesive(law).map_err(|e| src.error(table, "border_cohesive", format!("{e} ({what})"))),
+        None => def.with_boundary_condition(bc).map_err(|e| src.error(table, "bc", format!("{e} ({what})"))),
     }
 }
 
@@ -261,6 +270,18 @@ pub fn read_rve_file(path: &Path) -> Result<RveDefinition, BadInput> {
     let src = Source::read(path)?;
     let raw: RawRve = src.parse()?;
     build_rve(&src, &base_dir(path), "", &raw)
+}
+
+/// Per-point realizations: the materials, assignment, plane and bc of an RVE file on each of
+/// `meshes` (named by `what`, e.g. "seed 7"), built in parallel; the file's own `mesh`, if it
+/// has one, is not used.
+pub fn read_rve_file_on(path: &Path, meshes: Vec<(Mesh, String)>) -> Result<Vec<RveDefinition>, BadInput> {
+    let src = Source::read(path)?;
+    let raw: RawRve = src.parse()?;
+    if let Some(m) = &raw.mesh {
+        eprintln!("warning: {}: mesh = \"{m}\" is not used: every linked point gets its own generated realization", src.path);
+    }
+    meshes.into_par_iter().map(|(mesh, what)| build_rve_on(&src, "", &raw, mesh, &format!("realization {what}"))).collect()
 }
 
 /// Directory of a config file (relative paths inside it are relative to it).

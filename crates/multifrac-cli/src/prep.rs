@@ -76,6 +76,7 @@ use multifrac_pre::renumber::renumber_rcm;
 use multifrac_pre::segment::{AutoChoice, MinArea, SegmentConfig, Segmentation, Threshold, Touching, ADAPTIVE_OFFSET, ADAPTIVE_WINDOW_PX};
 use multifrac_pre::templates::{build_specimen, Notch, Specimen, TemplateConfig};
 use multifrac_pre::PreError;
+use rayon::prelude::*;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -358,46 +359,7 @@ fn build_job(src: &Source, base: &Path, raw: &RawPrep, cohesive: Option<Cohesive
             };
             PrepSource::Single { width, fraction, kind: cell }
         }
-        "generate" => {
-            let width = need(src, g.width, "width", for_kind)?;
-            let shape = match g.shape.as_deref().unwrap_or("circle") {
-                "circle" => {
-                    for (key, set) in [("aspect", g.aspect.is_some()), ("orientation_deg", g.orientation_deg.is_some()), ("random_orientation", g.random_orientation.is_some())] {
-                        if set {
-                            return Err(src.error("geometry", key, "not used by shape = \"circle\""));
-                        }
-                    }
-                    Shape::Circle
-                }
-                "ellipse" => {
-                    let orientation = match (g.orientation_deg, g.random_orientation.unwrap_or(false)) {
-                        (Some(_), true) => return Err(src.error("geometry", "random_orientation", "conflicts with orientation_deg (give one of them)")),
-                        (Some(d), false) => Orientation::FixedDeg(d),
-                        (None, true) => Orientation::Random,
-                        (None, false) => Orientation::FixedDeg(0.0),
-                    };
-                    Shape::Ellipse { aspect: need(src, g.aspect, "aspect", "shape = \"ellipse\"")?, orientation }
-                }
-                other => return Err(src.error("geometry", "shape", format!("\"{other}\": expected \"circle\" or \"ellipse\""))),
-            };
-            if g.image.is_none() && g.image_pixel_size.is_some() {
-                return Err(src.error("geometry", "image_pixel_size", "only used together with `image`"));
-            }
-            let min_gap = g.min_gap.unwrap_or(0.0);
-            let cfg = GeneratorConfig {
-                width,
-                height: g.height.unwrap_or(width),
-                count: need(src, g.count, "count", for_kind)?,
-                target_fraction: need(src, g.target_fraction, "target_fraction", for_kind)?,
-                radius_spread: g.radius_spread.unwrap_or(0.0),
-                shape,
-                min_gap,
-                border_gap: g.border_gap.unwrap_or(min_gap),
-                seed: g.seed.unwrap_or(0),
-            };
-            cfg.validate().map_err(|e| pre_error(src, e))?;
-            PrepSource::Generate(cfg)
-        }
+        "generate" => PrepSource::Generate(generator_config(src, g)?),
         "image" => {
             let path = input_file(src, base, g.file.as_ref(), kind)?;
             let width = need(src, g.width, "width", for_kind)?;
@@ -456,6 +418,48 @@ fn build_job(src: &Source, base: &Path, raw: &RawPrep, cohesive: Option<Cohesive
     let width = raw.geometry.width.unwrap_or(1.0);
     check_element_budget(src, "mesh", width * raw.geometry.height.unwrap_or(width), mesh.max_size)?;
     Ok(Job::Pipeline(PrepConfig { source, mesh, cohesive, renumber: raw.output.rcm }))
+}
+
+/// The particle generator settings of `[geometry] kind = "generate"`.
+fn generator_config(src: &Source, g: &RawGeometry) -> Result<GeneratorConfig, BadInput> {
+    let width = need(src, g.width, "width", "kind = \"generate\"")?;
+    let shape = match g.shape.as_deref().unwrap_or("circle") {
+        "circle" => {
+            for (key, set) in [("aspect", g.aspect.is_some()), ("orientation_deg", g.orientation_deg.is_some()), ("random_orientation", g.random_orientation.is_some())] {
+                if set {
+                    return Err(src.error("geometry", key, "not used by shape = \"circle\""));
+                }
+            }
+            Shape::Circle
+        }
+        "ellipse" => {
+            let orientation = match (g.orientation_deg, g.random_orientation.unwrap_or(false)) {
+                (Some(_), true) => return Err(src.error("geometry", "random_orientation", "conflicts with orientation_deg (give one of them)")),
+                (Some(d), false) => Orientation::FixedDeg(d),
+                (None, true) => Orientation::Random,
+                (None, false) => Orientation::FixedDeg(0.0),
+            };
+            Shape::Ellipse { aspect: need(src, g.aspect, "aspect", "shape = \"ellipse\"")?, orientation }
+        }
+        other => return Err(src.error("geometry", "shape", format!("\"{other}\": expected \"circle\" or \"ellipse\""))),
+    };
+    if g.image.is_none() && g.image_pixel_size.is_some() {
+        return Err(src.error("geometry", "image_pixel_size", "only used together with `image`"));
+    }
+    let min_gap = g.min_gap.unwrap_or(0.0);
+    let cfg = GeneratorConfig {
+        width,
+        height: g.height.unwrap_or(width),
+        count: need(src, g.count, "count", "kind = \"generate\"")?,
+        target_fraction: need(src, g.target_fraction, "target_fraction", "kind = \"generate\"")?,
+        radius_spread: g.radius_spread.unwrap_or(0.0),
+        shape,
+        min_gap,
+        border_gap: g.border_gap.unwrap_or(min_gap),
+        seed: g.seed.unwrap_or(0),
+    };
+    cfg.validate().map_err(|e| pre_error(src, e))?;
+    Ok(cfg)
 }
 
 /// `threshold = "otsu" | "adaptive" | number` with its companion keys (`adaptive_window_px`,
@@ -799,6 +803,42 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
     }
     report(&res, &written, raw.mesh.as_ref().and_then(|m| m.periodic).unwrap_or(false));
     Ok(ExitCode::SUCCESS)
+}
+
+/// The microstructures of per-point RVE realizations (`[rve.NAME] generate = …, seed = …` in a
+/// run config): the PREP file of kind "generate" meshed once per seed, in parallel. Its own
+/// `seed` and `image` are not used (the run gives the seeds; no figure is written per point).
+pub fn generate_realizations(config: &Path, seeds: &[u64]) -> Result<Vec<Mesh>, BadInput> {
+    let src = Source::read(config)?;
+    let raw: RawPrep = src.parse()?;
+    if raw.geometry.kind != "generate" {
+        return Err(src.error("geometry", "kind", format!("\"{}\": per-point realizations need a PREP file of kind = \"generate\"", raw.geometry.kind)));
+    }
+    check_kind_keys(&src, &raw.geometry.kind)?;
+    for (key, set) in [("seed", raw.geometry.seed.is_some()), ("image", raw.geometry.image.is_some())] {
+        if set {
+            eprintln!("warning: {}: [geometry] {key} is not used for per-point realizations (point k of the run uses the run's seed + k)", src.path);
+        }
+    }
+    if raw.band.is_some() {
+        return Err(src.error("band", "", "only used by kind = \"specimen\""));
+    }
+    let cohesive = cohesive_config(&src, &raw.cohesive, "generate")?;
+    let generator = generator_config(&src, &raw.geometry)?;
+    let mesh = mesh_config(&src, raw.mesh.as_ref())?;
+    check_element_budget(&src, "mesh", generator.width * generator.height, mesh.max_size)?;
+    seeds
+        .par_iter()
+        .map(|&seed| {
+            let cfg = PrepConfig {
+                source: PrepSource::Generate(GeneratorConfig { seed, ..generator.clone() }),
+                mesh: mesh.clone(),
+                cohesive: cohesive.clone(),
+                renumber: raw.output.rcm,
+            };
+            pipeline::run(&cfg).map(|out| out.mesh).map_err(|e| BadInput(format!("{} (realization with seed {seed})", pre_error(&src, e).0)))
+        })
+        .collect()
 }
 
 /// A mesh failure between two segmented particles: the segmentation is redone (cheap) and its

@@ -10,10 +10,10 @@ use multifrac::model::{CellRole, Model};
 use multifrac::multiscale::{Coupling, LinkedPool, RvePool};
 use multifrac::simulation::{AdaptiveSteps, ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RelativeDisplacement, RunSettings, Simulation, StopCriteria};
 use multifrac::solver::NewtonSettings;
-use multifrac::voigt::Strain;
+use multifrac::voigt::{Plane, Strain};
 use serde::Deserialize;
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 #[derive(Debug, Deserialize)]
@@ -138,8 +138,43 @@ struct RawLink {
 #[derive(Debug, Deserialize)]
 #[serde(untagged)]
 enum RawRveRef {
-    File { file: String },
+    File(RawRveFile),
     Inline(RawRve),
+}
+
+/// `[rve.NAME]` naming an RVE file; other keys are rejected by [`check_rve_file_keys`] (an
+/// untagged variant cannot deny them itself without hiding the inline form's messages).
+#[derive(Debug, Deserialize)]
+struct RawRveFile {
+    file: String,
+    /// A PREP file of kind "generate": every two-way linked point gets its own realization.
+    generate: Option<String>,
+    /// Point k (in element label order) uses seed + k.
+    seed: Option<u64>,
+}
+
+/// The keys of `[rve.NAME]` when it names an RVE file.
+const RVE_FILE_KEYS: [&str; 3] = ["file", "generate", "seed"];
+
+/// Rejects keys beside `file`, `generate`, `seed` in an `[rve.NAME]` that names a file (the
+/// RVE's own keys belong in that file, and would otherwise be silently ignored).
+fn check_rve_file_keys(src: &Source) -> Result<(), BadInput> {
+    let doc: toml::Table = src.parse()?;
+    let Some(toml::Value::Table(rves)) = doc.get("rve") else { return Ok(()) };
+    for (name, table) in rves {
+        let Some(t) = table.as_table().filter(|t| t.contains_key("file")) else { continue };
+        if let Some(key) = t.keys().find(|k| !RVE_FILE_KEYS.contains(&k.as_str())) {
+            return Err(src.error(
+                &format!("rve.{name}"),
+                key,
+                format!("unknown key: with `file`, [rve.{name}] takes only {} (the RVE's own keys go in the RVE file)", RVE_FILE_KEYS.join(", ")),
+            ));
+        }
+        if t.contains_key("seed") && !t.contains_key("generate") {
+            return Err(src.error(&format!("rve.{name}"), "seed", "only used together with `generate` (per-point realizations)"));
+        }
+    }
+    Ok(())
 }
 
 #[derive(Debug, Deserialize)]
@@ -234,6 +269,7 @@ pub fn build_run(path: &Path, out_dir: &Path, resume: bool) -> Result<RunPlan, B
 pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOnce(PoolSpec) -> Result<Option<Box<dyn LinkedPool>>, String>) -> Result<RunPlan, BadInput> {
     let src = Source::read(path)?;
     let raw: RawRun = src.parse()?;
+    check_rve_file_keys(&src)?;
     let base = base_dir(path);
     let a = &raw.analysis;
     if a.kind != "single" && a.kind != "fe2" {
@@ -310,42 +346,39 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     }
     let mut assignment = assign_materials(&src, &mesh, &materials, &plain)?;
     let dt0 = end_time / a.steps as f64;
+    if a.kind == "single" {
+        if let Some((set, _)) = links.iter().find(|(_, l)| !l.hierarchical) {
+            return Err(src.error("assign", set, "two-way linked RVEs need `kind = \"fe2\"` in [analysis] (or `hierarchical = true`)"));
+        }
+    }
+    let realized = realizations(&src, &base, &raw, &mesh, plane, &links)?;
     let mut rves: BTreeMap<String, Arc<RveDefinition>> = BTreeMap::new();
     let mut pool_links = Vec::new();
     for (set, link) in links {
-        if a.kind == "single" && !link.hierarchical {
-            return Err(src.error("assign", &set, "two-way linked RVEs need `kind = \"fe2\"` in [analysis] (or `hierarchical = true`)"));
-        }
-        let def = match rves.get(&link.rve) {
-            Some(d) => d.clone(),
-            None => {
+        let linked = match (realized.get(&link.rve), rves.get(&link.rve)) {
+            (Some(per_point), _) => LinkedRve::PerPoint(per_point),
+            (None, Some(d)) => LinkedRve::Shared(d.clone()),
+            (None, None) => {
                 let r = raw.rve.get(&link.rve).ok_or_else(|| src.error("assign", &set, format!("RVE `{}` is not defined (expected a [rve.{}] table)", link.rve, link.rve)))?;
                 let def = Arc::new(match r {
-                    RawRveRef::File { file } => {
-                        let p = base.join(file);
-                        if !p.exists() {
-                            return Err(src.error(&format!("rve.{}", link.rve), "file", format!("{} does not exist", p.display())));
-                        }
-                        crate::config::read_rve_file(&p)?
-                    }
+                    RawRveRef::File(f) => crate::config::read_rve_file(&existing(&src, &base, &link.rve, "file", &f.file)?)?,
                     RawRveRef::Inline(raw_rve) => build_rve(&src, &base, &format!("rve.{}.", link.rve), raw_rve)?,
                 });
-                if def.plane != plane {
-                    return Err(src.error(&format!("rve.{}", link.rve), "plane", "the RVE's plane idealization differs from [analysis] plane"));
-                }
+                check_rve_plane(&src, &link.rve, &def, plane)?;
                 rves.insert(link.rve.clone(), def.clone());
-                def
+                LinkedRve::Shared(def)
             }
         };
         let cells = mesh.element_set(&set).ok_or_else(|| src.error("assign", &set, format!("element set `{set}` is not in the mesh")))?.to_vec();
-        let hierarchical_law = if link.hierarchical {
-            let mut rve = def.instantiate();
-            rve.set_tangent_method(method);
-            let r = rve.evaluate(&Strain::zeros(), dt0).map_err(|e| BadInput(format!("{}: RVE `{}` could not be homogenized: {e}", src.path, link.rve)))?;
-            assignment.bulk.push(BulkLaw::anisotropic(r.tangent).map_err(|e| BadInput(format!("{}: RVE `{}`: homogenized tangent unusable: {e}", src.path, link.rve)))?);
-            Some(assignment.bulk.len() - 1)
-        } else {
-            None
+        let hierarchical_law = match (&linked, link.hierarchical) {
+            (LinkedRve::Shared(def), true) => {
+                let mut rve = def.instantiate();
+                rve.set_tangent_method(method);
+                let r = rve.evaluate(&Strain::zeros(), dt0).map_err(|e| BadInput(format!("{}: RVE `{}` could not be homogenized: {e}", src.path, link.rve)))?;
+                assignment.bulk.push(BulkLaw::anisotropic(r.tangent).map_err(|e| BadInput(format!("{}: RVE `{}`: homogenized tangent unusable: {e}", src.path, link.rve)))?);
+                Some(assignment.bulk.len() - 1)
+            }
+            _ => None,
         };
         for c in cells {
             if !matches!(mesh.cells[c], Cell::Tri3(_)) {
@@ -357,7 +390,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
             assignment.roles[c] = Some(match hierarchical_law {
                 Some(l) => CellRole::Bulk(l),
                 None => {
-                    pool_links.push((c, mesh.cell_labels[c], def.clone()));
+                    pool_links.push((c, mesh.cell_labels[c], linked.for_cell(mesh.cell_labels[c])));
                     CellRole::External(pool_links.len() - 1)
                 }
             });
@@ -424,23 +457,30 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
             return Err(src.error("output", "watch", format!("element {w} is not in the mesh")));
         }
     }
+    if raw.checkpoint.as_ref().is_some_and(|c| c.every_steps == 0) {
+        return Err(src.error("checkpoint", "every_steps", "0: expected at least 1"));
+    }
+    // Inputs that a checkpoint must match: the config, its mesh, its RVE and PREP files, and the
+    // mesh of every RVE in use (an RVE file names its mesh; realizations are generated).
+    let mut inputs: Vec<Vec<u8>> = vec![src.text.clone().into_bytes(), std::fs::read(base.join(&raw.mesh.file)).unwrap_or_default()];
+    for r in raw.rve.values() {
+        if let RawRveRef::File(f) = r {
+            inputs.extend([Some(&f.file), f.generate.as_ref()].into_iter().flatten().map(|p| std::fs::read(base.join(p)).unwrap_or_default()));
+        }
+    }
+    let mut hashed = std::collections::HashSet::new();
+    for def in rves.values().chain(pool_links.iter().map(|(_, _, d)| d)) {
+        if hashed.insert(Arc::as_ptr(def)) {
+            inputs.push(mesh_geometry_bytes(&def.mesh));
+        }
+    }
+    let config_hash = multifrac::checkpoint::inputs_hash(inputs.iter().map(|v| v.as_slice()));
     let model = Model::new(mesh, plane, a.thickness, assignment.bulk, assignment.cohesive, roles, None).map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
     let pool = if pool_links.is_empty() {
         None
     } else {
         pool(PoolSpec { links: pool_links, coupling, method, newton: rve_newton, dt0 }).map_err(|e| BadInput(format!("{}: {e}", src.path)))?
     };
-    if raw.checkpoint.as_ref().is_some_and(|c| c.every_steps == 0) {
-        return Err(src.error("checkpoint", "every_steps", "0: expected at least 1"));
-    }
-    // Inputs that a checkpoint must match: the config, its mesh and its RVE files.
-    let mut inputs: Vec<Vec<u8>> = vec![src.text.clone().into_bytes(), std::fs::read(base.join(&raw.mesh.file)).unwrap_or_default()];
-    for r in raw.rve.values() {
-        if let RawRveRef::File { file } = r {
-            inputs.push(std::fs::read(base.join(file)).unwrap_or_default());
-        }
-    }
-    let config_hash = multifrac::checkpoint::inputs_hash(inputs.iter().map(|v| v.as_slice()));
     let settings = RunSettings {
         checkpoint_every: raw.checkpoint.as_ref().map(|c| c.every_steps),
         resume,
@@ -458,6 +498,104 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         watch: output.map(|o| o.watch.clone()).unwrap_or_default(),
     };
     Ok(RunPlan { simulation: Simulation { model, pool, dirichlet, forces_end, load_measure, settings }, kind: a.kind.clone() })
+}
+
+/// The RVE of a link: one definition shared by its points, or a realization per point.
+enum LinkedRve<'a> {
+    Shared(Arc<RveDefinition>),
+    PerPoint(&'a BTreeMap<u64, Arc<RveDefinition>>),
+}
+
+impl LinkedRve<'_> {
+    /// The RVE of the linked element `label` ([`realizations`] built one for every linked label).
+    fn for_cell(&self, label: u64) -> Arc<RveDefinition> {
+        match self {
+            LinkedRve::Shared(def) => def.clone(),
+            LinkedRve::PerPoint(per_point) => per_point[&label].clone(),
+        }
+    }
+}
+
+/// Per-point realizations of the RVEs with `generate`: the two-way linked elements of each
+/// such RVE in element-label order, point k meshed from the PREP file with seed + k (so a
+/// point keeps its microstructure when other sets are added or reordered), all in parallel.
+fn realizations(
+    src: &Source,
+    base: &Path,
+    raw: &RawRun,
+    mesh: &Mesh,
+    plane: Plane,
+    links: &[(String, &RawLink)],
+) -> Result<BTreeMap<String, BTreeMap<u64, Arc<RveDefinition>>>, BadInput> {
+    let mut out = BTreeMap::new();
+    for (name, r) in &raw.rve {
+        let RawRveRef::File(RawRveFile { file, generate: Some(generate), seed }) = r else { continue };
+        let mut labels = Vec::new();
+        for (set, link) in links.iter().filter(|(_, l)| &l.rve == name) {
+            if link.hierarchical {
+                return Err(src.error(
+                    "assign",
+                    set,
+                    format!("RVE `{name}` has a realization per point (`generate`); a hierarchical link needs one homogenized RVE: link an [rve] table without `generate`"),
+                ));
+            }
+            let cells = mesh.element_set(set).ok_or_else(|| src.error("assign", set, format!("element set `{set}` is not in the mesh")))?;
+            labels.extend(cells.iter().map(|&c| mesh.cell_labels[c]));
+        }
+        if labels.is_empty() {
+            continue;
+        }
+        labels.sort_unstable();
+        labels.dedup();
+        let table = format!("rve.{name}");
+        let first = seed.unwrap_or(0);
+        let seeds = (0..labels.len() as u64)
+            .map(|k| first.checked_add(k).ok_or_else(|| src.error(&table, "seed", format!("{first} + {k} does not fit in 64 bits"))))
+            .collect::<Result<Vec<u64>, BadInput>>()?;
+        let generate = existing(src, base, name, "generate", generate)?;
+        let file = existing(src, base, name, "file", file)?;
+        eprintln!("meshing {} realizations of RVE `{name}` ({}, seeds {}..={})", labels.len(), generate.display(), seeds[0], seeds[seeds.len() - 1]);
+        let meshes = crate::prep::generate_realizations(&generate, &seeds)?;
+        let defs = crate::config::read_rve_file_on(&file, meshes.into_iter().zip(&seeds).map(|(m, s)| (m, format!("seed {s}"))).collect())?;
+        let mut per_point = BTreeMap::new();
+        for (label, def) in labels.into_iter().zip(defs) {
+            check_rve_plane(src, name, &def, plane)?;
+            per_point.insert(label, Arc::new(def));
+        }
+        out.insert(name.clone(), per_point);
+    }
+    Ok(out)
+}
+
+/// `base/file`, named by `key` of `[rve.NAME]`; it must exist.
+fn existing(src: &Source, base: &Path, name: &str, key: &str, file: &str) -> Result<PathBuf, BadInput> {
+    let p = base.join(file);
+    if !p.exists() {
+        return Err(src.error(&format!("rve.{name}"), key, format!("{} does not exist", p.display())));
+    }
+    Ok(p)
+}
+
+/// An RVE must use the plane idealization of the run.
+fn check_rve_plane(src: &Source, name: &str, def: &RveDefinition, plane: Plane) -> Result<(), BadInput> {
+    if def.plane != plane {
+        return Err(src.error(&format!("rve.{name}"), "plane", "the RVE's plane idealization differs from [analysis] plane"));
+    }
+    Ok(())
+}
+
+/// A mesh's nodes and connectivity as bytes, for the checkpoint identity.
+fn mesh_geometry_bytes(mesh: &Mesh) -> Vec<u8> {
+    let mut bytes: Vec<u8> = mesh.nodes.iter().flatten().flat_map(|x| x.to_le_bytes()).collect();
+    for cell in &mesh.cells {
+        let nodes: &[usize] = match cell {
+            Cell::Tri3(n) => n,
+            Cell::Cohesive4(n) => n,
+        };
+        bytes.push(nodes.len() as u8);
+        bytes.extend(nodes.iter().flat_map(|&n| (n as u64).to_le_bytes()));
+    }
+    bytes
 }
 
 /// `[arc_length]` validated (defaults: increment 0.02, stop at 5 % of the peak, 5 target
