@@ -150,3 +150,43 @@ fn bad_realization_inputs_are_located_errors() {
     std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap().replace("{ rve = \"c\" }", "{ rve = \"c\", hierarchical = true }")).unwrap();
     check(&cfg, &["assign.Link", "hierarchical"]);
 }
+
+/// The checkpoint identity covers what the RVEs are made of, not only the config: a resumed run
+/// whose generator file (realizations) or RVE mesh file (shared RVE) changed is refused, and
+/// one whose inputs are unchanged resumes (each point's state goes back into its own
+/// realization).
+#[test]
+fn checkpoint_identity_covers_generator_and_rve_mesh_files() {
+    let refused = |cfg: &Path, out: &Path| {
+        let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots", "--resume"]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("checkpoint.bin") && err.contains("different configuration"), "{err}");
+    };
+    let dir = tmpdir("realizations-checkpoint");
+    let cfg = case(&dir, "[checkpoint]\nevery_steps = 2\n");
+    let out = dir.join("out");
+    assert!(run(&cfg, &out).status.success());
+    let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots", "--resume"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::write(dir.join("gen.toml"), GEN.replace("min_gap = 0.05", "min_gap = 0.06")).unwrap();
+    refused(&cfg, &out);
+
+    // A shared (affine) RVE whose mesh file moves one node by 1e-3 after the checkpoint.
+    let mesh = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/meshes/rve_circle.inp")).unwrap();
+    std::fs::write(dir.join("cell.inp"), &mesh).unwrap();
+    std::fs::write(dir.join("cell.toml"), format!("mesh = \"cell.inp\"\n{}", RVE.replace("bc = \"periodic\"", "bc = \"affine\""))).unwrap();
+    let text = std::fs::read_to_string(&cfg).unwrap().replace("generate = \"gen.toml\"\nseed = 7\n", "");
+    std::fs::write(&cfg, text).unwrap();
+    assert!(run(&cfg, &out).status.success());
+    // The first node and the nodes coincident with it (cohesive duplicates) move together.
+    let first_node = mesh.lines().skip_while(|l| !l.to_ascii_lowercase().starts_with("*node")).nth(1).unwrap();
+    let at = first_node.split_once(',').unwrap().1.to_string();
+    let x: f64 = at.split(',').next().unwrap().trim().parse().unwrap();
+    let moved: Vec<String> = mesh
+        .lines()
+        .map(|l| if l.split_once(',').is_some_and(|(_, rest)| rest == at) { l.replacen(&at, &at.replacen(&format!("{x}"), &format!("{}", x + 1e-3), 1), 1) } else { l.to_string() })
+        .collect();
+    std::fs::write(dir.join("cell.inp"), moved.join("\n")).unwrap();
+    refused(&cfg, &out);
+}
