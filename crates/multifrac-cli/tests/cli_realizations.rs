@@ -95,6 +95,13 @@ fn every_linked_point_owns_its_realization_and_reruns_are_identical() {
             assert!(d > 1e-3, "points {} and {} have the same C* (difference {d:e})", LINKED[i], LINKED[j]);
         }
     }
+    // The report shows the scatter, with the mean of C11 over the points.
+    let o = bin().args(["plot", first.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(first.join("figures/virgin_tangents.png").exists());
+    let mean_c11 = virgin.iter().map(|r| r[3]).sum::<f64>() / virgin.len() as f64;
+    let report = std::fs::read_to_string(first.join("report.html")).unwrap();
+    assert!(report.contains(&format!("C11 {mean_c11:.4e} ±")), "mean C11 {mean_c11:.4e} not in the report's caption");
     // Same seed, same run: every result file is identical.
     for f in ["load_displacement.csv", "tangents.csv", "bifurcation.csv", "eliminated.csv", "vtk/global_00004.vtu"] {
         assert!(std::fs::read(first.join(f)).unwrap() == std::fs::read(second.join(f)).unwrap(), "{f} differs between two runs with the same seed");
@@ -179,6 +186,9 @@ fn checkpoint_identity_covers_generator_and_rve_mesh_files() {
     let text = std::fs::read_to_string(&cfg).unwrap().replace("generate = \"gen.toml\"\nseed = 7\n", "");
     std::fs::write(&cfg, text).unwrap();
     assert!(run(&cfg, &out).status.success());
+    // One shared RVE: one virgin C*, no scatter figure.
+    assert!(bin().args(["plot", out.to_str().unwrap()]).output().unwrap().status.success());
+    assert!(!out.join("figures/virgin_tangents.png").exists());
     // The first node and the nodes coincident with it (cohesive duplicates) move together.
     let first_node = mesh.lines().skip_while(|l| !l.to_ascii_lowercase().starts_with("*node")).nth(1).unwrap();
     let at = first_node.split_once(',').unwrap().1.to_string();

@@ -161,6 +161,55 @@ impl Figures {
         Ok(())
     }
 
+    /// The virgin C* (step 0 of tangents.csv) of every linked point, when they differ: the
+    /// scatter of per-point realizations (`[rve.NAME] generate`). Points sharing one RVE have
+    /// one C*, and the figure would be flat lines.
+    pub(crate) fn virgin_scatter(&mut self, rows: &[TangentRow]) -> Result<(), PlotError> {
+        let virgin: Vec<&TangentRow> = rows.iter().filter(|r| r.time == 0.0).collect();
+        let scale = virgin.iter().flat_map(|r| r.c).fold(0.0f64, |m, c| m.max(c.abs()));
+        let differ = virgin.windows(2).any(|w| w[0].c.iter().zip(&w[1].c).any(|(a, b)| (a - b).abs() > 1e-9 * scale));
+        if virgin.len() < 2 || !differ {
+            return Ok(());
+        }
+        let stats = |k: usize| {
+            let n = virgin.len() as f64;
+            let mean = virgin.iter().map(|r| r.c[k]).sum::<f64>() / n;
+            let sd = (virgin.iter().map(|r| (r.c[k] - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            (mean, sd)
+        };
+        let series = |ks: &[(usize, &str)]| -> Vec<Series> {
+            ks.iter()
+                .map(|&(k, name)| Series { label: name.into(), points: virgin.iter().enumerate().map(|(i, r)| (i as f64, r.c[k])).collect(), style: SeriesStyle::Markers })
+                .collect()
+        };
+        let x_label = "linked point (tangents.csv order)".to_string();
+        let panels = [
+            Panel {
+                title: "normal and shear stiffness".into(),
+                x_label: x_label.clone(),
+                y_label: "virgin C*".into(),
+                series: series(&[(0, "C11"), (4, "C22"), (8, "C33")]),
+                ..Panel::default()
+            },
+            Panel { title: "coupling terms".into(), x_label, y_label: "virgin C*".into(), series: series(&[(1, "C12"), (2, "C13"), (5, "C23")]), ..Panel::default() },
+        ];
+        let name = "virgin_tangents".to_string();
+        let fig = plot_panels(&self.stem(&name), "Virgin C* of each linked point", &panels)?;
+        let summary: Vec<String> = [(0, "C11"), (4, "C22"), (8, "C33")]
+            .iter()
+            .map(|&(k, n)| {
+                let (mean, sd) = stats(k);
+                format!("{n} {mean:.4e} ± {sd:.2e} ({:.1} %)", 100.0 * sd / mean.abs())
+            })
+            .collect();
+        self.push(
+            name,
+            format!("Virgin homogenized tangent of each of the {} linked points (their own realizations); mean ± standard deviation: {}.", virgin.len(), summary.join(", ")),
+            fig,
+        );
+        Ok(())
+    }
+
     /// Localization indicator min_θ det Q / det Q₀ against time, one series per element.
     pub(crate) fn det_ratio(&mut self, rows: &[BifurcationRow]) -> Result<(), PlotError> {
         let series: Vec<Series> = elements_in_order(rows.iter().map(|r| r.element.as_str()))

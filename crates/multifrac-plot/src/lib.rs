@@ -61,7 +61,10 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
         None => missing(&mut figs, "solver_steps.csv", "solver-work figure"),
     }
     match &tangents {
-        Some(rows) => figs.tangents(rows, &results::watched(dir), eliminated.as_deref())?,
+        Some(rows) => {
+            figs.virgin_scatter(rows)?;
+            figs.tangents(rows, &results::watched(dir), eliminated.as_deref())?
+        }
         None => missing(&mut figs, "tangents.csv", "C* figures"),
     }
     match &bifurcation {
