@@ -200,3 +200,37 @@ fn checkpoint_identity_covers_generator_and_rve_mesh_files() {
     std::fs::write(dir.join("cell.inp"), moved.join("\n")).unwrap();
     refused(&cfg, &out);
 }
+
+/// `mpirun -n 2`: every rank meshes the same realizations from the config, so the distributed
+/// run writes the files of the single-process run byte for byte (each point's arithmetic is
+/// the same on whichever rank owns it).
+#[cfg(feature = "mpi")]
+#[test]
+fn two_ranks_carry_the_realizations() {
+    let dir = tmpdir("realizations-mpi");
+    let cfg = case(&dir, "");
+    let single = dir.join("single");
+    assert!(run(&cfg, &single).status.success());
+    let ranks = dir.join("ranks");
+    let o = std::process::Command::new("mpirun")
+        .args([
+            "--allow-run-as-root",
+            "--oversubscribe",
+            "-n",
+            "2",
+            env!("CARGO_BIN_EXE_multifrac"),
+            "run",
+            cfg.to_str().unwrap(),
+            "--out",
+            ranks.to_str().unwrap(),
+            "--no-plots",
+            "--threads",
+            "1",
+        ])
+        .output()
+        .expect("mpirun could not be started");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["load_displacement.csv", "tangents.csv", "bifurcation.csv", "eliminated.csv"] {
+        assert!(std::fs::read(single.join(f)).unwrap() == std::fs::read(ranks.join(f)).unwrap(), "{f} differs between 1 process and 2 ranks");
+    }
+}
