@@ -361,26 +361,40 @@ fn dof_levers(levers: Vec<(usize, [f64; 2])>) -> DofLevers {
 /// The minimal BC on the box `lo`–`hi` (positions from `origin`, thickness `t`): the pins
 /// against rigid motion (see the module doc) as DOF levers, and the average-strain constraint:
 /// F from the outward box normals of the triangle edges on the box (each node gets half of each
-/// adjacent edge's length × normal), H = Fᵀ(affine field). Errors: a box side without triangle
-/// edges, pins too close to fix the rotation.
+/// adjacent edge's length × normal), H = Fᵀ(affine field). Errors: a box side not fully covered
+/// by triangle edges, pins too close to fix the rotation.
 fn minimal_constraint(mesh: &Mesh, lo: [f64; 2], hi: [f64; 2], origin: [f64; 2], t: f64) -> Result<(DofLevers, MeanStrain), ModelError> {
     let size = (hi[0] - lo[0]).max(hi[1] - lo[1]);
     let tol = 1e-9 * size;
     // Box sides as (axis, coordinate, outward normal sign).
     let sides = [(0, lo[0], -1.0), (0, hi[0], 1.0), (1, lo[1], -1.0), (1, hi[1], 1.0)];
     let mut area_normal = vec![[0.0f64; 2]; mesh.num_nodes()];
+    let mut covered = [0.0f64; 4];
     for cell in &mesh.cells {
         let Cell::Tri3(nodes) = cell else { continue };
         for e in 0..3 {
             let (a, b) = (nodes[e], nodes[(e + 1) % 3]);
             let (pa, pb) = (mesh.nodes[a], mesh.nodes[b]);
-            for &(axis, at, sign) in &sides {
+            for (side, &(axis, at, sign)) in sides.iter().enumerate() {
                 if (pa[axis] - at).abs() <= tol && (pb[axis] - at).abs() <= tol {
                     let half = 0.5 * (pa[1 - axis] - pb[1 - axis]).abs();
                     area_normal[a][axis] += sign * half;
                     area_normal[b][axis] += sign * half;
+                    covered[side] += 2.0 * half;
                 }
             }
+        }
+    }
+    // The boundary integral needs the whole box boundary: with a gap (a pore cutting a side)
+    // the uniform traction is not self-equilibrated and σ̄ would depend on the pins.
+    let names = ["Left", "Right", "Bottom", "Top"];
+    for (side, &(axis, _, _)) in sides.iter().enumerate() {
+        let length = hi[1 - axis] - lo[1 - axis];
+        if (covered[side] - length).abs() > 1e-6 * length {
+            return Err(ModelError::Invalid(format!(
+                "minimal/traction boundary condition: triangle edges cover {:.6} of the {} side of the RVE's bounding box, of length {length:.6}: these BCs need the whole box boundary (no pore or gap on it)",
+                covered[side], names[side]
+            )));
         }
     }
     let on_boundary: Vec<usize> = (0..mesh.num_nodes()).filter(|&n| area_normal[n] != [0.0, 0.0]).collect();
@@ -395,11 +409,7 @@ fn minimal_constraint(mesh: &Mesh, lo: [f64; 2], hi: [f64; 2], origin: [f64; 2],
     for ((_, f), (_, g)) in forces.iter().zip(&affine) {
         per_mode += Vector3::from(*f) * Vector3::from(*g).transpose();
     }
-    // H = V_box·I for a box whose sides are all covered by triangle edges.
-    let box_volume = (hi[0] - lo[0]) * (hi[1] - lo[1]) * t;
-    if (0..3).any(|i| per_mode[(i, i)] < 1e-6 * box_volume) {
-        return Err(ModelError::Invalid("minimal/traction boundary condition: a side of the RVE's bounding box has no triangle edges on it".into()));
-    }
+    // H = V_box·I (exactly, up to round-off) now that the sides are covered.
     let nearest = |target: [f64; 2]| {
         on_boundary.iter().copied().min_by(|&a, &b| {
             let d = |n: usize| (mesh.nodes[n][0] - target[0]).hypot(mesh.nodes[n][1] - target[1]);

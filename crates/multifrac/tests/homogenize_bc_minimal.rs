@@ -394,3 +394,32 @@ fn border_cohesive_refuses_minimal_and_traction() {
     let e = def.stress_driven().err().expect("refused").to_string();
     assert!(e.contains("border_cohesive") && e.contains("traction"), "{e}");
 }
+
+/// Source: the average strain is a boundary integral over the whole box (homogenize.rs,
+/// `minimal_constraint`); with a gap on the boundary the uniform traction is not
+/// self-equilibrated and σ̄ would depend on the pins. Setup: a 4 × 4 grid whose right column of
+/// triangles is removed while its nodes stay (the bounding box keeps its Right side, now without
+/// edges), and one whose triangles at the middle of the Bottom side are removed (a notch).
+/// Expected: `Minimal` and the stress-driven solve refused with a message naming the side.
+#[test]
+fn a_box_side_without_edges_is_refused() {
+    let cut = |remove: &dyn Fn([f64; 2]) -> bool, side: &str| {
+        let mut mesh = common::rectangle(4, 4, 0.0, 0.0, 1.0, 1.0);
+        let centroid = |c: &Cell| {
+            let n = c.nodes();
+            [n.iter().map(|&k| mesh.nodes[k][0]).sum::<f64>() / 3.0, n.iter().map(|&k| mesh.nodes[k][1]).sum::<f64>() / 3.0]
+        };
+        let keep: Vec<Cell> = mesh.cells.iter().copied().filter(|c| !remove(centroid(c))).collect();
+        mesh.cells = keep;
+        mesh.cell_labels = (1..=mesh.cells.len() as u64).collect();
+        mesh.element_sets.clear();
+        let roles = vec![CellRole::Bulk(0); mesh.num_cells()];
+        let def = RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(1.0, 0.3).unwrap()], vec![], roles).unwrap();
+        let e = def.clone().with_boundary_condition(BoundaryCondition::Minimal).err().expect("refused").to_string();
+        assert!(e.contains(&format!("of the {side} side")) && e.contains("need the whole box boundary"), "{e}");
+        let e = def.stress_driven().err().expect("refused").to_string();
+        assert!(e.contains(&format!("of the {side} side")), "{e}");
+    };
+    cut(&|x| x[0] > 0.75, "Right");
+    cut(&|x| x[1] < 0.25 && (0.25..0.75).contains(&x[0]), "Bottom");
+}
