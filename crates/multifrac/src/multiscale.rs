@@ -48,6 +48,9 @@ pub struct PointState {
     pub localized: bool,
     /// The RVE's predictor at the committed state (bit-identical restarts).
     pub linearization: Option<Linearization>,
+    /// The RVE solver has switched to LU for good; a fresh one would try Cholesky first and
+    /// factor a symmetric tangent differently.
+    pub lu: bool,
 }
 
 /// A pool of linked points as the run driver uses it: the in-process [`RvePool`], or a pool
@@ -152,6 +155,59 @@ pub struct LinkedPoint {
     trial_strain: Strain,
     /// True once the point has localized (its cell is eliminated).
     pub localized: bool,
+    /// RVE Newton iterations and factorizations of this point's evaluations so far, failed
+    /// ones included (the MPI pool assigns points to ranks by them).
+    pub counts: SolveCounts,
+}
+
+impl LinkedPoint {
+    /// A point taking over a state saved by [`LinkedPoint::state`] elsewhere (a point moving to
+    /// another MPI rank): a fresh RVE of `def` with the pool's settings, restored to `state`.
+    /// Its counts start at zero.
+    pub fn from_state(
+        cell: usize,
+        label: u64,
+        def: &RveDefinition,
+        method: TangentMethod,
+        settings: NewtonSettings,
+        initial_tangent: Tangent,
+        state: &PointState,
+    ) -> Result<LinkedPoint, PoolError> {
+        let mut rve = def.instantiate();
+        rve.set_tangent_method(method);
+        rve.set_newton(settings);
+        let mut p =
+            LinkedPoint { cell, label, rve, initial_tangent, committed: state.committed, trial_strain: state.strain, localized: state.localized, counts: SolveCounts::default() };
+        p.restore(state)?;
+        Ok(p)
+    }
+
+    /// The committed state (checkpoints, moving the point to another MPI rank).
+    pub fn state(&self) -> PointState {
+        let (u, history, time, strain) = self.rve.committed_state();
+        PointState {
+            u,
+            history,
+            time,
+            strain,
+            committed: self.committed,
+            localized: self.localized,
+            linearization: self.rve.committed_linearization().cloned(),
+            lu: self.rve.model().solver_uses_lu(),
+        }
+    }
+
+    /// Restores a state saved by [`LinkedPoint::state`].
+    fn restore(&mut self, s: &PointState) -> Result<(), PoolError> {
+        if !self.rve.restore_committed_state(&s.u, &s.history, s.time, s.strain) || !self.rve.restore_committed_linearization(s.linearization.clone()) {
+            return Err(PoolError::State(format!("the saved RVE state of element {} does not fit its mesh", self.label)));
+        }
+        self.rve.set_solver_lu(s.lu);
+        self.committed = s.committed;
+        self.localized = s.localized;
+        self.trial_strain = s.strain;
+        Ok(())
+    }
 }
 
 /// The RVE pool: all linked points of a macro model, solved in parallel with rayon. Each point
@@ -184,6 +240,7 @@ impl RvePool {
                     committed: BulkResponse { stress: r.stress, szz: r.szz, tangent: r.tangent },
                     trial_strain: Strain::zeros(),
                     localized: false,
+                    counts: SolveCounts::default(),
                 })
             })
             .collect::<Result<Vec<_>, PoolError>>()?;
@@ -198,6 +255,12 @@ impl RvePool {
     /// Mutable access (checkpoint restore).
     pub fn points_mut(&mut self) -> &mut [LinkedPoint] {
         &mut self.points
+    }
+
+    /// Replaces the points by `points` and returns the old ones (an MPI rank giving points to
+    /// and taking points from others); the pool's cost totals stay.
+    pub fn replace_points(&mut self, points: Vec<LinkedPoint>) -> Vec<LinkedPoint> {
+        std::mem::replace(&mut self.points, points)
     }
 
     /// Coupling scheme.
@@ -232,7 +295,10 @@ impl RvePool {
             .collect();
         let mut responses = Vec::with_capacity(results.len());
         let mut first_error = None;
-        for (r, cost) in results {
+        for ((r, cost), p) in results.into_iter().zip(self.points.iter_mut()) {
+            if let PointCost::Done(c) | PointCost::Failed(c) = &cost {
+                p.counts = p.counts + c.counts;
+            }
             self.cost.add_point(cost);
             match r {
                 Ok(r) => responses.push(r),
@@ -303,29 +369,14 @@ impl LinkedPool for RvePool {
     }
 
     fn save_states(&mut self) -> Result<Vec<PointState>, PoolError> {
-        Ok(self
-            .points
-            .iter()
-            .map(|p| {
-                let (u, history, time, strain) = p.rve.committed_state();
-                PointState { u, history, time, strain, committed: p.committed, localized: p.localized, linearization: p.rve.committed_linearization().cloned() }
-            })
-            .collect())
+        Ok(self.points.iter().map(LinkedPoint::state).collect())
     }
 
     fn restore_states(&mut self, states: &[PointState]) -> Result<(), PoolError> {
         if states.len() != self.points.len() {
             return Err(PoolError::State(format!("{} saved points for {} linked points", states.len(), self.points.len())));
         }
-        for (p, s) in self.points.iter_mut().zip(states) {
-            if !p.rve.restore_committed_state(&s.u, &s.history, s.time, s.strain) || !p.rve.restore_committed_linearization(s.linearization.clone()) {
-                return Err(PoolError::State(format!("the saved RVE state of element {} does not fit its mesh", p.label)));
-            }
-            p.committed = s.committed;
-            p.localized = s.localized;
-            p.trial_strain = s.strain;
-        }
-        Ok(())
+        self.points.iter_mut().zip(states).try_for_each(|(p, s)| p.restore(s))
     }
 
     fn rve_cost(&self) -> Option<RveCost> {
