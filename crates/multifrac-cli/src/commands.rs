@@ -181,7 +181,10 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCod
     // Uniform traction standalone is stress-driven: C* = (dε̄/dσ̄)⁻¹ from unit stresses.
     let c = if def.boundary_condition() == BoundaryCondition::Traction {
         if method != TangentMethod::Condensation {
-            return Err(BadInput(format!("--tangent {tangent}: with bc = traction C* is the inverse of the stress-driven compliance (three unit-stress solves); probing applies to the strain-driven BCs")).into());
+            return Err(BadInput(format!(
+                "--tangent {tangent}: with bc = traction C* is the inverse of the stress-driven compliance (three unit-stress solves); probing applies to the strain-driven BCs"
+            ))
+            .into());
         }
         let mut r = def.stress_driven().map_err(|e| BadInput(format!("{}: {e}", rve.display())))?;
         r.solve(&multifrac::voigt::Stress::zeros(), 1.0).map_err(solve_failed)?;
@@ -197,7 +200,7 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCod
         "area": def.area(),
         "volume_fractions": fractions,
         "plane": if def.plane == Plane::Strain { "strain" } else { "stress" },
-        "tangent": tangent,
+        "tangent": if def.boundary_condition() == BoundaryCondition::Traction { "inverse_compliance" } else { tangent },
         "bc": def.boundary_condition().name(),
         "border_cohesive": def.border_cohesive().map(|b| serde_json::json!({ "seams": b.cells.len(), "ghost_nodes": b.ghosts.len(), "anchor_node": def.mesh.node_labels[b.anchor] })),
     });

@@ -79,7 +79,7 @@ fn min_sym_eig(a: &Tangent) -> f64 {
 /// identity of the uniform-traction problem with the minimal one (traction = multiplier).
 /// Setup: the generated cell, virgin (cohesive elements at K0); `bc = "minimal"` in the file, and
 /// `--bc affine | periodic | traction` on the same file; the library on the same mesh.
-/// Expected: the JSON names the bc; C_minimal from the file = library C to 1e-12 relative (the
+/// Expected: the JSON names the bc and how C* was computed; C_minimal from the file = library C to 1e-12 relative (the
 /// same computation, printed with full precision); C_aff − C_per and C_per − C_min ⪰ 0 (smallest
 /// eigenvalue ≥ −1e-9 |C|, round-off) and each > 1e-3 |C| somewhere; C_traction (stress-driven)
 /// = C_minimal to 1e-9 (round-off of two solves through the stiff cohesive penalty).
@@ -96,6 +96,7 @@ fn homogenize_minimal_and_traction_match_the_library_and_bracket_periodic() {
     for bc in ["affine", "periodic", "traction"] {
         let (c, v) = homogenize(&[rve.to_str().unwrap(), "--bc", bc]);
         assert_eq!(v["bc"], bc);
+        assert_eq!(v["tangent"], if bc == "traction" { "inverse_compliance" } else { "condensation" });
         by_bc.push(c);
     }
     let [c_aff, c_per, c_tra] = [by_bc[0], by_bc[1], by_bc[2]];
