@@ -15,6 +15,9 @@
 //! three rows are handled by a Schur complement of size 3: after each factorization
 //! X = K_ff⁻¹F (three back-substitutions) and S = FᵀX, and a Newton step
 //! `K du − F dλ = r, Fᵀdu = c` is `du = K_ff⁻¹r + X dλ` with `dλ = S⁻¹(c − FᵀK_ff⁻¹r)`.
+//! Cost: those three back-substitutions per factorization; measured +16 % CPU per RVE
+//! evaluation against the periodic BC (9.9 against 8.5 ms, same Newton iterations, on
+//! examples/meshes/rve_circle_periodic.inp with the Table 5.2 materials over 20 damaging steps).
 //!
 //! The multiplier is not carried as an unknown: at every iterate it is the least-squares value
 //! λ(u) that best balances the free-DOF residual with uniform-traction forces, `F λ ≈ f_int − f_ext`
