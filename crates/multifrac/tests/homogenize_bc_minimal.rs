@@ -423,3 +423,41 @@ fn a_box_side_without_edges_is_refused() {
     cut(&|x| x[0] > 0.75, "Right");
     cut(&|x| x[1] < 0.25 && (0.25..0.75).contains(&x[0]), "Bottom");
 }
+
+/// Source: the material-point contract of `Rve` that checkpoints and the nested coupling rely
+/// on: a trial state is always solved from the committed one (earlier trials and a revert leave
+/// no trace), and an RVE restored from `committed_state` + `committed_linearization` continues
+/// exactly as the uninterrupted one (the average-strain target is set again by every solve).
+/// Setup: the debonding cell under the minimal BC loaded in 8 committed steps along x; copy A
+/// is restored into a fresh RVE B; both then take the steps to 5.5e-3 (through damage onset),
+/// A with an extra trial at a far strain and a revert before each.
+/// Expected: identical stresses, tangents and Newton iteration counts (the same solves from the
+/// same state; 1e-12 allows only round-off of the bookkeeping); damage reached (> 0.3).
+#[test]
+fn minimal_rve_reverts_and_restores_exactly() {
+    let def = with(&debonding_definition(), BoundaryCondition::Minimal);
+    let mut a = def.instantiate();
+    a.set_newton(tight_newton());
+    for i in 1..=8 {
+        let e = Strain::new(5e-4 * i as f64, 0.0, 0.0);
+        a.evaluate(&e, 1.0).unwrap();
+        a.commit(&e);
+    }
+    let (u, history, time, strain) = a.committed_state();
+    let mut b = def.instantiate();
+    b.set_newton(tight_newton());
+    assert!(b.restore_committed_state(&u, &history, time, strain));
+    assert!(b.restore_committed_linearization(a.committed_linearization().cloned()));
+    for i in 9..=11 {
+        let e = Strain::new(5e-4 * i as f64, 0.0, 0.0);
+        a.evaluate(&Strain::new(9e-3, 1e-3, -2e-3), 1.0).unwrap();
+        a.revert();
+        let (ra, rb) = (a.evaluate(&e, 1.0).unwrap(), b.evaluate(&e, 1.0).unwrap());
+        assert!((ra.stress - rb.stress).norm() <= 1e-12 * rb.stress.norm(), "step {i}: {} vs {}", ra.stress, rb.stress);
+        assert!(rel_diff(&ra.tangent, &rb.tangent) <= 1e-12, "step {i}: {} vs {}", ra.tangent, rb.tangent);
+        assert_eq!(a.last_cost().counts.newton_iterations, b.last_cost().counts.newton_iterations, "step {i}");
+        a.commit(&e);
+        b.commit(&e);
+    }
+    assert!(max_damage(&b) > 0.3, "no damage ({})", max_damage(&b));
+}
