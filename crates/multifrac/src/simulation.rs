@@ -3,7 +3,7 @@
 //! criteria, and the result files (README, "Outputs of a run"). Every CSV row is
 //! flushed when its step converges, so a run that fails late keeps what it already wrote.
 pub mod arc_length;
-use crate::bifurcation::{det_q_curve, LocalizationCheck};
+use crate::bifurcation::{det_q_curve, BifurcationError, LocalizationCheck};
 use crate::checkpoint::{Checkpoint, CheckpointError};
 use crate::dof::dof;
 use crate::io::{layout, write_model_vtu, PvdSeries};
@@ -283,6 +283,11 @@ pub enum RunError {
     /// The RVE pool failed outside a solve (saving or restoring states, writing an RVE).
     #[error("{0}")]
     Pool(#[from] PoolError),
+    /// The bifurcation check of a linked point could not be evaluated (a non-finite tangent, or
+    /// an initial tangent that is not strongly elliptic): skipping it would leave a point that
+    /// can never be eliminated, so the run ends.
+    #[error("step {step}: bifurcation check of element {element} failed: {source}")]
+    Bifurcation { step: usize, element: u64, source: BifurcationError },
 }
 
 /// A configured run.
@@ -580,22 +585,17 @@ impl Simulation {
         let Some(check) = self.settings.localization else { return Ok(Vec::new()) };
         let mut newly = Vec::new();
         for (i, p) in infos.iter().enumerate().filter(|(_, p)| !p.localized) {
-            match check.evaluate(&p.committed.tangent, &p.initial_tangent) {
-                Ok(loc) => {
-                    writeln!(out.bifurcation, "{step},{t},{},{},{},{}", p.label, loc.minimum.det_min, loc.minimum.theta_min_deg(), loc.ratio.ratio).map_err(io_err(&path))?;
-                    let watched = self.settings.watch.contains(&p.label);
-                    if loc.localized || (watched && step.is_multiple_of(every)) {
-                        if let Ok(curve) = det_q_curve(&p.committed.tangent, 1.0) {
-                            for (th, d) in curve {
-                                writeln!(out.curves, "{step},{t},{},{th},{d}", p.label).map_err(io_err(&path))?;
-                            }
-                        }
-                    }
-                    if loc.localized {
-                        newly.push(i);
-                    }
+            let failed = |source| RunError::Bifurcation { step, element: p.label, source };
+            let loc = check.evaluate(&p.committed.tangent, &p.initial_tangent).map_err(failed)?;
+            writeln!(out.bifurcation, "{step},{t},{},{},{},{}", p.label, loc.minimum.det_min, loc.minimum.theta_min_deg(), loc.ratio.ratio).map_err(io_err(&path))?;
+            let watched = self.settings.watch.contains(&p.label);
+            if loc.localized || (watched && step.is_multiple_of(every)) {
+                for (th, d) in det_q_curve(&p.committed.tangent, 1.0).map_err(failed)? {
+                    writeln!(out.curves, "{step},{t},{},{th},{d}", p.label).map_err(io_err(&path))?;
                 }
-                Err(e) => summary.messages.push(format!("step {step}: bifurcation check of element {} skipped: {e}", p.label)),
+            }
+            if loc.localized {
+                newly.push(i);
             }
         }
         let mut labels = Vec::new();
