@@ -234,3 +234,29 @@ fn two_ranks_carry_the_realizations() {
         assert!(std::fs::read(single.join(f)).unwrap() == std::fs::read(ranks.join(f)).unwrap(), "{f} differs between 1 process and 2 ranks");
     }
 }
+
+/// `examples/realizations` (README): its config checks, and its first two steps give the 40
+/// linked points 40 different virgin C* (one realization each).
+#[test]
+fn the_example_gives_forty_points_forty_microstructures() {
+    let ex = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/realizations").canonicalize().unwrap();
+    let o = bin().args(["check", ex.join("beam.toml").to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dir = tmpdir("realizations-example");
+    let text = std::fs::read_to_string(ex.join("beam.toml")).unwrap();
+    let short = text
+        .replace("time = 5.0\nsteps = 100", "time = 0.1\nsteps = 2")
+        .replace("\"../meshes/", &format!("\"{}/../meshes/", ex.display()))
+        .replace("file = \"cell.toml\"", &format!("file = \"{}/cell.toml\"", ex.display()))
+        .replace("generate = \"gen.toml\"", &format!("generate = \"{}/gen.toml\"", ex.display()));
+    assert!(short.contains("steps = 2") && short.contains(&format!("{}/gen.toml", ex.display())));
+    let cfg = dir.join("beam.toml");
+    std::fs::write(&cfg, short).unwrap();
+    let out = dir.join("out");
+    let o = run(&cfg, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut c11: Vec<f64> = csv(&out.join("tangents.csv")).into_iter().filter(|r| r[0] == 0.0).map(|r| r[3]).collect();
+    assert_eq!(c11.len(), 40);
+    c11.sort_by(f64::total_cmp);
+    assert!(c11.windows(2).all(|w| w[1] - w[0] > 1e-9 * w[1]), "two linked points share a C11: {c11:?}");
+}
