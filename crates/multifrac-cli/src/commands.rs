@@ -8,7 +8,8 @@ use multifrac::bifurcation::{det_q_curve, det_q_minimum};
 use multifrac::homogenize::{BoundaryCondition, TangentMethod};
 use multifrac::io::layout;
 use multifrac::simulation::Status;
-use multifrac::voigt::{Plane, Strain, Tangent};
+use multifrac::multiscale::TangentForm;
+use multifrac::voigt::{isotropic_moduli, Plane, Strain, Tangent};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -167,10 +168,11 @@ pub fn check(config: &Path) -> Result<ExitCode> {
 }
 
 pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCode> {
-    let method = match tangent {
-        "condensation" => TangentMethod::Condensation,
-        "probing" => TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE },
-        other => return Err(BadInput(format!("--tangent {other}: expected condensation or probing")).into()),
+    let (method, form) = match tangent {
+        "condensation" => (TangentMethod::Condensation, TangentForm::Anisotropic),
+        "probing" => (TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE }, TangentForm::Anisotropic),
+        "isotropic" => (TangentMethod::Condensation, TangentForm::Isotropic),
+        other => return Err(BadInput(format!("--tangent {other}: expected condensation, probing or isotropic")).into()),
     };
     let bc = bc.map(|b| parse_boundary_condition(b).ok_or_else(|| BadInput(format!("--bc {b}: expected {}", BOUNDARY_CONDITIONS.replace('"', ""))))).transpose()?;
     let mut def = read_rve_file(rve)?;
@@ -194,6 +196,16 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCod
         r.set_tangent_method(method);
         r.evaluate(&Strain::zeros(), 1.0).map_err(solve_failed)?.tangent
     };
+    // The isotropic fit (eqs. 4.10–4.13): moduli, and E*, ν* for the plane idealization.
+    let isotropic = (form == TangentForm::Isotropic).then(|| {
+        let (k, mu) = isotropic_moduli(&c);
+        let (e, nu) = match def.plane {
+            Plane::Strain => (mu * (3.0 * k - mu) / k, (k - mu) / (2.0 * k)),
+            Plane::Stress => (4.0 * k * mu / (k + mu), (k - mu) / (k + mu)),
+        };
+        serde_json::json!({ "bulk": k, "shear": mu, "E": e, "nu": nu })
+    });
+    let c = form.deliver(&c);
     let fractions: serde_json::Map<String, serde_json::Value> = def.volume_fractions().into_iter().map(|(k, v)| (k, v.into())).collect();
     let json = serde_json::json!({
         "C": (0..3).map(|i| (0..3).map(|j| c[(i, j)]).collect::<Vec<_>>()).collect::<Vec<_>>(),
@@ -202,6 +214,7 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCod
         "plane": if def.plane == Plane::Strain { "strain" } else { "stress" },
         "tangent": if def.boundary_condition() == BoundaryCondition::Traction { "inverse_compliance" } else { tangent },
         "bc": def.boundary_condition().name(),
+        "isotropic": isotropic,
         "border_cohesive": def.border_cohesive().map(|b| serde_json::json!({ "seams": b.cells.len(), "ghost_nodes": b.ghosts.len(), "anchor_node": def.mesh.node_labels[b.anchor] })),
     });
     out!("{}", serde_json::to_string_pretty(&json)?);

@@ -47,6 +47,8 @@ enum Command {
     /// Homogenize an RVE in its virgin state: prints C* as JSON.
     Homogenize {
         rve: PathBuf,
+        /// `condensation`, `probing`, or `isotropic` (condensation, then the two-parameter
+        /// isotropic fit of eqs. 4.9–4.15 with its moduli, E* and ν*).
         #[arg(long, default_value = "condensation")]
         tangent: String,
         /// `affine`, `periodic`, `minimal` or `traction` (stress-driven: C* from unit stresses);

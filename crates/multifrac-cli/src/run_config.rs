@@ -7,7 +7,7 @@ use multifrac::homogenize::{RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::{CellRole, Model};
-use multifrac::multiscale::{Coupling, LinkedPool, RvePool};
+use multifrac::multiscale::{Coupling, LinkedPool, RvePool, TangentForm};
 use multifrac::simulation::{AdaptiveSteps, ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RelativeDisplacement, RunSettings, Simulation, StopCriteria};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::{Plane, Strain};
@@ -249,6 +249,8 @@ pub struct PoolSpec {
     pub links: Vec<(usize, u64, Arc<RveDefinition>)>,
     pub coupling: Coupling,
     pub method: TangentMethod,
+    /// What the global model gets of each RVE tangent.
+    pub form: TangentForm,
     pub newton: NewtonSettings,
     pub dt0: f64,
 }
@@ -256,7 +258,7 @@ pub struct PoolSpec {
 impl PoolSpec {
     /// The in-process (rayon) pool.
     pub fn in_process(self) -> Result<Option<Box<dyn LinkedPool>>, String> {
-        Ok(Some(Box::new(RvePool::new(self.links, self.coupling, self.method, self.newton, self.dt0).map_err(|e| e.to_string())?)))
+        Ok(Some(Box::new(RvePool::new(self.links, self.coupling, self.method, self.newton, self.dt0).map_err(|e| e.to_string())?.with_tangent_form(self.form))))
     }
 }
 
@@ -315,10 +317,12 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         "staggered" => Coupling::Staggered,
         other => return Err(src.error("analysis", "coupling", format!("\"{other}\": expected \"nested\" or \"staggered\""))),
     };
-    let method = match a.tangent.as_str() {
-        "condensation" => TangentMethod::Condensation,
-        "probing" => TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE },
-        other => return Err(src.error("analysis", "tangent", format!("\"{other}\": expected \"condensation\" or \"probing\""))),
+    // "isotropic": C* by condensation, the global model gets its isotropic fit (eqs. 4.9–4.15).
+    let (method, form) = match a.tangent.as_str() {
+        "condensation" => (TangentMethod::Condensation, TangentForm::Anisotropic),
+        "probing" => (TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE }, TangentForm::Anisotropic),
+        "isotropic" => (TangentMethod::Condensation, TangentForm::Isotropic),
+        other => return Err(src.error("analysis", "tangent", format!("\"{other}\": expected \"condensation\", \"probing\" or \"isotropic\""))),
     };
     let newton = newton_settings(&src, raw.solver.as_ref())?;
     // `rve_max_cutbacks` bounds the halvings of an RVE's continuation in its macro strain and time
@@ -375,7 +379,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
                 let mut rve = def.instantiate();
                 rve.set_tangent_method(method);
                 let r = rve.evaluate(&Strain::zeros(), dt0).map_err(|e| BadInput(format!("{}: RVE `{}` could not be homogenized: {e}", src.path, link.rve)))?;
-                assignment.bulk.push(BulkLaw::anisotropic(r.tangent).map_err(|e| BadInput(format!("{}: RVE `{}`: homogenized tangent unusable: {e}", src.path, link.rve)))?);
+                assignment.bulk.push(BulkLaw::anisotropic(form.deliver(&r.tangent)).map_err(|e| BadInput(format!("{}: RVE `{}`: homogenized tangent unusable: {e}", src.path, link.rve)))?);
                 Some(assignment.bulk.len() - 1)
             }
             _ => None,
@@ -479,7 +483,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     let pool = if pool_links.is_empty() {
         None
     } else {
-        pool(PoolSpec { links: pool_links, coupling, method, newton: rve_newton, dt0 }).map_err(|e| BadInput(format!("{}: {e}", src.path)))?
+        pool(PoolSpec { links: pool_links, coupling, method, form, newton: rve_newton, dt0 }).map_err(|e| BadInput(format!("{}: {e}", src.path)))?
     };
     let settings = RunSettings {
         checkpoint_every: raw.checkpoint.as_ref().map(|c| c.every_steps),

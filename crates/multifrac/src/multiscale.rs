@@ -5,7 +5,7 @@ use crate::io::write_model_vtu;
 use crate::material::BulkResponse;
 use crate::model::{PointPool, SolveCounts};
 use crate::solver::{NewtonSettings, PoolError};
-use crate::voigt::{Strain, Tangent};
+use crate::voigt::{isotropic_from_moduli, isotropic_moduli, Strain, Tangent};
 use rayon::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
@@ -20,6 +20,39 @@ pub enum Coupling {
     /// The dissertation's scheme: the global step uses the previous step's C* (σ = σ_n +
     /// C*_n Δε); the RVEs are solved once with the converged global strains.
     Staggered,
+}
+
+/// The tangent the global model receives from a linked point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TangentForm {
+    /// The RVE's homogenized C* as it is (anisotropic, eq. 3.100).
+    #[default]
+    Anisotropic,
+    /// Its two-parameter isotropic fit (eqs. 4.9–4.15, `tangent = "isotropic"`): bulk and shear
+    /// modulus from the RVE's response to the three strain modes ([`isotropic_moduli`]). The
+    /// printed eq. 4.10 divides one increment's components, which is undefined when a component
+    /// of the step's strain increment is zero (step 0, a point at rest) and depends on the
+    /// loading direction; the modes give the unique projection, equal to eqs. 4.10–4.11 when
+    /// the response is isotropic. Only the global model gets the fit: under nested coupling it
+    /// is the Newton matrix (the RVE's σ̄ is exact, so the converged solution does not change,
+    /// only the iterations); under staggered coupling it also makes the stress increment
+    /// σ_n + C_iso Δε (eq. 4.9). `tangents.csv` and the bifurcation check keep the anisotropic
+    /// C*: the fit discards the directional softening of a crack that the acoustic tensor
+    /// detects (a single crack halves C11 but never drives μ* or k* to zero).
+    Isotropic,
+}
+
+impl TangentForm {
+    /// What the global model gets for an RVE tangent `c`.
+    pub fn deliver(self, c: &Tangent) -> Tangent {
+        match self {
+            TangentForm::Anisotropic => *c,
+            TangentForm::Isotropic => {
+                let (k, mu) = isotropic_moduli(c);
+                isotropic_from_moduli(k, mu)
+            }
+        }
+    }
 }
 
 /// What the run driver needs to know of a linked point after a step.
@@ -216,6 +249,7 @@ impl LinkedPoint {
 pub struct RvePool {
     points: Vec<LinkedPoint>,
     coupling: Coupling,
+    form: TangentForm,
     trial_dt: f64,
     cost: RveCost,
 }
@@ -244,7 +278,13 @@ impl RvePool {
                 })
             })
             .collect::<Result<Vec<_>, PoolError>>()?;
-        Ok(RvePool { points, coupling, trial_dt: 0.0, cost: RveCost::default() })
+        Ok(RvePool { points, coupling, form: TangentForm::Anisotropic, trial_dt: 0.0, cost: RveCost::default() })
+    }
+
+    /// The pool delivering `form` of its RVE tangents to the global model.
+    pub fn with_tangent_form(mut self, form: TangentForm) -> RvePool {
+        self.form = form;
+        self
     }
 
     /// The linked points, in pool order (the order of the model's external points).
@@ -320,13 +360,16 @@ impl PointPool for RvePool {
         match self.coupling {
             Coupling::Nested => {
                 let responses = self.solve_all(strains, dt)?;
-                out.copy_from_slice(&responses);
+                for (o, r) in out.iter_mut().zip(responses) {
+                    *o = BulkResponse { tangent: self.form.deliver(&r.tangent), ..r };
+                }
             }
             Coupling::Staggered => {
                 for ((p, e), o) in self.points.iter_mut().zip(strains).zip(out.iter_mut()) {
                     p.trial_strain = *e;
                     let de = e - p.rve.committed_strain();
-                    *o = BulkResponse { stress: p.committed.stress + p.committed.tangent * de, szz: p.committed.szz, tangent: p.committed.tangent };
+                    let c = self.form.deliver(&p.committed.tangent);
+                    *o = BulkResponse { stress: p.committed.stress + c * de, szz: p.committed.szz, tangent: c };
                 }
             }
         }

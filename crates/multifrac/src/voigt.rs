@@ -42,6 +42,25 @@ pub fn isotropic_tangent(plane: Plane, e: f64, nu: f64) -> Tangent {
     }
 }
 
+/// In-plane bulk and shear moduli of the isotropic part of `c` (orthogonal projection on the
+/// isotropic tensors): k = (C11 + C22 + C12 + C21)/4, μ = [(C11 + C22 − C12 − C21)/4 + C33]/2.
+/// They are the reference's eqs. 4.10–4.11 evaluated on the response to the three strain modes:
+/// σ_xx + σ_yy = 2k(ε_xx + ε_yy) under the volumetric mode and μ the mean of the two
+/// deviatoric ratios (pure shear along the axes and at 45°).
+pub fn isotropic_moduli(c: &Tangent) -> (f64, f64) {
+    let k = 0.25 * (c[(0, 0)] + c[(1, 1)] + c[(0, 1)] + c[(1, 0)]);
+    let mu = 0.5 * (0.25 * (c[(0, 0)] + c[(1, 1)] - c[(0, 1)] - c[(1, 0)]) + c[(2, 2)]);
+    (k, mu)
+}
+
+/// The isotropic in-plane tangent of bulk modulus `k` and shear modulus `mu`:
+/// C11 = C22 = k + μ, C12 = C21 = k − μ, C33 = μ. The same form holds in plane strain
+/// (k = λ + μ) and plane stress (k = E/(2(1 − ν))), and it stays finite when damage drives k
+/// or μ to zero, where (E, ν) are undefined.
+pub fn isotropic_from_moduli(k: f64, mu: f64) -> Tangent {
+    Matrix3::new(k + mu, k - mu, 0.0, k - mu, k + mu, 0.0, 0.0, 0.0, mu)
+}
+
 /// Out-of-plane stress of an isotropic material: ν(σ_xx + σ_yy) in plane strain, 0 in plane stress.
 pub fn sigma_zz(plane: Plane, nu: f64, stress: &Stress) -> f64 {
     match plane {
