@@ -27,9 +27,44 @@ impl Source {
         Ok(Source { path: path.display().to_string(), text })
     }
 
-    /// Parses the document into `T`; syntax errors and unknown keys carry toml's line/column.
+    /// Parses the document into `T`; syntax errors, unknown keys and values outside a choice
+    /// (serde enums) carry toml's line, column and snippet, prefixed `file:line: `table.key`:`
+    /// like every other message when the error points at a key's line.
     pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, BadInput> {
-        toml::from_str(&self.text).map_err(|e| BadInput(format!("{}: {}", self.path, e.to_string().trim_end())))
+        toml::from_str(&self.text).map_err(|e| {
+            let text = e.to_string();
+            let text = text.trim_end();
+            match e.span().and_then(|span| self.key_at(span.start)) {
+                Some((line, key)) => BadInput(format!("{}:{line}: `{key}`: {text}", self.path)),
+                None => BadInput(format!("{}: {text}", self.path)),
+            }
+        })
+    }
+
+    /// The 1-based line holding byte `offset` and the dotted key written on it (`table.key`,
+    /// `bc.2.ux` for the third `[[bc]]`), if that line is a `key = value` line.
+    fn key_at(&self, offset: usize) -> Option<(usize, String)> {
+        let offset = offset.min(self.text.len());
+        let line = self.text[..offset].matches('\n').count() + 1;
+        let mut table = String::new();
+        let mut arrays: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
+        for raw in self.text.lines().take(line - 1) {
+            let l = raw.trim();
+            if l.starts_with('[') {
+                let name = l.trim_start_matches('[').split(']').next().unwrap_or("").trim().to_string();
+                table = if l.starts_with("[[") {
+                    let n = arrays.entry(name.clone()).or_insert(0);
+                    *n += 1;
+                    format!("{name}.{}", *n - 1)
+                } else {
+                    name
+                };
+            }
+        }
+        let here = self.text.lines().nth(line - 1)?.trim();
+        let (key, _) = here.split_once('=').filter(|_| !here.starts_with('['))?;
+        let key = key.trim().trim_matches('"');
+        Some((line, if table.is_empty() { key.to_string() } else { format!("{table}.{key}") }))
     }
 
     /// `file:line: key: message`, with the line of `key` inside table `table` when found.

@@ -83,32 +83,69 @@ struct RawCheckpoint {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawAnalysis {
-    kind: String,
+    kind: AnalysisKind,
     #[serde(default = "strain")]
     plane: String,
     #[serde(default = "one")]
     thickness: f64,
     time: Option<f64>,
     steps: usize,
-    #[serde(default = "time_control")]
-    control: String,
-    #[serde(default = "nested")]
-    coupling: String,
-    #[serde(default = "condensation")]
-    tangent: String,
+    #[serde(default)]
+    control: ControlChoice,
+    #[serde(default)]
+    coupling: CouplingChoice,
+    #[serde(default)]
+    tangent: TangentChoice,
+}
+
+/// `[analysis] kind`; an unknown value is a toml error at its line listing the choices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum AnalysisKind {
+    Single,
+    Fe2,
+}
+
+impl AnalysisKind {
+    fn name(self) -> &'static str {
+        match self {
+            AnalysisKind::Single => "single",
+            AnalysisKind::Fe2 => "fe2",
+        }
+    }
+}
+
+/// `[analysis] control`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum ControlChoice {
+    #[default]
+    Time,
+    ArcLength,
+}
+
+/// `[analysis] coupling`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum CouplingChoice {
+    #[default]
+    Nested,
+    Staggered,
+}
+
+/// `[analysis] tangent`: how C* is computed and what the global model gets of it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum TangentChoice {
+    #[default]
+    Condensation,
+    Probing,
+    /// C* by condensation; the global model gets its isotropic fit (eqs. 4.9–4.15).
+    Isotropic,
 }
 
 fn strain() -> String {
     "strain".into()
-}
-fn time_control() -> String {
-    "time".into()
-}
-fn nested() -> String {
-    "nested".into()
-}
-fn condensation() -> String {
-    "condensation".into()
 }
 fn one() -> f64 {
     1.0
@@ -274,18 +311,11 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     check_rve_file_keys(&src)?;
     let base = base_dir(path);
     let a = &raw.analysis;
-    if a.kind != "single" && a.kind != "fe2" {
-        return Err(src.error("analysis", "kind", format!("\"{}\": expected \"single\" or \"fe2\"", a.kind)));
-    }
     let plane = parse_plane(&src, "analysis", &a.plane)?;
     if !(a.thickness > 0.0 && a.thickness.is_finite()) {
         return Err(src.error("analysis", "thickness", format!("{}: expected a finite value > 0", a.thickness)));
     }
-    let arc_length = match a.control.as_str() {
-        "time" => false,
-        "arc_length" => true,
-        other => return Err(src.error("analysis", "control", format!("\"{other}\": expected \"time\" or \"arc_length\""))),
-    };
+    let arc_length = a.control == ControlChoice::ArcLength;
     // Under arc length the load factor is the run's time: an end time has no meaning.
     let end_time = match (a.time, arc_length) {
         (Some(_), true) => return Err(src.error("analysis", "time", "has no meaning under control = \"arc_length\" (the load factor is the time): remove it")),
@@ -297,7 +327,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     if a.steps == 0 {
         return Err(src.error("analysis", "steps", "0: expected at least 1 step"));
     }
-    if arc_length && a.kind != "single" {
+    if arc_length && a.kind != AnalysisKind::Single {
         return Err(src.error("analysis", "control", "\"arc_length\" is for single-scale runs: expected kind = \"single\" (FE² runs use control = \"time\")"));
     }
     if !arc_length && raw.arc_length.is_some() {
@@ -312,17 +342,14 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     if arc_length && raw.checkpoint.is_some() {
         return Err(src.error("checkpoint", "", "checkpoints are not supported under control = \"arc_length\" yet"));
     }
-    let coupling = match a.coupling.as_str() {
-        "nested" => Coupling::Nested,
-        "staggered" => Coupling::Staggered,
-        other => return Err(src.error("analysis", "coupling", format!("\"{other}\": expected \"nested\" or \"staggered\""))),
+    let coupling = match a.coupling {
+        CouplingChoice::Nested => Coupling::Nested,
+        CouplingChoice::Staggered => Coupling::Staggered,
     };
-    // "isotropic": C* by condensation, the global model gets its isotropic fit (eqs. 4.9–4.15).
-    let (method, form) = match a.tangent.as_str() {
-        "condensation" => (TangentMethod::Condensation, TangentForm::Anisotropic),
-        "probing" => (TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE }, TangentForm::Anisotropic),
-        "isotropic" => (TangentMethod::Condensation, TangentForm::Isotropic),
-        other => return Err(src.error("analysis", "tangent", format!("\"{other}\": expected \"condensation\", \"probing\" or \"isotropic\""))),
+    let (method, form) = match a.tangent {
+        TangentChoice::Condensation => (TangentMethod::Condensation, TangentForm::Anisotropic),
+        TangentChoice::Probing => (TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE }, TangentForm::Anisotropic),
+        TangentChoice::Isotropic => (TangentMethod::Condensation, TangentForm::Isotropic),
     };
     let newton = newton_settings(&src, raw.solver.as_ref())?;
     // `rve_max_cutbacks` bounds the halvings of an RVE's continuation in its macro strain and time
@@ -350,7 +377,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     }
     let mut assignment = assign_materials(&src, &mesh, &materials, &plain)?;
     let dt0 = end_time / a.steps as f64;
-    if a.kind == "single" {
+    if a.kind == AnalysisKind::Single {
         if let Some((set, _)) = links.iter().find(|(_, l)| !l.hierarchical) {
             return Err(src.error("assign", set, "two-way linked RVEs need `kind = \"fe2\"` in [analysis] (or `hierarchical = true`)"));
         }
@@ -379,7 +406,9 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
                 let mut rve = def.instantiate();
                 rve.set_tangent_method(method);
                 let r = rve.evaluate(&Strain::zeros(), dt0).map_err(|e| BadInput(format!("{}: RVE `{}` could not be homogenized: {e}", src.path, link.rve)))?;
-                assignment.bulk.push(BulkLaw::anisotropic(form.deliver(&r.tangent)).map_err(|e| BadInput(format!("{}: RVE `{}`: homogenized tangent unusable: {e}", src.path, link.rve)))?);
+                assignment
+                    .bulk
+                    .push(BulkLaw::anisotropic(form.deliver(&r.tangent)).map_err(|e| BadInput(format!("{}: RVE `{}`: homogenized tangent unusable: {e}", src.path, link.rve)))?);
                 Some(assignment.bulk.len() - 1)
             }
             _ => None,
@@ -440,7 +469,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     let adaptive = raw.time_step.as_ref().map(|t| adaptive_steps(&src, t, dt0, a.steps)).transpose()?.flatten();
     let localization = match &raw.localization {
         Some(l) => Some(LocalizationCheck::new(l.tolerance).map_err(|e| src.error("localization", "tolerance", e))?),
-        None if a.kind == "fe2" => Some(LocalizationCheck::new(0.01).expect("valid default")),
+        None if a.kind == AnalysisKind::Fe2 => Some(LocalizationCheck::new(0.01).expect("valid default")),
         None => None,
     };
     let stop = match &raw.elimination {
@@ -501,7 +530,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         vtk_every: output.and_then(|o| o.vtk_every).unwrap_or(1).max(1),
         watch: output.map(|o| o.watch.clone()).unwrap_or_default(),
     };
-    Ok(RunPlan { simulation: Simulation { model, pool, dirichlet, forces_end, load_measure, settings }, kind: a.kind.clone() })
+    Ok(RunPlan { simulation: Simulation { model, pool, dirichlet, forces_end, load_measure, settings }, kind: a.kind.name().to_string() })
 }
 
 /// The RVE of a link: one definition shared by its points, or a realization per point.

@@ -103,6 +103,15 @@ fn bad_inputs_name_file_line_and_key() {
         ("material", BEAM_CONFIG.replace("Beam = \"concrete\"", "Beam = \"steel\""), vec!["beam.toml", "assign.Beam", "steel"]),
         ("kind", BEAM_CONFIG.replace("kind = \"single\"", "kind = \"double\""), vec!["beam.toml:3", "analysis.kind", "expected"]),
         ("steps", BEAM_CONFIG.replace("steps = 4", "steps = 0"), vec!["beam.toml:7", "analysis.steps"]),
+        // Choices are serde enums: the value's line, the key and every choice.
+        (
+            "tangent",
+            BEAM_CONFIG.replace("steps = 4", "steps = 4\ntangent = \"isotropc\""),
+            vec!["beam.toml:8: `analysis.tangent`", "isotropc", "`condensation`, `probing`, `isotropic`"],
+        ),
+        ("coupling", BEAM_CONFIG.replace("steps = 4", "steps = 4\ncoupling = \"nestd\""), vec!["beam.toml:8: `analysis.coupling`", "`nested` or `staggered`"]),
+        ("control", BEAM_CONFIG.replace("steps = 4", "steps = 4\ncontrol = \"arclength\""), vec!["beam.toml:8: `analysis.control`", "`time` or `arc_length`"]),
+        ("nested key typo", BEAM_CONFIG.replace("nset = \"Pin\"", "nset = \"Pin\"\nuz = 0.0"), vec!["beam.toml:26: `bc.1.uz`", "unknown field `uz`"]),
     ];
     for (name, text, needles) in cases {
         let dir = tmpdir(&format!("bad-{name}"));
