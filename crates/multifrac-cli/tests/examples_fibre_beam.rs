@@ -102,47 +102,57 @@ fn tangents(out: &Path, element: f64) -> Vec<Vec<f64>> {
 /// parameter is A. Scaling time by κ = (A₁/A₂)^{1/(1+m)}: if α₁(t) solves run 1 then α₂(t) =
 /// α₁(t/κ) solves run 2 (dα₂/dt = A₁κ^{−1−m}(vt)^m g^m = A₂(vt)^m g^m). So the A = 1.5 beam
 /// loaded for T carries κ times the load of the A = 2.0 beam loaded for T/κ at the same rate,
-/// step for step, and both have the same C* at matching steps; with the same number of steps
-/// this holds for the discrete scheme too (the damage increment A·Δt·mean λ^m and every Newton
-/// iterate map onto each other). κ = (4/3)^{1/1.2} = 1.2709: the peak-load ratio a
-/// rate-independent version of the reference's study must give (the reference reports +25 %,
-/// examples/fibre_beam/README.md the measured value with Table 5.3's viscoelastic law).
-/// Setup: 9 steps at the example's rate (0.1 mm/s), T = 2.25 s for A = 1.5 and 2.25/κ s for
-/// A = 2.0, one step before the first localization (step 10 at this Δt; that step alone costs
-/// five times the nine before it: many RVE interfaces fail within it). Tolerances: loads 1e-9 relative, C* 1e-7 relative (only round-off and
-/// Newton iterates that differ by round-off separate the two runs; measured 3e-15 on the
-/// loads, below 1e-9 on C11). So that the similarity is not the trivial one of a linear beam,
-/// damage must matter: over the 9 steps the secant stiffness falls by more than 1 % (2.0 %
-/// measured) and C11 of a bottom linked point by more than 25 % (51 % measured).
+/// step for step, both have the same C* at matching steps, and both localize at the same step
+/// in the same elements; with the same number of steps this holds for the discrete scheme too
+/// (the damage increment A·Δt·mean λ^m and every Newton iterate map onto each other).
+/// κ = (4/3)^{1/1.2} = 1.2709 is the failure-load ratio a rate-independent version of the
+/// reference's study must give (the reference reports +25 %, examples/fibre_beam/README.md the
+/// measured value with Table 5.3's viscoelastic law).
+/// Setup: 10 steps of 0.25 s (A = 1.5) and 0.25/κ s (A = 2.0) at the example's rate
+/// (0.1 mm/s), with the example's stop at the first localization, which comes at step 10.
+/// Tolerances: before the localization step, loads 1e-9 relative and C* 1e-7 relative (only
+/// round-off separates the runs; measured 3e-15 on the loads, below 1e-9 on C11); in the
+/// localization step many interfaces reach the cap α = 1 and the RVE solves take different
+/// paths (940 against 548 RVE Newton iterations measured) to states that meet the solver
+/// tolerance but differ. That step is sensitive to round-off: the A = 2.0 run with its step
+/// computed as (4/κ)/16 instead of (2.5/κ)/10 fails at a 0.7 % different load. So the
+/// failure-load ratio within 3 % of κ (−0.8 % and −0.2 % measured for the two step roundings). So that
+/// the similarity is not the trivial one of a linear beam, damage must matter: by step 9 the
+/// secant stiffness has fallen by more than 1 % (2.0 % measured) and C11 of a bottom linked
+/// point by more than 25 % (51 % measured).
 #[test]
 fn damage_rate_scales_the_load_by_the_similarity_of_the_law() {
     let kappa = (2.0f64 / 1.5).powf(1.0 / 1.2);
-    let t = 2.25;
-    let (out15, s15) = run(&Variant { name: "ri_a15", a: 1.5, rate_independent: true, time: t, steps: 9, deflection: 0.1 * t });
-    let (out20, s20) = run(&Variant { name: "ri_a20", a: 2.0, rate_independent: true, time: t / kappa, steps: 9, deflection: 0.1 * t / kappa });
+    let t = 2.5;
+    // The two runs side by side (the localization step of each dominates the test's time).
+    let ((out15, s15), (out20, s20)) = std::thread::scope(|scope| {
+        let a15 = scope.spawn(|| run(&Variant { name: "ri_a15", a: 1.5, rate_independent: true, time: t, steps: 10, deflection: 0.1 * t }));
+        let a20 = run(&Variant { name: "ri_a20", a: 2.0, rate_independent: true, time: t / kappa, steps: 10, deflection: 0.1 * t / kappa });
+        (a15.join().unwrap(), a20)
+    });
     for s in [&s15, &s20] {
-        assert_eq!(s["status"], "completed", "{s}");
+        assert_eq!(s["status"], "stopped_global_failure", "{s}");
         assert_eq!(s["linked_points"], 4, "{s}");
-        assert_eq!(s["steps_completed"], 9, "{s}");
+        assert_eq!(s["first_localization_step"], 10, "{s}");
     }
+    assert_eq!(s15["eliminated"], s20["eliminated"], "the same elements localize");
     let (l15, l20) = (csv(&out15.join("load_displacement.csv")), csv(&out20.join("load_displacement.csv")));
-    assert_eq!(l15.len(), 10);
-    assert_eq!(l20.len(), 10);
-    for (a, b) in l15.iter().zip(&l20).skip(1) {
+    assert_eq!(l15.len(), 11);
+    assert_eq!(l20.len(), 11);
+    for (a, b) in l15.iter().zip(&l20).skip(1).take(9) {
         assert!((a[3] / b[3] / kappa - 1.0).abs() < 1e-9, "step {}: load A = 1.5 {} vs κ × load A = 2.0 {}", a[0], a[3], kappa * b[3]);
-        assert!(a[3].abs() > b[3].abs(), "step {}: A = 1.5 carries less", a[0]);
     }
     let p15 = s15["peak_load"].as_f64().unwrap();
     let p20 = s20["peak_load"].as_f64().unwrap();
-    assert!((p15 / p20 / kappa - 1.0).abs() < 1e-9, "peak loads {p15} / {p20} vs κ = {kappa}");
+    assert!((p15 / p20 / kappa - 1.0).abs() < 0.03, "failure loads {p15} / {p20} = {} vs κ = {kappa}", p15 / p20);
     for l in [&l15, &l20] {
         let secant = l[9][3] / (9.0 * l[1][3]);
         assert!(secant < 0.99, "secant stiffness at step 9 is {secant} of step 1: too little damage for the test to mean anything");
     }
     for e in CRITICAL {
         let (t15, t20) = (tangents(&out15, e), tangents(&out20, e));
-        assert_eq!(t15.len(), 10, "element {e}: steps 0–9 in tangents.csv");
-        for (a, b) in t15.iter().zip(&t20) {
+        assert!(t15.len() >= 10, "element {e}: steps 0–9 in tangents.csv");
+        for (a, b) in t15.iter().zip(&t20).take(10) {
             for k in 3..12 {
                 assert!((a[k] - b[k]).abs() <= 1e-7 * a[3].abs(), "element {e} step {}: C column {k}: {} vs {}", a[0], a[k], b[k]);
             }
