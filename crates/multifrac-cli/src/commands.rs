@@ -167,7 +167,10 @@ pub fn check(config: &Path) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCode> {
+pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>, dt: f64) -> Result<ExitCode> {
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(BadInput(format!("--dt {dt}: expected a finite time step > 0")).into());
+    }
     let (method, form) = match tangent {
         "condensation" => (TangentMethod::Condensation, TangentForm::Anisotropic),
         "probing" => (TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE }, TangentForm::Anisotropic),
@@ -189,12 +192,12 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCod
             .into());
         }
         let mut r = def.stress_driven().map_err(|e| BadInput(format!("{}: {e}", rve.display())))?;
-        r.solve(&multifrac::voigt::Stress::zeros(), 1.0).map_err(solve_failed)?;
+        r.solve(&multifrac::voigt::Stress::zeros(), dt).map_err(solve_failed)?;
         r.tangent().map_err(solve_failed)?
     } else {
         let mut r = def.instantiate();
         r.set_tangent_method(method);
-        r.evaluate(&Strain::zeros(), 1.0).map_err(solve_failed)?.tangent
+        r.evaluate(&Strain::zeros(), dt).map_err(solve_failed)?.tangent
     };
     // The isotropic fit (eqs. 4.10–4.13): moduli, and E*, ν* for the plane idealization.
     let isotropic = (form == TangentForm::Isotropic).then(|| {
@@ -214,6 +217,7 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>) -> Result<ExitCod
         "plane": if def.plane == Plane::Strain { "strain" } else { "stress" },
         "tangent": if def.boundary_condition() == BoundaryCondition::Traction { "inverse_compliance" } else { tangent },
         "bc": def.boundary_condition().name(),
+        "dt": dt,
         "isotropic": isotropic,
         "border_cohesive": def.border_cohesive().map(|b| serde_json::json!({ "seams": b.cells.len(), "ghost_nodes": b.ghosts.len(), "anchor_node": def.mesh.node_labels[b.anchor] })),
     });

@@ -198,3 +198,30 @@ fn beam_elastic_example_matches_beam_theory() {
     let k_beam = 1.0 / compliance;
     assert!((k - k_beam).abs() < 0.10 * k_beam && k < 1.02 * k_beam, "FE stiffness {k} vs beam theory {k_beam}");
 }
+
+/// `homogenize --dt`: the virgin C* of an RVE with a viscoelastic (Prony) cohesive law depends
+/// on the time step (the relaxation over Δt). Expected: with the run's first Δt it equals the
+/// run's step-0 row of tangents.csv (same evaluation, 1e-12), and with another Δt it differs
+/// (here Δt = 0.1 against 1: the Prony term E₁ = 5000, ρ = 1 relaxes by 1 − e^(−Δt/ρ) factors).
+#[test]
+fn homogenize_dt_is_the_time_step_of_the_virgin_tangent() {
+    let dir = tmpdir("homogenize-dt");
+    common::write_linked_beam_and_damaging_rve(&dir);
+    let cfg = common::uniaxial_square_config(&dir, "square", "rve.toml", 0.1, 1, 0.001);
+    let out = dir.join("out");
+    assert!(bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).status().unwrap().success());
+    let virgin = &read_csv(&out.join("tangents.csv"))[0];
+    let c = |dt: &str| -> Vec<f64> {
+        let o = bin().args(["homogenize", dir.join("rve.toml").to_str().unwrap(), "--dt", dt]).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["C"].as_array().unwrap().iter().flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap())).collect()
+    };
+    let (c01, c1) = (c("0.1"), c("1.0"));
+    let diff = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / a[0].abs();
+    assert!(diff(&c01, &virgin[3..]) < 1e-12, "--dt 0.1 differs from the run's virgin C* by {:e}", diff(&c01, &virgin[3..]));
+    assert!(diff(&c1, &c01) > 1e-3, "the time step made no difference: the test cannot see --dt");
+    let o = bin().args(["homogenize", dir.join("rve.toml").to_str().unwrap(), "--dt", "nan"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--dt NaN: expected a finite time step > 0"));
+}
