@@ -55,6 +55,10 @@ enum Command {
         /// overrides the RVE file's `bc` key.
         #[arg(long)]
         bc: Option<String>,
+        /// Time step of the virgin evaluation: a viscoelastic cohesive law's initial stiffness
+        /// depends on it (a run's linked points use its first step's Δt).
+        #[arg(long, default_value_t = 1.0)]
+        dt: f64,
     },
     /// Acoustic tensor analysis of a tangent given as JSON with key "C".
     Bifurcation {
@@ -119,7 +123,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run { config, out, threads, no_plots, resume, force } => commands::run(&config, out, threads, no_plots, resume, force),
-        Command::Homogenize { rve, tangent, bc } => commands::homogenize(&rve, &tangent, bc.as_deref()),
+        Command::Homogenize { rve, tangent, bc, dt } => commands::homogenize(&rve, &tangent, bc.as_deref(), dt),
         Command::Bifurcation { tangent, step_deg } => commands::bifurcation(&tangent, step_deg),
         Command::Drive { config, out } => drive::drive(&config, out),
         Command::Check { config } => commands::check(&config),
