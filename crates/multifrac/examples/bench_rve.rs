@@ -3,10 +3,11 @@
 //! vs probing over a damaging step sequence, and the FE²-style pool evaluation of N linked
 //! points on 1 and 2 threads, plus memory per point.
 //!
-//! Run: `cargo run --release -p multifrac --example bench_rve -- [RVE.inp] [--periodic]
+//! Run: `cargo run --release -p multifrac --example bench_rve -- [RVE.inp] [--periodic | --minimal]
 //! [--points 8,32] [--threads 1,2] [--pool-only]` (default mesh: examples/meshes/rve_circle.inp
-//! with the Table 5.2 materials; `--periodic`: periodic BC with cohesive elements across the
-//! border, as in the main job, for a periodic mesh; `--pool-only` skips the single-RVE part).
+//! with the Table 5.2 materials, affine BC; `--periodic`: periodic BC with cohesive elements
+//! across the border, as in the main job, for a periodic mesh; `--minimal`: the minimal kinematic
+//! BC; `--pool-only` skips the single-RVE part).
 use multifrac::homogenize::{BoundaryCondition, RveDefinition, TangentMethod};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};
 use multifrac::mesh::Cell;
@@ -16,8 +17,9 @@ use std::time::{Duration, Instant};
 
 /// The RVE of `path` with the Table 5.2 materials (Allen–Searcy cracks on every cohesive
 /// element, default contact penalty E(0)/δ_n); with `periodic`, periodic BC and cohesive
-/// elements across the border (the main job's cell; the mesh must be periodic).
-fn definition(path: &str, periodic: bool) -> RveDefinition {
+/// elements across the border (the main job's cell; the mesh must be periodic); with `minimal`,
+/// the minimal kinematic BC.
+fn definition(path: &str, periodic: bool, minimal: bool) -> RveDefinition {
     let mesh = multifrac::io::read_mesh(std::path::Path::new(path)).expect("RVE mesh").mesh;
     let particle = mesh.element_set("Phase2").map(|s| s.to_vec()).unwrap_or_default();
     let roles = (0..mesh.num_cells())
@@ -33,6 +35,8 @@ fn definition(path: &str, periodic: bool) -> RveDefinition {
     let def = RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(5000.0, 0.2).unwrap(), BulkLaw::elastic(2000.0, 0.2).unwrap()], vec![czm.clone()], roles).unwrap();
     if periodic {
         def.with_boundary_condition(BoundaryCondition::Periodic).and_then(|d| d.with_border_cohesive(czm)).expect("a periodic mesh")
+    } else if minimal {
+        def.with_boundary_condition(BoundaryCondition::Minimal).expect("a mesh filling its bounding box")
     } else {
         def
     }
@@ -135,7 +139,7 @@ fn main() {
     let thread_counts: Vec<usize> =
         args.iter().position(|a| a == "--threads").and_then(|i| args.get(i + 1)).map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect()).unwrap_or(vec![1, 2]);
     let t = Instant::now();
-    let def = definition(&path, args.iter().any(|a| a == "--periodic"));
+    let def = definition(&path, args.iter().any(|a| a == "--periodic"), args.iter().any(|a| a == "--minimal"));
     println!("RVE {path}: {} DOFs, {} cells; definition (pattern) {:.1} ms", 2 * def.mesh.num_nodes(), def.mesh.num_cells(), t.elapsed().as_secs_f64() * 1e3);
     let strain = |k: usize| Strain::new(2e-4 * k as f64, -0.5e-4 * k as f64, 1e-4 * k as f64);
     if !args.iter().any(|a| a == "--pool-only") {
