@@ -52,6 +52,11 @@ fn variant(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
 
 /// `multifrac run CONFIG --out OUT --no-plots [extra]`, under `mpirun -n ranks` when ranks > 0.
 fn run(config: &Path, out: &Path, ranks: usize, extra: &[&str]) -> Output {
+    run_env(config, out, ranks, extra, &[])
+}
+
+/// [`run`] with environment variables `env` (mpirun passes them on to the ranks it starts here).
+fn run_env(config: &Path, out: &Path, ranks: usize, extra: &[&str], env: &[(&str, &str)]) -> Output {
     let bin = env!("CARGO_BIN_EXE_multifrac");
     let mut args: Vec<String> = Vec::new();
     if ranks > 0 {
@@ -60,7 +65,7 @@ fn run(config: &Path, out: &Path, ranks: usize, extra: &[&str]) -> Output {
     args.extend(["run", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"].map(String::from));
     args.extend(extra.iter().map(|s| s.to_string()));
     let (prog, rest) = if ranks > 0 { ("mpirun".to_string(), args) } else { (bin.to_string(), args) };
-    Command::new(prog).args(rest).output().expect("mpirun or the binary could not be started")
+    Command::new(prog).args(rest).envs(env.iter().copied()).output().expect("mpirun or the binary could not be started")
 }
 
 /// Splits a text file into tokens (numbers and words) at separators of CSV, JSON and XML.
@@ -208,4 +213,82 @@ fn two_ranks_failure_after_pool_exists_ends_all_ranks() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("translate in x"), "{err}");
+}
+
+/// examples/beam_fe2/beam.toml (the main job: 40 linked points on the damaging periodic RVE)
+/// cut to its first 14 steps (t = 1.75, the same Δt = 0.125 as 40 steps over 5 s), with the
+/// localization tolerance raised from 0.01 to 0.35 so that points that have softened localize
+/// and are eliminated at several steps within them, no stop on simultaneous eliminations, and
+/// VTU every 2 steps (watched element 44). Written to `dir/main.toml` with absolute paths.
+fn softening_main_job(dir: &Path) -> PathBuf {
+    let ex = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/beam_fe2").canonicalize().unwrap();
+    let mut s = std::fs::read_to_string(ex.join("beam.toml")).unwrap();
+    let edits = [
+        ("time = 5.0", "time = 1.75".to_string()),
+        ("steps = 100", "steps = 14".to_string()),
+        ("tolerance = 0.01", "tolerance = 0.35".to_string()),
+        ("stop_after_simultaneous = 6", "stop_after_simultaneous = 100".to_string()),
+        ("vtk_every = 10", "vtk_every = 2".to_string()),
+        ("\"../meshes/", format!("\"{}/", ex.join("../meshes").canonicalize().unwrap().display())),
+        ("file = \"rve_", format!("file = \"{}/rve_", ex.display())),
+    ];
+    for (from, to) in &edits {
+        assert!(s.contains(from), "`{from}` not found in beam.toml");
+        s = s.replacen(from, to, 1);
+    }
+    let p = dir.join("main.toml");
+    std::fs::write(&p, s).unwrap();
+    p
+}
+
+/// The `multifrac: MPI balance: ...` line rank 0 prints at the end: (rebalances, points moved).
+fn balance_line(stderr: &str) -> (usize, usize) {
+    let line = stderr.lines().find(|l| l.contains("MPI balance:")).unwrap_or_else(|| panic!("no MPI balance line in:\n{stderr}"));
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let before = |w: &str| words[words.iter().position(|x| *x == w).unwrap_or_else(|| panic!("`{w}` not in `{line}`")) - 1].parse::<usize>().unwrap();
+    (before("rebalances"), before("points;"))
+}
+
+/// Source: the MPI pool's contract (docs/cluster.md): a point moved to another rank continues
+/// from its full saved state (displacements, history, time, committed strain and response, the
+/// predictor, the solver's LU/Cholesky choice), so the run equals the single-process one bit for
+/// bit. Setup: [`softening_main_job`] (points soften at different rates, so the ranks' costs
+/// differ and points move; some localize and are eliminated, their VTUs written by whichever
+/// rank owns them then), in-process, then under `mpirun -n 2` and `-n 3` with
+/// `MULTIFRAC_REBALANCE_EVERY=1` (a balance check at every commit). Expected: every result
+/// file equal to the single-process run's to 1e-12 (observed 0), eliminations at two or more
+/// steps, and points moved in both MPI runs (a no-op rebalancing would report none).
+#[test]
+fn rebalanced_ranks_match_single_process_softening() {
+    let dir = tmpdir("rebalance");
+    let cfg = softening_main_job(&dir);
+    let single = dir.join("single");
+    let o = run(&cfg, &single, 0, &["--threads", "2"]);
+    assert!(o.status.success(), "single run failed:\n{}", String::from_utf8_lossy(&o.stderr));
+    let eliminated = std::fs::read_to_string(single.join("eliminated.csv")).unwrap();
+    let steps: std::collections::BTreeSet<&str> = eliminated.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    assert!(steps.len() >= 2, "eliminations at {steps:?}: the case does not localize progressively");
+    for ranks in [2, 3] {
+        let mpi = dir.join(format!("mpi{ranks}"));
+        let o = run_env(&cfg, &mpi, ranks, &["--threads", "1"], &[("MULTIFRAC_REBALANCE_EVERY", "1")]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "mpirun -n {ranks} failed:\n{err}");
+        let (n, worst) = compare_dirs(&single, &mpi, 1e-12);
+        let (rebalances, moved) = balance_line(&err);
+        assert!(rebalances > 0 && moved > 0, "-n {ranks}: no point moved ({rebalances} rebalances)");
+        eprintln!("-n {ranks}: {n} files compared, largest relative difference {worst:e}, {rebalances} rebalances moved {moved} points");
+    }
+}
+
+/// Source: the MPI pool's contract (bad input ends every rank with rank 0's message). Setup:
+/// `MULTIFRAC_REBALANCE_EVERY=often` under `mpirun -n 2`. Expected: exit code 2 and the
+/// variable named on stderr, no hang.
+#[test]
+fn bad_rebalance_interval_is_refused() {
+    let dir = tmpdir("badenv");
+    let cfg = variant(&dir, &[("steps = 10", "steps = 1")]);
+    let o = run_env(&cfg, &dir.join("out"), 2, &[], &[("MULTIFRAC_REBALANCE_EVERY", "often")]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("MULTIFRAC_REBALANCE_EVERY") && err.contains("often"), "{err}");
 }
