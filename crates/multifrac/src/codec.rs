@@ -52,6 +52,7 @@ impl ByteWriter {
         self.response(&p.committed);
         self.0.push(p.localized as u8);
         self.linearization(p.linearization.as_ref());
+        self.0.push(p.lu as u8);
     }
     /// An optional RVE predictor: a presence byte, then its parts (each optional part with its
     /// own presence byte).
@@ -147,7 +148,8 @@ impl<B: AsRef<[u8]>> ByteReader<B> {
         let (u, history, time, strain, committed) = (self.f64s()?, self.f64s()?, self.f64()?, self.strain()?, self.response()?);
         let localized = self.take(1)?[0] != 0;
         let linearization = self.linearization()?;
-        Some(PointState { u, history, time, strain, committed, localized, linearization })
+        let lu = self.flag()?;
+        Some(PointState { u, history, time, strain, committed, localized, linearization, lu })
     }
     /// What [`ByteWriter::linearization`] wrote: `Some(None)` for an absent predictor.
     pub fn linearization(&mut self) -> Option<Option<Linearization>> {
@@ -190,6 +192,7 @@ mod tests {
                 response: Some(vec![vec![0.5, 1e-300, -2.0]; 3]),
                 step: Some(StepIncrement { du: vec![1e-9, -3.0, 0.0], de: Strain::new(1e-4, 0.0, -1e-5), dt: 0.1 }),
             }),
+            lu: true,
         }
     }
 

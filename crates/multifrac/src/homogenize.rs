@@ -799,6 +799,12 @@ impl Rve {
         }
     }
 
+    /// Restores the LU/Cholesky choice of the RVE's solver saved with its state
+    /// ([`Model::solver_uses_lu`]).
+    pub fn set_solver_lu(&mut self, lu: bool) {
+        self.model.set_solver_lu(lu);
+    }
+
     /// The predictor of the committed state (checkpoints).
     pub fn committed_linearization(&self) -> Option<&Linearization> {
         self.committed_linearization.as_ref()

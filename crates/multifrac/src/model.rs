@@ -887,6 +887,16 @@ impl Model {
         self.counts
     }
 
+    /// True once the linear solver has switched to LU for good ([`LinearSolver::uses_lu`]).
+    pub fn solver_uses_lu(&self) -> bool {
+        self.solver.uses_lu()
+    }
+
+    /// Restores the LU/Cholesky choice of a saved state ([`LinearSolver::set_use_lu`]).
+    pub fn set_solver_lu(&mut self, lu: bool) {
+        self.solver.set_use_lu(lu);
+    }
+
     /// Wall time of one numeric factorization of the current tangent plus one solve, the
     /// unit in which the cost of an RVE step is stated (benchmarks): assembles at the current
     /// state first (not timed), leaves `u` and the history untouched, counts the factorization.

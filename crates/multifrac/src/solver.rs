@@ -154,6 +154,17 @@ impl LinearSolver {
         Ok(())
     }
 
+    /// True once LU has been needed (the solver no longer tries Cholesky).
+    pub fn uses_lu(&self) -> bool {
+        self.use_lu
+    }
+
+    /// Sets the LU/Cholesky choice of a solver taking over a saved state (checkpoint restart,
+    /// a point moving between MPI ranks): the choice changes the arithmetic of the next solve.
+    pub fn set_use_lu(&mut self, lu: bool) {
+        self.use_lu = lu;
+    }
+
     /// Drops the numeric factors (memory) but keeps the shared symbolic analysis.
     pub fn release(&mut self) {
         self.factor = None;
