@@ -1,18 +1,8 @@
 //! `multifrac`: the command-line front end. Exit codes: 0 success, 2 bad input (the message
 //! names the file, line or key and what was expected), 1 a run that could not finish.
-mod commands;
-mod compare;
-mod config;
-mod drive;
-mod input;
-#[cfg(feature = "mpi")]
-mod mpi_pool;
-mod output;
-mod prep;
-mod run_config;
-
 use clap::{Parser, Subcommand};
-use input::BadInput;
+use multifrac_cli::input::BadInput;
+use multifrac_cli::{commands, compare, drive, prep};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
