@@ -385,7 +385,7 @@ impl Local {
     fn new(spec: PoolSpec, rank: usize, size: usize) -> Result<Local, PoolError> {
         let global = members(&round_robin(spec.links.len(), size), size).swap_remove(rank);
         let mine = global.iter().map(|&i| spec.links[i].clone()).collect();
-        let pool = RvePool::new(mine, spec.coupling, spec.method, spec.newton, spec.dt0)?;
+        let pool = RvePool::new(mine, spec.coupling, spec.method, spec.newton, spec.dt0)?.with_tangent_form(spec.form);
         Ok(Local { pool, global, links: spec.links, method: spec.method, newton: spec.newton })
     }
 

@@ -131,3 +131,35 @@ fn staggered_first_step_follows_the_isotropic_fit() {
     let aniso = 10.0 * strain * (c0[0][0] - c0[0][1] * c0[1][0] / c0[1][1]);
     assert!((load - aniso).abs() > 1e-6 * aniso.abs(), "the staggered step used the anisotropic tangent");
 }
+
+/// `mpirun -n 2` with the isotropic tangent: every rank's pool delivers the fit, so the
+/// distributed run writes the single-process files byte for byte (staggered coupling, where the
+/// fit changes the solution: a rank delivering the anisotropic C* would change the loads).
+#[cfg(feature = "mpi")]
+#[test]
+fn two_ranks_deliver_the_isotropic_fit() {
+    let dir = tmpdir("isotropic-mpi");
+    let single = square_run(&dir, "stag", "coupling = \"staggered\"\ntangent = \"isotropic\"\n");
+    let ranks = dir.join("ranks");
+    let o = std::process::Command::new("mpirun")
+        .args([
+            "--allow-run-as-root",
+            "--oversubscribe",
+            "-n",
+            "2",
+            env!("CARGO_BIN_EXE_multifrac"),
+            "run",
+            dir.join("stag.toml").to_str().unwrap(),
+            "--out",
+            ranks.to_str().unwrap(),
+            "--no-plots",
+            "--threads",
+            "1",
+        ])
+        .output()
+        .expect("mpirun could not be started");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["load_displacement.csv", "tangents.csv"] {
+        assert!(std::fs::read(single.join(f)).unwrap() == std::fs::read(ranks.join(f)).unwrap(), "{f} differs between 1 process and 2 ranks");
+    }
+}
