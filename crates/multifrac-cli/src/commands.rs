@@ -5,7 +5,7 @@ use crate::output::out;
 use crate::run_config::build_run;
 use anyhow::{Context, Result};
 use multifrac::bifurcation::{det_q_curve, det_q_minimum};
-use multifrac::homogenize::{BoundaryCondition, TangentMethod};
+use multifrac::homogenize::{isotropic_projection, BoundaryCondition, TangentMethod};
 use multifrac::io::layout;
 use multifrac::multiscale::TangentForm;
 use multifrac::simulation::Status;
@@ -202,10 +202,7 @@ pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>, dt: f64) -> Resul
     // The isotropic fit (eqs. 4.10–4.13): moduli, and E*, ν* for the plane idealization.
     let isotropic = (form == TangentForm::Isotropic).then(|| {
         let (k, mu) = isotropic_moduli(&c);
-        let (e, nu) = match def.plane {
-            Plane::Strain => (mu * (3.0 * k - mu) / k, (k - mu) / (2.0 * k)),
-            Plane::Stress => (4.0 * k * mu / (k + mu), (k - mu) / (k + mu)),
-        };
+        let (_, e, nu) = isotropic_projection(&c, def.plane);
         serde_json::json!({ "bulk": k, "shear": mu, "E": e, "nu": nu })
     });
     let c = form.deliver(&c);

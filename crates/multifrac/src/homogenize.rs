@@ -43,7 +43,7 @@ use crate::model::{CellRole, Model, ModelError, SolveCounts};
 use crate::periodic::periodic_ties;
 use crate::seams::{border_seams, SEAM_SET};
 use crate::solver::{NewtonSettings, SolverError};
-use crate::voigt::{isotropic_tangent, Plane, Strain, Stress, Tangent};
+use crate::voigt::{isotropic_moduli, isotropic_tangent, Plane, Strain, Stress, Tangent};
 use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -926,8 +926,7 @@ impl StressDrivenRve {
 /// λ = k − μ and the equivalent (E*, ν*) for the plane idealization (plane strain:
 /// E = μ(3λ+2μ)/(λ+μ), ν = λ/(2(λ+μ)); plane stress: E = 4kμ/(k+μ), ν = (k−μ)/(k+μ)).
 pub fn isotropic_projection(c: &Tangent, plane: Plane) -> (Tangent, f64, f64) {
-    let k = 0.25 * (c[(0, 0)] + c[(1, 1)] + c[(0, 1)] + c[(1, 0)]);
-    let mu = 0.5 * (0.25 * (c[(0, 0)] + c[(1, 1)] - c[(0, 1)] - c[(1, 0)]) + c[(2, 2)]);
+    let (k, mu) = isotropic_moduli(c);
     let (e, nu) = match plane {
         Plane::Strain => {
             let lambda = k - mu;
