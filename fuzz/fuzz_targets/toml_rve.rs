@@ -1,0 +1,11 @@
+//! `multifrac homogenize` on an RVE file, in-process: no panic, and every error names its file
+//! (`multifrac_fuzz::config_check`).
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+use multifrac_fuzz::config_check::{check, Kind};
+
+fuzz_target!(|data: &[u8]| {
+    if let Err(why) = check(Kind::Rve, data) {
+        panic!("{why}");
+    }
+});
