@@ -1,9 +1,5 @@
 //! The weakly imposed average strain of the minimal kinematic RVE boundary condition: three
-//! linear multi-point constraints on the boundary DOFs,
-//!
-//!     Fᵀu = H ε̄,
-//!
-//! where column k of F holds the nodal forces of the uniform traction t = E_k·n of unit stress k
+//! linear multi-point constraints on the boundary DOFs, `Fᵀu = H ε̄`, where column k of F holds the nodal forces of the uniform traction t = E_k·n of unit stress k
 //! (Voigt xx, yy, xy; thickness included), so `Fᵀu` is the discrete boundary integral
 //! ∫ sym(u ⊗ n) dS, and H = Fᵀ(affine strain modes) is that integral of the affine field (V I for
 //! a full box). The constraint is ∫ sym(w ⊗ n) dS = 0 for the fluctuation w = u − ε̄·x.
