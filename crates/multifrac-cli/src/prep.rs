@@ -1036,7 +1036,11 @@ fn microstructure_png(src: &Source, base: &Path, g: &RawGeometry) -> Result<Opti
     if !(px.is_finite() && px > 0.0 && (2.0..=16384.0).contains(&n)) {
         return Err(src.error("geometry", "image_pixel_size", format!("{px}: expected a number > 0 giving 2 to 16384 pixels across the width {width}")));
     }
-    Ok(Some((base.join(img), n as u32)))
+    let path = base.join(img);
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty() && !d.is_dir()) {
+        return Err(src.error("geometry", "image", format!("\"{img}\": the directory {} does not exist (the microstructure image is written there)", dir.display())));
+    }
+    Ok(Some((path, n as u32)))
 }
 
 /// `dir/stem.inp` → `dir/stem<suffix>`.
