@@ -1,18 +1,17 @@
-//! Open findings of the cargo-fuzz TOML targets (`fuzz/README.md`): each test feeds the
-//! offending config to the built binary and asserts what a fix must deliver. Ignored until the
-//! fix lands (the reason names the finding); the input is also in `fuzz/regressions/`.
+//! Regression tests for findings of the cargo-fuzz TOML targets (`fuzz/README.md`): each test
+//! feeds the offending config to the built binary, which must exit with code 2 and a message
+//! naming the config file, the line and the key; the input is also in `fuzz/regressions/`.
 use std::process::Command;
 
 // Source: cargo-fuzz `toml_prep`, 2026-12-16 (fuzz/regressions/toml_prep/
 // generate_image_in_missing_directory*.toml): a generate PREP file whose `image` (an output:
-// the microstructure PNG) lies in a directory that does not exist is meshed first, then the
-// image writer fails with exit 1 and "image `./no_such_dir/micro.png`: No such file or
-// directory", a message with no config file or line. The rule of every bad input (README,
-// fuzz/README.md): exit 2 before any work, naming the file, line and key. Setup: a one-particle
-// generate config with `image` on line 8. Expected: exit 2, naming prep.toml:8 and
-// `geometry.image`, and no mesh written.
+// the microstructure PNG) lay in a directory that does not exist was meshed first, then the
+// image writer failed with exit 1 and "image `./no_such_dir/micro.png`: No such file or
+// directory", naming no config file or line (fixed in 11e4cb5). The rule of every bad input
+// (README, fuzz/README.md): exit 2 before any work, naming the file, line and key. Setup: a
+// one-particle generate config with `image` on line 8. Expected: exit 2, naming prep.toml:8
+// and `geometry.image`, and no mesh written.
 #[test]
-#[ignore = "open fuzz finding: [geometry] image in a missing directory fails after meshing without a config location (prep.rs, microstructure_png)"]
 fn prep_image_in_missing_directory_is_bad_input_at_its_line() {
     let dir = std::env::temp_dir().join(format!("multifrac-cli-fuzz-image-dir-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
