@@ -62,8 +62,12 @@ impl Source {
             }
         }
         let here = self.text.lines().nth(line - 1)?.trim();
-        let (key, _) = here.split_once('=').filter(|_| !here.starts_with('['))?;
+        let (key, _) = here.split_once('=').filter(|_| !here.starts_with('[') && !here.starts_with('#'))?;
         let key = key.trim().trim_matches('"');
+        // A bare (or simply quoted) key; anything else is not a `key = value` line.
+        if key.is_empty() || !key.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.')) {
+            return None;
+        }
         Some((line, if table.is_empty() { key.to_string() } else { format!("{table}.{key}") }))
     }
 

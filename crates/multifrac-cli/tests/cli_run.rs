@@ -225,3 +225,19 @@ fn homogenize_dt_is_the_time_step_of_the_virgin_tangent() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--dt NaN: expected a finite time step > 0"));
 }
+
+/// A parse error whose span starts on a comment (a missing table is reported at offset 0) names
+/// no key: the comment's text is not a key even when it holds an `=` (cargo-fuzz toml_run).
+#[test]
+fn a_parse_error_on_a_comment_line_names_no_key() {
+    let dir = tmpdir("comment-key");
+    // No [analysis] at all: "missing field `analysis`", reported at the document's start.
+    let text = "# paths = relative to this file\n[mesh]\nfile = \"beam.inp\"\n";
+    let cfg = write_case(&dir, text);
+    let o = bin().args(["check", cfg.to_str().unwrap()]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("missing field `analysis`"), "{err}");
+    assert!(!err.contains("`# paths"), "a comment was reported as the key: {err}");
+    assert!(err.contains("beam.toml"), "{err}");
+}
