@@ -141,23 +141,7 @@ fn two_ranks_deliver_the_isotropic_fit() {
     let dir = tmpdir("isotropic-mpi");
     let single = square_run(&dir, "stag", "coupling = \"staggered\"\ntangent = \"isotropic\"\n");
     let ranks = dir.join("ranks");
-    let o = std::process::Command::new("mpirun")
-        .args([
-            "--allow-run-as-root",
-            "--oversubscribe",
-            "-n",
-            "2",
-            env!("CARGO_BIN_EXE_multifrac"),
-            "run",
-            dir.join("stag.toml").to_str().unwrap(),
-            "--out",
-            ranks.to_str().unwrap(),
-            "--no-plots",
-            "--threads",
-            "1",
-        ])
-        .output()
-        .expect("mpirun could not be started");
+    let o = common::run_on_two_ranks(&dir.join("stag.toml"), &ranks);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for f in ["load_displacement.csv", "tangents.csv"] {
         assert!(std::fs::read(single.join(f)).unwrap() == std::fs::read(ranks.join(f)).unwrap(), "{f} differs between 1 process and 2 ranks");

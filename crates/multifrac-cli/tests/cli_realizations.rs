@@ -212,23 +212,7 @@ fn two_ranks_carry_the_realizations() {
     let single = dir.join("single");
     assert!(run(&cfg, &single).status.success());
     let ranks = dir.join("ranks");
-    let o = std::process::Command::new("mpirun")
-        .args([
-            "--allow-run-as-root",
-            "--oversubscribe",
-            "-n",
-            "2",
-            env!("CARGO_BIN_EXE_multifrac"),
-            "run",
-            cfg.to_str().unwrap(),
-            "--out",
-            ranks.to_str().unwrap(),
-            "--no-plots",
-            "--threads",
-            "1",
-        ])
-        .output()
-        .expect("mpirun could not be started");
+    let o = common::run_on_two_ranks(&cfg, &ranks);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for f in ["load_displacement.csv", "tangents.csv", "bifurcation.csv", "eliminated.csv"] {
         assert!(std::fs::read(single.join(f)).unwrap() == std::fs::read(ranks.join(f)).unwrap(), "{f} differs between 1 process and 2 ranks");

@@ -4,7 +4,10 @@
 //! Hill–Mandel, and the consistent tangent under damage.
 mod common;
 mod common_rve;
-use common_rve::{cohesive_opening, cohesive_weight, debonding_definition, inclusion_cell, inclusion_roles, max_damage, min_sym_eig, rel_diff, tight_newton, unit};
+use common_rve::{
+    check_damaged_condensation_is_second_order, cohesive_opening, cohesive_weight, debonding_definition, inclusion_cell, inclusion_roles, max_damage, min_sym_eig, rel_diff,
+    tight_newton,
+};
 use multifrac::dof::dof;
 use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
@@ -313,24 +316,7 @@ fn minimal_condensation_is_the_consistent_tangent() {
     assert!(rel_diff(&probe, &cond) < 1e-8, "probing {probe} vs condensation {cond}");
 
     let mut rve = with(&debonding_definition(), BoundaryCondition::Minimal).instantiate();
-    rve.set_newton(tight_newton());
-    let e = load_past_debonding(&mut rve);
-    let cond = rve.evaluate(&e, 1.0).unwrap().tangent;
-    let damage = max_damage(&rve);
-    assert!(damage > 0.05, "interface not damaged ({damage})");
-    let fd = |rve: &mut Rve, h: f64| {
-        let mut c = Tangent::zeros();
-        for k in 0..3 {
-            let sp = rve.evaluate(&(e + h * unit(k)), 1.0).unwrap().stress;
-            let sm = rve.evaluate(&(e - h * unit(k)), 1.0).unwrap().stress;
-            c.set_column(k, &((sp - sm) / (2.0 * h)));
-        }
-        c
-    };
-    let err = [4e-6, 1e-6].map(|h| rel_diff(&fd(&mut rve, h), &cond));
-    eprintln!("minimal damaged (max damage {damage:.3}): |C_FD − C_cond|/|C| = {err:?}");
-    assert!(err[1] <= 1e-6, "condensation {cond}: {err:?}");
-    assert!((10.0..=22.0).contains(&(err[0] / err[1])), "not second order: {err:?}");
+    check_damaged_condensation_is_second_order(&mut rve, "minimal", load_past_debonding);
 }
 
 /// Source: under a prescribed average strain the uniform-traction problem (eq. 3.1) is the

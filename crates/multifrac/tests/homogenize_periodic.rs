@@ -5,7 +5,7 @@
 //! The O-grid inclusion cell of `common_rve` has the same node heights on its Left and Right
 //! edges and the same abscissae on Bottom and Top, so it accepts periodic ties.
 mod common_rve;
-use common_rve::{debonding_definition, inclusion_cell, inclusion_roles, load_past_debonding, max_damage, min_sym_eig, rel_diff, tight_newton, unit};
+use common_rve::{check_damaged_condensation_is_second_order, debonding_definition, inclusion_cell, inclusion_roles, load_past_debonding, min_sym_eig, rel_diff};
 use multifrac::dof::dof;
 use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
@@ -132,24 +132,7 @@ fn periodic_condensation_equals_probing_for_an_elastic_rve() {
 #[test]
 fn periodic_condensation_matches_central_differences_when_damaged() {
     let mut rve = periodic(debonding_definition()).instantiate();
-    rve.set_newton(tight_newton());
-    let e = load_past_debonding(&mut rve);
-    let cond = rve.evaluate(&e, 1.0).unwrap().tangent;
-    let damage = max_damage(&rve);
-    assert!(damage > 0.05, "interface not damaged ({damage})");
-    let fd = |rve: &mut Rve, h: f64| {
-        let mut c = Tangent::zeros();
-        for k in 0..3 {
-            let sp = rve.evaluate(&(e + h * unit(k)), 1.0).unwrap().stress;
-            let sm = rve.evaluate(&(e - h * unit(k)), 1.0).unwrap().stress;
-            c.set_column(k, &((sp - sm) / (2.0 * h)));
-        }
-        c
-    };
-    let err = [4e-6, 1e-6].map(|h| rel_diff(&fd(&mut rve, h), &cond));
-    eprintln!("periodic damaged (max damage {damage:.3}): |C_FD − C_cond|/|C| = {err:?}");
-    assert!(err[1] <= 1e-6, "condensation {cond}: {err:?}");
-    assert!((10.0..=22.0).contains(&(err[0] / err[1])), "not second order: {err:?}");
+    check_damaged_condensation_is_second_order(&mut rve, "periodic", load_past_debonding);
 }
 
 /// Source: crate::periodic's ordering requirement. Setup: the inclusion cell with one Right-edge

@@ -97,3 +97,25 @@ pub fn uniaxial_square_config(dir: &std::path::Path, name: &str, rve: &str, time
     .unwrap();
     cfg
 }
+
+/// `mpirun -n 2 multifrac run CONFIG --out OUT --no-plots --threads 1` (OpenMPI, allowed as
+/// root and oversubscribed: the tests' machines have 2 cores or fewer).
+pub fn run_on_two_ranks(cfg: &std::path::Path, out: &std::path::Path) -> std::process::Output {
+    Command::new("mpirun")
+        .args([
+            "--allow-run-as-root",
+            "--oversubscribe",
+            "-n",
+            "2",
+            env!("CARGO_BIN_EXE_multifrac"),
+            "run",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--no-plots",
+            "--threads",
+            "1",
+        ])
+        .output()
+        .expect("mpirun could not be started")
+}

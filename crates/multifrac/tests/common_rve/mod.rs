@@ -248,3 +248,30 @@ pub fn load_past_debonding(rve: &mut Rve) -> Strain {
     }
     Strain::new(4.8e-3, 0.2e-3, 0.3e-3)
 }
+
+/// Loads `rve` (of [`debonding_definition`] under any BC) past debonding with `load` (which
+/// returns the trial strain beyond it; [`load_past_debonding`] for the periodic BC) and checks
+/// its condensed C* against central differences of full nonlinear re-solves at h = 4e-6 and
+/// 1e-6: interface damaged (max damage > 0.05, else nothing nonlinear is tested),
+/// |C_FD − C_cond| ≤ 1e-6 |C| at h = 1e-6, and the ratio of the two errors in [10, 22] (second
+/// order: 16; the band allows round-off ≈ 1e-13|σ̄|/h at 1e-6). `label` names the BC.
+pub fn check_damaged_condensation_is_second_order(rve: &mut Rve, label: &str, load: impl FnOnce(&mut Rve) -> Strain) {
+    rve.set_newton(tight_newton());
+    let e = load(rve);
+    let cond = rve.evaluate(&e, 1.0).unwrap().tangent;
+    let damage = max_damage(rve);
+    assert!(damage > 0.05, "{label}: interface not damaged ({damage})");
+    let fd = |rve: &mut Rve, h: f64| {
+        let mut c = Tangent::zeros();
+        for k in 0..3 {
+            let sp = rve.evaluate(&(e + h * unit(k)), 1.0).unwrap().stress;
+            let sm = rve.evaluate(&(e - h * unit(k)), 1.0).unwrap().stress;
+            c.set_column(k, &((sp - sm) / (2.0 * h)));
+        }
+        c
+    };
+    let err = [4e-6, 1e-6].map(|h| rel_diff(&fd(rve, h), &cond));
+    eprintln!("{label} damaged (max damage {damage:.3}): |C_FD − C_cond|/|C| = {err:?}");
+    assert!(err[1] <= 1e-6, "{label}: condensation {cond}: {err:?}");
+    assert!((10.0..=22.0).contains(&(err[0] / err[1])), "{label}: not second order: {err:?}");
+}
