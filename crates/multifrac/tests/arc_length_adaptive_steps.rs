@@ -32,7 +32,7 @@ use common_struct::{split_grid, uniform, Split};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};
 use multifrac::mesh::Cell;
 use multifrac::model::{CellRole, Model};
-use multifrac::simulation::{AdaptiveSteps, Control, Dirichlet, RunSettings, Simulation, Status};
+use multifrac::simulation::{AdaptiveSteps, Control, Dirichlet, RunSettings, Simulation, Status, Summary};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Plane;
 
@@ -62,6 +62,24 @@ fn adaptive_run(end_time: f64, adaptive: AdaptiveSteps, dir: &std::path::Path) -
     }
 }
 
+/// Runs `model` on the strip `g` under `settings`: left end (x = 0) ux = 0, the origin corner
+/// uy = 0, the right end (x = `right_x`) pulled to `right_end` at the end time. Returns the
+/// summary (the run must complete) and the rows of load_displacement.csv.
+fn pull_strip(model: Model, g: &common_struct::SplitGrid, right_x: f64, right_end: f64, settings: RunSettings) -> (Summary, Vec<Vec<f64>>) {
+    let dir = settings.out_dir.clone();
+    let dirichlet = vec![
+        Dirichlet { set: "Right".into(), nodes: g.nodes_where(|p| (p[0] - right_x).abs() < 1e-9), component: 0, end_value: right_end },
+        Dirichlet { set: "Left".into(), nodes: g.nodes_where(|p| p[0].abs() < 1e-9), component: 0, end_value: 0.0 },
+        Dirichlet { set: "Corner".into(), nodes: g.nodes_at([0.0, 0.0], 1e-9), component: 1, end_value: 0.0 },
+    ];
+    let n = model.num_dofs();
+    let mut sim = Simulation { model, pool: None, dirichlet, forces_end: vec![0.0; n], load_measure: None, settings };
+    let summary = sim.run(&mut |_| {}).unwrap();
+    assert_eq!(summary.status, Status::Completed, "{:?}", summary.messages);
+    let rows = std::fs::read_to_string(dir.join("load_displacement.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    (summary, rows)
+}
+
 fn closed_form(t: f64) -> f64 {
     let c = V;
     let alpha = (A * c.powf(M) * t.powf(M + 1.0) / (M + 1.0)).min(1.0);
@@ -84,17 +102,7 @@ fn adaptive_steps_follow_a_rate_dependent_interface_past_its_peak() {
         AdaptiveSteps { initial_dt: dt0, min_dt: dt0 / 64.0, max_dt: 2.0 * dt0, easy_iterations: 2, hard_iterations: 3, grow: 1.5, shrink: 0.5, stop_load_fraction: Some(0.3) },
         &dir,
     );
-    let dirichlet = vec![
-        Dirichlet { set: "Right".into(), nodes: g.nodes_where(|p| (p[0] - 2.0).abs() < 1e-9), component: 0, end_value: V * t_end },
-        Dirichlet { set: "Left".into(), nodes: g.nodes_where(|p| p[0].abs() < 1e-9), component: 0, end_value: 0.0 },
-        Dirichlet { set: "Corner".into(), nodes: g.nodes_at([0.0, 0.0], 1e-9), component: 1, end_value: 0.0 },
-    ];
-    let n = model.num_dofs();
-    let mut sim = Simulation { model, pool: None, dirichlet, forces_end: vec![0.0; n], load_measure: None, settings };
-    let summary = sim.run(&mut |_| {}).unwrap();
-    assert_eq!(summary.status, Status::Completed, "{:?}", summary.messages);
-    let rows: Vec<Vec<f64>> =
-        std::fs::read_to_string(dir.join("load_displacement.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    let (summary, rows) = pull_strip(model, &g, 2.0, V * t_end, settings);
     let t_peak_scale = (0..=1000).map(|k| closed_form(t_end * k as f64 / 1000.0)).fold(0.0, f64::max);
     let mut worst = 0.0f64;
     for r in &rows[1..] {
@@ -137,17 +145,7 @@ fn adaptive_steps_grow_on_easy_steps_and_shrink_on_hard_ones() {
         AdaptiveSteps { initial_dt: dt0, min_dt: dt0 / 8.0, max_dt: 2.0 * dt0, easy_iterations: 1, hard_iterations: 1, grow: 1.5, shrink: 0.5, stop_load_fraction: None },
         &dir,
     );
-    let dirichlet = vec![
-        Dirichlet { set: "Right".into(), nodes: g.nodes_where(|p| (p[0] - l).abs() < 1e-9), component: 0, end_value: delta_c },
-        Dirichlet { set: "Left".into(), nodes: g.nodes_where(|p| p[0].abs() < 1e-9), component: 0, end_value: 0.0 },
-        Dirichlet { set: "Corner".into(), nodes: g.nodes_at([0.0, 0.0], 1e-9), component: 1, end_value: 0.0 },
-    ];
-    let n = model.num_dofs();
-    let mut sim = Simulation { model, pool: None, dirichlet, forces_end: vec![0.0; n], load_measure: None, settings };
-    let summary = sim.run(&mut |_| {}).unwrap();
-    assert_eq!(summary.status, Status::Completed, "{:?}", summary.messages);
-    let rows: Vec<Vec<f64>> =
-        std::fs::read_to_string(dir.join("load_displacement.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    let (summary, rows) = pull_strip(model, &g, l, delta_c, settings);
     let iterations: Vec<String> = std::fs::read_to_string(dir.join("solver_steps.csv")).unwrap().lines().skip(1).map(|l| l.split(',').nth(2).unwrap().to_string()).collect();
     for r in &rows {
         let (u, sigma) = (r[2], r[3]);
