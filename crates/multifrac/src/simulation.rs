@@ -1,21 +1,21 @@
 //! The incremental run: time stepping with ramped boundary conditions (fixed or adaptive step
 //! size) or arc-length control ([`arc_length`]), FE² localization and element elimination, stop
-//! criteria, and the result files (README, "Outputs of a run"). Every CSV row is
-//! flushed when its step converges, so a run that fails late keeps what it already wrote.
+//! criteria and checkpoints. The loop reports what it computes to a [`RunOutput`] ([`output`]);
+//! it knows no file names — [`ResultsDir`] writes the results directory (README, "Outputs of a
+//! run").
 pub mod arc_length;
+pub mod output;
 use crate::bifurcation::{det_q_curve, BifurcationError, LocalizationCheck};
 use crate::checkpoint::{Checkpoint, CheckpointError};
 use crate::dof::dof;
-use crate::io::{layout, write_model_vtu, PvdSeries};
 use crate::material::BulkResponse;
 use crate::model::{Model, PointPool, StepInfo};
 use crate::multiscale::{LinkedPool, RveCost};
 use crate::solver::{NewtonSettings, PoolError};
-use crate::voigt::{Strain, Tangent};
-pub use arc_length::{arc_length_obstacle, ArcLengthSettings, ArcNorm, LoadMeasure, RelativeDisplacement};
-use std::fs::File;
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use crate::voigt::Strain;
+pub use arc_length::{arc_length_obstacle, ArcLengthError, ArcLengthSettings, ArcNorm, LoadMeasure, RelativeDisplacement};
+pub use output::{BifurcationRecord, CurvePoint, DetQCurve, Elimination, OutputCursor, ResultsDir, RunOutput, RveWork, StepWork, StoredCheckpoint, TangentRecord};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// A prescribed displacement component on a node set, ramped linearly from 0 at t = 0 to
@@ -85,14 +85,17 @@ pub struct RunSettings {
     pub newton: NewtonSettings,
     pub localization: Option<LocalizationCheck>,
     pub stop: StopCriteria,
+    /// The results directory that [`Simulation::run`] writes ([`ResultsDir`]);
+    /// [`Simulation::run_with`] reports to its own [`RunOutput`] instead.
     pub out_dir: PathBuf,
-    /// Write the global VTU every this many steps (and at the last step).
+    /// A global frame every this many steps (and at the last step, and at every step that
+    /// eliminates elements).
     pub vtk_every: usize,
     /// Macro element labels whose RVEs are written as VTU and whose det Q(θ) curves are kept.
     pub watch: Vec<u64>,
-    /// Write `checkpoint.bin` every this many steps.
+    /// Take a checkpoint every this many steps.
     pub checkpoint_every: Option<usize>,
-    /// Continue from `checkpoint.bin` in the output directory.
+    /// Continue from the output's checkpoint (`checkpoint.bin` of the results directory).
     pub resume: bool,
     /// Hash of the inputs, stored in checkpoints so a foreign one is refused.
     pub config_hash: u64,
@@ -179,9 +182,9 @@ pub struct RunTiming {
     pub rve_factorizations: Option<usize>,
     /// Bifurcation checks and elimination, without the RVE VTU written for eliminated points.
     pub localization: f64,
-    /// Global and RVE VTU/PVD files.
+    /// Global and RVE frames (VTU/PVD files of a [`ResultsDir`]).
     pub vtu: f64,
-    /// Flushing the CSV files once per step (the rows are buffered).
+    /// Ending each step at the output (a [`ResultsDir`] flushes its buffered CSV rows).
     pub csv: f64,
     /// Writing checkpoints.
     pub checkpoint: f64,
@@ -269,15 +272,23 @@ pub struct Progress {
     pub rves: usize,
 }
 
-/// I/O failure while writing results.
+/// Why a run could not be carried out. A step that does not converge is not an error: the run
+/// ends with [`Status::NotConverged`] and its summary.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     #[error("cannot write {path}: {source}")]
     Io { path: String, source: std::io::Error },
+    /// Writing a VTU or `.pvd` file, or reading the `.pvd` index back on resume.
     #[error("{0}")]
     Mesh(#[from] crate::mesh::MeshError),
+    /// Time control needs at least one step over a positive, finite end time.
+    #[error("steps = {steps}, time = {end_time}: expected steps ≥ 1 and a finite end time > 0")]
+    InvalidSteps { steps: usize, end_time: f64 },
+    /// The checkpoint does not record one length per CSV file of the results directory.
+    #[error("{path}: the checkpoint's output cursor is damaged: it records {found} CSV file lengths, the results directory has {expected} CSV files")]
+    CheckpointCursor { path: String, found: usize, expected: usize },
     #[error("{0}")]
-    Invalid(String),
+    ArcLength(#[from] ArcLengthError),
     #[error("{0}")]
     Checkpoint(#[from] CheckpointError),
     /// The RVE pool failed outside a solve (saving or restoring states, writing an RVE).
@@ -304,108 +315,6 @@ pub struct Simulation {
     pub settings: RunSettings,
 }
 
-struct Outputs {
-    dir: PathBuf,
-    load_displacement: BufWriter<File>,
-    tangents: BufWriter<File>,
-    bifurcation: BufWriter<File>,
-    curves: BufWriter<File>,
-    eliminated: BufWriter<File>,
-    solver_steps: BufWriter<File>,
-    global_pvd: PvdSeries,
-    rve_pvd: Vec<(u64, PvdSeries)>,
-}
-
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
-    move |source| RunError::Io { path: path.display().to_string(), source }
-}
-
-/// One `tangents.csv` row: step, time, element label and C* row-major.
-fn write_tangent_row(w: &mut impl Write, step: usize, t: f64, label: u64, c: &Tangent) -> std::io::Result<()> {
-    writeln!(w, "{step},{t},{label},{},{},{},{},{},{},{},{},{}", c[(0, 0)], c[(0, 1)], c[(0, 2)], c[(1, 0)], c[(1, 1)], c[(1, 2)], c[(2, 0)], c[(2, 1)], c[(2, 2)])
-}
-
-/// Creates the CSV file of `layout` in `dir` with its header line.
-fn csv(dir: &Path, layout: &layout::CsvLayout) -> Result<BufWriter<File>, RunError> {
-    let path = dir.join(layout.file);
-    let mut w = BufWriter::new(File::create(&path).map_err(io_err(&path))?);
-    writeln!(w, "{}", layout.header()).map_err(io_err(&path))?;
-    Ok(w)
-}
-
-/// Truncates `name` to `len` bytes (dropping rows written after the checkpoint) and appends.
-fn reopen(dir: &Path, name: &str, len: u64) -> Result<BufWriter<File>, RunError> {
-    let path = dir.join(name);
-    let f = std::fs::OpenOptions::new().write(true).open(&path).map_err(io_err(&path))?;
-    f.set_len(len).map_err(io_err(&path))?;
-    drop(f);
-    Ok(BufWriter::new(std::fs::OpenOptions::new().append(true).open(&path).map_err(io_err(&path))?))
-}
-
-impl Outputs {
-    fn resume(dir: &Path, ck: &Checkpoint) -> Result<Outputs, RunError> {
-        if ck.csv_lengths.len() != layout::CSV_FILES.len() {
-            return Err(RunError::Invalid("checkpoint output cursor is damaged".into()));
-        }
-        let mut w = layout::CSV_FILES.iter().zip(&ck.csv_lengths).map(|(c, l)| reopen(dir, c.file, *l)).collect::<Result<Vec<_>, _>>()?.into_iter();
-        let t = ck.model.time * (1.0 + 1e-12);
-        let mut rve_pvd = Vec::new();
-        for &label in &ck.rve_series {
-            rve_pvd.push((label, PvdSeries::resume(&dir.join(format!("rve_{label}.pvd")), t)?));
-        }
-        let mut next = || w.next().expect("one writer per CSV file");
-        Ok(Outputs {
-            dir: dir.to_path_buf(),
-            load_displacement: next(),
-            tangents: next(),
-            bifurcation: next(),
-            curves: next(),
-            eliminated: next(),
-            solver_steps: next(),
-            global_pvd: PvdSeries::resume(&dir.join(layout::GLOBAL_PVD), t)?,
-            rve_pvd,
-        })
-    }
-
-    fn csv_lengths(&self) -> Result<Vec<u64>, RunError> {
-        [&self.load_displacement, &self.tangents, &self.bifurcation, &self.curves, &self.eliminated, &self.solver_steps]
-            .iter()
-            .zip(layout::CSV_FILES.map(|c| c.file))
-            .map(|(w, name)| w.get_ref().metadata().map(|m| m.len()).map_err(io_err(&self.dir.join(name))))
-            .collect()
-    }
-
-    fn create(dir: &Path) -> Result<Outputs, RunError> {
-        let vtk = dir.join("vtk");
-        std::fs::create_dir_all(&vtk).map_err(io_err(&vtk))?;
-        Ok(Outputs {
-            dir: dir.to_path_buf(),
-            load_displacement: csv(dir, &layout::LOAD_DISPLACEMENT)?,
-            tangents: csv(dir, &layout::TANGENTS)?,
-            bifurcation: csv(dir, &layout::BIFURCATION)?,
-            curves: csv(dir, &layout::BIFURCATION_CURVES)?,
-            eliminated: csv(dir, &layout::ELIMINATED)?,
-            solver_steps: csv(dir, &layout::SOLVER_STEPS)?,
-            global_pvd: PvdSeries::new(&dir.join(layout::GLOBAL_PVD)),
-            rve_pvd: Vec::new(),
-        })
-    }
-
-    fn flush(&mut self) -> Result<(), RunError> {
-        for (w, name) in [
-            (&mut self.load_displacement, layout::LOAD_DISPLACEMENT.file),
-            (&mut self.tangents, layout::TANGENTS.file),
-            (&mut self.bifurcation, layout::BIFURCATION.file),
-            (&mut self.curves, layout::BIFURCATION_CURVES.file),
-            (&mut self.eliminated, layout::ELIMINATED.file),
-            (&mut self.solver_steps, layout::SOLVER_STEPS.file),
-        ] {
-            w.flush().map_err(io_err(&self.dir.join(name)))?;
-        }
-        Ok(())
-    }
-}
-
 impl Simulation {
     /// The node set and component whose reactions form the load–displacement curve: the first
     /// non-zero prescribed displacement.
@@ -413,15 +322,23 @@ impl Simulation {
         self.dirichlet.iter().find(|d| d.end_value != 0.0)
     }
 
-    /// Runs all steps, calling `progress` after each converged step.
+    /// Runs all steps into the results directory `settings.out_dir`, calling `progress` after
+    /// each converged step.
     pub fn run(&mut self, progress: &mut dyn FnMut(&Progress)) -> Result<Summary, RunError> {
+        let mut out = ResultsDir::new(&self.settings.out_dir);
+        self.run_with(&mut out, progress)
+    }
+
+    /// Runs all steps, reporting every record to `out` and calling `progress` after each
+    /// converged step.
+    pub fn run_with(&mut self, out: &mut dyn RunOutput, progress: &mut dyn FnMut(&Progress)) -> Result<Summary, RunError> {
         if let Control::ArcLength(arc) = self.settings.control.clone() {
-            return self.run_arc_length(arc, progress);
+            return self.run_arc_length(arc, out, progress);
         }
         let start = Instant::now();
         let s = self.settings.clone();
-        if s.steps == 0 || s.end_time <= 0.0 || s.end_time.is_nan() {
-            return Err(RunError::Invalid("steps must be ≥ 1 and time > 0".into()));
+        if s.steps == 0 || !(s.end_time > 0.0 && s.end_time.is_finite()) {
+            return Err(RunError::InvalidSteps { steps: s.steps, end_time: s.end_time });
         }
         let dt = s.end_time / s.steps as f64;
         let mut summary = Summary::starting(self.model.num_dofs(), self.pool.as_ref().map_or(0, |p| p.infos().len()));
@@ -430,21 +347,22 @@ impl Simulation {
         let mut cost_last_step = cost_before;
         let load_dofs: Vec<usize> = self.load_bc().map(|b| b.nodes.iter().map(|&n| dof(n, b.component)).collect()).unwrap_or_default();
         let load_end = self.load_bc().map_or(0.0, |b| b.end_value);
-        let checkpoint_path = s.out_dir.join(layout::CHECKPOINT);
-        let (first_step, mut out) = if s.resume {
-            let ck = Checkpoint::read(&checkpoint_path, s.config_hash)?;
-            self.restore(&ck, &checkpoint_path, &mut summary)?;
-            (ck.step + 1, Outputs::resume(&s.out_dir, &ck)?)
+        let first_step = if s.resume {
+            let StoredCheckpoint { checkpoint: ck, location } = out.load_checkpoint(s.config_hash)?;
+            self.restore(&ck, &location, &mut summary)?;
+            out.resume(&OutputCursor { csv_lengths: ck.csv_lengths, rve_series: ck.rve_series }, ck.model.time)?;
+            ck.step + 1
         } else {
-            let mut out = Outputs::create(&s.out_dir)?;
-            timed(&mut clocks.vtu, || self.write_global_vtu(&mut out, 0, 0.0))?;
-            writeln!(out.load_displacement, "0,0,0,0").map_err(io_err(&s.out_dir))?;
-            // Step 0 of tangents.csv is the virgin C* of every linked point: the baseline against
+            out.start()?;
+            timed(&mut clocks.vtu, || out.global_frame(0, 0.0, &self.model))?;
+            out.curve_point(&CurvePoint { step: 0, time: 0.0, displacement: 0.0, load: 0.0 })?;
+            // Step 0 of the tangents is the virgin C* of every linked point: the baseline against
             // which softening (and its anisotropy) is read.
             for p in self.pool.as_ref().map(|p| p.infos()).unwrap_or_default() {
-                write_tangent_row(&mut out.tangents, 0, 0.0, p.label, &p.initial_tangent).map_err(io_err(&s.out_dir))?;
+                out.tangent(&TangentRecord { step: 0, time: 0.0, element: p.label, tangent: p.initial_tangent })?;
             }
-            (1, out)
+            timed(&mut clocks.csv, || out.end_step(0))?;
+            1
         };
         // Adaptive step size: the next Δt, and the committed time it starts from.
         let mut dt_next = s.adaptive.map_or(dt, |a| a.initial_dt.clamp(a.min_dt, a.max_dt));
@@ -512,25 +430,28 @@ impl Simulation {
             if load.abs() > summary.peak_load.abs() {
                 summary.peak_load = load;
             }
-            writeln!(out.load_displacement, "{step},{t},{},{load}", frac * load_end).map_err(io_err(&s.out_dir))?;
+            out.curve_point(&CurvePoint { step, time: t, displacement: frac * load_end, load })?;
             let cost_now = self.pool.as_ref().and_then(|p| p.rve_cost());
-            let rve = cost_now.zip(cost_last_step).map_or([String::new(), String::new(), String::new()], |(now, last)| {
+            let rve = cost_now.zip(cost_last_step).map(|(now, last)| {
                 let c = now.since(&last);
-                [c.evaluations.to_string(), c.counts.newton_iterations.to_string(), c.counts.factorizations.to_string()]
+                RveWork { evaluations: c.evaluations, newton_iterations: c.counts.newton_iterations, factorizations: c.counts.factorizations }
             });
             cost_last_step = cost_now;
-            writeln!(out.solver_steps, "{step},{t},{},{},{},{},{}", info.iterations, info.cutbacks, rve[0], rve[1], rve[2]).map_err(io_err(&s.out_dir))?;
+            out.step_work(&StepWork { step, time: t, iterations: info.iterations, cutbacks: info.cutbacks, rve })?;
             let (started, vtu_before) = (Instant::now(), clocks.vtu);
-            let newly = self.localize_and_eliminate(&mut out, step, t, &mut summary, &mut clocks.vtu)?;
+            let newly = self.localize_and_eliminate(out, step, t, &mut summary, &mut clocks.vtu)?;
             clocks.localization += started.elapsed().saturating_sub(clocks.vtu - vtu_before);
             let reached_end = s.adaptive.is_some() && self.model.time >= s.end_time * (1.0 - 1e-12);
             let last = step == s.steps || reached_end;
             if step % s.vtk_every.max(1) == 0 || last || !newly.is_empty() {
-                timed(&mut clocks.vtu, || self.write_global_vtu(&mut out, step, t))?;
+                timed(&mut clocks.vtu, || out.global_frame(step, t, &self.model))?;
             }
-            timed(&mut clocks.csv, || out.flush())?;
+            timed(&mut clocks.csv, || out.end_step(step))?;
             if s.checkpoint_every.is_some_and(|k| k > 0 && step % k == 0) {
-                timed(&mut clocks.checkpoint, || -> Result<(), RunError> { Ok(self.checkpoint(&out, step, &summary)?.write(&checkpoint_path)?) })?;
+                timed(&mut clocks.checkpoint, || -> Result<(), RunError> {
+                    let ck = self.checkpoint(&*out, step, &summary)?;
+                    out.save_checkpoint(&ck)
+                })?;
             }
             progress(&Progress { step, steps: s.steps, time: t, info, load, eliminated_total: summary.eliminated.len(), rves: summary.linked_points - summary.eliminated.len() });
             if let Some(k) = s.stop.after_simultaneous {
@@ -567,19 +488,18 @@ impl Simulation {
         summary.peak_load = summary.peak_load.abs();
         summary.wall_seconds = start.elapsed().as_secs_f64();
         summary.timing = clocks.timing(summary.wall_seconds, cost_before, self.pool.as_ref().and_then(|p| p.rve_cost()));
-        write_summary(&s.out_dir.join(layout::SUMMARY), &summary)?;
+        out.summary(&summary)?;
         Ok(summary)
     }
 
-    /// Writes tangents and bifurcation rows of every live linked point, eliminates the cells of
-    /// the localized ones, and drops prescribed BCs on nodes left without elements.
-    /// The RVE VTU files it writes are timed into `vtu`.
-    fn localize_and_eliminate(&mut self, out: &mut Outputs, step: usize, t: f64, summary: &mut Summary, vtu: &mut Duration) -> Result<Vec<u64>, RunError> {
+    /// Reports the tangent and bifurcation check of every live linked point, eliminates the
+    /// cells of the localized ones, and drops prescribed BCs on nodes left without elements.
+    /// The RVE frames it reports are timed into `vtu`.
+    fn localize_and_eliminate(&mut self, out: &mut dyn RunOutput, step: usize, t: f64, summary: &mut Summary, vtu: &mut Duration) -> Result<Vec<u64>, RunError> {
         let Some(pool) = self.pool.as_mut() else { return Ok(Vec::new()) };
-        let path = self.settings.out_dir.clone();
         let infos = pool.infos();
         for p in infos.iter().filter(|p| !p.localized) {
-            write_tangent_row(&mut out.tangents, step, t, p.label, &p.committed.tangent).map_err(io_err(&path))?;
+            out.tangent(&TangentRecord { step, time: t, element: p.label, tangent: p.committed.tangent })?;
         }
         let every = self.settings.vtk_every.max(1);
         let Some(check) = self.settings.localization else { return Ok(Vec::new()) };
@@ -587,12 +507,17 @@ impl Simulation {
         for (i, p) in infos.iter().enumerate().filter(|(_, p)| !p.localized) {
             let failed = |source| RunError::Bifurcation { step, element: p.label, source };
             let loc = check.evaluate(&p.committed.tangent, &p.initial_tangent).map_err(failed)?;
-            writeln!(out.bifurcation, "{step},{t},{},{},{},{}", p.label, loc.minimum.det_min, loc.minimum.theta_min_deg(), loc.ratio.ratio).map_err(io_err(&path))?;
+            out.bifurcation(&BifurcationRecord {
+                step,
+                time: t,
+                element: p.label,
+                det_min: loc.minimum.det_min,
+                theta_min_deg: loc.minimum.theta_min_deg(),
+                det_ratio: loc.ratio.ratio,
+            })?;
             let watched = self.settings.watch.contains(&p.label);
             if loc.localized || (watched && step.is_multiple_of(every)) {
-                for (th, d) in det_q_curve(&p.committed.tangent, 1.0).map_err(failed)? {
-                    writeln!(out.curves, "{step},{t},{},{th},{d}", p.label).map_err(io_err(&path))?;
-                }
+                out.det_q_curve(&DetQCurve { step, time: t, element: p.label, samples: det_q_curve(&p.committed.tangent, 1.0).map_err(failed)? })?;
             }
             if loc.localized {
                 newly.push(i);
@@ -602,7 +527,7 @@ impl Simulation {
         for &i in &newly {
             pool.mark_localized(i);
             let (cell, label) = (infos[i].cell, infos[i].label);
-            timed(vtu, || write_rve_vtu(out, pool.as_mut(), i, label, step, t))?;
+            timed(vtu, || out.rve_frame(step, t, label, pool.as_mut(), i))?;
             let orphans = self.model.eliminate(cell);
             for bc in &mut self.dirichlet {
                 let before = bc.nodes.len();
@@ -616,7 +541,7 @@ impl Simulation {
                     ));
                 }
             }
-            writeln!(out.eliminated, "{step},{t},{label}").map_err(io_err(&path))?;
+            out.elimination(&Elimination { step, time: t, element: label })?;
             summary.eliminated.push(label);
             labels.push(label);
         }
@@ -625,14 +550,15 @@ impl Simulation {
         }
         if step.is_multiple_of(every) {
             for (i, p) in infos.iter().enumerate().filter(|(_, p)| self.settings.watch.contains(&p.label) && !p.localized) {
-                timed(vtu, || write_rve_vtu(out, pool.as_mut(), i, p.label, step, t))?;
+                timed(vtu, || out.rve_frame(step, t, p.label, pool.as_mut(), i))?;
             }
         }
         Ok(labels)
     }
 
-    /// The state after `step` as a checkpoint.
-    fn checkpoint(&mut self, out: &Outputs, step: usize, summary: &Summary) -> Result<Checkpoint, RunError> {
+    /// The state after `step` as a checkpoint; `out` tells where its outputs stand.
+    fn checkpoint(&mut self, out: &dyn RunOutput, step: usize, summary: &Summary) -> Result<Checkpoint, RunError> {
+        let cursor = out.cursor()?;
         let points = match self.pool.as_mut() {
             Some(p) => Some(p.save_states()?),
             None => None,
@@ -649,14 +575,14 @@ impl Simulation {
             iterations: summary.iterations.clone(),
             cutbacks: summary.cutbacks,
             messages: summary.messages.clone(),
-            csv_lengths: out.csv_lengths()?,
-            rve_series: out.rve_pvd.iter().map(|(l, _)| *l).collect(),
+            csv_lengths: cursor.csv_lengths,
+            rve_series: cursor.rve_series,
         })
     }
 
-    /// Puts the model, the pool, the BCs and the summary back to a checkpoint.
-    fn restore(&mut self, ck: &Checkpoint, path: &Path, summary: &mut Summary) -> Result<(), RunError> {
-        let mismatch = |what: &str| RunError::Checkpoint(CheckpointError::Mismatch { path: path.display().to_string(), what: what.to_string() });
+    /// Puts the model, the pool, the BCs and the summary back to a checkpoint read from `location`.
+    fn restore(&mut self, ck: &Checkpoint, location: &str, summary: &mut Summary) -> Result<(), RunError> {
+        let mismatch = |what: &str| RunError::Checkpoint(CheckpointError::Mismatch { path: location.to_string(), what: what.to_string() });
         if !self.model.restore_saved_state(&ck.model) {
             return Err(mismatch("global model size"));
         }
@@ -680,62 +606,4 @@ impl Simulation {
         summary.messages = ck.messages.clone();
         Ok(())
     }
-
-    fn write_global_vtu(&self, out: &mut Outputs, step: usize, t: f64) -> Result<(), RunError> {
-        let name = format!("global_{step:05}.vtu");
-        write_model_vtu(&out.dir.join("vtk").join(&name), &self.model, true)?;
-        out.global_pvd.push(t, &format!("vtk/{name}"))?;
-        Ok(())
-    }
-}
-
-fn write_rve_vtu(out: &mut Outputs, pool: &mut dyn LinkedPool, i: usize, label: u64, step: usize, t: f64) -> Result<(), RunError> {
-    let name = format!("rve_{label}_{step:05}.vtu");
-    pool.write_rve_vtu(i, &out.dir.join(layout::VTK_DIR).join(&name))?;
-    let dir = out.dir.clone();
-    let idx = match out.rve_pvd.iter().position(|(l, _)| *l == label) {
-        Some(k) => k,
-        None => {
-            out.rve_pvd.push((label, PvdSeries::new(&dir.join(format!("rve_{label}.pvd")))));
-            out.rve_pvd.len() - 1
-        }
-    };
-    out.rve_pvd[idx].1.push(t, &format!("vtk/{name}"))?;
-    Ok(())
-}
-
-/// Writes `summary.json` atomically (temporary file + rename).
-pub fn write_summary(path: &Path, s: &Summary) -> Result<(), RunError> {
-    let json = serde_json::json!({
-        "status": s.status.as_str(),
-        "steps_completed": s.steps_completed,
-        "peak_load": s.peak_load,
-        "eliminated": s.eliminated,
-        "first_localization_step": s.first_localization_step,
-        "wall_seconds": s.wall_seconds,
-        "iterations": s.iterations,
-        "cutbacks": s.cutbacks,
-        "dofs": s.dofs,
-        "linked_points": s.linked_points,
-        "messages": s.messages,
-        "timing": {
-            "total": s.timing.total,
-            "global_solve": s.timing.global_solve,
-            "rve_pool": s.timing.rve_pool,
-            "rve_solve_summed": s.timing.rve_solve_summed,
-            "rve_tangent_summed": s.timing.rve_tangent_summed,
-            "rve_evaluations": s.timing.rve_evaluations,
-            "rve_failed_summed": s.timing.rve_failed_summed,
-            "rve_newton_iterations": s.timing.rve_newton_iterations,
-            "rve_factorizations": s.timing.rve_factorizations,
-            "localization": s.timing.localization,
-            "vtu": s.timing.vtu,
-            "csv": s.timing.csv,
-            "checkpoint": s.timing.checkpoint,
-        },
-    });
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_string_pretty(&json).unwrap_or_default()).map_err(io_err(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io_err(path))?;
-    Ok(())
 }

@@ -70,12 +70,11 @@
 //! least as finely in load as before the peak); a step that fails is retried on a halved arc up
 //! to `max_cutbacks` times. The history is rate-independent (rate-dependent laws are refused),
 //! so λ is also the run's `time`.
-use super::{io_err, timed, write_summary, Clocks, Outputs, Progress, RunError, Simulation, Status, Summary};
+use super::{timed, Clocks, CurvePoint, Progress, RunError, RunOutput, Simulation, Status, StepWork, Summary};
 use crate::material::{BulkLaw, CohesiveLaw};
 use crate::mesh::Cell;
 use crate::model::{CellRole, Model, StepInfo};
 use crate::solver::{NewtonSettings, SolverError};
-use std::io::Write;
 use std::time::Instant;
 
 /// The norm the arc is measured in, or the indirect displacement control that replaces it.
@@ -128,17 +127,50 @@ pub struct LoadMeasure {
     pub direction: [f64; 2],
 }
 
+/// Why a run cannot go under arc-length control.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ArcLengthError {
+    #[error("arc-length control is for single-scale runs: the model has {count} two-way linked RVE points")]
+    LinkedPoints { count: usize },
+    #[error("arc-length control needs rate-independent materials: a viscoelastic bulk law is assigned")]
+    ViscoelasticBulk,
+    #[error("arc-length control needs rate-independent materials: an Allen–Searcy (viscoelastic) cohesive law is assigned")]
+    AllenSearcyCohesive,
+    #[error("arc-length control is for single-scale runs: an RVE pool of {points} points is attached")]
+    PoolAttached { points: usize },
+    #[error("under arc-length control [[bc]] entries are fixed supports: set {set} has {component} = {value}")]
+    RampedSupport { set: String, component: &'static str, value: f64 },
+    #[error("checkpoints are not supported under arc-length control")]
+    Checkpoints,
+    #[error("arc length: increment = {0}: expected a finite load-factor increment > 0")]
+    Increment(f64),
+    #[error("arc length: stop_load_fraction = {0}: expected a fraction in [0, 1)")]
+    StopLoadFraction(f64),
+    #[error("arc length: target iterations = 0: expected at least 1")]
+    TargetIterations,
+    #[error("arc length: steps = 0: expected at least 1")]
+    NoSteps,
+    #[error("arc-length control needs a [[load]] reference load")]
+    NoReferenceLoad,
+    #[error("arc-length control needs a finite reference load: DOF {dof} (node index {}, {}) is {value}", dof / 2, ["x", "y"][dof % 2])]
+    NonFiniteReferenceLoad { dof: usize, value: f64 },
+    #[error("arc-length control needs a non-zero reference load on free DOFs: the reference force on set {set} along the load direction is {reference}")]
+    ReferenceLoad { set: String, reference: f64 },
+    #[error("relative displacement control needs two non-empty node sets: the `{0}` set is empty")]
+    EmptyRelativeSet(&'static str),
+}
+
 /// Why a model cannot run under arc length, or `None`: external (RVE) points, or a rate-dependent
 /// law (viscoelastic bulk, Allen–Searcy), whose response depends on a time step λ does not give.
-pub fn arc_length_obstacle(model: &Model) -> Option<String> {
+pub fn arc_length_obstacle(model: &Model) -> Option<ArcLengthError> {
     if model.num_external() > 0 {
-        return Some("arc-length control is for single-scale runs: the model has two-way linked RVE points".into());
+        return Some(ArcLengthError::LinkedPoints { count: model.num_external() });
     }
     if model.bulk_laws.iter().any(|l| matches!(l, BulkLaw::Viscoelastic(_))) {
-        return Some("arc-length control needs rate-independent materials: a viscoelastic bulk law is assigned".into());
+        return Some(ArcLengthError::ViscoelasticBulk);
     }
     if model.cohesive_laws.iter().any(|l| matches!(l, CohesiveLaw::AllenSearcy(_))) {
-        return Some("arc-length control needs rate-independent materials: an Allen–Searcy (viscoelastic) cohesive law is assigned".into());
+        return Some(ArcLengthError::AllenSearcyCohesive);
     }
     None
 }
@@ -331,31 +363,34 @@ fn opening_pairs(model: &Model) -> Vec<(usize, usize)> {
 
 impl Simulation {
     /// The run under arc-length control (see the module documentation).
-    pub(super) fn run_arc_length(&mut self, arc: ArcLengthSettings, progress: &mut dyn FnMut(&Progress)) -> Result<Summary, RunError> {
+    pub(super) fn run_arc_length(&mut self, arc: ArcLengthSettings, out: &mut dyn RunOutput, progress: &mut dyn FnMut(&Progress)) -> Result<Summary, RunError> {
         let start = Instant::now();
         let s = self.settings.clone();
         if let Some(why) = arc_length_obstacle(&self.model) {
-            return Err(RunError::Invalid(why));
+            return Err(why.into());
         }
-        if self.pool.is_some() {
-            return Err(RunError::Invalid("arc-length control is for single-scale runs (an RVE pool is attached)".into()));
+        if let Some(pool) = &self.pool {
+            return Err(ArcLengthError::PoolAttached { points: pool.infos().len() }.into());
         }
         if let Some(bc) = self.dirichlet.iter().find(|d| d.end_value != 0.0) {
-            return Err(RunError::Invalid(format!(
-                "under arc-length control [[bc]] entries are fixed supports: set {} has {} = {}",
-                bc.set,
-                ["ux", "uy"][bc.component],
-                bc.end_value
-            )));
+            return Err(ArcLengthError::RampedSupport { set: bc.set.clone(), component: ["ux", "uy"][bc.component], value: bc.end_value }.into());
         }
         if s.resume || s.checkpoint_every.is_some() {
-            return Err(RunError::Invalid("checkpoints are not supported under arc-length control".into()));
+            return Err(ArcLengthError::Checkpoints.into());
         }
-        let valid = arc.increment > 0.0 && arc.increment.is_finite() && (0.0..1.0).contains(&arc.stop_load_fraction);
-        if !valid || arc.target_iterations == 0 || s.steps == 0 {
-            return Err(RunError::Invalid("arc length: increment > 0, stop_load_fraction in [0, 1), target iterations ≥ 1 and steps ≥ 1 expected".into()));
+        if !(arc.increment > 0.0 && arc.increment.is_finite()) {
+            return Err(ArcLengthError::Increment(arc.increment).into());
         }
-        let measure = self.load_measure.clone().ok_or_else(|| RunError::Invalid("arc-length control needs a [[load]] reference load".into()))?;
+        if !(0.0..1.0).contains(&arc.stop_load_fraction) {
+            return Err(ArcLengthError::StopLoadFraction(arc.stop_load_fraction).into());
+        }
+        if arc.target_iterations == 0 {
+            return Err(ArcLengthError::TargetIterations.into());
+        }
+        if s.steps == 0 {
+            return Err(ArcLengthError::NoSteps.into());
+        }
+        let measure = self.load_measure.clone().ok_or(ArcLengthError::NoReferenceLoad)?;
         for bc in &self.dirichlet {
             for &n in &bc.nodes {
                 self.model.prescribe(2 * n + bc.component, 0.0);
@@ -363,18 +398,21 @@ impl Simulation {
         }
         let free: Vec<bool> = (0..self.model.num_dofs()).map(|d| !self.model.constraints().is_fixed(d)).collect();
         let fhat: Vec<f64> = self.forces_end.iter().zip(&free).map(|(f, &free)| if free { *f } else { 0.0 }).collect();
+        if let Some((dof, &value)) = fhat.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(ArcLengthError::NonFiniteReferenceLoad { dof, value }.into());
+        }
         let reference: f64 = (0..fhat.len() / 2).map(|n| fhat[2 * n] * measure.direction[0] + fhat[2 * n + 1] * measure.direction[1]).sum();
-        if reference == 0.0 || !reference.is_finite() || fhat.iter().any(|v| !v.is_finite()) {
-            return Err(RunError::Invalid("arc-length control needs a non-zero, finite reference load on free DOFs".into()));
+        if reference == 0.0 || !reference.is_finite() {
+            return Err(ArcLengthError::ReferenceLoad { set: measure.set.clone(), reference }.into());
         }
         let (pairs, relative) = match &arc.norm {
             ArcNorm::Openings => (opening_pairs(&self.model), None),
             ArcNorm::Displacements => (Vec::new(), None),
             ArcNorm::Relative(r) => {
                 let mut g = vec![0.0; self.model.num_dofs()];
-                for (nodes, sign) in [(&r.from, -1.0), (&r.to, 1.0)] {
+                for (nodes, sign, name) in [(&r.from, -1.0, "from"), (&r.to, 1.0, "to")] {
                     if nodes.is_empty() {
-                        return Err(RunError::Invalid("relative displacement control needs two non-empty node sets".into()));
+                        return Err(ArcLengthError::EmptyRelativeSet(name).into());
                     }
                     for &node in nodes {
                         for c in 0..2 {
@@ -391,10 +429,11 @@ impl Simulation {
 
         let mut summary = Summary::starting(self.model.num_dofs(), 0);
         let mut clocks = Clocks::default();
-        let mut out = Outputs::create(&s.out_dir)?;
-        // Under arc length λ may fall: the PVD series is indexed by the step number.
-        timed(&mut clocks.vtu, || self.write_global_vtu(&mut out, 0, 0.0))?;
-        writeln!(out.load_displacement, "0,0,0,0").map_err(io_err(&s.out_dir))?;
+        out.start()?;
+        // Under arc length λ may fall: the frame series is indexed by the step number.
+        timed(&mut clocks.vtu, || out.global_frame(0, 0.0, &self.model))?;
+        out.curve_point(&CurvePoint { step: 0, time: 0.0, displacement: 0.0, load: 0.0 })?;
+        timed(&mut clocks.csv, || out.end_step(0))?;
         let mut arc_cap = f64::INFINITY;
         for step in 1..=s.steps {
             let mut info = StepInfo::default();
@@ -444,7 +483,12 @@ impl Simulation {
             path.lambda += dlam;
             let f: Vec<f64> = path.fhat.iter().map(|v| v * path.lambda).collect();
             self.model.set_external_forces(&f);
-            self.model.commit_trial(dlam).map_err(|e| RunError::Invalid(e.to_string()))?;
+            // Without RVE points committing cannot fail; if it did, the step would not be taken.
+            if let Err(e) = self.model.commit_trial(dlam) {
+                summary.status = Status::NotConverged;
+                summary.messages.push(format!("step {step} (λ = {:.6}): {e}", path.lambda));
+                break;
+            }
             info.iterations = iterations;
             info.substeps = 1;
             // Next arc: Crisfield's √(target/iterations), within [½, 2], no growth after a cut-back,
@@ -467,13 +511,13 @@ impl Simulation {
                 summary.peak_load = load;
             }
             let lam = path.lambda;
-            writeln!(out.load_displacement, "{step},{lam},{},{load}", displacement(&self.model)).map_err(io_err(&s.out_dir))?;
-            writeln!(out.solver_steps, "{step},{lam},{iterations},{},,,", info.cutbacks).map_err(io_err(&s.out_dir))?;
+            out.curve_point(&CurvePoint { step, time: lam, displacement: displacement(&self.model), load })?;
+            out.step_work(&StepWork { step, time: lam, iterations, cutbacks: info.cutbacks, rve: None })?;
             let below = load.abs() < arc.stop_load_fraction * summary.peak_load.abs();
             if step % s.vtk_every.max(1) == 0 || step == s.steps || below {
-                timed(&mut clocks.vtu, || self.write_global_vtu(&mut out, step, step as f64))?;
+                timed(&mut clocks.vtu, || out.global_frame(step, step as f64, &self.model))?;
             }
-            timed(&mut clocks.csv, || out.flush())?;
+            timed(&mut clocks.csv, || out.end_step(step))?;
             progress(&Progress { step, steps: s.steps, time: lam, info, load, eliminated_total: 0, rves: 0 });
             if below {
                 summary.messages.push(format!("step {step}: load {load:.4e} below {} of the peak {:.4e}", arc.stop_load_fraction, summary.peak_load));
@@ -486,7 +530,7 @@ impl Simulation {
         summary.peak_load = summary.peak_load.abs();
         summary.wall_seconds = start.elapsed().as_secs_f64();
         summary.timing = clocks.timing(summary.wall_seconds, None, None);
-        write_summary(&s.out_dir.join(crate::io::layout::SUMMARY), &summary)?;
+        out.summary(&summary)?;
         Ok(summary)
     }
 }
