@@ -31,14 +31,18 @@ impl Source {
     /// (serde enums) carry toml's line, column and snippet, prefixed `file:line: `table.key`:`
     /// like every other message when the error points at a key's line.
     pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, BadInput> {
-        toml::from_str(&self.text).map_err(|e| {
-            let text = e.to_string();
-            let text = text.trim_end();
-            match e.span().and_then(|span| self.key_at(span.start)) {
-                Some((line, key)) => BadInput(format!("{}:{line}: `{key}`: {text}", self.path)),
-                None => BadInput(format!("{}: {text}", self.path)),
-            }
-        })
+        toml::from_str(&self.text).map_err(|e| self.toml_error(e))
+    }
+
+    /// A toml error on this document (its input set, for the snippet) as [`Source::parse`]
+    /// reports it.
+    pub fn toml_error(&self, e: toml::de::Error) -> BadInput {
+        let text = e.to_string();
+        let text = text.trim_end();
+        match e.span().and_then(|span| self.key_at(span.start)) {
+            Some((line, key)) => BadInput(format!("{}:{line}: `{key}`: {text}", self.path)),
+            None => BadInput(format!("{}: {text}", self.path)),
+        }
     }
 
     /// The 1-based line holding byte `offset` and the dotted key written on it (`table.key`,

@@ -68,6 +68,7 @@ use multifrac::mesh::{Cell, Mesh};
 use multifrac::voigt::Plane;
 use multifrac_pre::band::{build_band_specimen, BandConfig, BandReport};
 use multifrac_pre::cohesive::{insert_cohesive, CohesiveConfig, PARTICLE_COHESIVE_SET};
+use multifrac_pre::error::{Param, Scope};
 use multifrac_pre::generate::{GeneratorConfig, Orientation, Shape, SingleCell};
 use multifrac_pre::geometry::Rect;
 use multifrac_pre::mesher::{mesh_stats, MeshConfig, PARTICLE_SET};
@@ -80,12 +81,25 @@ use rayon::prelude::*;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use toml::de::{DeTable, DeValue};
+use toml::Spanned;
 
 /// The whole PREP file.
+struct Prep {
+    geometry: Geometry,
+    mesh: Option<RawMesh>,
+    band: Option<RawBand>,
+    cohesive: RawCohesive,
+    output: RawOutput,
+}
+
+/// The tables besides `[geometry]`, which [`read_prep`] reads on its own; it is listed here
+/// so that a misspelt table name is reported with `geometry` among the expected ones.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RawPrep {
-    geometry: RawGeometry,
+struct RawTables {
+    #[serde(rename = "geometry")]
+    _geometry: serde::de::IgnoredAny,
     mesh: Option<RawMesh>,
     band: Option<RawBand>,
     #[serde(default)]
@@ -99,7 +113,8 @@ struct RawPrep {
 #[serde(deny_unknown_fields)]
 struct RawBand {
     cell_size: f64,
-    shape: Option<String>,
+    #[serde(default)]
+    shape: CellShape,
     fraction: f64,
     aspect: Option<f64>,
     max_size: f64,
@@ -108,20 +123,101 @@ struct RawBand {
     min_boundary_segments: Option<usize>,
 }
 
-/// `[geometry]`: one flat table for every kind (so unknown keys get toml's exact line); the
-/// keys a kind does not use are rejected by [`check_kind_keys`].
+/// `[geometry]`: one type per `kind`, each refusing the keys it does not use. In the file the
+/// kind is a key of the table (internally tagged); [`retag`] moves the table under its kind's
+/// name before serde reads it as this (externally tagged) enum, because serde's internally
+/// tagged enums buffer the table and lose toml's key positions, which the errors name.
+#[derive(Debug, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum Geometry {
+    /// A chapter-5 cell: one centred particle.
+    Single(SingleGeometry),
+    /// Random particles at a target fraction.
+    Generate(GenerateGeometry),
+    /// Case I: a micrograph.
+    Image(ImageGeometry),
+    /// Matrix only.
+    Homogeneous(HomogeneousGeometry),
+    /// Case II: a triangle mesh with sets Phase1, Phase2, CZ.
+    Import(ImportGeometry),
+    /// A specimen template of the global scale.
+    Specimen(SpecimenGeometry),
+}
+
+/// The `kind` names of [`Geometry`] (for the message when `kind` is missing).
+const KINDS: [&str; 6] = ["single", "generate", "image", "homogeneous", "import", "specimen"];
+
+impl Geometry {
+    fn kind(&self) -> &'static str {
+        match self {
+            Geometry::Single(_) => "single",
+            Geometry::Generate(_) => "generate",
+            Geometry::Image(_) => "image",
+            Geometry::Homogeneous(_) => "homogeneous",
+            Geometry::Import(_) => "import",
+            Geometry::Specimen(_) => "specimen",
+        }
+    }
+
+    /// Width and height of the meshed RVE (for the element budget); `None` for the kinds the
+    /// RVE mesher does not mesh.
+    fn rve_size(&self) -> Option<(f64, f64)> {
+        match self {
+            Geometry::Single(g) => Some((g.width, g.width)),
+            Geometry::Generate(g) => Some((g.width, g.height.unwrap_or(g.width))),
+            Geometry::Image(g) => Some((g.width, g.height.unwrap_or(g.width))),
+            Geometry::Homogeneous(g) => Some((g.width, g.height.unwrap_or(g.width))),
+            Geometry::Import(_) | Geometry::Specimen(_) => None,
+        }
+    }
+}
+
+/// `kind = "single"`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RawGeometry {
-    kind: String,
-    shape: Option<String>,
-    width: Option<f64>,
-    height: Option<f64>,
-    fraction: Option<f64>,
+struct SingleGeometry {
+    #[serde(default)]
+    shape: CellShape,
+    width: f64,
+    fraction: f64,
     aspect: Option<f64>,
-    count: Option<usize>,
-    target_fraction: Option<f64>,
+}
+
+/// `shape` of a single-particle cell (`kind = "single"`, `[band]`).
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum CellShape {
+    #[default]
+    Circle,
+    HorizontalEllipse,
+    VerticalEllipse,
+}
+
+impl CellShape {
+    /// The cell; `aspect` (of `table`) is required by the ellipses and refused by the circle.
+    fn cell(self, src: &Source, table: &str, aspect: Option<f64>) -> Result<SingleCell, BadInput> {
+        match (self, aspect) {
+            (CellShape::Circle, None) => Ok(SingleCell::Circle),
+            (CellShape::Circle, Some(_)) => Err(src.error(table, "aspect", "not used by shape = \"circle\"")),
+            (_, None) => Err(src.error(table, "", "`aspect` is required for elliptical shapes")),
+            (CellShape::HorizontalEllipse, Some(aspect)) => Ok(SingleCell::HorizontalEllipse { aspect }),
+            (CellShape::VerticalEllipse, Some(aspect)) => Ok(SingleCell::VerticalEllipse { aspect }),
+        }
+    }
+}
+
+/// `kind = "generate"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GenerateGeometry {
+    width: f64,
+    height: Option<f64>,
+    count: usize,
+    target_fraction: f64,
     radius_spread: Option<f64>,
+    #[serde(default)]
+    shape: ParticleShape,
+    aspect: Option<f64>,
     orientation_deg: Option<f64>,
     random_orientation: Option<bool>,
     min_gap: Option<f64>,
@@ -129,30 +225,145 @@ struct RawGeometry {
     seed: Option<u64>,
     image: Option<String>,
     image_pixel_size: Option<f64>,
-    file: Option<String>,
-    threshold: Option<toml::Value>,
+}
+
+/// `shape` of generated particles.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum ParticleShape {
+    #[default]
+    Circle,
+    Ellipse,
+}
+
+/// `kind = "image"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ImageGeometry {
+    file: String,
+    width: f64,
+    height: Option<f64>,
+    threshold: Option<ThresholdChoice>,
     background_radius_px: Option<f64>,
     adaptive_window_px: Option<f64>,
     adaptive_offset: Option<f64>,
+    invert: Option<bool>,
     fill_holes: Option<bool>,
     open_radius_px: Option<u32>,
     close_radius_px: Option<u32>,
-    invert: Option<bool>,
     min_area_px: Option<f64>,
     min_area: Option<f64>,
     min_area_rel: Option<f64>,
     convexing: Option<f64>,
     simplify_tol_px: Option<f64>,
-    touching: Option<String>,
-    specimen: Option<String>,
-    span: Option<f64>,
+    #[serde(default)]
+    touching: TouchingChoice,
+    min_gap: Option<f64>,
+}
+
+/// `threshold = "otsu" | "adaptive" | gray level`.
+#[derive(Debug, Clone, Copy)]
+enum ThresholdChoice {
+    Otsu,
+    Adaptive,
+    Level(f64),
+}
+
+impl<'de> Deserialize<'de> for ThresholdChoice {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = ThresholdChoice;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"otsu\", \"adaptive\" or a gray level in [0, 1]")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<ThresholdChoice, E> {
+                match v {
+                    "otsu" => Ok(ThresholdChoice::Otsu),
+                    "adaptive" => Ok(ThresholdChoice::Adaptive),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<ThresholdChoice, E> {
+                Ok(ThresholdChoice::Level(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<ThresholdChoice, E> {
+                Ok(ThresholdChoice::Level(v as f64))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// `touching`: how touching particles are segmented.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum TouchingChoice {
+    /// Split at necks.
+    #[default]
+    Separate,
+    Merge,
+}
+
+/// `kind = "homogeneous"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct HomogeneousGeometry {
+    width: f64,
+    height: Option<f64>,
+}
+
+/// `kind = "import"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ImportGeometry {
+    file: String,
+}
+
+/// `kind = "specimen"`: one type per `specimen`, tagged like [`Geometry`].
+#[derive(Debug, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum SpecimenGeometry {
+    Tension(BlockSpecimen),
+    Shear(BlockSpecimen),
+    ThreePointBending(ThreePointSpecimen),
+    FourPointBending(FourPointSpecimen),
+}
+
+/// The `specimen` names of [`SpecimenGeometry`].
+const SPECIMENS: [&str; 4] = ["tension", "shear", "three_point_bending", "four_point_bending"];
+
+/// `specimen = "tension" | "shear"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BlockSpecimen {
+    width: f64,
+    height: f64,
+    band_width: Option<f64>,
+    band_set: Option<String>,
+}
+
+/// `specimen = "three_point_bending"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ThreePointSpecimen {
+    span: f64,
+    height: f64,
     overhang: Option<f64>,
     notch_width: Option<f64>,
     notch_depth: Option<f64>,
-    w: Option<f64>,
-    h: Option<f64>,
-    a: Option<f64>,
-    b: Option<f64>,
+    band_width: Option<f64>,
+    band_set: Option<String>,
+}
+
+/// `specimen = "four_point_bending"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FourPointSpecimen {
+    w: f64,
+    h: f64,
+    a: f64,
+    b: f64,
     band_width: Option<f64>,
     band_set: Option<String>,
 }
@@ -183,8 +394,8 @@ struct RawCohesive {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawOutput {
-    #[serde(default = "strain")]
-    plane: String,
+    #[serde(default)]
+    plane: PlaneChoice,
     #[serde(default = "yes")]
     rcm: bool,
     #[serde(default = "yes")]
@@ -197,94 +408,119 @@ struct RawOutput {
 
 impl Default for RawOutput {
     fn default() -> Self {
-        RawOutput { plane: strain(), rcm: true, png: true, vtu: false, msh: false }
+        RawOutput { plane: PlaneChoice::default(), rcm: true, png: true, vtu: false, msh: false }
     }
 }
 
-fn strain() -> String {
-    "strain".into()
+/// `plane`: CPE3 or CPS3 triangles.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum PlaneChoice {
+    #[default]
+    Strain,
+    Stress,
+}
+
+impl From<PlaneChoice> for Plane {
+    fn from(p: PlaneChoice) -> Plane {
+        match p {
+            PlaneChoice::Strain => Plane::Strain,
+            PlaneChoice::Stress => Plane::Stress,
+        }
+    }
 }
 
 fn yes() -> bool {
     true
 }
 
-/// Geometry keys each kind accepts (besides `kind`).
-fn kind_keys(kind: &str) -> Option<&'static [&'static str]> {
-    Some(match kind {
-        "single" => &["shape", "width", "fraction", "aspect"],
-        "generate" => &[
-            "width",
-            "height",
-            "count",
-            "target_fraction",
-            "radius_spread",
-            "shape",
-            "aspect",
-            "orientation_deg",
-            "random_orientation",
-            "min_gap",
-            "border_gap",
-            "seed",
-            "image",
-            "image_pixel_size",
-        ],
-        "image" => &[
-            "file",
-            "width",
-            "height",
-            "threshold",
-            "background_radius_px",
-            "adaptive_window_px",
-            "adaptive_offset",
-            "invert",
-            "fill_holes",
-            "open_radius_px",
-            "close_radius_px",
-            "min_area_px",
-            "min_area",
-            "min_area_rel",
-            "convexing",
-            "simplify_tol_px",
-            "touching",
-            "min_gap",
-        ],
-        "homogeneous" => &["width", "height"],
-        "import" => &["file"],
-        "specimen" => &["specimen", "width", "height", "span", "overhang", "notch_width", "notch_depth", "w", "h", "a", "b", "band_width", "band_set"],
-        _ => return None,
+/// Reads a PREP file (one toml parse): `[geometry]` as its kind's type, the other tables as
+/// written. Every error names the file, the line and the key.
+fn read_prep(config: &Path) -> Result<(Source, Prep), BadInput> {
+    let src = Source::read(config)?;
+    let doc = DeTable::parse(&src.text).map_err(|e| src.toml_error(e))?;
+    // The first table first; a missing one is RawTables' error.
+    let geometry = doc.get_ref().get("geometry").cloned().map(|g| read_geometry(&src, g)).transpose()?;
+    let tables = RawTables::deserialize(toml::de::Deserializer::from(doc)).map_err(|mut e| {
+        e.set_input(Some(&src.text));
+        src.toml_error(e)
+    })?;
+    let geometry = geometry.expect("RawTables requires [geometry]");
+    let prep = Prep { geometry, mesh: tables.mesh, band: tables.band, cohesive: tables.cohesive, output: tables.output };
+    Ok((src, prep))
+}
+
+/// `file:line: `key`: message` for byte `offset` of the document.
+fn at_offset(src: &Source, offset: usize, key: &str, message: impl std::fmt::Display) -> BadInput {
+    let line = src.text[..offset.min(src.text.len())].matches('\n').count() + 1;
+    BadInput(format!("{}:{line}: `{key}`: {message}", src.path))
+}
+
+/// Reads `[geometry]` (`table` is its span and value in the document). Errors name the key at
+/// fault, or the table for a missing key, and the kind (and specimen) whose keys apply.
+fn read_geometry(src: &Source, table: Spanned<DeValue<'_>>) -> Result<Geometry, BadInput> {
+    let DeValue::Table(entries) = table.get_ref() else {
+        return Err(at_offset(src, table.span().start, "geometry", format!("expected a table, found {}", table.get_ref().type_str())));
+    };
+    // Each key with the span from its name to the end of its value.
+    let keys: Vec<(String, std::ops::Range<usize>)> = entries.iter().map(|(k, v)| (k.get_ref().to_string(), k.span().start..v.span().end)).collect();
+    let key_at = |offset: usize| keys.iter().find(|(_, span)| span.contains(&offset)).map(|(k, _)| format!("geometry.{k}"));
+    let (kind, mut value) = retag(src, table, "kind", &KINDS)?;
+    let mut context = format!("kind = \"{kind}\"");
+    if kind == "specimen" {
+        let DeValue::Table(wrapper) = value.get_mut() else { unreachable!("retag returns a table") };
+        let (key, inner) = wrapper.remove_entry("specimen").expect("retag puts the table under its kind");
+        let (specimen, inner) = retag(src, inner, "specimen", &SPECIMENS)?;
+        wrapper.insert(key, inner);
+        context += &format!(", specimen = \"{specimen}\"");
+    }
+    Geometry::deserialize(toml::de::ValueDeserializer::from(value)).map_err(|e| {
+        let offset = e.span().map_or(0, |s| s.start);
+        match key_at(offset) {
+            // An unknown name of the kind (or specimen) is at that key; no context then.
+            Some(key) if key == "geometry.kind" || (key == "geometry.specimen" && kind == "specimen") => at_offset(src, offset, &key, e.message()),
+            Some(key) => at_offset(src, offset, &key, format_args!("{} ({context})", e.message())),
+            None => at_offset(src, offset, "geometry", format_args!("{} ({context})", e.message())),
+        }
     })
 }
 
-/// Rejects `[geometry]` keys that the chosen kind does not use (they would be silently ignored).
-fn check_kind_keys(src: &Source, kind: &str) -> Result<(), BadInput> {
-    let allowed = kind_keys(kind)
-        .ok_or_else(|| src.error("geometry", "kind", format!("\"{kind}\": expected \"single\", \"generate\", \"image\", \"homogeneous\", \"import\" or \"specimen\"")))?;
-    let doc: toml::Table = src.parse()?;
-    if let Some(toml::Value::Table(g)) = doc.get("geometry") {
-        for key in g.keys().filter(|k| k.as_str() != "kind") {
-            if !allowed.contains(&key.as_str()) {
-                return Err(src.error("geometry", key, format!("not used by kind = \"{kind}\" (its keys: {})", allowed.join(", "))));
-            }
-        }
+/// `{tag = "name", k = v, …}` → `{name = {k = v, …}}`: the form serde's externally tagged
+/// enums read with every key's span intact. `name` keeps the span of the tag's value, so an
+/// unknown name is reported there. Returns the name and the new value.
+fn retag<'i>(src: &Source, table: Spanned<DeValue<'i>>, tag: &str, names: &[&str]) -> Result<(String, Spanned<DeValue<'i>>), BadInput> {
+    let span = table.span();
+    let expected = names.iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", ");
+    let DeValue::Table(mut entries) = table.into_inner() else { unreachable!("read_geometry checked the table") };
+    let Some((key, value)) = entries.remove_entry(tag) else {
+        return Err(at_offset(src, span.start, "geometry", format!("`{tag}` is required: one of {expected}")));
+    };
+    let value_span = value.span();
+    let DeValue::String(name) = value.into_inner() else {
+        return Err(at_offset(src, key.span().start, &format!("geometry.{tag}"), format!("expected a string, one of {expected}")));
+    };
+    let mut wrapper = DeTable::new();
+    wrapper.insert(Spanned::new(value_span, name.clone()), Spanned::new(span.clone(), DeValue::Table(entries)));
+    Ok((name.into_owned(), Spanned::new(span, DeValue::Table(wrapper))))
+}
+
+/// The `[geometry]`, `[mesh]`, `[band]` or `[cohesive]` key of a library parameter.
+fn toml_key(p: Param) -> (&'static str, &'static str) {
+    match (p.scope, p.name) {
+        (Scope::Mesh, k) => ("mesh", k),
+        (Scope::Template, "element_size") => ("mesh", "max_size"),
+        (Scope::Band, k) => ("band", k),
+        (Scope::Cohesive, k) => ("cohesive", k),
+        (Scope::Rect | Scope::Generate | Scope::Single | Scope::Image | Scope::Homogeneous | Scope::Template, k) => ("geometry", k),
     }
-    Ok(())
 }
 
 /// Maps a library error to the PREP line of the key it names.
 fn pre_error(src: &Source, e: PreError) -> BadInput {
     match &e {
-        PreError::InvalidParameter { key, value, expected } => {
-            let (table, k) = key.split_once('.').unwrap_or(("geometry", key.as_str()));
-            let (table, k) = match (table, k) {
-                ("mesh", k) => ("mesh", k),
-                ("template", "element_size") => ("mesh", "max_size"),
-                ("cohesive", _) => ("cohesive", "zone_sets"),
-                ("band", k) => ("band", k),
-                ("rect", k) => ("geometry", k),
-                (_, k) => ("geometry", k),
-            };
-            src.error(table, k, format!("{value} is out of range: expected {expected}"))
+        PreError::InvalidValue { param, problem } => {
+            let (table, key) = toml_key(*param);
+            src.error(table, key, problem)
         }
         PreError::PackingFailed { .. } => src.error("geometry", "target_fraction", e.to_string()),
         PreError::NoParticles { .. } | PreError::InvalidMesh(_) | PreError::Image { .. } | PreError::MeshFile(_) => src.error("geometry", "file", e.to_string()),
@@ -294,12 +530,8 @@ fn pre_error(src: &Source, e: PreError) -> BadInput {
     }
 }
 
-/// Required key of `[geometry]`; `what` says which choice needs it (e.g. `kind = "single"`).
-fn need<T: Copy>(src: &Source, v: Option<T>, key: &str, what: &str) -> Result<T, BadInput> {
-    v.ok_or_else(|| src.error("geometry", "", format!("`{key}` is required for {what}")))
-}
-
 /// What to run: the `multifrac-pre` pipeline (RVE kinds) or a specimen template.
+#[derive(Debug)]
 enum Job {
     Pipeline(PrepConfig),
     Specimen(TemplateConfig, Option<CohesiveConfig>),
@@ -326,8 +558,7 @@ fn mesh_config(src: &Source, raw: Option<&RawMesh>) -> Result<MeshConfig, BadInp
 }
 
 /// An input file named by `geometry.file`, which must exist.
-fn input_file(src: &Source, base: &Path, file: Option<&String>, kind: &str) -> Result<PathBuf, BadInput> {
-    let file = file.ok_or_else(|| src.error("geometry", "", format!("`file` is required for kind = \"{kind}\"")))?;
+fn input_file(src: &Source, base: &Path, file: &str) -> Result<PathBuf, BadInput> {
     let path = base.join(file);
     if !path.is_file() {
         return Err(src.error("geometry", "file", format!("{} does not exist", path.display())));
@@ -336,95 +567,85 @@ fn input_file(src: &Source, base: &Path, file: Option<&String>, kind: &str) -> R
 }
 
 /// Validates `[geometry]` (and `[mesh]`, `[cohesive]`) into a job.
-fn build_job(src: &Source, base: &Path, raw: &RawPrep, cohesive: Option<CohesiveConfig>) -> Result<Job, BadInput> {
-    let g = &raw.geometry;
-    let kind = g.kind.as_str();
-    let for_kind = format!("kind = \"{kind}\"");
-    let for_kind = for_kind.as_str();
-    let source = match kind {
-        "single" => {
-            let width = need(src, g.width, "width", for_kind)?;
-            let fraction = need(src, g.fraction, "fraction", for_kind)?;
-            let aspect = || need(src, g.aspect, "aspect", "elliptical shapes");
-            let cell = match g.shape.as_deref().unwrap_or("circle") {
-                "circle" => {
-                    if g.aspect.is_some() {
-                        return Err(src.error("geometry", "aspect", "not used by shape = \"circle\""));
-                    }
-                    SingleCell::Circle
-                }
-                "horizontal_ellipse" => SingleCell::HorizontalEllipse { aspect: aspect()? },
-                "vertical_ellipse" => SingleCell::VerticalEllipse { aspect: aspect()? },
-                other => return Err(src.error("geometry", "shape", format!("\"{other}\": expected \"circle\", \"horizontal_ellipse\" or \"vertical_ellipse\""))),
-            };
-            PrepSource::Single { width, fraction, kind: cell }
+fn build_job(src: &Source, base: &Path, raw: &Prep, cohesive: Option<CohesiveConfig>) -> Result<Job, BadInput> {
+    let source = match &raw.geometry {
+        Geometry::Single(g) => PrepSource::Single { width: g.width, fraction: g.fraction, kind: g.shape.cell(src, "geometry", g.aspect)? },
+        Geometry::Generate(g) => PrepSource::Generate(generator_config(src, g)?),
+        Geometry::Image(g) => {
+            let path = input_file(src, base, &g.file)?;
+            PrepSource::Image { path, segment: segment_config(src, g)? }
         }
-        "generate" => PrepSource::Generate(generator_config(src, g)?),
-        "image" => {
-            let path = input_file(src, base, g.file.as_ref(), kind)?;
-            let width = need(src, g.width, "width", for_kind)?;
-            let mut seg = SegmentConfig::new(width, g.height.unwrap_or(width));
-            seg.threshold = threshold_mode(src, g)?;
-            // background_radius_px = 0 turns the correction off, automatic one included.
-            seg.background_radius_px = g.background_radius_px.filter(|&r| r != 0.0);
-            seg.auto_background = g.background_radius_px.is_none();
-            seg.invert = g.invert.unwrap_or(false);
-            seg.fill_holes = g.fill_holes.unwrap_or(seg.fill_holes);
-            seg.open_radius_px = g.open_radius_px.unwrap_or(seg.open_radius_px);
-            seg.close_radius_px = g.close_radius_px.unwrap_or(seg.close_radius_px);
-            seg.min_area = match (g.min_area_px, g.min_area) {
-                (Some(_), Some(_)) => return Err(src.error("geometry", "min_area", "conflicts with min_area_px (give one of them)")),
-                (Some(px), None) => MinArea::Pixels(px),
-                (None, Some(a)) => MinArea::Physical(a),
-                (None, None) => seg.min_area,
-            };
-            seg.min_area_rel = g.min_area_rel.unwrap_or(seg.min_area_rel);
-            if let Some(c) = g.convexing {
-                seg.convexing = c;
-            }
-            if let Some(t) = g.simplify_tol_px {
-                seg.simplify_tol_px = t;
-            }
-            seg.min_gap = g.min_gap;
-            seg.touching = match g.touching.as_deref().unwrap_or("separate") {
-                "separate" => Touching::Separate,
-                "merge" => Touching::Merge,
-                other => return Err(src.error("geometry", "touching", format!("\"{other}\": expected \"separate\" or \"merge\""))),
-            };
-            seg.validate().map_err(|e| pre_error(src, e))?;
-            PrepSource::Image { path, segment: seg }
-        }
-        "homogeneous" => {
-            let width = need(src, g.width, "width", for_kind)?;
-            PrepSource::Homogeneous { width, height: g.height.unwrap_or(width) }
-        }
-        "import" => {
+        Geometry::Homogeneous(g) => PrepSource::Homogeneous { width: g.width, height: g.height.unwrap_or(g.width) },
+        Geometry::Import(g) => {
             if raw.mesh.is_some() {
                 return Err(src.error("mesh", "", "not used by kind = \"import\" (the imported mesh is used as it is)"));
             }
-            let path = input_file(src, base, g.file.as_ref(), kind)?;
+            let path = input_file(src, base, &g.file)?;
             return Ok(Job::Pipeline(PrepConfig { source: PrepSource::Import { path }, mesh: MeshConfig::new(1.0), cohesive, renumber: raw.output.rcm }));
         }
-        "specimen" => {
-            let template = specimen_job(src, raw)?;
+        Geometry::Specimen(g) => {
+            let template = specimen_job(src, g, raw.mesh.as_ref())?;
             return Ok(match &raw.band {
                 Some(b) => Job::Band(Box::new(band_job(src, template, b, cohesive)?)),
                 None => Job::Specimen(template, cohesive),
             });
         }
-        other => return Err(src.error("geometry", "kind", format!("\"{other}\" is not a geometry kind"))),
     };
     let mesh = mesh_config(src, raw.mesh.as_ref())?;
-    let width = raw.geometry.width.unwrap_or(1.0);
-    check_element_budget(src, "mesh", width * raw.geometry.height.unwrap_or(width), mesh.max_size)?;
+    if let Some((width, height)) = raw.geometry.rve_size() {
+        check_element_budget(src, "mesh", width * height, mesh.max_size)?;
+    }
     Ok(Job::Pipeline(PrepConfig { source, mesh, cohesive, renumber: raw.output.rcm }))
 }
 
+/// The segmentation settings of `[geometry] kind = "image"`.
+fn segment_config(src: &Source, g: &ImageGeometry) -> Result<SegmentConfig, BadInput> {
+    let mut seg = SegmentConfig::new(g.width, g.height.unwrap_or(g.width));
+    seg.threshold = match g.threshold.unwrap_or(ThresholdChoice::Otsu) {
+        ThresholdChoice::Otsu => Threshold::Otsu,
+        ThresholdChoice::Adaptive => Threshold::Adaptive { window_px: g.adaptive_window_px.unwrap_or(ADAPTIVE_WINDOW_PX), offset: g.adaptive_offset.unwrap_or(ADAPTIVE_OFFSET) },
+        ThresholdChoice::Level(t) => Threshold::Fixed(t),
+    };
+    if !matches!(seg.threshold, Threshold::Adaptive { .. }) {
+        for (key, set) in [("adaptive_window_px", g.adaptive_window_px.is_some()), ("adaptive_offset", g.adaptive_offset.is_some())] {
+            if set {
+                return Err(src.error("geometry", key, "only used with threshold = \"adaptive\""));
+            }
+        }
+    }
+    // background_radius_px = 0 turns the correction off, automatic one included.
+    seg.background_radius_px = g.background_radius_px.filter(|&r| r != 0.0);
+    seg.auto_background = g.background_radius_px.is_none();
+    seg.invert = g.invert.unwrap_or(false);
+    seg.fill_holes = g.fill_holes.unwrap_or(seg.fill_holes);
+    seg.open_radius_px = g.open_radius_px.unwrap_or(seg.open_radius_px);
+    seg.close_radius_px = g.close_radius_px.unwrap_or(seg.close_radius_px);
+    seg.min_area = match (g.min_area_px, g.min_area) {
+        (Some(_), Some(_)) => return Err(src.error("geometry", "min_area", "conflicts with min_area_px (give one of them)")),
+        (Some(px), None) => MinArea::Pixels(px),
+        (None, Some(a)) => MinArea::Physical(a),
+        (None, None) => seg.min_area,
+    };
+    seg.min_area_rel = g.min_area_rel.unwrap_or(seg.min_area_rel);
+    if let Some(c) = g.convexing {
+        seg.convexing = c;
+    }
+    if let Some(t) = g.simplify_tol_px {
+        seg.simplify_tol_px = t;
+    }
+    seg.min_gap = g.min_gap;
+    seg.touching = match g.touching {
+        TouchingChoice::Separate => Touching::Separate,
+        TouchingChoice::Merge => Touching::Merge,
+    };
+    seg.validate().map_err(|e| pre_error(src, e))?;
+    Ok(seg)
+}
+
 /// The particle generator settings of `[geometry] kind = "generate"`.
-fn generator_config(src: &Source, g: &RawGeometry) -> Result<GeneratorConfig, BadInput> {
-    let width = need(src, g.width, "width", "kind = \"generate\"")?;
-    let shape = match g.shape.as_deref().unwrap_or("circle") {
-        "circle" => {
+fn generator_config(src: &Source, g: &GenerateGeometry) -> Result<GeneratorConfig, BadInput> {
+    let shape = match g.shape {
+        ParticleShape::Circle => {
             for (key, set) in [("aspect", g.aspect.is_some()), ("orientation_deg", g.orientation_deg.is_some()), ("random_orientation", g.random_orientation.is_some())] {
                 if set {
                     return Err(src.error("geometry", key, "not used by shape = \"circle\""));
@@ -432,26 +653,26 @@ fn generator_config(src: &Source, g: &RawGeometry) -> Result<GeneratorConfig, Ba
             }
             Shape::Circle
         }
-        "ellipse" => {
+        ParticleShape::Ellipse => {
             let orientation = match (g.orientation_deg, g.random_orientation.unwrap_or(false)) {
                 (Some(_), true) => return Err(src.error("geometry", "random_orientation", "conflicts with orientation_deg (give one of them)")),
                 (Some(d), false) => Orientation::FixedDeg(d),
                 (None, true) => Orientation::Random,
                 (None, false) => Orientation::FixedDeg(0.0),
             };
-            Shape::Ellipse { aspect: need(src, g.aspect, "aspect", "shape = \"ellipse\"")?, orientation }
+            let aspect = g.aspect.ok_or_else(|| src.error("geometry", "", "`aspect` is required for shape = \"ellipse\""))?;
+            Shape::Ellipse { aspect, orientation }
         }
-        other => return Err(src.error("geometry", "shape", format!("\"{other}\": expected \"circle\" or \"ellipse\""))),
     };
     if g.image.is_none() && g.image_pixel_size.is_some() {
         return Err(src.error("geometry", "image_pixel_size", "only used together with `image`"));
     }
     let min_gap = g.min_gap.unwrap_or(0.0);
     let cfg = GeneratorConfig {
-        width,
-        height: g.height.unwrap_or(width),
-        count: need(src, g.count, "count", "kind = \"generate\"")?,
-        target_fraction: need(src, g.target_fraction, "target_fraction", "kind = \"generate\"")?,
+        width: g.width,
+        height: g.height.unwrap_or(g.width),
+        count: g.count,
+        target_fraction: g.target_fraction,
         radius_spread: g.radius_spread.unwrap_or(0.0),
         shape,
         min_gap,
@@ -460,31 +681,6 @@ fn generator_config(src: &Source, g: &RawGeometry) -> Result<GeneratorConfig, Ba
     };
     cfg.validate().map_err(|e| pre_error(src, e))?;
     Ok(cfg)
-}
-
-/// `threshold = "otsu" | "adaptive" | number` with its companion keys (`adaptive_window_px`,
-/// `adaptive_offset` only with "adaptive").
-fn threshold_mode(src: &Source, g: &RawGeometry) -> Result<Threshold, BadInput> {
-    let expected = "expected \"otsu\", \"adaptive\" or a gray level in [0, 1]";
-    let mode = match &g.threshold {
-        None => Threshold::Otsu,
-        Some(toml::Value::String(name)) => match name.as_str() {
-            "otsu" => Threshold::Otsu,
-            "adaptive" => Threshold::Adaptive { window_px: g.adaptive_window_px.unwrap_or(ADAPTIVE_WINDOW_PX), offset: g.adaptive_offset.unwrap_or(ADAPTIVE_OFFSET) },
-            other => return Err(src.error("geometry", "threshold", format!("\"{other}\": {expected}"))),
-        },
-        Some(toml::Value::Float(t)) => Threshold::Fixed(*t),
-        Some(toml::Value::Integer(t)) => Threshold::Fixed(*t as f64),
-        Some(other) => return Err(src.error("geometry", "threshold", format!("{other}: {expected}"))),
-    };
-    if !matches!(mode, Threshold::Adaptive { .. }) {
-        for (key, set) in [("adaptive_window_px", g.adaptive_window_px.is_some()), ("adaptive_offset", g.adaptive_offset.is_some())] {
-            if set {
-                return Err(src.error("geometry", key, "only used with threshold = \"adaptive\""));
-            }
-        }
-    }
-    Ok(mode)
 }
 
 /// Most triangles a PREP file may ask for: the mesher allocates per element, so a tiny
@@ -507,9 +703,8 @@ fn check_element_budget(src: &Source, table: &str, area: f64, max_size: f64) -> 
 }
 
 /// The specimen template of `[geometry]`; `[mesh] max_size` is the grid spacing.
-fn specimen_job(src: &Source, raw: &RawPrep) -> Result<TemplateConfig, BadInput> {
-    let g = &raw.geometry;
-    let m = raw.mesh.as_ref().ok_or_else(|| src.error("mesh", "", "a [mesh] table with max_size (the grid spacing) is required for specimens"))?;
+fn specimen_job(src: &Source, g: &SpecimenGeometry, mesh: Option<&RawMesh>) -> Result<TemplateConfig, BadInput> {
+    let m = mesh.ok_or_else(|| src.error("mesh", "", "a [mesh] table with max_size (the grid spacing) is required for specimens"))?;
     for (key, set) in [
         ("growth_rate", m.growth_rate.is_some()),
         ("min_angle_deg", m.min_angle_deg.is_some()),
@@ -520,29 +715,19 @@ fn specimen_job(src: &Source, raw: &RawPrep) -> Result<TemplateConfig, BadInput>
             return Err(src.error("mesh", key, "not used by kind = \"specimen\" (a structured grid; only max_size)"));
         }
     }
-    let name = g.specimen.as_deref().ok_or_else(|| src.error("geometry", "", "`specimen` is required for kind = \"specimen\""))?;
-    let for_name = format!("specimen = \"{name}\"");
-    let k = for_name.as_str();
-    let specimen = match name {
-        "tension" | "shear" => {
-            let (width, height) = (need(src, g.width, "width", k)?, need(src, g.height, "height", k)?);
-            if name == "tension" {
-                Specimen::Tension { width, height }
-            } else {
-                Specimen::Shear { width, height }
-            }
-        }
-        "three_point_bending" => {
-            let notch = match (g.notch_width, g.notch_depth) {
+    let (specimen, band_width, band_set) = match g {
+        SpecimenGeometry::Tension(s) => (Specimen::Tension { width: s.width, height: s.height }, s.band_width, &s.band_set),
+        SpecimenGeometry::Shear(s) => (Specimen::Shear { width: s.width, height: s.height }, s.band_width, &s.band_set),
+        SpecimenGeometry::ThreePointBending(s) => {
+            let notch = match (s.notch_width, s.notch_depth) {
                 (Some(width), Some(depth)) => Some(Notch { width, depth }),
                 (None, None) => None,
                 (Some(_), None) => return Err(src.error("geometry", "notch_width", "needs notch_depth too")),
                 (None, Some(_)) => return Err(src.error("geometry", "notch_depth", "needs notch_width too")),
             };
-            Specimen::ThreePointBending { span: need(src, g.span, "span", k)?, height: need(src, g.height, "height", k)?, overhang: g.overhang.unwrap_or(0.0), notch }
+            (Specimen::ThreePointBending { span: s.span, height: s.height, overhang: s.overhang.unwrap_or(0.0), notch }, s.band_width, &s.band_set)
         }
-        "four_point_bending" => Specimen::FourPointBending { w: need(src, g.w, "w", k)?, h: need(src, g.h, "h", k)?, a: need(src, g.a, "a", k)?, b: need(src, g.b, "b", k)? },
-        other => return Err(src.error("geometry", "specimen", format!("\"{other}\": expected \"tension\", \"shear\", \"three_point_bending\" or \"four_point_bending\""))),
+        SpecimenGeometry::FourPointBending(s) => (Specimen::FourPointBending { w: s.w, h: s.h, a: s.a, b: s.b }, s.band_width, &s.band_set),
     };
     let area = match specimen {
         Specimen::Tension { width, height } | Specimen::Shear { width, height } => width * height,
@@ -551,8 +736,8 @@ fn specimen_job(src: &Source, raw: &RawPrep) -> Result<TemplateConfig, BadInput>
     };
     check_element_budget(src, "mesh", area, m.max_size)?;
     let mut cfg = TemplateConfig::new(specimen, m.max_size);
-    cfg.band_width = g.band_width;
-    if let Some(s) = &g.band_set {
+    cfg.band_width = band_width;
+    if let Some(s) = band_set {
         cfg.band_set = s.clone();
     }
     Ok(cfg)
@@ -564,18 +749,7 @@ fn band_job(src: &Source, template: TemplateConfig, b: &RawBand, cohesive: Optio
     let Some(bw) = template.band_width else {
         return Err(src.error("band", "", "needs `band_width` in [geometry] (the band to fill with the microstructure)"));
     };
-    let aspect = || b.aspect.ok_or_else(|| src.error("band", "", "`aspect` is required for elliptical shapes"));
-    let shape = match b.shape.as_deref().unwrap_or("circle") {
-        "circle" => {
-            if b.aspect.is_some() {
-                return Err(src.error("band", "aspect", "not used by shape = \"circle\""));
-            }
-            SingleCell::Circle
-        }
-        "horizontal_ellipse" => SingleCell::HorizontalEllipse { aspect: aspect()? },
-        "vertical_ellipse" => SingleCell::VerticalEllipse { aspect: aspect()? },
-        other => return Err(src.error("band", "shape", format!("\"{other}\": expected \"circle\", \"horizontal_ellipse\" or \"vertical_ellipse\""))),
-    };
+    let shape = b.shape.cell(src, "band", b.aspect)?;
     let mut mesh = MeshConfig::new(b.max_size);
     if let Some(g) = b.growth_rate {
         mesh.growth_rate = g;
@@ -593,10 +767,7 @@ fn band_job(src: &Source, template: TemplateConfig, b: &RawBand, cohesive: Optio
     check_element_budget(src, "band", bw * height, b.max_size)?;
     let cfg = BandConfig { template, cell_size: b.cell_size, fraction: b.fraction, shape, mesh, cohesive };
     // The band mesher's settings live in [band]: report them there, not under [mesh].
-    cfg.mesh.validate().map_err(|e| match e {
-        PreError::InvalidParameter { key, value, expected } => pre_error(src, PreError::InvalidParameter { key: key.replace("mesh.", "band."), value, expected }),
-        e => pre_error(src, e),
-    })?;
+    cfg.mesh.validate().map_err(|e| pre_error(src, e.rescoped(Scope::Mesh, Scope::Band)))?;
     Ok(cfg)
 }
 
@@ -709,15 +880,13 @@ const FIGURE_PX: u32 = 1200;
 
 /// Runs the preprocessor for one PREP file.
 pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
-    let src = Source::read(config)?;
-    let raw: RawPrep = src.parse()?;
-    check_kind_keys(&src, &raw.geometry.kind)?;
-    let plane = Plane::from_name(&raw.output.plane).ok_or_else(|| src.error("output", "plane", format!("\"{}\": expected \"strain\" or \"stress\"", raw.output.plane)))?;
-    if raw.band.is_some() && raw.geometry.kind != "specimen" {
-        return Err(src.error("band", "", format!("only used by kind = \"specimen\" (with band_width), not kind = \"{}\"", raw.geometry.kind)).into());
+    let (src, raw) = read_prep(config)?;
+    let plane = Plane::from(raw.output.plane);
+    if raw.band.is_some() && !matches!(raw.geometry, Geometry::Specimen(_)) {
+        return Err(src.error("band", "", format!("only used by kind = \"specimen\" (with band_width), not kind = \"{}\"", raw.geometry.kind())).into());
     }
     // A band specimen cracks its band matrix by default, like an RVE.
-    let cohesive_kind = if raw.band.is_some() { "band" } else { raw.geometry.kind.as_str() };
+    let cohesive_kind = if raw.band.is_some() { "band" } else { raw.geometry.kind() };
     let cohesive = cohesive_config(&src, &raw.cohesive, cohesive_kind)?;
     let base = base_dir(config);
     let out = out.unwrap_or_else(|| default_out(config));
@@ -787,7 +956,7 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
         }
     }
     let (particles, fraction) = particle_stats(&res.mesh);
-    eprintln!("multifrac mesh: {} (kind = \"{}\")", src.path, raw.geometry.kind);
+    eprintln!("multifrac mesh: {} (kind = \"{}\")", src.path, raw.geometry.kind());
     if let (Some(seg), Job::Pipeline(PrepConfig { source: PrepSource::Image { segment, .. }, .. })) = (&res.segmentation, &job) {
         segmentation_report(seg, segment, raw.output.png.then(|| with_suffix(&out, "_segmentation.png")));
     }
@@ -797,7 +966,7 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
             "  band: {}×{} cells in [{}, {}]×[{}, {}], {particles} particles, area fraction {band_fraction:.4} (target {}); {} band triangles; {} grid triangles split into fans; {} BandEdge interfaces",
             b.cells[0], b.cells[1], b.band.x0, b.band.x1, b.band.y0, b.band.y1, target.unwrap_or(0.0), b.band_triangles, b.split_outside, b.band_edge
         );
-    } else if raw.geometry.kind != "specimen" {
+    } else if !matches!(raw.geometry, Geometry::Specimen(_)) {
         let t = target.map(|t| format!(" (target {t})")).unwrap_or_default();
         eprintln!("  particles: {particles}, area fraction {fraction:.4}{t}");
     }
@@ -809,13 +978,11 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
 /// run config): the PREP file of kind "generate" meshed once per seed, in parallel. Its own
 /// `seed` and `image` are not used (the run gives the seeds; no figure is written per point).
 pub fn generate_realizations(config: &Path, seeds: &[u64]) -> Result<Vec<Mesh>, BadInput> {
-    let src = Source::read(config)?;
-    let raw: RawPrep = src.parse()?;
-    if raw.geometry.kind != "generate" {
-        return Err(src.error("geometry", "kind", format!("\"{}\": per-point realizations need a PREP file of kind = \"generate\"", raw.geometry.kind)));
-    }
-    check_kind_keys(&src, &raw.geometry.kind)?;
-    for (key, set) in [("seed", raw.geometry.seed.is_some()), ("image", raw.geometry.image.is_some())] {
+    let (src, raw) = read_prep(config)?;
+    let Geometry::Generate(g) = &raw.geometry else {
+        return Err(src.error("geometry", "kind", format!("\"{}\": per-point realizations need a PREP file of kind = \"generate\"", raw.geometry.kind())));
+    };
+    for (key, set) in [("seed", g.seed.is_some()), ("image", g.image.is_some())] {
         if set {
             eprintln!("warning: {}: [geometry] {key} is not used for per-point realizations (point k of the run uses the run's seed + k)", src.path);
         }
@@ -824,7 +991,7 @@ pub fn generate_realizations(config: &Path, seeds: &[u64]) -> Result<Vec<Mesh>, 
         return Err(src.error("band", "", "only used by kind = \"specimen\""));
     }
     let cohesive = cohesive_config(&src, &raw.cohesive, "generate")?;
-    let generator = generator_config(&src, &raw.geometry)?;
+    let generator = generator_config(&src, g)?;
     let mesh = mesh_config(&src, raw.mesh.as_ref())?;
     check_element_budget(&src, "mesh", generator.width * generator.height, mesh.max_size)?;
     seeds
@@ -1023,14 +1190,15 @@ fn segmentation_report(seg: &Segmentation, cfg: &SegmentConfig, png: Option<Path
 }
 
 /// Path and pixel width of the generated microstructure's PNG (`image`, `image_pixel_size`).
-fn microstructure_png(src: &Source, base: &Path, g: &RawGeometry) -> Result<Option<(PathBuf, u32)>, BadInput> {
+fn microstructure_png(src: &Source, base: &Path, g: &Geometry) -> Result<Option<(PathBuf, u32)>, BadInput> {
+    let Geometry::Generate(g) = g else { return Ok(None) };
     let Some(img) = &g.image else { return Ok(None) };
     // Checked here: the image writer picks the format by extension and would fail only after
     // meshing, with a message that names no config line.
     if !Path::new(img).extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
         return Err(src.error("geometry", "image", format!("\"{img}\": expected a .png file name")));
     }
-    let width = g.width.unwrap_or(1.0);
+    let width = g.width;
     let px = g.image_pixel_size.unwrap_or(width / 512.0);
     let n = (width / px).round();
     if !(px.is_finite() && px > 0.0 && (2.0..=16384.0).contains(&n)) {

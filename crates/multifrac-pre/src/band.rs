@@ -14,7 +14,7 @@
 //! between the band and the outside grid go to [`BAND_EDGE_SET`], so a run can choose whether
 //! a crack may run along the band's border.
 use crate::cohesive::{insert_cohesive, CohesiveConfig, CohesiveReport, COHESIVE_SET};
-use crate::error::{check_positive, invalid, PreError};
+use crate::error::{check_positive, invalid, BadValue, Param, PreError, Scope};
 use crate::generate::{single_particle, Microstructure, Particle, SingleCell};
 use crate::geometry::{Point, Rect};
 use crate::mesher::{mesh_geometry_with_border_points, Geometry, MeshConfig, MATRIX_SET, PARTICLE_SET};
@@ -64,18 +64,16 @@ pub struct BandReport {
 /// Builds the specimen with its band meshed as tiled cells.
 pub fn build_band_specimen(cfg: &BandConfig) -> Result<(Mesh, BandReport), PreError> {
     cfg.mesh.validate()?;
-    check_positive("band.cell_size", cfg.cell_size)?;
+    let template_param = |name| Param::new(Scope::Template, name);
+    check_positive(Param::new(Scope::Band, "cell_size"), cfg.cell_size)?;
     if cfg.template.mesh != TemplateMesh::Structured {
-        return Err(invalid("template.mesh", "delaunay", "the structured grid (the band replaces the elements of its set)"));
+        return Err(invalid(template_param("mesh"), BadValue::UnstructuredBandTemplate));
     }
-    let bw = cfg.template.band_width.ok_or_else(|| invalid("template.band_width", "none", "a band width (the band holds the microstructure)"))?;
-    if let Specimen::ThreePointBending { notch: Some(_), .. } = cfg.template.specimen {
-        return Err(invalid("template.notch_width", "a notch", "no notch (the band would contain it)"));
+    let bw = cfg.template.band_width.ok_or_else(|| invalid(template_param("band_width"), BadValue::NoBandWidth))?;
+    if let Specimen::ThreePointBending { notch: Some(n), .. } = cfg.template.specimen {
+        return Err(invalid(template_param("notch_width"), BadValue::NotchInBand { width: n.width, depth: n.depth }));
     }
-    let cell = single_particle(cfg.cell_size, cfg.fraction, cfg.shape).map_err(|e| match e {
-        PreError::InvalidParameter { key, value, expected } => PreError::InvalidParameter { key: key.replace("single.", "band."), value, expected },
-        e => e,
-    })?;
+    let cell = single_particle(cfg.cell_size, cfg.fraction, cfg.shape).map_err(|e| e.rescoped(Scope::Single, Scope::Band))?;
     let template = build_specimen(&cfg.template)?;
     let band_cells = template.element_set(&cfg.template.band_set).ok_or_else(|| PreError::MissingSet(cfg.template.band_set.clone()))?;
     let mut in_band = vec![false; template.cells.len()];
@@ -87,7 +85,7 @@ pub fn build_band_specimen(cfg: &BandConfig) -> Result<(Mesh, BandReport), PreEr
     let band = Rect { x0: b[0], y0: b[1], x1: b[2], y1: b[3] };
     let cells = match (tile_count(band.width(), cfg.cell_size), tile_count(band.height(), cfg.cell_size)) {
         (Some(nx), Some(ny)) => [nx, ny],
-        _ => return Err(invalid("band.cell_size", cfg.cell_size, &format!("a divisor of the band width {bw} and height {} (the band holds whole cells)", band.height()))),
+        _ => return Err(invalid(Param::new(Scope::Band, "cell_size"), BadValue::NotADivisor { cell_size: cfg.cell_size, width: bw, height: band.height() })),
     };
     let p0 = cell.particles[0];
     let particles: Vec<Particle> = (0..cells[1])
@@ -440,15 +438,19 @@ mod tests {
     /// band.
     #[test]
     fn bad_cell_size_and_missing_band_are_located() {
+        let key = |e: &PreError| match e {
+            PreError::InvalidValue { param, .. } => param.to_string(),
+            e => panic!("expected InvalidValue, got {e}"),
+        };
         let e = build_band_specimen(&cfg(2.0, 5.0, 2.5)).unwrap_err();
-        assert!(matches!(&e, PreError::InvalidParameter { key, .. } if key == "band.cell_size"), "{e}");
+        assert_eq!(key(&e), "band.cell_size", "{e}");
         let mut c = cfg(2.5, 5.0, 2.5);
         c.template.band_width = None;
         let e = build_band_specimen(&c).unwrap_err();
-        assert!(matches!(&e, PreError::InvalidParameter { key, .. } if key == "template.band_width"), "{e}");
+        assert_eq!(key(&e), "template.band_width", "{e}");
         let mut c = cfg(2.5, 5.0, 2.5);
         c.fraction = 0.9;
         let e = build_band_specimen(&c).unwrap_err();
-        assert!(matches!(&e, PreError::InvalidParameter { key, .. } if key == "band.fraction"), "{e}");
+        assert_eq!(key(&e), "band.fraction", "{e}");
     }
 }

@@ -1,12 +1,13 @@
 //! Errors of the preprocessor. Every variant names the key, file or entity at fault.
+use std::fmt;
 use thiserror::Error;
 
 /// Everything that can go wrong between a configuration and a mesh.
 #[derive(Debug, Error)]
 pub enum PreError {
-    /// A configuration value is outside its admissible range.
-    #[error("invalid value {value} for `{key}`: expected {expected}")]
-    InvalidParameter { key: String, value: String, expected: String },
+    /// A configuration value is not admissible; `problem` says what it is and what was expected.
+    #[error("invalid value for `{param}`: {problem}")]
+    InvalidValue { param: Param, problem: BadValue },
     /// The generator could not place the particles (target too dense for the gap).
     #[error("could not pack {count} particles at area fraction {fraction} with gap {gap}: {reason}")]
     PackingFailed { count: usize, fraction: f64, gap: f64, reason: String },
@@ -35,27 +36,189 @@ pub enum PreError {
     InvalidMesh(String),
 }
 
-/// Builds an [`PreError::InvalidParameter`].
-pub(crate) fn invalid(key: &str, value: impl std::fmt::Display, expected: &str) -> PreError {
-    PreError::InvalidParameter { key: key.to_string(), value: value.to_string(), expected: expected.to_string() }
+impl PreError {
+    /// The same error with a parameter of `from` reported under `to` (a config reused inside
+    /// another, e.g. the single-particle cell of a band).
+    pub fn rescoped(self, from: Scope, to: Scope) -> PreError {
+        match self {
+            PreError::InvalidValue { param, problem } if param.scope == from => PreError::InvalidValue { param: Param { scope: to, ..param }, problem },
+            e => e,
+        }
+    }
 }
 
-/// Checks `lo < v < hi` (open) or `lo <= v <= hi` (closed) and names `key` on failure.
-pub(crate) fn check_range(key: &str, v: f64, lo: f64, hi: f64, closed: bool) -> Result<(), PreError> {
-    let ok = v.is_finite() && if closed { v >= lo && v <= hi } else { v > lo && v < hi };
-    if ok {
+/// The configuration a parameter belongs to (the prefix of its key).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scope {
+    /// [`crate::mesher::MeshConfig`].
+    Mesh,
+    /// The rectangle of a [`crate::mesher::Geometry`].
+    Rect,
+    /// [`crate::generate::GeneratorConfig`].
+    Generate,
+    /// [`crate::generate::single_particle`].
+    Single,
+    /// [`crate::segment::SegmentConfig`].
+    Image,
+    /// A particle-free RVE.
+    Homogeneous,
+    /// [`crate::templates::TemplateConfig`].
+    Template,
+    /// [`crate::band::BandConfig`].
+    Band,
+    /// [`crate::cohesive::CohesiveConfig`].
+    Cohesive,
+}
+
+impl fmt::Display for Scope {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Scope::Mesh => "mesh",
+            Scope::Rect => "rect",
+            Scope::Generate => "generate",
+            Scope::Single => "single",
+            Scope::Image => "image",
+            Scope::Homogeneous => "homogeneous",
+            Scope::Template => "template",
+            Scope::Band => "band",
+            Scope::Cohesive => "cohesive",
+        })
+    }
+}
+
+/// A configuration parameter: its config and field name, shown as `scope.name`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Param {
+    pub scope: Scope,
+    pub name: &'static str,
+}
+
+impl Param {
+    pub const fn new(scope: Scope, name: &'static str) -> Param {
+        Param { scope, name }
+    }
+}
+
+impl fmt::Display for Param {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}.{}", self.scope, self.name)
+    }
+}
+
+/// What is wrong with a value, with the value and what was expected.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum BadValue {
+    /// A real number outside its interval (NaN and ±∞ are outside every interval).
+    #[error("{value} is out of range: expected {range}")]
+    OutOfRange { value: f64, range: Range },
+    /// An integer outside `min..=max` (`max` = `None`: no upper limit).
+    #[error("{value} is out of range: expected {}", match max { Some(max) => format!("an integer from {min} to {max}"), None => format!("an integer ≥ {min}") })]
+    IntegerOutOfRange { value: u64, min: u64, max: Option<u64> },
+    /// The centred particle of a single-particle cell reaches the cell border.
+    #[error("{fraction}: the particle's semi-axis {semi_axis:.6} (with the polygon margin) reaches the border of the cell of width {width}: expected a lower fraction or aspect")]
+    ParticleDoesNotFit { fraction: f64, semi_axis: f64, width: f64 },
+    /// No element centroid of the specimen grid lies inside the band.
+    #[error("{band_width}: no element centroid of the grid (spacing ≤ {spacing}) lies in the band: expected a band about the grid spacing wide or more")]
+    BandHoldsNoElement { band_width: f64, spacing: f64 },
+    /// A cell size that does not tile the band.
+    #[error("{cell_size}: expected a divisor of the band width {width} and height {height} (the band holds whole cells)")]
+    NotADivisor { cell_size: f64, width: f64, height: f64 },
+    /// An empty list of element set names.
+    #[error("[] (empty): expected at least one element set name")]
+    NoSets,
+    /// A band specimen without a band width.
+    #[error("not set: a band specimen needs a band width (the band holds the microstructure)")]
+    NoBandWidth,
+    /// A notch in a band specimen (the band would contain it).
+    #[error("a notch of width {width} and depth {depth}: expected no notch with a microstructure band (the band would contain it)")]
+    NotchInBand { width: f64, depth: f64 },
+    /// A Delaunay-meshed template under a band (the band replaces the grid elements of its set).
+    #[error("delaunay: expected the structured grid with a microstructure band (the band replaces the elements of its set)")]
+    UnstructuredBandTemplate,
+}
+
+/// An interval of admissible real values; infinite bounds are open.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    pub lo: f64,
+    pub hi: f64,
+    pub lo_closed: bool,
+    pub hi_closed: bool,
+    /// What `hi` is when it follows from other parameters (`"span"` for a notch width).
+    pub hi_is: Option<&'static str>,
+}
+
+impl Range {
+    /// `[lo, hi]`.
+    pub const fn closed(lo: f64, hi: f64) -> Range {
+        Range { lo, hi, lo_closed: true, hi_closed: true, hi_is: None }
+    }
+
+    /// `(lo, hi)`.
+    pub const fn open(lo: f64, hi: f64) -> Range {
+        Range { lo, hi, lo_closed: false, hi_closed: false, hi_is: None }
+    }
+
+    /// `(0, ∞)`.
+    pub const fn positive() -> Range {
+        Range::open(0.0, f64::INFINITY)
+    }
+
+    /// `[lo, ∞)`.
+    pub const fn at_least(lo: f64) -> Range {
+        Range { lo, hi: f64::INFINITY, lo_closed: true, hi_closed: false, hi_is: None }
+    }
+
+    /// The same interval with the upper bound named (it depends on other parameters).
+    pub const fn hi_is(self, name: &'static str) -> Range {
+        Range { hi_is: Some(name), ..self }
+    }
+
+    /// Whether `v` is finite and inside.
+    pub fn contains(&self, v: f64) -> bool {
+        let above = if self.lo_closed { v >= self.lo } else { v > self.lo };
+        let below = if self.hi_closed { v <= self.hi } else { v < self.hi };
+        v.is_finite() && above && below
+    }
+}
+
+impl fmt::Display for Range {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.hi == f64::INFINITY {
+            return write!(f, "a finite number {} {}", if self.lo_closed { "≥" } else { ">" }, self.lo);
+        }
+        let (l, r) = (if self.lo_closed { '[' } else { '(' }, if self.hi_closed { ']' } else { ')' });
+        match self.hi_is {
+            Some(name) => write!(f, "a number in {l}{}, {name} = {}{r}", self.lo, self.hi),
+            None => write!(f, "a number in {l}{}, {}{r}", self.lo, self.hi),
+        }
+    }
+}
+
+/// Checks `v ∈ range` and names `param` on failure.
+pub(crate) fn check(param: Param, v: f64, range: Range) -> Result<(), PreError> {
+    if range.contains(v) {
         Ok(())
     } else {
-        let (l, r) = if closed { ('[', ']') } else { ('(', ')') };
-        Err(invalid(key, v, &format!("a number in {l}{lo}, {hi}{r}")))
+        Err(PreError::InvalidValue { param, problem: BadValue::OutOfRange { value: v, range } })
     }
 }
 
 /// Checks `v > 0` and finite.
-pub(crate) fn check_positive(key: &str, v: f64) -> Result<(), PreError> {
-    if v.is_finite() && v > 0.0 {
+pub(crate) fn check_positive(param: Param, v: f64) -> Result<(), PreError> {
+    check(param, v, Range::positive())
+}
+
+/// Checks `min <= v <= max` for an integer (`max` = `None`: no upper limit).
+pub(crate) fn check_integer(param: Param, v: u64, min: u64, max: Option<u64>) -> Result<(), PreError> {
+    if v >= min && max.is_none_or(|max| v <= max) {
         Ok(())
     } else {
-        Err(invalid(key, v, "a finite number > 0"))
+        Err(PreError::InvalidValue { param, problem: BadValue::IntegerOutOfRange { value: v, min, max } })
     }
+}
+
+/// The error for `param` with `problem`.
+pub(crate) fn invalid(param: Param, problem: BadValue) -> PreError {
+    PreError::InvalidValue { param, problem }
 }

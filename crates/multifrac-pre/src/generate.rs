@@ -16,7 +16,7 @@
 //! crosses them at ≥ [`BORDER_CROSSING_MIN_DEG`], so clipped pieces meet the border cleanly
 //! (best effort: where this band traps a particle the stage finishes without it, and the
 //! mesher flattens the shallow contact, see `mesher::condition_particles`).
-use crate::error::{check_positive, check_range, invalid, PreError};
+use crate::error::{check, check_integer, check_positive, invalid, BadValue, Param, PreError, Range, Scope};
 use crate::geometry::{Point, Rect};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -162,19 +162,18 @@ impl GeneratorConfig {
 
     /// Checks every key; the error names the key (`generate.<key>`).
     pub fn validate(&self) -> Result<(), PreError> {
-        check_positive("generate.width", self.width)?;
-        check_positive("generate.height", self.height)?;
-        if self.count == 0 {
-            return Err(invalid("generate.count", self.count, "an integer ≥ 1"));
-        }
-        check_range("generate.target_fraction", self.target_fraction, 0.0, 0.8, false)?;
-        check_range("generate.radius_spread", self.radius_spread, 0.0, 0.9, true)?;
-        check_range("generate.min_gap", self.min_gap, 0.0, f64::MAX, true)?;
-        check_range("generate.border_gap", self.border_gap, 0.0, f64::MAX, true)?;
+        let p = |name| Param::new(Scope::Generate, name);
+        check_positive(p("width"), self.width)?;
+        check_positive(p("height"), self.height)?;
+        check_integer(p("count"), self.count as u64, 1, None)?;
+        check(p("target_fraction"), self.target_fraction, Range::open(0.0, 0.8))?;
+        check(p("radius_spread"), self.radius_spread, Range::closed(0.0, 0.9))?;
+        check(p("min_gap"), self.min_gap, Range::at_least(0.0))?;
+        check(p("border_gap"), self.border_gap, Range::at_least(0.0))?;
         if let Shape::Ellipse { aspect, orientation } = self.shape {
-            check_range("generate.aspect", aspect, 1.0, 20.0, true)?;
+            check(p("aspect"), aspect, Range::closed(1.0, 20.0))?;
             if let Orientation::FixedDeg(d) = orientation {
-                check_range("generate.orientation_deg", d, -360.0, 360.0, true)?;
+                check(p("orientation_deg"), d, Range::closed(-360.0, 360.0))?;
             }
         }
         Ok(())
@@ -353,19 +352,20 @@ pub enum SingleCell {
 
 /// One centred particle of area fraction `fraction` in a `width × width` square.
 pub fn single_particle(width: f64, fraction: f64, kind: SingleCell) -> Result<Microstructure, PreError> {
-    check_positive("single.width", width)?;
-    check_range("single.fraction", fraction, 0.0, 0.75, false)?;
+    let p = |name| Param::new(Scope::Single, name);
+    check_positive(p("width"), width)?;
+    check(p("fraction"), fraction, Range::open(0.0, 0.75))?;
     let req = (fraction * width * width / PI).sqrt();
     let (a, b, angle) = match kind {
         SingleCell::Circle => (req, req, 0.0),
         SingleCell::HorizontalEllipse { aspect } | SingleCell::VerticalEllipse { aspect } => {
-            check_range("single.aspect", aspect, 1.0, 20.0, true)?;
+            check(p("aspect"), aspect, Range::closed(1.0, 20.0))?;
             let ang = if matches!(kind, SingleCell::VerticalEllipse { .. }) { PI / 2.0 } else { 0.0 };
             (req * aspect.sqrt(), req / aspect.sqrt(), ang)
         }
     };
     if a * (1.0 + POLYGON_MARGIN) >= 0.5 * width {
-        return Err(invalid("single.fraction", fraction, "a particle that fits inside the cell (lower fraction or aspect)"));
+        return Err(invalid(p("fraction"), BadValue::ParticleDoesNotFit { fraction, semi_axis: a * (1.0 + POLYGON_MARGIN), width }));
     }
     Ok(Microstructure { rect: Rect::new(width, width), particles: vec![Particle { center: [0.5 * width, 0.5 * width], a, b, angle }] })
 }

@@ -7,7 +7,7 @@
 //! so this is what makes the minimum angle hold for every triangle.
 //! With `periodic`, opposite edges get nodes at the same positions (`crate::periodic_border`):
 //! the mesh is rebuilt with every border node mirrored until refinement adds none.
-use crate::error::{check_positive, check_range, invalid, PreError};
+use crate::error::{check, check_integer, check_positive, Param, PreError, Range, Scope};
 use crate::geometry::{bbox, clip_to_rect, contains, cut_sharp_vertices, flatten_border_contacts, make_ccw, perimeter, polygon_distance, resample, signed_area, Point, Rect};
 use crate::periodic_border::{pair_border_vertices, BorderSides};
 use multifrac::mesh::{Cell, Mesh};
@@ -47,13 +47,11 @@ impl MeshConfig {
 
     /// Checks every key; the error names it (`mesh.<key>`).
     pub fn validate(&self) -> Result<(), PreError> {
-        check_positive("mesh.max_size", self.max_size)?;
-        check_range("mesh.growth_rate", self.growth_rate, 1.0, 2.0, false)?;
-        check_range("mesh.min_angle_deg", self.min_angle_deg, 20.0, 33.0, true)?;
-        if !(3..=MAX_BOUNDARY_SEGMENTS).contains(&self.min_boundary_segments) {
-            return Err(invalid("mesh.min_boundary_segments", self.min_boundary_segments, "an integer from 3 to 100000"));
-        }
-        Ok(())
+        let p = |name| Param::new(Scope::Mesh, name);
+        check_positive(p("max_size"), self.max_size)?;
+        check(p("growth_rate"), self.growth_rate, Range::open(1.0, 2.0))?;
+        check(p("min_angle_deg"), self.min_angle_deg, Range::closed(20.0, 33.0))?;
+        check_integer(p("min_boundary_segments"), self.min_boundary_segments as u64, 3, Some(MAX_BOUNDARY_SEGMENTS as u64))
     }
 }
 
@@ -219,8 +217,8 @@ pub fn mesh_geometry(geo: &Geometry, cfg: &MeshConfig) -> Result<(Mesh, MeshStat
 pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra: &[Point]) -> Result<(Mesh, MeshStats), PreError> {
     cfg.validate()?;
     let r = geo.rect;
-    check_positive("rect.width", r.width())?;
-    check_positive("rect.height", r.height())?;
+    check_positive(Param::new(Scope::Rect, "width"), r.width())?;
+    check_positive(Param::new(Scope::Rect, "height"), r.height())?;
     let tol = 1e-9 * r.width().max(r.height());
     let mut polys: Vec<Vec<Point>> = Vec::with_capacity(geo.particles.len());
     let mut conditioned: Vec<Vec<Point>> = Vec::with_capacity(geo.particles.len());

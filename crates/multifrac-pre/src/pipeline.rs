@@ -2,7 +2,7 @@
 //! source (generator, single particle, image, homogeneous block, or an imported mesh for
 //! Case II) → mesh → optional cohesive insertion → boundary sets → RCM → export.
 use crate::cohesive::{insert_cohesive, CohesiveConfig, CohesiveReport};
-use crate::error::PreError;
+use crate::error::{BadValue, Param, PreError, Scope};
 use crate::figure::{boundaries_marked, render_mesh, render_microstructure};
 use crate::generate::{generate, single_particle, GeneratorConfig, Microstructure, SingleCell};
 use crate::geometry::Rect;
@@ -52,8 +52,8 @@ impl PrepConfig {
                 single_particle(*width, *fraction, *kind)?;
             }
             Source::Homogeneous { width, height } => {
-                crate::error::check_positive("homogeneous.width", *width)?;
-                crate::error::check_positive("homogeneous.height", *height)?;
+                crate::error::check_positive(Param::new(Scope::Homogeneous, "width"), *width)?;
+                crate::error::check_positive(Param::new(Scope::Homogeneous, "height"), *height)?;
             }
             Source::Import { .. } => {}
         }
@@ -62,7 +62,7 @@ impl PrepConfig {
         }
         if let Some(c) = &self.cohesive {
             if c.zone_sets.is_empty() {
-                return Err(crate::error::invalid("cohesive.zone", "[]", "at least one element set name"));
+                return Err(crate::error::invalid(Param::new(Scope::Cohesive, "zone_sets"), BadValue::NoSets));
             }
         }
         Ok(())

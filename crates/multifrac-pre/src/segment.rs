@@ -6,7 +6,7 @@
 //! vertex reduction, pixel → physical scaling, clipping at the RVE border, a minimum gap
 //! between particles (by shrinking or merging; by default tied to the mesh), and per-particle
 //! statistics with flags for doubtful particles ([`ParticleInfo`], [`Flag`]).
-use crate::error::{check_positive, check_range, PreError};
+use crate::error::{check, check_integer, check_positive, Param, PreError, Range, Scope};
 use crate::geometry::{bbox, centroid, clip_to_rect, convex_hull, make_ccw, point_segment_distance, polygon_distance, signed_area, simplify, Point, Rect};
 use crate::mesher::Geometry;
 use image::GrayImage;
@@ -119,33 +119,32 @@ impl SegmentConfig {
     }
 
     pub fn validate(&self) -> Result<(), PreError> {
-        check_positive("image.width", self.width)?;
-        check_positive("image.height", self.height)?;
+        let p = |name| Param::new(Scope::Image, name);
+        check_positive(p("width"), self.width)?;
+        check_positive(p("height"), self.height)?;
         match self.threshold {
-            Threshold::Fixed(t) => check_range("image.threshold", t, 0.0, 1.0, true)?,
+            Threshold::Fixed(t) => check(p("threshold"), t, Range::closed(0.0, 1.0))?,
             Threshold::Adaptive { window_px, offset } => {
-                check_range("image.adaptive_window_px", window_px, 3.0, 100_000.0, true)?;
-                check_range("image.adaptive_offset", offset, -1.0, 1.0, true)?;
+                check(p("adaptive_window_px"), window_px, Range::closed(3.0, 100_000.0))?;
+                check(p("adaptive_offset"), offset, Range::closed(-1.0, 1.0))?;
             }
             Threshold::Otsu => {}
         }
         if let Some(r) = self.background_radius_px {
-            check_range("image.background_radius_px", r, 1.0, 10_000.0, true)?;
+            check(p("background_radius_px"), r, Range::closed(1.0, 10_000.0))?;
         }
         match self.min_area {
-            MinArea::Pixels(a) => check_range("image.min_area_px", a, 0.0, f64::MAX, true)?,
-            MinArea::Physical(a) => check_range("image.min_area", a, 0.0, f64::MAX, true)?,
+            MinArea::Pixels(a) => check(p("min_area_px"), a, Range::at_least(0.0))?,
+            MinArea::Physical(a) => check(p("min_area"), a, Range::at_least(0.0))?,
         }
-        for (key, r) in [("image.open_radius_px", self.open_radius_px), ("image.close_radius_px", self.close_radius_px)] {
-            if r > MAX_MORPHOLOGY_RADIUS_PX {
-                return Err(crate::error::invalid(key, r, &format!("an integer from 0 to {MAX_MORPHOLOGY_RADIUS_PX}")));
-            }
+        for (key, r) in [("open_radius_px", self.open_radius_px), ("close_radius_px", self.close_radius_px)] {
+            check_integer(p(key), r.into(), 0, Some(MAX_MORPHOLOGY_RADIUS_PX.into()))?;
         }
-        check_range("image.min_area_rel", self.min_area_rel, 0.0, 1.0, true)?;
-        check_range("image.convexing", self.convexing, 0.0, 1.0, true)?;
-        check_range("image.simplify_tol_px", self.simplify_tol_px, 0.0, 100.0, true)?;
+        check(p("min_area_rel"), self.min_area_rel, Range::closed(0.0, 1.0))?;
+        check(p("convexing"), self.convexing, Range::closed(0.0, 1.0))?;
+        check(p("simplify_tol_px"), self.simplify_tol_px, Range::closed(0.0, 100.0))?;
         if let Some(gap) = self.min_gap {
-            check_range("image.min_gap", gap, 0.0, f64::MAX, true)?;
+            check(p("min_gap"), gap, Range::at_least(0.0))?;
         }
         Ok(())
     }

@@ -6,7 +6,7 @@
 //! points, notch edges, band edges), each interval divided evenly into pieces ≤ `element_size`,
 //! so all named points are nodes and the band and notch are meshed exactly. Quads are split
 //! along alternating diagonals (a symmetric "union-jack" pattern).
-use crate::error::{check_positive, invalid, PreError};
+use crate::error::{check, check_positive, invalid, BadValue, Param, PreError, Range, Scope};
 use crate::geometry::Rect;
 use crate::mesher::{mesh_geometry_with_border_points, Geometry, MeshConfig, PARTICLE_SET};
 use crate::sets::add_boundary_sets;
@@ -75,47 +75,36 @@ pub const FAR_SET: &str = "Far";
 
 /// Builds the specimen mesh.
 pub fn build_specimen(cfg: &TemplateConfig) -> Result<Mesh, PreError> {
-    check_positive("template.element_size", cfg.element_size)?;
+    let p = |name| Param::new(Scope::Template, name);
+    check_positive(p("element_size"), cfg.element_size)?;
     let (len, hgt, mid) = match cfg.specimen {
         Specimen::Tension { width, height } | Specimen::Shear { width, height } => {
-            check_positive("template.width", width)?;
-            check_positive("template.height", height)?;
+            check_positive(p("width"), width)?;
+            check_positive(p("height"), height)?;
             (width, height, 0.5 * width)
         }
         Specimen::ThreePointBending { span, height, overhang, notch } => {
-            check_positive("template.span", span)?;
-            check_positive("template.height", height)?;
-            if !(overhang.is_finite() && overhang >= 0.0) {
-                return Err(invalid("template.overhang", overhang, "a finite number ≥ 0"));
-            }
+            check_positive(p("span"), span)?;
+            check_positive(p("height"), height)?;
+            check(p("overhang"), overhang, Range::at_least(0.0))?;
             if let Some(n) = notch {
-                if !(n.width > 0.0 && n.width < span) {
-                    return Err(invalid("template.notch_width", n.width, "a number in (0, span)"));
-                }
-                if !(n.depth > 0.0 && n.depth < height) {
-                    return Err(invalid("template.notch_depth", n.depth, "a number in (0, height)"));
-                }
+                check(p("notch_width"), n.width, Range::open(0.0, span).hi_is("span"))?;
+                check(p("notch_depth"), n.depth, Range::open(0.0, height).hi_is("height"))?;
             }
             (span + 2.0 * overhang, height, overhang + 0.5 * span)
         }
         Specimen::FourPointBending { w, h, a, b } => {
-            check_positive("template.w", w)?;
-            check_positive("template.h", h)?;
-            if !(a.is_finite() && a >= 0.0 && a < 0.5 * w) {
-                return Err(invalid("template.a", a, "a number in [0, w/2)"));
-            }
-            if !(b > 0.0 && b < w - 2.0 * a) {
-                return Err(invalid("template.b", b, "a number in (0, w − 2a)"));
-            }
+            check_positive(p("w"), w)?;
+            check_positive(p("h"), h)?;
+            check(p("a"), a, Range { hi_closed: false, ..Range::closed(0.0, 0.5 * w) }.hi_is("w/2"))?;
+            check(p("b"), b, Range::open(0.0, w - 2.0 * a).hi_is("w − 2a"))?;
             (w, h, 0.5 * w)
         }
     };
     let mut xs = vec![0.0, len, mid];
     let mut ys = vec![0.0, hgt];
     if let Some(bw) = cfg.band_width {
-        if !(bw > 0.0 && bw <= len) {
-            return Err(invalid("template.band_width", bw, "a number in (0, specimen length]"));
-        }
+        check(p("band_width"), bw, Range { hi_closed: true, ..Range::open(0.0, len) }.hi_is("the specimen length"))?;
         xs.extend([(mid - 0.5 * bw).max(0.0), (mid + 0.5 * bw).min(len)]);
     }
     let mut notch_box = None;
@@ -190,7 +179,7 @@ pub fn build_specimen(cfg: &TemplateConfig) -> Result<Mesh, PreError> {
         }
         // An empty set cannot be written; a band narrower than the grid holds no centroid.
         if band.is_empty() {
-            return Err(invalid("template.band_width", bw, "a band wide enough to hold at least one element centroid (about the grid spacing or more)"));
+            return Err(invalid(p("band_width"), BadValue::BandHoldsNoElement { band_width: bw, spacing: cfg.element_size }));
         }
         mesh.element_sets.insert(cfg.band_set.clone(), band);
         if !far.is_empty() {

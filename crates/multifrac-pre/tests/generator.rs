@@ -153,7 +153,7 @@ fn same_seed_same_output() {
 }
 
 /// Source: validation contract (errors name the key). Setup: growth of invalid values.
-/// Expected: InvalidParameter naming `generate.target_fraction` / `generate.count`.
+/// Expected: InvalidValue naming `generate.target_fraction` / `generate.count`.
 #[test]
 fn invalid_parameters_name_the_key() {
     let mut cfg = GeneratorConfig::circles(1.0, 10, 0.9, 0.0, 1);

@@ -298,13 +298,13 @@ fn meshing_failure_names_the_particles() {
 
 /// Source: house rules (bad input never panics; errors name the key and what was expected).
 /// Setup: NaN background radius, a 1-pixel adaptive window, an opening radius of 300 px, a
-/// NaN fixed threshold. Expected: InvalidParameter naming each key.
+/// NaN fixed threshold. Expected: InvalidValue naming each key.
 #[test]
 fn bad_segmentation_parameters_name_the_key() {
     let img = render_flat(64, 64, &[(32.0, 32.0, 10.0, 10.0, 0.0)]);
     let check = |cfg: SegmentConfig, key: &str| match segment_image(&img, &cfg, "x") {
-        Err(PreError::InvalidParameter { key: k, .. }) => assert_eq!(k, key),
-        other => panic!("{key}: expected InvalidParameter, got {other:?}"),
+        Err(PreError::InvalidValue { param, .. }) => assert_eq!(param.to_string(), key),
+        other => panic!("{key}: expected InvalidValue, got {other:?}"),
     };
     let base = SegmentConfig::new(1.0, 1.0);
     check(SegmentConfig { background_radius_px: Some(f64::NAN), ..base.clone() }, "image.background_radius_px");
