@@ -2,6 +2,8 @@
 //! where the geometry comes from, how to mesh it, where cohesive elements go and what to
 //! write; the tables map 1:1 onto `multifrac-pre` configs (`pipeline::PrepConfig`,
 //! `TemplateConfig`), and every error names the file, the line and the key (exit code 2).
+//! `[geometry]` takes only the keys of its `kind` (for specimens, of its `specimen`) listed
+//! below; any other key is an error at its line that lists the keys that apply.
 //! Relative paths are relative to the PREP file; the mesh goes to `--out` or next to it.
 //!
 //! ```toml
@@ -1253,4 +1255,26 @@ fn report(res: &PrepOutput, written: &[String], periodic: bool) {
         None => eprintln!("  nodes: {n} ({} DOFs); not renumbered", 2 * n),
     }
     eprintln!("  wrote: {}", written.join(", "));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `name` → serde's "expected one of `a`, `b`, …" for an unknown variant of `T`.
+    fn serde_variants<T: serde::de::DeserializeOwned + std::fmt::Debug>() -> String {
+        let e = toml::from_str::<T>("not_a_variant = {}").unwrap_err();
+        let m = e.message();
+        m[m.find("expected").unwrap_or_else(|| panic!("{m}"))..].to_string()
+    }
+
+    /// Source: serde's own variant list of the two enums. Expected: [`KINDS`] and
+    /// [`SPECIMENS`] (used for the messages when a tag is missing) name the same variants in the
+    /// same order, so a new variant cannot be left out of them.
+    #[test]
+    fn tag_lists_match_the_enums() {
+        let listed = |names: &[&str]| format!("expected one of {}", names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", "));
+        assert_eq!(serde_variants::<Geometry>(), listed(&KINDS));
+        assert_eq!(serde_variants::<SpecimenGeometry>(), listed(&SPECIMENS));
+    }
 }
