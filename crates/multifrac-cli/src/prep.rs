@@ -441,7 +441,8 @@ fn yes() -> bool {
 fn read_prep(config: &Path) -> Result<(Source, Prep), BadInput> {
     let src = Source::read(config)?;
     let doc = DeTable::parse(&src.text).map_err(|e| src.toml_error(e))?;
-    // The first table first; a missing one is RawTables' error.
+    // [geometry] before the other tables, so its errors come first; without it, RawTables
+    // reports the missing table.
     let geometry = doc.get_ref().get("geometry").cloned().map(|g| read_geometry(&src, g)).transpose()?;
     let tables = RawTables::deserialize(toml::de::Deserializer::from(doc)).map_err(|mut e| {
         e.set_input(Some(&src.text));
