@@ -11,7 +11,7 @@ use crate::dof::dof;
 use crate::material::BulkResponse;
 use crate::model::{Model, PointPool, StepInfo};
 use crate::multiscale::{LinkedPool, RveCost};
-use crate::solver::{NewtonSettings, PoolError};
+use crate::solver::{NewtonSettings, PoolError, SolverError};
 use crate::voigt::Strain;
 pub use arc_length::{arc_length_obstacle, ArcLengthError, ArcLengthSettings, ArcNorm, LoadMeasure, RelativeDisplacement};
 pub use output::{BifurcationRecord, CurvePoint, DetQCurve, Elimination, OutputCursor, ResultsDir, RunOutput, RveWork, StepWork, StoredCheckpoint, TangentRecord};
@@ -315,6 +315,43 @@ pub struct Simulation {
     pub settings: RunSettings,
 }
 
+/// Whether a time-controlled run ends after `step` (at committed time `time`), setting the status
+/// and message: too many elements eliminated at once, the load below `[time_step]
+/// stop_load_fraction` of the peak, the end time reached (adaptive steps), the load below
+/// `stop.below_peak_fraction` of the peak after an elimination, or the step limit reached before
+/// the end time (adaptive steps).
+fn ends_after(s: &RunSettings, step: usize, load: f64, eliminated_now: usize, reached_end: bool, time: f64, summary: &mut Summary) -> bool {
+    if let Some(k) = s.stop.after_simultaneous {
+        if eliminated_now >= k {
+            summary.status = Status::StoppedGlobalFailure;
+            summary.messages.push(format!("step {step}: {eliminated_now} elements eliminated at once (limit {k})"));
+            return true;
+        }
+    }
+    if let Some(fr) = s.adaptive.and_then(|a| a.stop_load_fraction) {
+        if load.abs() < fr * summary.peak_load.abs() {
+            summary.messages.push(format!("step {step}: load {load:.4e} below {fr} of the peak {:.4e} ([time_step] stop_load_fraction)", summary.peak_load));
+            return true;
+        }
+    }
+    if reached_end {
+        return true;
+    }
+    if let Some(fr) = s.stop.below_peak_fraction {
+        if summary.peak_load != 0.0 && load.abs() < fr * summary.peak_load.abs() && !summary.eliminated.is_empty() {
+            summary.status = Status::StoppedGlobalFailure;
+            summary.messages.push(format!("step {step}: load {load:.4e} below {fr} of the peak {:.4e}", summary.peak_load));
+            return true;
+        }
+    }
+    if step == s.steps && s.adaptive.is_some() {
+        summary.status = Status::NotConverged;
+        summary.messages.push(format!("step {step}: the step limit was reached at t = {time:.6}, before the end time {}", s.end_time));
+        return true;
+    }
+    false
+}
+
 impl Simulation {
     /// The node set and component whose reactions form the load–displacement curve: the first
     /// non-zero prescribed displacement.
@@ -367,45 +404,7 @@ impl Simulation {
         // Adaptive step size: the next Δt, and the committed time it starts from.
         let mut dt_next = s.adaptive.map_or(dt, |a| a.initial_dt.clamp(a.min_dt, a.max_dt));
         for step in first_step..=s.steps {
-            let mut retries = 0usize;
-            let advanced = loop {
-                let (t, h) = match s.adaptive {
-                    None => (step as f64 * dt, dt),
-                    Some(_) => {
-                        // The step that reaches the end time lands on it exactly.
-                        let t0 = self.model.time;
-                        if t0 + dt_next >= s.end_time * (1.0 - 1e-12) {
-                            (s.end_time, s.end_time - t0)
-                        } else {
-                            (t0 + dt_next, dt_next)
-                        }
-                    }
-                };
-                let frac = t / s.end_time;
-                for bc in &self.dirichlet {
-                    for &n in &bc.nodes {
-                        self.model.prescribe(dof(n, bc.component), frac * bc.end_value);
-                    }
-                }
-                let f: Vec<f64> = self.forces_end.iter().map(|v| v * frac).collect();
-                self.model.set_external_forces(&f);
-                let mut timed_pool = self.pool.as_mut().map(|p| TimedPool { inner: p.as_mut() as &mut dyn PointPool, wall: &mut clocks.rve_pool });
-                let pool = timed_pool.as_mut().map(|p| p as &mut dyn PointPool);
-                match timed(&mut clocks.advance, || self.model.advance(h, &s.newton, pool)) {
-                    Ok(info) => break Ok((info, t, frac)),
-                    // A failed step (its converged sub-steps stay committed) is retried from the
-                    // committed time, shorter than the shortest sub-step its cut-backs tried, while
-                    // the bound allows.
-                    Err(e) => match s.adaptive {
-                        Some(a) if dt_next > a.min_dt => {
-                            retries += 1;
-                            dt_next = (dt_next * 0.5f64.powi(s.newton.max_cutbacks as i32) * a.shrink).max(a.min_dt);
-                        }
-                        _ => break Err((e, t)),
-                    },
-                }
-            };
-            let (mut info, t, frac) = match advanced {
+            let (info, t, frac) = match self.take_step(step, dt, &mut dt_next, &mut clocks) {
                 Ok(v) => v,
                 Err((e, t)) => {
                     summary.status = Status::NotConverged;
@@ -413,16 +412,6 @@ impl Simulation {
                     break;
                 }
             };
-            if let Some(a) = s.adaptive {
-                info.cutbacks += retries;
-                dt_next = if info.cutbacks == 0 && info.iterations <= a.easy_iterations {
-                    (dt_next * a.grow).min(a.max_dt)
-                } else if info.cutbacks > 0 || info.iterations > a.hard_iterations {
-                    (dt_next * a.shrink).max(a.min_dt)
-                } else {
-                    dt_next
-                };
-            }
             summary.steps_completed = step;
             summary.iterations.push(info.iterations);
             summary.cutbacks += info.cutbacks;
@@ -454,35 +443,8 @@ impl Simulation {
                 })?;
             }
             progress(&Progress { step, steps: s.steps, time: t, info, load, eliminated_total: summary.eliminated.len(), rves: summary.linked_points - summary.eliminated.len() });
-            if let Some(k) = s.stop.after_simultaneous {
-                if newly.len() >= k {
-                    summary.status = Status::StoppedGlobalFailure;
-                    summary.messages.push(format!("step {step}: {} elements eliminated at once (limit {k})", newly.len()));
-                    break;
-                }
-            }
-            if let Some(fr) = s.adaptive.and_then(|a| a.stop_load_fraction) {
-                if load.abs() < fr * summary.peak_load.abs() {
-                    summary.messages.push(format!("step {step}: load {load:.4e} below {fr} of the peak {:.4e} ([time_step] stop_load_fraction)", summary.peak_load));
-                    break;
-                }
-            }
-            if reached_end {
+            if ends_after(&s, step, load, newly.len(), reached_end, self.model.time, &mut summary) {
                 break;
-            }
-            if let Some(fr) = s.stop.below_peak_fraction {
-                if summary.peak_load != 0.0 && load.abs() < fr * summary.peak_load.abs() && !summary.eliminated.is_empty() {
-                    summary.status = Status::StoppedGlobalFailure;
-                    summary.messages.push(format!("step {step}: load {load:.4e} below {fr} of the peak {:.4e}", summary.peak_load));
-                    break;
-                }
-            }
-            if reached_end {
-                break;
-            }
-            if step == s.steps && s.adaptive.is_some() {
-                summary.status = Status::NotConverged;
-                summary.messages.push(format!("step {step}: the step limit was reached at t = {:.6}, before the end time {}", self.model.time, s.end_time));
             }
         }
         summary.peak_load = summary.peak_load.abs();
@@ -490,6 +452,67 @@ impl Simulation {
         summary.timing = clocks.timing(summary.wall_seconds, cost_before, self.pool.as_ref().and_then(|p| p.rve_cost()));
         out.summary(&summary)?;
         Ok(summary)
+    }
+
+    /// Ramps the prescribed displacements and external forces to fraction `frac` of their end values.
+    fn apply_loads(&mut self, frac: f64) {
+        for bc in &self.dirichlet {
+            for &n in &bc.nodes {
+                self.model.prescribe(dof(n, bc.component), frac * bc.end_value);
+            }
+        }
+        let f: Vec<f64> = self.forces_end.iter().map(|v| v * frac).collect();
+        self.model.set_external_forces(&f);
+    }
+
+    /// Step `step` under time control: Δt = `dt`, or under adaptive stepping `dt_next` (updated
+    /// for the next step by the easy/hard rules). Returns the step's work, its end time and load
+    /// fraction, or the solver error and the time it failed at.
+    fn take_step(&mut self, step: usize, dt: f64, dt_next: &mut f64, clocks: &mut Clocks) -> Result<(StepInfo, f64, f64), (SolverError, f64)> {
+        let (end_time, adaptive, newton) = (self.settings.end_time, self.settings.adaptive, self.settings.newton);
+        let mut retries = 0usize;
+        let (mut info, t, frac) = loop {
+            let (t, h) = match adaptive {
+                None => (step as f64 * dt, dt),
+                Some(_) => {
+                    // The step that reaches the end time lands on it exactly.
+                    let t0 = self.model.time;
+                    if t0 + *dt_next >= end_time * (1.0 - 1e-12) {
+                        (end_time, end_time - t0)
+                    } else {
+                        (t0 + *dt_next, *dt_next)
+                    }
+                }
+            };
+            let frac = t / end_time;
+            self.apply_loads(frac);
+            let mut timed_pool = self.pool.as_mut().map(|p| TimedPool { inner: p.as_mut() as &mut dyn PointPool, wall: &mut clocks.rve_pool });
+            let pool = timed_pool.as_mut().map(|p| p as &mut dyn PointPool);
+            match timed(&mut clocks.advance, || self.model.advance(h, &newton, pool)) {
+                Ok(info) => break (info, t, frac),
+                // A failed step (its converged sub-steps stay committed) is retried from the
+                // committed time, shorter than the shortest sub-step its cut-backs tried, while
+                // the bound allows.
+                Err(e) => match adaptive {
+                    Some(a) if *dt_next > a.min_dt => {
+                        retries += 1;
+                        *dt_next = (*dt_next * 0.5f64.powi(newton.max_cutbacks as i32) * a.shrink).max(a.min_dt);
+                    }
+                    _ => return Err((e, t)),
+                },
+            }
+        };
+        if let Some(a) = adaptive {
+            info.cutbacks += retries;
+            *dt_next = if info.cutbacks == 0 && info.iterations <= a.easy_iterations {
+                (*dt_next * a.grow).min(a.max_dt)
+            } else if info.cutbacks > 0 || info.iterations > a.hard_iterations {
+                (*dt_next * a.shrink).max(a.min_dt)
+            } else {
+                *dt_next
+            };
+        }
+        Ok((info, t, frac))
     }
 
     /// Reports the tangent and bifurcation check of every live linked point, eliminates the
