@@ -135,7 +135,9 @@ pub trait RunOutput {
     fn summary(&mut self, summary: &Summary) -> Result<(), RunError>;
 }
 
-/// The results directory: the files of the README's "Outputs of a run" in `dir`.
+/// The results directory: the files of the README's "Outputs of a run" in `dir`. A record
+/// reported before [`RunOutput::start`] or [`RunOutput::resume`] panics (the loop always opens
+/// the output first).
 pub struct ResultsDir {
     dir: PathBuf,
     open: Option<Open>,
