@@ -74,6 +74,9 @@ impl Default for NewtonSettings {
     }
 }
 
+/// Right-hand sides one triangular solve takes at once (the workspace is sized for them).
+const SOLVE_COLUMNS: usize = 3;
+
 enum Factor {
     /// Values of the Cholesky factor in the pattern's symbolic structure.
     Llt(Vec<f64>),
@@ -116,7 +119,7 @@ impl LinearSolver {
                     Some(Factor::Llt(v)) if v.len() == sym.len_val() => v,
                     _ => vec![0.0; sym.len_val()],
                 };
-                let req = sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(sym.solve_in_place_scratch::<f64>(1, Par::Seq));
+                let req = sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(sym.solve_in_place_scratch::<f64>(SOLVE_COLUMNS, Par::Seq));
                 let mem = match &mut self.scratch {
                     Some((have, mem)) if *have == req => mem,
                     slot => &mut slot.insert((req, MemBuffer::new(req))).1,
@@ -138,20 +141,53 @@ impl LinearSolver {
     /// Solves `K x = rhs` in place with the last factorization.
     pub fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
         let n = rhs.len();
-        let view = MatMut::from_column_major_slice_mut(rhs, n, 1);
-        match &self.factor {
-            Some(Factor::Llt(l)) => {
-                let sym = self.pattern.symbolic_llt().ok_or_else(|| SolverError::Singular("no symbolic factorization".into()))?;
-                let (_, mem) = self.scratch.as_mut().ok_or_else(|| SolverError::Singular("no factorization workspace".into()))?;
-                LltRef::new(sym, l).solve_in_place_with_conj(Conj::No, view, Par::Seq, MemStack::new(mem));
-            }
-            Some(Factor::Lu(f)) => f.solve_in_place(view),
-            None => return Err(SolverError::Singular("no factorization".into())),
+        self.solve_columns_in_place(rhs, n)
+    }
+
+    /// Solves `K X = B` in place for the right-hand sides stored one after the other in
+    /// `columns` (each of length `n`). One call per [`SOLVE_COLUMNS`] columns: the blocked
+    /// triangular solves cost little more than one column (the RVE condensation's three).
+    pub fn solve_columns_in_place(&mut self, columns: &mut [f64], n: usize) -> Result<(), SolverError> {
+        if n == 0 || !columns.len().is_multiple_of(n) {
+            return Err(SolverError::Singular(format!("{} values are not whole columns of length {n}", columns.len())));
         }
-        if rhs.iter().any(|v| !v.is_finite()) {
+        for block in columns.chunks_mut(SOLVE_COLUMNS * n) {
+            let view = MatMut::from_column_major_slice_mut(block, n, block.len() / n);
+            match &self.factor {
+                Some(Factor::Llt(l)) => {
+                    let sym = self.pattern.symbolic_llt().ok_or_else(|| SolverError::Singular("no symbolic factorization".into()))?;
+                    let (_, mem) = self.scratch.as_mut().ok_or_else(|| SolverError::Singular("no factorization workspace".into()))?;
+                    LltRef::new(sym, l).solve_in_place_with_conj(Conj::No, view, Par::Seq, MemStack::new(mem));
+                }
+                Some(Factor::Lu(f)) => f.solve_in_place(view),
+                None => return Err(SolverError::Singular("no factorization".into())),
+            }
+        }
+        if columns.iter().any(|v| !v.is_finite()) {
             return Err(SolverError::NonFinite("solution"));
         }
         Ok(())
+    }
+
+    /// [`LinearSolver::solve_columns_in_place`] for right-hand sides held as separate vectors
+    /// (all of the same length).
+    pub fn solve_all_in_place(&mut self, rhs: &mut [Vec<f64>]) -> Result<(), SolverError> {
+        let Some(n) = rhs.first().map(Vec::len) else { return Ok(()) };
+        if rhs.iter().any(|r| r.len() != n) {
+            return Err(SolverError::Singular("right-hand sides of different lengths".into()));
+        }
+        let mut columns: Vec<f64> = rhs.iter().flatten().copied().collect();
+        self.solve_columns_in_place(&mut columns, n)?;
+        for (r, c) in rhs.iter_mut().zip(columns.chunks(n)) {
+            r.copy_from_slice(c);
+        }
+        Ok(())
+    }
+
+    /// True when factors are held (a Newton iteration may reuse them, see
+    /// [`crate::model::Model::set_reuse_factors`]).
+    pub fn has_factors(&self) -> bool {
+        self.factor.is_some()
     }
 
     /// True once LU has been needed (the solver no longer tries Cholesky).
@@ -164,15 +200,69 @@ impl LinearSolver {
     pub fn set_use_lu(&mut self, lu: bool) {
         self.use_lu = lu;
     }
-
-    /// Drops the numeric factors (memory) but keeps the shared symbolic analysis.
-    pub fn release(&mut self) {
-        self.factor = None;
-    }
 }
 
 /// Makes every sparse factorization single-threaded. Used when many RVEs are solved in
 /// parallel: nesting faer's threads inside the pool's would oversubscribe the cores.
 pub fn sequential_factorizations() {
     faer::set_global_parallelism(faer::Par::Seq);
+}
+
+#[cfg(test)]
+mod tests {
+    //! Several right-hand sides at once ([`LinearSolver::solve_columns_in_place`]) against the
+    //! definition of a solve: each column `x` must satisfy `K x = b` (checked through the
+    //! pattern's own product, independent of the factorization) and equal the one-column solve.
+    use super::*;
+    use crate::assembly::scatter_matrix;
+    use crate::mesh::{Cell, Mesh};
+
+    /// Two triangles on the unit square (8 DOFs) with element matrices `I·diag + c·J`: SPD for
+    /// `skew = 0`, unsymmetric (so LU) otherwise.
+    fn system(skew: f64) -> (Arc<Pattern>, Vec<f64>) {
+        let mesh = Mesh {
+            nodes: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+            node_labels: vec![1, 2, 3, 4],
+            cells: vec![Cell::Tri3([0, 1, 2]), Cell::Tri3([0, 2, 3])],
+            cell_labels: vec![1, 2],
+            ..Default::default()
+        };
+        let pattern = Arc::new(Pattern::new(&mesh));
+        let mut values = vec![0.0; pattern.nnz()];
+        for c in 0..2 {
+            let k: Vec<f64> = (0..36).map(|e| if e / 6 == e % 6 { 4.0 + (e / 6) as f64 } else { 0.3 + skew * (e / 6) as f64 * 0.1 }).collect();
+            scatter_matrix(&mut values, pattern.cell_slots(c), &k);
+        }
+        (pattern, values)
+    }
+
+    // Expected: ‖K x − b‖ ≤ 1e-12 ‖b‖ for every column (round-off of an 8×8 system whose
+    // condition number is ~10), and the block solve equal to the column-by-column solve to
+    // 1e-13 relative (the same factors; blocked kernels may order the sums differently).
+    // Five columns, more than one block of SOLVE_COLUMNS, for both Cholesky and LU.
+    #[test]
+    fn block_solves_match_column_solves() {
+        for skew in [0.0, 1.0] {
+            let (pattern, values) = system(skew);
+            let n = pattern.num_dofs();
+            let mut solver = LinearSolver::new(pattern.clone());
+            solver.factorize(&values).unwrap();
+            assert_eq!(solver.uses_lu(), skew != 0.0);
+            let b: Vec<f64> = (0..5 * n).map(|i| ((i * 7 + 3) % 11) as f64 - 5.0).collect();
+            let mut block = b.clone();
+            solver.solve_columns_in_place(&mut block, n).unwrap();
+            for (col, (x, rhs)) in block.chunks(n).zip(b.chunks(n)).enumerate() {
+                let mut kx = vec![0.0; n];
+                pattern.multiply(&values, x, &mut kx);
+                let r: f64 = kx.iter().zip(rhs).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+                let bn: f64 = rhs.iter().map(|v| v * v).sum::<f64>().sqrt();
+                assert!(r <= 1e-12 * bn, "skew {skew}, column {col}: residual {r:e}");
+                let mut single = rhs.to_vec();
+                solver.solve_in_place(&mut single).unwrap();
+                let d: f64 = single.iter().zip(x).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                assert!(d <= 1e-13 * single.iter().map(|v| v.abs()).fold(0.0, f64::max), "skew {skew}, column {col}: {d:e}");
+            }
+            assert!(solver.solve_columns_in_place(&mut vec![0.0; n + 1], n).is_err(), "a partial column is refused");
+        }
+    }
 }

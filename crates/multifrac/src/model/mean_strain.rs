@@ -123,8 +123,8 @@ impl MeanStrain {
             for &(d, f) in self.forces.iter().filter(|(d, _)| !constraints.is_fixed(*d)) {
                 xk[d] = f[k];
             }
-            solver.solve_in_place(xk)?;
         }
+        solver.solve_all_in_place(&mut x)?;
         let s = Matrix3::from_fn(|i, k| self.free_dot(&x[k], constraints)[i]);
         let s_inv = s.try_inverse().ok_or_else(|| SolverError::Singular("the average-strain constraint's Schur complement FᵀK⁻¹F is singular".into()))?;
         self.solved = Some((x, s_inv));
@@ -155,12 +155,11 @@ impl MeanStrain {
     pub fn condense(&self, modes: &[Vec<f64>], k_g: &[Vec<f64>], solver: &mut LinearSolver, constraints: &Constraints) -> Result<Condensation, SolverError> {
         let m = modes.len();
         let mut matrix = vec![vec![0.0; m]; m];
-        let mut response = Vec::with_capacity(m);
-        for k in 0..m {
-            let mut x: Vec<f64> = k_g[k].iter().enumerate().map(|(d, v)| if constraints.is_fixed(d) { 0.0 } else { -v }).collect();
-            solver.solve_in_place(&mut x)?;
+        let mut response: Vec<Vec<f64>> = k_g.iter().map(|kg| kg.iter().enumerate().map(|(d, v)| if constraints.is_fixed(d) { 0.0 } else { -v }).collect()).collect();
+        solver.solve_all_in_place(&mut response)?;
+        for (k, x) in response.iter_mut().enumerate() {
             let gap = self.per_mode.column(k) - self.value(&modes[k]);
-            let dl = self.correct(&mut x, gap, constraints)?;
+            let dl = self.correct(x, gap, constraints)?;
             let force = self.per_mode.transpose() * dl;
             for (j, row) in matrix.iter_mut().enumerate() {
                 row[k] = force[j];
@@ -170,7 +169,6 @@ impl MeanStrain {
                     *v = 0.0;
                 }
             }
-            response.push(x);
         }
         Ok(Condensation { matrix, response })
     }
