@@ -8,7 +8,7 @@ use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"MFRACCKP";
 /// Format version; bump when the layout changes (old files are then refused, not misread).
-pub const VERSION: u32 = 3;
+pub const VERSION: u32 = 4;
 
 /// Why a checkpoint could not be used.
 #[derive(Debug, thiserror::Error)]

@@ -53,6 +53,10 @@ impl ByteWriter {
         self.0.push(p.localized as u8);
         self.linearization(p.linearization.as_ref());
         self.0.push(p.lu as u8);
+        self.0.push(p.factored.is_some() as u8);
+        if let Some(f) = &p.factored {
+            self.f64s(f);
+        }
     }
     /// An optional RVE predictor: a presence byte, then its parts (each optional part with its
     /// own presence byte).
@@ -149,7 +153,8 @@ impl<B: AsRef<[u8]>> ByteReader<B> {
         let localized = self.take(1)?[0] != 0;
         let linearization = self.linearization()?;
         let lu = self.flag()?;
-        Some(PointState { u, history, time, strain, committed, localized, linearization, lu })
+        let factored = if self.flag()? { Some(self.f64s()?) } else { None };
+        Some(PointState { u, history, time, strain, committed, localized, linearization, lu, factored })
     }
     /// What [`ByteWriter::linearization`] wrote: `Some(None)` for an absent predictor.
     pub fn linearization(&mut self) -> Option<Option<Linearization>> {
@@ -193,6 +198,7 @@ mod tests {
                 step: Some(StepIncrement { du: vec![1e-9, -3.0, 0.0], de: Strain::new(1e-4, 0.0, -1e-5), dt: 0.1 }),
             }),
             lu: true,
+            factored: Some(vec![4.0, -1.0, 1e-300]),
         }
     }
 

@@ -337,6 +337,7 @@ impl RveDefinition {
         if self.bc == BoundaryCondition::Periodic {
             rve.model.set_condensation_modes(rve.modes.clone());
         }
+        rve.model.set_reuse_factors(true);
         if let Some(mean) = &self.mean {
             rve.model.set_mean_strain_constraint(mean.clone());
         }
@@ -518,6 +519,12 @@ impl Rve {
         self.settings = settings;
     }
 
+    /// Whether each solve's first Newton iteration reuses the factors of the previous solve
+    /// (on by default, see [`Model::set_reuse_factors`]; off for comparisons).
+    pub fn set_reuse_factors(&mut self, on: bool) {
+        self.model.set_reuse_factors(on);
+    }
+
     /// The underlying finite element model (for output).
     pub fn model(&self) -> &Model {
         &self.model
@@ -580,12 +587,20 @@ impl Rve {
     }
 
     /// The solve and the tangent of [`Rve::evaluate`]; also returns the solve's wall time.
+    ///
+    /// Only the first evaluation of a step reuses the held factors in its first iteration: it
+    /// starts a time step away from them (residual 0.03–0.1), where the previous factors save a
+    /// factorization. A later evaluation within the step (a global iteration of nested FE²)
+    /// starts nearly converged from the last trial, where one full iteration converges
+    /// quadratically and its factors serve the condensation; measured on the main job, reusing
+    /// there too added 30 % RVE iterations and 6 % CPU time.
     fn solve_and_linearize(&mut self, strain: &Strain, dt: f64) -> Result<(BulkResponse, Duration), SolverError> {
         let start = Instant::now();
+        let first_of_step = self.last_trial.is_none();
         self.restore_committed();
         let guess = self.initial_guess(strain, dt);
         self.model.set_initial_guess(&guess);
-        let stress = self.solve_to(strain, dt)?;
+        let stress = self.solve_to(strain, dt, first_of_step)?;
         let solve = start.elapsed();
         let (tangent, response) = match self.method {
             TangentMethod::Condensation => {
@@ -679,11 +694,11 @@ impl Rve {
     /// to ε̄; the macro step's own cut-back subdivides the time for all points at once. The time
     /// is scaled too because a point whose strain hardly changes still softens with time (the
     /// damage rate A·λ^m), and only a smaller time step eases that problem.
-    fn solve_to(&mut self, strain: &Strain, dt: f64) -> Result<Stress, SolverError> {
+    fn solve_to(&mut self, strain: &Strain, dt: f64, reuse_held_factors: bool) -> Result<Stress, SolverError> {
         self.prescribe(strain);
         self.continuation_solves = 0;
         let start = self.model.u.clone();
-        if self.model.solve_trial(1.0, dt, &self.settings).is_err() {
+        if self.model.solve_trial(1.0, dt, &self.settings, reuse_held_factors).is_err() {
             self.continue_to(&start, dt)?;
         }
         self.model.commit_trial(dt)?;
@@ -705,7 +720,7 @@ impl Rve {
             let start: Vec<f64> = u_done.iter().zip(&change).map(|(u, d)| u + (s - done) * d).collect();
             self.model.set_initial_guess(&start);
             self.continuation_solves += 1;
-            match self.model.solve_trial(s, s * dt, &self.settings) {
+            match self.model.solve_trial(s, s * dt, &self.settings, false) {
                 Ok(_) => {
                     done = s;
                     u_done.copy_from_slice(&self.model.u);
@@ -761,7 +776,7 @@ impl Rve {
             self.model.set_initial_guess(&u_trial);
             let mut e = *strain;
             e[k] += h;
-            let s = self.solve_to(&e, dt)?;
+            let s = self.solve_to(&e, dt, false)?;
             c.set_column(k, &((s - stress) / h));
         }
         // Back to the trial state at `strain` (the probes overwrote the model's state), with the
@@ -803,6 +818,17 @@ impl Rve {
     /// ([`Model::solver_uses_lu`]).
     pub fn set_solver_lu(&mut self, lu: bool) {
         self.model.set_solver_lu(lu);
+    }
+
+    /// The matrix of the factors the next solve's first iteration reuses
+    /// ([`Model::set_reuse_factors`]); saved with the state so a restored RVE iterates alike.
+    pub fn factored_tangent(&self) -> Option<&[f64]> {
+        self.model.factored_tangent()
+    }
+
+    /// Factors a matrix saved from [`Rve::factored_tangent`] again; `false` if it does not fit.
+    pub fn restore_factored_tangent(&mut self, values: &[f64]) -> Result<bool, SolverError> {
+        self.model.restore_factored_tangent(values)
     }
 
     /// The predictor of the committed state (checkpoints).
@@ -882,7 +908,7 @@ impl StressDrivenRve {
     pub fn solve(&mut self, stress: &Stress, dt: f64) -> Result<Strain, SolverError> {
         let f = self.forces(stress);
         self.model.set_external_forces(&f);
-        self.model.solve_trial(1.0, dt, &self.settings)?;
+        self.model.solve_trial(1.0, dt, &self.settings, false)?;
         self.dt = dt;
         Ok(self.strain())
     }

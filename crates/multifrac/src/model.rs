@@ -150,6 +150,11 @@ const BLOCK: usize = 8192;
 /// small assemblies across threads only moved their data between caches (bench/scaling.sh).
 const KERNEL_MIN_CELLS: usize = 1024;
 
+/// The residual reduction a Newton iteration on reused factors must reach to be kept
+/// ([`Model::set_reuse_factors`]). Measured on RVE steps: 2.5e-3–7e-3 where the old factors are
+/// a good iteration matrix, 0.8 after an interface separated (`homogenize_bc_minimal.rs`).
+const REUSE_CONTRACTION: f64 = 0.1;
+
 /// A 2D finite element model.
 pub struct Model {
     pub mesh: Mesh,
@@ -205,6 +210,13 @@ pub struct Model {
     /// The average-strain constraint of the minimal kinematic RVE boundary condition
     /// ([`mean_strain`]), if any.
     mean: Option<MeanStrain>,
+    /// With factor reuse on ([`Model::set_reuse_factors`]): the matrix (Dirichlet rows applied)
+    /// of the factorization the solver holds, so that a saved state can carry it and a restored
+    /// one factor it again bit for bit.
+    factored: Option<Vec<f64>>,
+    reuse_factors: bool,
+    /// The Newton solve under way was asked to reuse the held factors ([`Model::solve_trial`]).
+    reuse_next: bool,
 }
 
 /// Condensation modes `g` of a tied model with `K g` and `Kᵀ g` over the unreduced DOFs,
@@ -314,6 +326,9 @@ impl Model {
             factor_fresh: false,
             time: 0.0,
             tie_offsets: vec![[0.0; 2]; ties.len()],
+            factored: None,
+            reuse_factors: false,
+            reuse_next: false,
             ties,
             tie_modes: None,
             newton_residuals: Vec::new(),
@@ -529,11 +544,17 @@ impl Model {
     /// `u`, **without committing**: the trial state is left in place for the caller (an RVE's
     /// continuation in its macro strain, see `homogenize::Rve`). No cut-back: the caller chooses
     /// the fractions. External forces are taken at the committed level plus `s` of the change.
-    pub fn solve_trial(&mut self, s: f64, dt: f64, settings: &NewtonSettings) -> Result<usize, SolverError> {
+    ///
+    /// With `reuse_held_factors` (and reuse on, [`Model::set_reuse_factors`]) the first iteration
+    /// runs on the factors the solver holds instead of the start's tangent.
+    pub fn solve_trial(&mut self, s: f64, dt: f64, settings: &NewtonSettings, reuse_held_factors: bool) -> Result<usize, SolverError> {
         let start_u = self.u_committed.clone();
         self.move_prescribed_to(&start_u, s);
         let f_s = forces_at(&self.f_ext_committed, &self.f_ext_target, s);
-        self.newton(dt, &f_s, settings, &mut None)
+        self.reuse_next = reuse_held_factors;
+        let result = self.newton(dt, &f_s, settings, &mut None);
+        self.reuse_next = false;
+        result
     }
 
     /// Prescribed DOFs and tie offsets at fraction `s` of the way from `start_u` to their targets.
@@ -584,6 +605,7 @@ impl Model {
         // stagnate on round-off there. Where it carries (almost) none — a fully separated crack —
         // a floor takes over: a millionth of the elastic force scale of the current displacement
         // (the round-off of |f_int| there is ~1e-16 of that scale, ten orders below the floor).
+        // An assembly without the matrix still assembles its diagonal, so the scale is current.
         let floor = 1e-6 * self.pattern.diagonal_scale(&self.values, &self.constraints) * norm(&self.u);
         let fref = norm(f_ext).max(norm(&self.f_int)).max(floor);
         if fref > 0.0 {
@@ -605,7 +627,8 @@ impl Model {
         let n = self.num_dofs();
         let mut rhs = vec![0.0; n];
         self.factor_fresh = false;
-        self.assemble(dt, pool)?;
+        let reuse = self.reuse_next && self.reuse_factors && self.solver.has_factors() && pool.is_none();
+        self.assemble_parts(dt, pool, !reuse)?;
         let mut rel = self.residual(f_ext, &mut rhs);
         self.newton_residuals.clear();
         for it in 0..=settings.max_iterations {
@@ -614,25 +637,36 @@ impl Model {
                 return Err(SolverError::NonFinite("residual"));
             }
             if rel <= settings.residual_tol || rel == 0.0 {
+                if !self.tangent_fresh {
+                    // Converged at a start assembled without its matrix: the caller
+                    // (condensation) needs the tangent of this state.
+                    self.assemble(dt, pool)?;
+                }
                 return Ok(it);
             }
             if it == settings.max_iterations {
                 break;
             }
             self.counts.newton_iterations += 1;
-            self.factorize_tangent()?;
-            let r0 = rhs.clone();
+            let reused = it == 0 && reuse;
+            if !reused {
+                self.factorize_tangent()?;
+            }
+            let (u0, r0, rel0) = (self.u.clone(), rhs.clone(), rel);
             self.solver.solve_in_place(&mut rhs)?;
             if let Some(m) = &self.mean {
                 m.project_step(&self.u, &mut rhs, &self.constraints)?;
             }
             let du = rhs.clone();
-            rel = if pool.is_none() {
-                self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)?
-            } else {
-                let u0 = self.u.clone();
-                self.try_step(&u0, &du, 1.0, dt, f_ext, &mut rhs, pool)?.0
-            };
+            rel = if pool.is_none() { self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)? } else { self.try_step(&u0, &du, 1.0, dt, f_ext, &mut rhs, pool)?.0 };
+            let kept = rel <= REUSE_CONTRACTION * rel0;
+            if reused && !kept {
+                // The previous factors did not gain an order of magnitude: the tangent changed
+                // too much over the step (softening, separation). Back to the start, on with
+                // full Newton: a softening step can have several equilibria, and the iterates'
+                // path picks one, so such a step takes the full-Newton path it always took.
+                rel = self.try_step(&u0, &vec![0.0; n], 0.0, dt, f_ext, &mut rhs, pool)?.0;
+            }
         }
         Err(SolverError::NotConverged { iterations: settings.max_iterations, residual: rel })
     }
@@ -707,6 +741,14 @@ impl Model {
     /// outputs. Element kernels run in parallel blocks; the scatter is sequential in cell order,
     /// so results do not depend on the thread count.
     pub fn assemble(&mut self, dt: f64, pool: &mut Option<&mut dyn PointPool>) -> Result<(), SolverError> {
+        self.assemble_parts(dt, pool, true)
+    }
+
+    /// [`Model::assemble`], with the tangent matrix only if `matrix` (otherwise only its
+    /// diagonal, which the residual's force floor needs): a Newton iteration that reuses the
+    /// previous factors needs only the residual of its start, and scattering the element
+    /// matrices is about a quarter of an RVE assembly (measured with `perf`).
+    fn assemble_parts(&mut self, dt: f64, pool: &mut Option<&mut dyn PointPool>, matrix: bool) -> Result<(), SolverError> {
         let mut external = vec![BulkResponse { stress: Stress::zeros(), szz: 0.0, tangent: Default::default() }; self.num_external];
         if self.num_external > 0 {
             let strains: Vec<Strain> = (0..self.mesh.num_cells())
@@ -721,11 +763,15 @@ impl Model {
             let pool = pool.as_deref_mut().ok_or(PoolError::Missing)?;
             pool.evaluate(&strains, dt, &mut external)?;
         }
-        self.values.fill(0.0);
-        self.f_int.fill(0.0);
-        if let Some(t) = self.tie_modes.as_mut() {
-            t.k_g.iter_mut().chain(t.kt_g.iter_mut()).for_each(|v| v.fill(0.0));
+        if matrix {
+            self.values.fill(0.0);
+            if let Some(t) = self.tie_modes.as_mut() {
+                t.k_g.iter_mut().chain(t.kt_g.iter_mut()).for_each(|v| v.fill(0.0));
+            }
+        } else {
+            self.pattern.zero_diagonal(&mut self.values);
         }
+        self.f_int.fill(0.0);
         let ncells = self.mesh.num_cells();
         let (kbuf, fbuf) = (&mut self.kernel_matrices, &mut self.kernel_forces);
         let (committed, mut trial, hist_offsets) = self.history.trial_chunks();
@@ -764,15 +810,19 @@ impl Model {
                 let i = c - start;
                 let nodes = self.mesh.cells[c].nodes();
                 let nd = 2 * nodes.len();
-                let k_e = &kbuf[64 * i..64 * i + nd * nd];
-                scatter_matrix(&mut self.values, self.pattern.cell_slots(c), k_e);
                 scatter_vector(&mut self.f_int, nodes, &fbuf[8 * i..8 * i + nd]);
+                let k_e = &kbuf[64 * i..64 * i + nd * nd];
+                if !matrix {
+                    self.pattern.scatter_diagonal(&mut self.values, c, k_e);
+                    continue;
+                }
+                scatter_matrix(&mut self.values, self.pattern.cell_slots(c), k_e);
                 if let Some(t) = self.tie_modes.as_mut() {
                     t.accumulate(nodes, k_e);
                 }
             }
         }
-        self.tangent_fresh = true;
+        self.tangent_fresh = matrix;
         Ok(())
     }
 
@@ -831,10 +881,9 @@ impl Model {
             self.factorize_tangent()?;
         }
         let mut matrix = vec![vec![0.0; m]; m];
-        let mut response = Vec::with_capacity(m);
-        for k in 0..m {
-            let mut x: Vec<f64> = (0..n).map(|d| if self.constraints.is_fixed(d) { 0.0 } else { -y_red[k][d] }).collect();
-            self.solver.solve_in_place(&mut x)?;
+        let mut response: Vec<Vec<f64>> = y_red.iter().map(|y| (0..n).map(|d| if self.constraints.is_fixed(d) { 0.0 } else { -y[d] }).collect()).collect();
+        self.solver.solve_all_in_place(&mut response)?;
+        for (k, x) in response.iter_mut().enumerate() {
             for j in 0..m {
                 let direct: f64 = modes[j].iter().zip(&y[k]).map(|(a, b)| a * b).sum();
                 let coupled: f64 = (0..n).filter(|&d| !self.constraints.is_fixed(d)).map(|d| x[d] * z_red[j][d]).sum();
@@ -844,7 +893,6 @@ impl Model {
                 x[dof(slave, 0)] = 0.0;
                 x[dof(slave, 1)] = 0.0;
             }
-            response.push(x);
         }
         Ok(Condensation { matrix, response })
     }
@@ -874,12 +922,59 @@ impl Model {
         self.pattern.apply_dirichlet(&mut self.values, &self.constraints);
         self.tangent_fresh = false;
         self.counts.factorizations += 1;
+        if self.reuse_factors {
+            self.factored = None;
+        }
         self.solver.factorize(&self.values)?;
         if let Some(m) = self.mean.as_mut() {
             m.factorized(&mut self.solver, &self.constraints)?;
         }
+        if self.reuse_factors {
+            self.factored = Some(self.values.clone());
+        }
         self.factor_fresh = true;
         Ok(())
+    }
+
+    /// Lets the first iteration of a Newton solve that asks for it ([`Model::solve_trial`]) reuse
+    /// the factors the solver holds from the previous solve (modified Newton) instead of
+    /// factorizing the start's tangent. An RVE's steps are small changes of a converged state,
+    /// whose last factors are a good iteration matrix: measured on the main job's cell, the
+    /// first iteration then takes the predicted start's residual from 0.03–0.13 to 1e-4–3e-4,
+    /// and the one full iteration after it to 1e-10, so a step costs one factorization instead
+    /// of two (BENCHMARKS.md, `bench_rve`).
+    /// Any iteration matrix leaves the converged state what it is (the residual decides), and
+    /// where the old factors do not lower the residual tenfold ([`REUSE_CONTRACTION`]) the
+    /// iteration is undone. The matrix
+    /// that was factored is kept ([`Model::factored_tangent`]) so that a saved state can carry
+    /// it: without it a restarted or moved RVE would take another first iteration and its
+    /// results would differ in the last bits.
+    pub fn set_reuse_factors(&mut self, on: bool) {
+        self.reuse_factors = on;
+        if !on {
+            self.factored = None;
+        }
+    }
+
+    /// The matrix (Dirichlet rows applied) of the factorization held, when factor reuse is on.
+    pub fn factored_tangent(&self) -> Option<&[f64]> {
+        self.factored.as_deref()
+    }
+
+    /// Factors `values` (a matrix saved from [`Model::factored_tangent`] of this model) into the
+    /// solver, as the next Newton solve's first iteration matrix. Not counted as solve work: it
+    /// rebuilds what a saved state had. `false` (nothing changed) if the length does not fit.
+    pub fn restore_factored_tangent(&mut self, values: &[f64]) -> Result<bool, SolverError> {
+        if values.len() != self.values.len() {
+            return Ok(false);
+        }
+        self.solver.factorize(values)?;
+        if let Some(m) = self.mean.as_mut() {
+            m.factorized(&mut self.solver, &self.constraints)?;
+        }
+        self.factored = self.reuse_factors.then(|| values.to_vec());
+        self.factor_fresh = false;
+        Ok(true)
     }
 
     /// Newton iterations and factorizations done so far (monotonic).
@@ -899,15 +994,22 @@ impl Model {
 
     /// Wall time of one numeric factorization of the current tangent plus one solve, the
     /// unit in which the cost of an RVE step is stated (benchmarks): assembles at the current
-    /// state first (not timed), leaves `u` and the history untouched, counts the factorization.
+    /// state first (not timed), leaves `u` and the history untouched, counts the factorization,
+    /// and puts back the factors held before (not timed), so the next solve's first iteration
+    /// is the one it would have been without the measurement.
     pub fn time_factorization_and_solve(&mut self, dt: f64) -> Result<std::time::Duration, SolverError> {
+        let held = self.factored.clone();
         self.assemble(dt, &mut None)?;
         let mut rhs = vec![0.0; self.num_dofs()];
         self.residual(&self.f_ext_target.clone(), &mut rhs);
         let start = std::time::Instant::now();
         self.factorize_tangent()?;
         self.solver.solve_in_place(&mut rhs)?;
-        Ok(start.elapsed())
+        let elapsed = start.elapsed();
+        if let Some(values) = held {
+            self.restore_factored_tangent(&values)?;
+        }
+        Ok(elapsed)
     }
 
     /// Relative residual at every iteration of the last Newton solve, the start included.

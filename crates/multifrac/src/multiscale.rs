@@ -84,6 +84,9 @@ pub struct PointState {
     /// The RVE solver has switched to LU for good; a fresh one would try Cholesky first and
     /// factor a symmetric tangent differently.
     pub lu: bool,
+    /// The matrix of the factors the RVE holds, which its next solve's first iteration reuses
+    /// ([`crate::model::Model::set_reuse_factors`]); `None` before its first factorization.
+    pub factored: Option<Vec<f64>>,
 }
 
 /// A pool of linked points as the run driver uses it: the in-process [`RvePool`], or a pool
@@ -227,6 +230,7 @@ impl LinkedPoint {
             localized: self.localized,
             linearization: self.rve.committed_linearization().cloned(),
             lu: self.rve.model().solver_uses_lu(),
+            factored: self.rve.factored_tangent().map(<[f64]>::to_vec),
         }
     }
 
@@ -236,6 +240,12 @@ impl LinkedPoint {
             return Err(PoolError::State(format!("the saved RVE state of element {} does not fit its mesh", self.label)));
         }
         self.rve.set_solver_lu(s.lu);
+        if let Some(values) = &s.factored {
+            let fits = self.rve.restore_factored_tangent(values).map_err(|e| PoolError::Rve { element: self.label, source: e })?;
+            if !fits {
+                return Err(PoolError::State(format!("the saved RVE factors of element {} do not fit its mesh", self.label)));
+            }
+        }
         self.committed = s.committed;
         self.localized = s.localized;
         self.trial_strain = s.strain;

@@ -77,6 +77,10 @@ fn predictor_changes_the_iterations_not_the_solution() {
     let tight = multifrac::solver::NewtonSettings { max_iterations: 40, residual_tol: 1e-12, max_cutbacks: 8 };
     with.set_newton(tight);
     without.set_newton(tight);
+    // Iterations of the start alone: every iteration full (the reused first iteration of
+    // homogenize_factor_reuse.rs would count iterations of another kind in both).
+    with.set_reuse_factors(false);
+    without.set_reuse_factors(false);
     let (mut its_with, mut its_without) = (0, 0);
     for k in 1..=10 {
         forget_linearization(&mut without);
@@ -99,7 +103,9 @@ fn predictor_changes_the_iterations_not_the_solution() {
 // Setup: the damaging cell after 8 steps; the 9th step evaluated, then re-evaluated at ε̄ moved by
 // 1e-3 of the step's strain change (a converging global iteration), tolerance 1e-8.
 // Expected: at most one Newton iteration for the re-evaluation (quadratic: a start error ~1e-6
-// relative is squared past the tolerance in one iteration), and exactly as many factorizations as
+// relative is squared past the tolerance in one iteration). Factorizations: a step's first
+// evaluation starts on the factors held (homogenize_factor_reuse.rs: max(n − 1, 1) for n
+// iterations); a re-evaluation within the step iterates in full, so as many factorizations as
 // iterations, or one when Newton takes none (the condensation's own). Measured: 2 iterations for
 // the step, none for the re-evaluation.
 #[test]
@@ -112,7 +118,7 @@ fn a_global_iteration_costs_at_most_one_rve_iteration() {
     rve.evaluate(&path(9), 0.1).unwrap();
     let first = rve.last_cost().counts;
     assert!(first.newton_iterations >= 1, "a damaging step iterates: {first:?}");
-    assert_eq!(first.factorizations, first.newton_iterations, "the condensation reuses the last Newton factors");
+    assert_eq!(first.factorizations, first.newton_iterations.saturating_sub(1).max(1), "{first:?}");
     let moved = path(9) + (path(9) - path(8)) * 1e-3;
     rve.evaluate(&moved, 0.1).unwrap();
     let again = rve.last_cost().counts;

@@ -77,6 +77,9 @@ fn continued_solve_matches_the_direct_one_and_its_tangent_is_consistent() {
     let def = damaging_definition();
     let target = Strain::new(14e-3, 3e-3, 2e-3);
     let mut rve = def.instantiate();
+    // Full Newton throughout: with reused factors the repeated solve would start on the direct
+    // solve's factors (near its solution) and need fewer iterations than the direct one did.
+    rve.set_reuse_factors(false);
     rve.set_newton(settings(40, 1e-14));
     load(&mut rve, 8);
     let direct = rve.evaluate(&target, 0.1).unwrap();
