@@ -8,12 +8,11 @@
 //! DOFs, linked points), `load_displacement.csv` (peak load, its displacement, the secant
 //! stiffness of the first step; whether the load fell after its maximum) and, for FE² runs, the DOFs of one RVE from the point count
 //! of a watched RVE's `vtk/rve_*.vtu` (2 per node; null when no RVE was watched).
+use crate::api::{Error, Result};
 use crate::input::BadInput;
 use crate::output::out;
-use anyhow::Result;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 /// What one run contributes to the comparison.
 struct RunFacts {
@@ -121,7 +120,7 @@ fn pre_peak_gap(a: &RunFacts, b: &RunFacts) -> f64 {
     b.curve.iter().filter(|p| p.0 > 0.0 && p.0 <= end).filter_map(|p| interp(p.0).map(|ya| (p.1 - ya).abs())).fold(0.0, f64::max) / a.peak_load
 }
 
-pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<ExitCode> {
+pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<()> {
     if runs.len() < 2 {
         return Err(BadInput(format!("{} results directory given: expected at least two to compare", runs.len())).into());
     }
@@ -136,9 +135,9 @@ pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<Exi
         None => runs.iter().map(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| d.display().to_string())).collect(),
     };
     let facts: Vec<RunFacts> = labels.into_iter().zip(runs).map(|(l, d)| read_run(l, d)).collect::<Result<_, _>>()?;
-    std::fs::create_dir_all(out).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(|e| BadInput(format!("--out {}: cannot create the directory ({e}): expected a writable directory", out.display())))?;
     let curves: Vec<(String, Vec<(f64, f64)>)> = facts.iter().map(|f| (f.label.clone(), f.curve.clone())).collect();
-    let fig = multifrac_plot::plot_load_comparison(&out.join("load_displacement_compare"), &curves).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let fig = multifrac_plot::plot_load_comparison(&out.join("load_displacement_compare"), &curves).map_err(Error::Plot)?;
     let reference = &facts[0];
     let run_json: Vec<Value> = facts
         .iter()
@@ -184,7 +183,7 @@ pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<Exi
         "figure": { "png": fig.png.display().to_string(), "svg": fig.svg.display().to_string() },
     });
     let path = out.join("compare.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&doc)?).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    std::fs::write(&path, format!("{doc:#}")).map_err(|source| Error::Io { path: path.clone(), source })?;
     out!("{:<12} {:>12} {:>10} {:>12} {:>10} {:>10} {:>22}", "run", "peak load", "at disp.", "init. stiff.", "wall s", "DOFs", "status");
     for f in &facts {
         let dofs = match f.dofs_total() {
@@ -213,5 +212,5 @@ pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<Exi
         eprintln!("note: RVE DOFs unknown for runs without a watched RVE (add [output] watch = [ELEMENT]); dofs_total is null there");
     }
     eprintln!("multifrac compare: wrote {}, {}, {}", path.display(), fig.png.display(), fig.svg.display());
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }

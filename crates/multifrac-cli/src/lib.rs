@@ -1,12 +1,16 @@
-//! The library behind the `multifrac` binary: the subcommands and the config readers. It is a
-//! library so that the fuzz targets (`fuzz/`) can feed configs to the same code in-process.
+//! multifrac's front end as a library: [`api`] (config → validated run → results; homogenize;
+//! drive; mesh) is what the `multifrac` binary, the fuzz targets (`fuzz/`) and a future Python
+//! binding share; [`commands`] are the binary's subcommands over it (flags in, output printed).
+pub mod api;
 pub mod commands;
-pub mod compare;
-pub mod config;
-pub mod drive;
-pub mod input;
+mod compare;
+mod config;
+mod drive;
+mod input;
 #[cfg(feature = "mpi")]
 mod mpi_pool;
 mod output;
-pub mod prep;
+mod prep;
 mod run_config;
+
+pub use input::BadInput;

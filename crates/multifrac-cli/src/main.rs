@@ -1,8 +1,8 @@
-//! `multifrac`: the command-line front end. Exit codes: 0 success, 2 bad input (the message
-//! names the file, line or key and what was expected), 1 a run that could not finish.
+//! `multifrac`: the command-line front end over `multifrac_cli::api`. Exit codes
+//! (`api::exit_code`): 0 success, 2 bad input (the message names the file, line or key and what
+//! was expected), 1 a run that could not finish.
 use clap::{Parser, Subcommand};
-use multifrac_cli::input::BadInput;
-use multifrac_cli::{commands, compare, drive, prep};
+use multifrac_cli::{api, commands};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -115,24 +115,19 @@ fn main() -> ExitCode {
         Command::Run { config, out, threads, no_plots, resume, force } => commands::run(&config, out, threads, no_plots, resume, force),
         Command::Homogenize { rve, tangent, bc, dt } => commands::homogenize(&rve, &tangent, bc.as_deref(), dt),
         Command::Bifurcation { tangent, step_deg } => commands::bifurcation(&tangent, step_deg),
-        Command::Drive { config, out } => drive::drive(&config, out),
+        Command::Drive { config, out } => commands::drive(&config, out),
         Command::Check { config } => commands::check(&config),
         Command::Plot { dir } => commands::plot(&dir),
-        Command::Mesh { config, out } => prep::mesh(&config, out),
-        Command::Compare { runs, labels, out } => compare::compare(&runs, labels.as_deref(), &out),
+        Command::Mesh { config, out } => commands::mesh(&config, out),
+        Command::Compare { runs, labels, out } => commands::compare(&runs, labels.as_deref(), &out),
         Command::Convert { input, output, plane } => commands::convert(&input, &output, &plane),
         Command::Tile { cell, nx, ny, out, plane } => commands::tile(&cell, nx, ny, &out, &plane),
     };
     match result {
-        Ok(code) => code,
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            if let Some(bad) = e.downcast_ref::<BadInput>() {
-                eprintln!("error: {bad}");
-                ExitCode::from(2)
-            } else {
-                eprintln!("error: {e:#}");
-                ExitCode::from(1)
-            }
+            eprintln!("error: {e}");
+            ExitCode::from(api::exit_code(&e))
         }
     }
 }

@@ -1,5 +1,5 @@
 //! The run config (`multifrac run`, `multifrac check`): raw tables → a ready [`Simulation`].
-use crate::config::{assign_materials, base_dir, build_materials, build_rve, check_all_assigned, load_mesh, parse_plane, RawMaterial, RawRve};
+use crate::config::{assign_materials, build_materials, build_rve, check_all_assigned, load_mesh, parse_plane, RawMaterial, RawRve};
 use crate::input::{BadInput, Source};
 use multifrac::bifurcation::LocalizationCheck;
 use multifrac::dof::dof;
@@ -274,10 +274,30 @@ const DEFAULT_RVE_ITERATIONS: usize = 50;
 /// Default `[solver] rve_max_cutbacks`.
 const DEFAULT_RVE_CUTBACKS: usize = 6;
 
-/// A validated run, ready to start.
-pub struct RunPlan {
+/// A run config validated into its model, loads and settings; the RVE pool is not built yet
+/// (building it solves every linked RVE in its virgin state), nor are the results directory
+/// and `resume` set.
+pub struct Validated {
+    /// Without a pool; `settings.out_dir` empty, `settings.resume` false.
     pub simulation: Simulation,
-    pub kind: String,
+    /// The linked points of an FE² run (`None` when no point is two-way linked).
+    pub pool: Option<PoolSpec>,
+    pub kind: &'static str,
+    /// The config's name in messages.
+    pub source: String,
+}
+
+impl Validated {
+    /// The run of this config writing to `out_dir`, with the pool `pool` builds.
+    pub fn into_simulation(self, out_dir: &Path, resume: bool, pool: impl FnOnce(PoolSpec) -> Result<Option<Box<dyn LinkedPool>>, String>) -> Result<Simulation, BadInput> {
+        let mut simulation = self.simulation;
+        simulation.settings.out_dir = out_dir.to_path_buf();
+        simulation.settings.resume = resume;
+        if let Some(spec) = self.pool {
+            simulation.pool = pool(spec).map_err(|e| BadInput(format!("{}: {e}", self.source)))?;
+        }
+        Ok(simulation)
+    }
 }
 
 /// What the RVE pool of a run is made from: the linked points `(cell, label, RVE)` in the
@@ -299,19 +319,22 @@ impl PoolSpec {
     }
 }
 
-/// Reads and validates a run config; `out_dir` is where results go.
-pub fn build_run(path: &Path, out_dir: &Path, resume: bool) -> Result<RunPlan, BadInput> {
-    build_run_with(path, out_dir, resume, PoolSpec::in_process)
+/// Reads and validates a run config writing to `out_dir`, with the pool built by `pool` (MPI
+/// ranks; `None` leaves the run without one).
+#[cfg(feature = "mpi")]
+pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOnce(PoolSpec) -> Result<Option<Box<dyn LinkedPool>>, String>) -> Result<Simulation, BadInput> {
+    validate(&Source::read(path)?, &crate::config::base_dir(path))?.into_simulation(out_dir, resume, pool)
 }
 
-/// [`build_run`] with the pool built by `pool` (MPI ranks; `None` leaves the run without one).
-pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOnce(PoolSpec) -> Result<Option<Box<dyn LinkedPool>>, String>) -> Result<RunPlan, BadInput> {
-    let src = Source::read(path)?;
+/// Validates the run config `src` (relative paths resolve against `base`): builds its meshes,
+/// materials, RVE definitions (homogenizing the hierarchical ones), model, loads and settings,
+/// and checks that every body is supported; solves no linked RVE.
+pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
     let raw: RawRun = src.parse()?;
-    check_rve_file_keys(&src)?;
-    let base = base_dir(path);
+    check_rve_file_keys(src)?;
+    let base = base.to_path_buf();
     let a = &raw.analysis;
-    let plane = parse_plane(&src, "analysis", &a.plane)?;
+    let plane = parse_plane(src, "analysis", &a.plane)?;
     if !(a.thickness > 0.0 && a.thickness.is_finite()) {
         return Err(src.error("analysis", "thickness", format!("{}: expected a finite value > 0", a.thickness)));
     }
@@ -351,7 +374,7 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         TangentChoice::Probing => (TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE }, TangentForm::Anisotropic),
         TangentChoice::Isotropic => (TangentMethod::Condensation, TangentForm::Isotropic),
     };
-    let newton = newton_settings(&src, raw.solver.as_ref())?;
+    let newton = newton_settings(src, raw.solver.as_ref())?;
     // `rve_max_cutbacks` bounds the halvings of an RVE's continuation in its macro strain and time
     // (homogenize::Rve::continue_to); an RVE that still fails makes the global step cut back.
     let solver = raw.solver.as_ref();
@@ -363,8 +386,8 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     if let Some(t) = raw.solver.as_ref().and_then(|s| s.rve_residual_tol) {
         rve_newton.residual_tol = t;
     }
-    let mesh = load_mesh(&src, "mesh", "file", &base, &raw.mesh.file)?;
-    let materials = build_materials(&src, "", &raw.materials)?;
+    let mesh = load_mesh(src, "mesh", "file", &base, &raw.mesh.file)?;
+    let materials = build_materials(src, "", &raw.materials)?;
 
     // Split [assign] into plain materials and RVE links.
     let mut plain = Vec::new();
@@ -375,14 +398,14 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
             RawAssign::Link(l) => links.push((set.clone(), l)),
         }
     }
-    let mut assignment = assign_materials(&src, &mesh, &materials, &plain)?;
+    let mut assignment = assign_materials(src, &mesh, &materials, &plain)?;
     let dt0 = end_time / a.steps as f64;
     if a.kind == AnalysisKind::Single {
         if let Some((set, _)) = links.iter().find(|(_, l)| !l.hierarchical) {
             return Err(src.error("assign", set, "two-way linked RVEs need `kind = \"fe2\"` in [analysis] (or `hierarchical = true`)"));
         }
     }
-    let realized = realizations(&src, &base, &raw, &mesh, plane, &links)?;
+    let realized = realizations(src, &base, &raw, &mesh, plane, &links)?;
     let mut rves: BTreeMap<String, Arc<RveDefinition>> = BTreeMap::new();
     let mut pool_links = Vec::new();
     for (set, link) in links {
@@ -392,10 +415,10 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
             (None, None) => {
                 let r = raw.rve.get(&link.rve).ok_or_else(|| src.error("assign", &set, format!("RVE `{}` is not defined (expected a [rve.{}] table)", link.rve, link.rve)))?;
                 let def = Arc::new(match r {
-                    RawRveRef::File(f) => crate::config::read_rve_file(&existing(&src, &base, &link.rve, "file", &f.file)?)?,
-                    RawRveRef::Inline(raw_rve) => build_rve(&src, &base, &format!("rve.{}.", link.rve), raw_rve)?,
+                    RawRveRef::File(f) => crate::config::read_rve_file(&existing(src, &base, &link.rve, "file", &f.file)?)?,
+                    RawRveRef::Inline(raw_rve) => build_rve(src, &base, &format!("rve.{}.", link.rve), raw_rve)?,
                 });
-                check_rve_plane(&src, &link.rve, &def, plane)?;
+                check_rve_plane(src, &link.rve, &def, plane)?;
                 rves.insert(link.rve.clone(), def.clone());
                 LinkedRve::Shared(def)
             }
@@ -429,10 +452,10 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
             });
         }
     }
-    let roles = check_all_assigned(&src, &mesh, &assignment.roles)?;
-    let dirichlet = boundary_conditions(&src, &mesh, &raw.bc)?;
-    let forces_end = loads(&src, &mesh, a.thickness, &raw.load)?;
-    let load_measure = load_measure(&src, &mesh, a.thickness, &raw.load)?;
+    let roles = check_all_assigned(src, &mesh, &assignment.roles)?;
+    let dirichlet = boundary_conditions(src, &mesh, &raw.bc)?;
+    let forces_end = loads(src, &mesh, a.thickness, &raw.load)?;
+    let load_measure = load_measure(src, &mesh, a.thickness, &raw.load)?;
     let control = if arc_length {
         // Rate-dependent laws need a time step that the load factor does not give.
         for (set, name) in &plain {
@@ -462,11 +485,11 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         if load_measure.is_none() {
             return Err(src.error("analysis", "control", "\"arc_length\" needs at least one [[load]] entry (the reference load)"));
         }
-        Control::ArcLength(arc_length_settings(&src, &mesh, raw.arc_length.as_ref())?)
+        Control::ArcLength(arc_length_settings(src, &mesh, raw.arc_length.as_ref())?)
     } else {
         Control::Time
     };
-    let adaptive = raw.time_step.as_ref().map(|t| adaptive_steps(&src, t, dt0, a.steps)).transpose()?.flatten();
+    let adaptive = raw.time_step.as_ref().map(|t| adaptive_steps(src, t, dt0, a.steps)).transpose()?.flatten();
     let localization = match &raw.localization {
         Some(l) => Some(LocalizationCheck::new(l.tolerance).map_err(|e| src.error("localization", "tolerance", e))?),
         None if a.kind == AnalysisKind::Fe2 => Some(LocalizationCheck::new(0.01).expect("valid default")),
@@ -509,14 +532,10 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
     }
     let config_hash = multifrac::checkpoint::inputs_hash(inputs.iter().map(|v| v.as_slice()));
     let model = Model::new(mesh, plane, a.thickness, assignment.bulk, assignment.cohesive, roles, None).map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
-    let pool = if pool_links.is_empty() {
-        None
-    } else {
-        pool(PoolSpec { links: pool_links, coupling, method, form, newton: rve_newton, dt0 }).map_err(|e| BadInput(format!("{}: {e}", src.path)))?
-    };
+    let pool = (!pool_links.is_empty()).then(|| PoolSpec { links: pool_links, coupling, method, form, newton: rve_newton, dt0 });
     let settings = RunSettings {
         checkpoint_every: raw.checkpoint.as_ref().map(|c| c.every_steps),
-        resume,
+        resume: false,
         config_hash,
         end_time,
         // With adaptive steps, `steps` gives the first Δt and `max_steps` bounds the run.
@@ -526,11 +545,21 @@ pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOn
         newton,
         localization,
         stop,
-        out_dir: out_dir.to_path_buf(),
+        out_dir: PathBuf::new(),
         vtk_every: output.and_then(|o| o.vtk_every).unwrap_or(1).max(1),
         watch: output.map(|o| o.watch.clone()).unwrap_or_default(),
     };
-    Ok(RunPlan { simulation: Simulation { model, pool, dirichlet, forces_end, load_measure, settings }, kind: a.kind.name().to_string() })
+    let simulation = Simulation { model, pool: None, dirichlet, forces_end, load_measure, settings };
+    check_supported(src, &simulation)?;
+    Ok(Validated { simulation, pool, kind: a.kind.name(), source: src.path.clone() })
+}
+
+/// Every body of the (global) model must be held against rigid motion by the `[[bc]]` entries
+/// (multifrac::supports): an unsupported body makes the tangent singular, and a solver may then
+/// return a meaningless answer (zero load) instead of failing.
+fn check_supported(src: &Source, sim: &Simulation) -> Result<(), BadInput> {
+    let fixed: Vec<(usize, usize)> = sim.dirichlet.iter().flat_map(|d| d.nodes.iter().map(move |&n| (n, d.component))).collect();
+    multifrac::supports::check_supports(&sim.model.mesh, &fixed).map_err(|e| BadInput(format!("{}: [[bc]]: {e}", src.path)))
 }
 
 /// The RVE of a link: one definition shared by its points, or a realization per point.

@@ -1,0 +1,505 @@
+//! The library API of multifrac: config files → validated runs → results. The `multifrac`
+//! binary is a thin layer over it (flags, printing, exit codes) and so will be a Python binding.
+//!
+//! - [`Run::from_path`] / [`Run::from_str`] read a run config and validate it into the model,
+//!   its loads and settings, solving no linked RVE (`multifrac check` stops here and prints
+//!   [`Run::spec`]); [`Run::execute`] builds the RVE pool and runs into a results directory.
+//! - [`homogenize`]: the virgin C* of an RVE file; [`check_rve`] validates the file without a solve.
+//! - [`drive`]: one material point through a history, as CSV.
+//! - [`mesh`]: the preprocessor; [`check_prep`] validates a PREP file without meshing.
+//!
+//! Every failure is an [`Error`]; [`exit_code`] is the binary's exit-code policy over its
+//! variants: 2 for input the user must fix (the message names the file, the line or key and what
+//! was expected), 1 for a run or command that could not finish.
+//!
+//! ```
+//! use multifrac_cli::api::{exit_code, homogenize, HomogenizeOptions, Run};
+//! use std::path::Path;
+//!
+//! let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/fe2_vs_dns");
+//! // Validate an FE² config: meshes, materials, RVEs and model; nothing is solved.
+//! let run = Run::from_path(&examples.join("fe2_small.toml")).unwrap();
+//! let spec = run.spec();
+//! assert_eq!(spec.kind, "fe2");
+//! assert_eq!(spec.dofs, 2 * spec.nodes);
+//!
+//! // The same config as a value, with a misspelt key: bad input (exit code 2) naming the key.
+//! let text = std::fs::read_to_string(examples.join("fe2_small.toml")).unwrap().replace("steps = 9", "stepz = 9");
+//! let err = Run::from_str(&text, &examples).err().unwrap();
+//! assert_eq!(exit_code(&err), 2);
+//! assert!(err.to_string().contains("stepz"), "{err}");
+//!
+//! // The RVE's virgin tangent.
+//! let h = homogenize(&examples.join("rve_small.toml"), &HomogenizeOptions::default()).unwrap();
+//! assert!(h.c[0][0] > 0.0);
+//! ```
+use crate::config::{base_dir, parse_boundary_condition, read_rve_file, BOUNDARY_CONDITIONS};
+use crate::input::{BadInput, Source};
+use crate::run_config::{self, Validated};
+use multifrac::homogenize::{isotropic_projection, BoundaryCondition, RveDefinition, TangentMethod};
+use multifrac::io::layout;
+use multifrac::multiscale::TangentForm;
+use multifrac::simulation::{Progress, RunError, Summary};
+use multifrac::solver::SolverError;
+use multifrac::voigt::{isotropic_moduli, Plane, Strain, Tangent};
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Why a command failed. [`exit_code`] maps each variant to the binary's exit code.
+#[derive(Debug)]
+pub enum Error {
+    /// Input the user must fix; the message names the file, the line or key and what was expected.
+    BadInput(BadInput),
+    /// A step did not converge after every cut-back; the results up to the last converged step
+    /// are kept in `dir`, and `summary` says how far the run got.
+    NotConverged { dir: PathBuf, summary: Box<Summary> },
+    /// The run could not be carried out (writing its results, a checkpoint, the RVE pool).
+    Run(RunError),
+    /// An RVE solve of [`homogenize`] failed.
+    Solve { path: PathBuf, source: SolverError },
+    /// Writing or clearing an output file.
+    Io { path: PathBuf, source: std::io::Error },
+    /// Writing a mesh (`convert`, `tile`).
+    Mesh(multifrac::mesh::MeshError),
+    /// Writing an output of the preprocessor.
+    Prep(multifrac_pre::PreError),
+    /// Drawing figures.
+    Plot(multifrac_plot::PlotError),
+    /// A worker rank of an MPI run failed.
+    #[cfg(feature = "mpi")]
+    Worker(anyhow::Error),
+}
+
+/// The exit code of a failed command: 2 for bad input, 1 for a run or command that could not
+/// finish (success is 0). The one place of that policy; a new variant must be placed here.
+pub fn exit_code(e: &Error) -> u8 {
+    match e {
+        Error::BadInput(_) => 2,
+        // A checkpoint of other inputs (or a damaged one) is the user's to fix, like any bad input.
+        Error::Run(RunError::Checkpoint(_)) => 2,
+        Error::Run(_) => 1,
+        Error::NotConverged { .. } | Error::Solve { .. } | Error::Io { .. } | Error::Mesh(_) | Error::Prep(_) | Error::Plot(_) => 1,
+        #[cfg(feature = "mpi")]
+        Error::Worker(_) => 1,
+    }
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::BadInput(e) => e.fmt(f),
+            Error::NotConverged { dir, summary } => {
+                write!(f, "{}: a step did not converge after every cut-back; the results of the {} converged steps are kept", dir.display(), summary.steps_completed)
+            }
+            Error::Run(e) => e.fmt(f),
+            Error::Solve { path, source } => write!(f, "{}: RVE solve failed: {source}", path.display()),
+            Error::Io { path, source } => write!(f, "cannot write {}: {source}", path.display()),
+            Error::Mesh(e) => e.fmt(f),
+            Error::Prep(e) => e.fmt(f),
+            Error::Plot(e) => e.fmt(f),
+            #[cfg(feature = "mpi")]
+            Error::Worker(e) => write!(f, "{e:#}"),
+        }
+    }
+}
+
+impl std::error::Error for Error {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Error::BadInput(_) | Error::NotConverged { .. } => None,
+            Error::Run(e) => Some(e),
+            Error::Solve { source, .. } => Some(source),
+            Error::Io { source, .. } => Some(source),
+            Error::Mesh(e) => Some(e),
+            Error::Prep(e) => Some(e),
+            Error::Plot(e) => Some(e),
+            #[cfg(feature = "mpi")]
+            Error::Worker(e) => Some(e.as_ref()),
+        }
+    }
+}
+
+impl From<BadInput> for Error {
+    fn from(e: BadInput) -> Error {
+        Error::BadInput(e)
+    }
+}
+
+impl From<RunError> for Error {
+    fn from(e: RunError) -> Error {
+        Error::Run(e)
+    }
+}
+
+impl From<multifrac_pre::PreError> for Error {
+    fn from(e: multifrac_pre::PreError) -> Error {
+        Error::Prep(e)
+    }
+}
+
+/// The API's result; `E` defaults to [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// A run config validated into its model, loads and settings, ready to [`execute`](Run::execute).
+pub struct Run {
+    validated: Validated,
+    /// The config text: copied into the results directory and compared with an earlier run's copy.
+    text: String,
+}
+
+/// What a validated run holds (`multifrac check` prints it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSpec {
+    /// `"single"` or `"fe2"`.
+    pub kind: &'static str,
+    pub nodes: usize,
+    pub elements: usize,
+    /// Unknowns of the global model (two per node).
+    pub dofs: usize,
+    /// Elements two-way linked to an RVE (FE² integration points).
+    pub linked_points: usize,
+    /// Prescribed displacement components (one per `ux`/`uy` of each `[[bc]]`).
+    pub boundary_conditions: usize,
+    /// The most steps the run takes.
+    pub steps: usize,
+}
+
+/// Where and how [`Run::execute`] writes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOptions {
+    /// The results directory.
+    pub out: PathBuf,
+    /// Continue from the checkpoint in `out`.
+    pub resume: bool,
+    /// Clear the results of another run found in `out`.
+    pub force: bool,
+}
+
+impl RunOptions {
+    /// A fresh run into `out`.
+    pub fn new(out: impl Into<PathBuf>) -> RunOptions {
+        RunOptions { out: out.into(), resume: false, force: false }
+    }
+}
+
+impl Run {
+    /// Reads and validates a run config; relative paths in it are relative to its directory.
+    pub fn from_path(config: &Path) -> Result<Run> {
+        let src = Source::read(config)?;
+        Run::from_source(src, &base_dir(config))
+    }
+
+    /// Validates a run config given as text; relative paths in it resolve against `base_dir`.
+    /// Messages name the config `<config>`.
+    #[allow(clippy::should_implement_trait)] // FromStr has no base directory.
+    pub fn from_str(text: &str, base_dir: &Path) -> Result<Run> {
+        Run::from_source(Source { path: "<config>".into(), text: text.to_string() }, base_dir)
+    }
+
+    fn from_source(src: Source, base: &Path) -> Result<Run> {
+        let validated = run_config::validate(&src, base)?;
+        Ok(Run { validated, text: src.text })
+    }
+
+    /// What the run holds.
+    pub fn spec(&self) -> RunSpec {
+        let v = &self.validated;
+        let sim = &v.simulation;
+        RunSpec {
+            kind: v.kind,
+            nodes: sim.model.mesh.num_nodes(),
+            elements: sim.model.mesh.num_cells(),
+            dofs: sim.model.num_dofs(),
+            linked_points: v.pool.as_ref().map_or(0, |p| p.links.len()),
+            boundary_conditions: sim.dirichlet.len(),
+            steps: sim.settings.steps,
+        }
+    }
+
+    /// Builds the RVE pool (each linked RVE solved in its virgin state, in parallel) and runs,
+    /// writing the results to `options.out`; `progress` is called after every step. A run that
+    /// ends on a step that did not converge is [`Error::NotConverged`] (its results are kept).
+    pub fn execute(self, options: &RunOptions, progress: &mut dyn FnMut(&Progress)) -> Result<Summary> {
+        let pool = |spec: run_config::PoolSpec| spec.in_process();
+        self.execute_with(options, pool, progress)
+    }
+
+    /// [`Run::execute`] with the pool built by `pool` (the MPI pool of rank 0).
+    pub(crate) fn execute_with(
+        self,
+        options: &RunOptions,
+        pool: impl FnOnce(run_config::PoolSpec) -> std::result::Result<Option<Box<dyn multifrac::multiscale::LinkedPool>>, String>,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Summary> {
+        let out = &options.out;
+        if options.resume && options.force {
+            return Err(BadInput("--resume continues the run in the directory, --force clears it: give one of them".into()).into());
+        }
+        if !options.resume {
+            prepare_out_dir(out, &self.text, options.force)?;
+        }
+        std::fs::create_dir_all(out).map_err(|e| BadInput(format!("{}: cannot create the results directory ({e}): expected a writable directory", out.display())))?;
+        if options.resume && !out.join(layout::CHECKPOINT).exists() {
+            return Err(BadInput(format!("--resume: {} has no checkpoint.bin (add [checkpoint] every_steps = N to the config)", out.display())).into());
+        }
+        // RVEs run in parallel; each sparse factorization stays sequential inside.
+        multifrac::solver::sequential_factorizations();
+        let mut simulation = self.validated.into_simulation(out, options.resume, pool)?;
+        if !options.resume {
+            let copy = out.join(layout::CONFIG_COPY);
+            std::fs::write(&copy, &self.text).map_err(|source| Error::Io { path: copy, source })?;
+        }
+        let summary = simulation.run(progress)?;
+        if summary.status == multifrac::simulation::Status::NotConverged {
+            return Err(Error::NotConverged { dir: out.clone(), summary: Box::new(summary) });
+        }
+        Ok(summary)
+    }
+}
+
+/// Makes `out` ready for a fresh run of the config `text`: a directory without results is used
+/// as is; the results of an earlier run of the same config (its `config.toml` copy is
+/// byte-identical) are cleared, so no file of a longer earlier run survives; the results of
+/// another run are refused (bad input) unless `force` clears them. Only files a run writes are
+/// removed.
+fn prepare_out_dir(out: &Path, text: &str, force: bool) -> Result<()> {
+    let unreadable = |e: std::io::Error| BadInput(format!("{}: cannot list the results directory ({e}): expected a readable directory", out.display()));
+    let entries: Vec<std::fs::DirEntry> = match std::fs::read_dir(out) {
+        Ok(rd) => rd.collect::<std::io::Result<_>>().map_err(unreadable)?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(unreadable(e).into()),
+    };
+    let ours: Vec<PathBuf> = entries.iter().filter(|e| layout::is_run_output(&e.file_name().to_string_lossy())).map(|e| e.path()).collect();
+    if ours.is_empty() {
+        return Ok(());
+    }
+    let copy = std::fs::read(out.join(layout::CONFIG_COPY)).ok();
+    if copy.as_deref() != Some(text.as_bytes()) && !force {
+        let what = if copy.is_some() { "its config.toml differs from this run's config" } else { "it has no config.toml" };
+        return Err(BadInput(format!(
+            "{}: holds the results of another run ({what}); use --force to clear them, --resume to continue that run, or --out for another directory",
+            out.display()
+        ))
+        .into());
+    }
+    for path in ours {
+        let removed = if path.is_dir() { std::fs::remove_dir_all(&path) } else { std::fs::remove_file(&path) };
+        removed.map_err(|source| Error::Io { path: path.clone(), source })?;
+    }
+    Ok(())
+}
+
+/// How the tangent C* of [`homogenize`] is computed and delivered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TangentChoice {
+    /// Static condensation of the RVE stiffness.
+    #[default]
+    Condensation,
+    /// Finite differences of the averaged stress (the cross-check).
+    Probing,
+    /// Condensation, then the two-parameter isotropic fit (eqs. 4.9–4.15).
+    Isotropic,
+}
+
+impl TangentChoice {
+    /// The spelling of the flag and of the JSON output.
+    pub fn name(self) -> &'static str {
+        match self {
+            TangentChoice::Condensation => "condensation",
+            TangentChoice::Probing => "probing",
+            TangentChoice::Isotropic => "isotropic",
+        }
+    }
+
+    /// Parses `condensation`, `probing` or `isotropic`.
+    pub fn from_name(name: &str) -> Option<TangentChoice> {
+        [TangentChoice::Condensation, TangentChoice::Probing, TangentChoice::Isotropic].into_iter().find(|t| t.name() == name)
+    }
+}
+
+/// Options of [`homogenize`] (the flags of `multifrac homogenize`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HomogenizeOptions {
+    pub tangent: TangentChoice,
+    /// Overrides the RVE file's `bc`.
+    pub bc: Option<BoundaryCondition>,
+    /// Time step of the virgin evaluation (a viscoelastic cohesive law's initial stiffness depends on it).
+    pub dt: f64,
+}
+
+impl Default for HomogenizeOptions {
+    fn default() -> HomogenizeOptions {
+        HomogenizeOptions { tangent: TangentChoice::Condensation, bc: None, dt: 1.0 }
+    }
+}
+
+impl HomogenizeOptions {
+    /// Parses a `bc` value (`affine`, `periodic`, `minimal`, `traction`) given as a flag.
+    pub fn parse_bc(value: &str) -> Result<BoundaryCondition> {
+        Ok(parse_boundary_condition(value).ok_or_else(|| BadInput(format!("--bc {value}: expected {}", BOUNDARY_CONDITIONS.replace('"', ""))))?)
+    }
+}
+
+/// The virgin RVE's homogenized response (`multifrac homogenize` prints it as JSON).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Homogenized {
+    /// C* in Voigt notation (rows and columns xx, yy, xy); the isotropic fit with `Isotropic`.
+    pub c: [[f64; 3]; 3],
+    pub area: f64,
+    /// Area fraction of each element set.
+    pub volume_fractions: BTreeMap<String, f64>,
+    pub plane: Plane,
+    /// `condensation`, `probing`, `isotropic`, or `inverse_compliance` (traction BC).
+    pub tangent: &'static str,
+    pub bc: BoundaryCondition,
+    pub dt: f64,
+    /// With [`TangentChoice::Isotropic`]: bulk and shear moduli, and E*, ν* of the plane idealization.
+    pub isotropic: Option<IsotropicFit>,
+    /// The border seams of a periodic RVE with `border_cohesive`.
+    pub border_cohesive: Option<BorderSeams>,
+}
+
+/// The isotropic fit of C* (eqs. 4.10–4.13).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IsotropicFit {
+    pub bulk: f64,
+    pub shear: f64,
+    pub e: f64,
+    pub nu: f64,
+}
+
+/// The cohesive seams across a periodic RVE's border.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BorderSeams {
+    pub seams: usize,
+    pub ghost_nodes: usize,
+    /// Label of the node whose displacement fixes the rigid motion.
+    pub anchor_node: u64,
+}
+
+impl Homogenized {
+    /// The JSON object `multifrac homogenize` prints.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "C": self.c,
+            "area": self.area,
+            "volume_fractions": self.volume_fractions,
+            "plane": if self.plane == Plane::Strain { "strain" } else { "stress" },
+            "tangent": self.tangent,
+            "bc": self.bc.name(),
+            "dt": self.dt,
+            "isotropic": self.isotropic.map(|i| serde_json::json!({ "bulk": i.bulk, "shear": i.shear, "E": i.e, "nu": i.nu })),
+            "border_cohesive": self.border_cohesive.map(|b| serde_json::json!({ "seams": b.seams, "ghost_nodes": b.ghost_nodes, "anchor_node": b.anchor_node })),
+        })
+    }
+}
+
+/// An RVE file validated (`multifrac homogenize`'s checks, no solve).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RveSpec {
+    pub nodes: usize,
+    pub elements: usize,
+    pub bc: BoundaryCondition,
+    pub area: f64,
+}
+
+/// Reads an RVE file and checks the options against it.
+fn rve_definition(rve: &Path, options: &HomogenizeOptions) -> Result<RveDefinition> {
+    let dt = options.dt;
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(BadInput(format!("--dt {dt}: expected a finite time step > 0")).into());
+    }
+    let mut def = read_rve_file(rve)?;
+    if let Some(bc) = options.bc {
+        def = def.with_boundary_condition(bc).map_err(|e| BadInput(format!("{}: --bc: {e}", rve.display())))?;
+    }
+    if def.boundary_condition() == BoundaryCondition::Traction && options.tangent != TangentChoice::Condensation {
+        return Err(BadInput(format!(
+            "--tangent {}: with bc = traction C* is the inverse of the stress-driven compliance (three unit-stress solves); probing applies to the strain-driven BCs",
+            options.tangent.name()
+        ))
+        .into());
+    }
+    Ok(def)
+}
+
+/// Validates an RVE file under `options` and builds its RVE model, without a solve.
+pub fn check_rve(rve: &Path, options: &HomogenizeOptions) -> Result<RveSpec> {
+    let def = rve_definition(rve, options)?;
+    if def.boundary_condition() == BoundaryCondition::Traction {
+        def.stress_driven().map_err(|e| BadInput(format!("{}: {e}", rve.display())))?;
+    } else {
+        def.instantiate();
+    }
+    Ok(RveSpec { nodes: def.mesh.num_nodes(), elements: def.mesh.num_cells(), bc: def.boundary_condition(), area: def.area() })
+}
+
+/// The virgin C* of the RVE file `rve`.
+pub fn homogenize(rve: &Path, options: &HomogenizeOptions) -> Result<Homogenized> {
+    let def = rve_definition(rve, options)?;
+    let dt = options.dt;
+    let solve_failed = |source: SolverError| Error::Solve { path: rve.to_path_buf(), source };
+    let traction = def.boundary_condition() == BoundaryCondition::Traction;
+    // Uniform traction standalone is stress-driven: C* = (dε̄/dσ̄)⁻¹ from unit stresses.
+    let c: Tangent = if traction {
+        let mut r = def.stress_driven().map_err(|e| BadInput(format!("{}: {e}", rve.display())))?;
+        r.solve(&multifrac::voigt::Stress::zeros(), dt).map_err(solve_failed)?;
+        r.tangent().map_err(solve_failed)?
+    } else {
+        let mut r = def.instantiate();
+        r.set_tangent_method(match options.tangent {
+            TangentChoice::Probing => TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE },
+            TangentChoice::Condensation | TangentChoice::Isotropic => TangentMethod::Condensation,
+        });
+        r.evaluate(&Strain::zeros(), dt).map_err(solve_failed)?.tangent
+    };
+    let form = if options.tangent == TangentChoice::Isotropic { TangentForm::Isotropic } else { TangentForm::Anisotropic };
+    // The isotropic fit (eqs. 4.10–4.13): moduli, and E*, ν* for the plane idealization.
+    let isotropic = (form == TangentForm::Isotropic).then(|| {
+        let (bulk, shear) = isotropic_moduli(&c);
+        let (_, e, nu) = isotropic_projection(&c, def.plane);
+        IsotropicFit { bulk, shear, e, nu }
+    });
+    let c = form.deliver(&c);
+    Ok(Homogenized {
+        c: std::array::from_fn(|i| std::array::from_fn(|j| c[(i, j)])),
+        area: def.area(),
+        volume_fractions: def.volume_fractions().into_iter().collect(),
+        plane: def.plane,
+        tangent: if traction { "inverse_compliance" } else { options.tangent.name() },
+        bc: def.boundary_condition(),
+        dt,
+        isotropic,
+        border_cohesive: def.border_cohesive().map(|b| BorderSeams { seams: b.cells.len(), ghost_nodes: b.ghosts.len(), anchor_node: def.mesh.node_labels[b.anchor] }),
+    })
+}
+
+/// `multifrac drive`: the material point of `config` through its history, as CSV.
+pub fn drive(config: &Path) -> Result<String> {
+    Ok(crate::drive::drive_csv(config)?)
+}
+
+/// Validates a PREP file (and the output path `out`, default next to it) without meshing.
+pub fn check_prep(prep: &Path, out: Option<&Path>) -> Result<()> {
+    let out = out.map(Path::to_path_buf);
+    check_out_parent(out.as_deref())?;
+    crate::prep::prepare(prep, out)?;
+    Ok(())
+}
+
+/// `multifrac mesh`: meshes the PREP file `prep` into `out` (`.inp`; default next to it).
+pub fn mesh(prep: &Path, out: Option<&Path>) -> Result<()> {
+    check_out_parent(out)?;
+    crate::prep::mesh(prep, out.map(Path::to_path_buf))?;
+    Ok(())
+}
+
+/// The directory of an output file must exist before the work starts.
+fn check_out_parent(out: Option<&Path>) -> Result<(), BadInput> {
+    let Some(parent) = out.and_then(Path::parent).filter(|p| !p.as_os_str().is_empty()) else { return Ok(()) };
+    if !parent.is_dir() {
+        return Err(BadInput(format!("--out {}: the directory {} does not exist", out.map_or(String::new(), |o| o.display().to_string()), parent.display())));
+    }
+    Ok(())
+}

@@ -1,0 +1,111 @@
+//! The exit-code policy (`multifrac_cli::api::exit_code`), one case per class, each through the
+//! API (the error's variant and its code) and through the binary (the process status).
+//! Source: DESIGN.md §4 and README ("Exit codes"): 0 success, 2 bad input (the message names
+//! the file, the line or key and what was expected), 1 a run that could not finish (results
+//! kept). An output directory that cannot be created is bad input: the user named it, and it
+//! is refused before anything runs.
+use multifrac_cli::api::{exit_code, Error, Run, RunOptions};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_multifrac"))
+}
+
+fn example(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples").join(rel)
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("multifrac-exit-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The process status of `multifrac ARGS`, and its stderr.
+fn status(args: &[&str]) -> (Option<i32>, String) {
+    let o = bin().args(args).output().unwrap();
+    (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+#[test]
+fn a_valid_config_checks_with_exit_code_0() {
+    let config = example("fe2_vs_dns/fe2_small.toml");
+    let (code, stderr) = status(&["check", config.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{stderr}");
+}
+
+#[test]
+fn a_missing_config_file_is_exit_code_2_naming_it() {
+    let missing = tmpdir("missing").join("no_such.toml");
+    let err = Run::from_path(&missing).err().unwrap();
+    assert!(matches!(err, Error::BadInput(_)), "{err:?}");
+    assert_eq!(exit_code(&err), 2);
+    let (code, stderr) = status(&["check", missing.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains(&format!("error: {}: cannot read", missing.display())), "{stderr}");
+}
+
+#[test]
+fn a_misspelt_key_is_exit_code_2_naming_its_line() {
+    let dir = tmpdir("key");
+    let text = std::fs::read_to_string(example("fe2_vs_dns/fe2_small.toml")).unwrap().replace("coupling = \"nested\"", "couplin = \"nested\"");
+    let line = text.lines().position(|l| l.starts_with("couplin ")).unwrap() + 1;
+    let base = example("fe2_vs_dns").canonicalize().unwrap();
+    let config = dir.join("run.toml");
+    std::fs::write(
+        &config,
+        text.replace("file = \"mesh_grid_small.inp\"", &format!("file = \"{}\"", base.join("mesh_grid_small.inp").display()))
+            .replace("file = \"rve_small.toml\"", &format!("file = \"{}\"", base.join("rve_small.toml").display())),
+    )
+    .unwrap();
+    let err = Run::from_path(&config).err().unwrap();
+    assert_eq!(exit_code(&err), 2, "{err}");
+    let (code, stderr) = status(&["check", config.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains(&format!("{}:{line}: ", config.display())) && stderr.contains("couplin"), "{stderr}");
+}
+
+#[test]
+fn an_output_directory_that_cannot_be_created_is_exit_code_2() {
+    let dir = tmpdir("out");
+    // A directory inside a regular file cannot be created, whoever runs the test (even root).
+    let file = dir.join("a_file");
+    std::fs::write(&file, "not a directory").unwrap();
+    let out = file.join("results");
+    let config = example("fe2_vs_dns/fe2_small.toml");
+    let err = Run::from_path(&config).unwrap().execute(&RunOptions::new(&out), &mut |_| {}).unwrap_err();
+    assert!(matches!(err, Error::BadInput(_)), "{err:?}");
+    assert_eq!(exit_code(&err), 2);
+    assert!(err.to_string().starts_with(&out.display().to_string()), "{err}");
+    let (code, stderr) = status(&["run", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(!out.exists());
+}
+
+/// A run that cannot finish: the notched-beam example with one Newton iteration and one
+/// cut-back per step (as `cli_structural`'s non-convergence test): its elastic steps converge
+/// in one iteration, the first softening step cannot. Exit code 1, with the summary kept.
+#[test]
+fn a_run_that_does_not_converge_is_exit_code_1_with_its_results_kept() {
+    let dir = tmpdir("nonconv");
+    let src = example("notched_beam/beam.toml");
+    let text = std::fs::read_to_string(&src).unwrap();
+    assert!(text.contains("steps = 100") && text.contains("[output]"));
+    let text = text.replace("steps = 100", "steps = 50").replace("[output]", "[solver]\nmax_iterations = 1\nmax_cutbacks = 1\n\n[output]");
+    let out = dir.join("api");
+    let err = Run::from_str(&text, src.parent().unwrap()).unwrap().execute(&RunOptions::new(&out), &mut |_| {}).unwrap_err();
+    let Error::NotConverged { summary, .. } = &err else { panic!("expected NotConverged, got {err:?}") };
+    assert_eq!(exit_code(&err), 1);
+    assert!((1..50).contains(&summary.steps_completed), "{}", summary.steps_completed);
+    assert!(out.join("summary.json").is_file());
+
+    let config = dir.join("beam.toml");
+    let mesh = src.parent().unwrap().canonicalize().unwrap().join("beam.inp");
+    std::fs::write(&config, text.replace("file = \"beam.inp\"", &format!("file = \"{}\"", mesh.display()))).unwrap();
+    let out = dir.join("bin");
+    let (code, stderr) = status(&["run", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(out.join("summary.json").is_file());
+}
