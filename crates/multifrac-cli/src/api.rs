@@ -192,7 +192,6 @@ impl Run {
 
     /// Validates a run config given as text; relative paths in it resolve against `base_dir`.
     /// Messages name the config `<config>`.
-    #[allow(clippy::should_implement_trait)] // FromStr has no base directory.
     pub fn from_str(text: &str, base_dir: &Path) -> Result<Run> {
         Run::from_source(Source { path: "<config>".into(), text: text.to_string() }, base_dir)
     }

@@ -93,10 +93,8 @@ fn homogenized_example_rve_tangent_is_symmetric_positive_definite() {
     let h = api::homogenize(&example("fe2_vs_dns/rve_small.toml"), &HomogenizeOptions::default()).unwrap();
     let c = h.c;
     let scale = c.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
-    for i in 0..3 {
-        for j in 0..i {
-            assert!((c[i][j] - c[j][i]).abs() <= 1e-9 * scale, "C[{i}][{j}] = {} vs C[{j}][{i}] = {}", c[i][j], c[j][i]);
-        }
+    for (i, j) in [(1, 0), (2, 0), (2, 1)] {
+        assert!((c[i][j] - c[j][i]).abs() <= 1e-9 * scale, "C[{i}][{j}] = {} vs C[{j}][{i}] = {}", c[i][j], c[j][i]);
     }
     let m2 = c[0][0] * c[1][1] - c[0][1] * c[1][0];
     let m3 = c[0][0] * (c[1][1] * c[2][2] - c[1][2] * c[2][1]) - c[0][1] * (c[1][0] * c[2][2] - c[1][2] * c[2][0]) + c[0][2] * (c[1][0] * c[2][1] - c[1][1] * c[2][0]);
