@@ -16,36 +16,20 @@ use mpi::environment::Universe;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 use mpi::Threading;
-use multifrac::codec::{ByteReader, ByteWriter};
 use multifrac::homogenize::{RveDefinition, TangentMethod};
 use multifrac::material::BulkResponse;
-use multifrac::model::PointPool;
-use multifrac::model::SolveCounts;
+use multifrac::model::{PointPool, SolveCounts};
 use multifrac::multiscale::{LinkedPoint, LinkedPool, PointInfo, PointState, RveCost, RvePool};
 use multifrac::solver::{NewtonSettings, PoolError};
 use multifrac::voigt::{Strain, Stress, Tangent};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::rc::Rc;
 use std::sync::Arc;
 use std::time::Duration;
-
-const EVALUATE: u64 = 1;
-const COMMIT: u64 = 2;
-const REVERT: u64 = 3;
-const MARK_LOCALIZED: u64 = 4;
-const WRITE_VTU: u64 = 5;
-const SAVE: u64 = 6;
-const RESTORE: u64 = 7;
-const STOP: u64 = 8;
-/// Give up the listed points: reply with their states and drop them.
-const EXTRACT: u64 = 9;
-/// Take over the listed points from their states.
-const ADOPT: u64 = 10;
-
-const OK: u64 = 0;
-const FAILED: u64 = 1;
 
 /// Environment variable of rank 0: check the balance every N commits (0: never move a point).
 pub const REBALANCE_ENV: &str = "MULTIFRAC_REBALANCE_EVERY";
@@ -60,11 +44,10 @@ const IMBALANCE_THRESHOLD: f64 = 1.05;
 
 /// The check interval from [`REBALANCE_ENV`] (unset: the default); a bad value is an error
 /// naming the variable.
-fn rebalance_every() -> Result<usize, String> {
-    match std::env::var(REBALANCE_ENV) {
-        Err(std::env::VarError::NotPresent) => Ok(DEFAULT_REBALANCE_EVERY),
-        Ok(v) => v.trim().parse().map_err(|_| format!("{REBALANCE_ENV}={v:?}: expected a whole number of commits (0: never rebalance)")),
-        Err(e) => Err(format!("{REBALANCE_ENV}: {e}")),
+fn rebalance_every() -> Result<usize, MpiError> {
+    match std::env::var_os(REBALANCE_ENV) {
+        None => Ok(DEFAULT_REBALANCE_EVERY),
+        Some(v) => v.to_str().and_then(|t| t.trim().parse().ok()).ok_or_else(|| MpiError::RebalanceEvery { value: v.to_string_lossy().into_owned() }),
     }
 }
 
@@ -135,111 +118,242 @@ fn worth_moving(old: &[u64], new: &[u64]) -> bool {
     imbalance(&f(old)) > IMBALANCE_THRESHOLD && new.iter().max() < old.iter().max()
 }
 
-/// An outgoing message: a command or status tag followed by its payload.
-#[derive(Default)]
-struct Writer(ByteWriter);
+/// Why the distributed pool failed: the rank, what the message was about ([`Kind`]) and what
+/// was expected.
+#[derive(Debug, thiserror::Error)]
+pub enum MpiError {
+    /// A message that does not decode (truncated, or sent by another build of multifrac).
+    #[error("MPI rank {rank}: truncated or malformed {kind} message ({len} bytes), expected {expected}: {source}")]
+    Malformed { rank: usize, kind: Kind, len: usize, expected: &'static str, source: postcard::Error },
+    /// A well-formed reply of another kind than the command asks for.
+    #[error("MPI rank {rank}: answered the {kind} command with {got}, expected {expected}")]
+    Unexpected { rank: usize, kind: Kind, got: &'static str, expected: &'static str },
+    /// The rank carried out the command and it failed there (its message).
+    #[error("MPI rank {rank}: {kind} failed: {message}")]
+    Failed { rank: usize, kind: Kind, message: String },
+    /// A reply about another number of points than the rank holds.
+    #[error("MPI rank {rank}: its {kind} reply covers {got} linked points, expected {expected}")]
+    PointCount { rank: usize, kind: Kind, got: usize, expected: usize },
+    /// A rank built another number of points than its share of the config.
+    #[error("MPI rank {rank} built {got} linked points, expected {expected} (did the config change while starting?)")]
+    Built { rank: usize, got: usize, expected: usize },
+    /// A reply that left out the state of a point the rank holds.
+    #[error("MPI rank {rank}: no state of linked point {point} in its {kind} reply")]
+    MissingState { rank: usize, kind: Kind, point: usize },
+    /// A command named a point the rank does not hold.
+    #[error("linked point {point} is not on MPI rank {rank}")]
+    NotHere { rank: usize, point: usize },
+    /// A point handed to a rank that holds it already.
+    #[error("linked point {point} is already on MPI rank {rank}")]
+    AlreadyHere { rank: usize, point: usize },
+    /// A point index beyond the config's linked points.
+    #[error("MPI rank {rank}: no linked point {point} ({count} points)")]
+    NoSuchPoint { rank: usize, point: usize, count: usize },
+    /// An RVE output path that cannot travel as text to the rank that writes it.
+    #[error("{path:?}: not valid UTF-8, so it cannot be sent to MPI rank {rank}")]
+    Path { rank: usize, path: PathBuf },
+    /// A bad [`REBALANCE_ENV`].
+    #[error("{REBALANCE_ENV}={value:?}: expected a whole number of commits (0: never rebalance)")]
+    RebalanceEvery { value: String },
+    #[error("only MPI rank 0 builds the distributed pool")]
+    NotRoot,
+    /// The pool of this rank failed (the message is the pool's: a worker's reaches rank 0 as
+    /// [`MpiError::Failed`], which names the rank).
+    #[error("{source}")]
+    Pool { rank: usize, source: Box<PoolError> },
+    /// A failed move left points nowhere; every later call repeats it.
+    #[error("moving linked points between MPI ranks failed: {0}")]
+    Broken(Arc<PoolError>),
+}
 
-impl Writer {
-    fn new(tag: u64) -> Writer {
-        let mut w = Writer::default();
-        w.0.u64(tag);
-        w
+impl MpiError {
+    fn unexpected(rank: usize, kind: Kind, got: &Reply) -> MpiError {
+        MpiError::Unexpected { rank, kind, got: got.name(), expected: kind.reply() }
     }
-    fn bytes(&self) -> &[u8] {
-        &self.0 .0
-    }
-    /// A list of point indices or counts.
-    fn usizes(&mut self, v: impl ExactSizeIterator<Item = usize>) {
-        self.0.u64s(v.map(|i| i as u64));
-    }
-    /// A pool's cumulative RVE cost: times in seconds, then the counts.
-    fn cost(&mut self, c: &RveCost) {
-        for t in [c.solve, c.tangent, c.failed] {
-            self.0.f64(t.as_secs_f64());
-        }
-        for n in [c.evaluations, c.counts.newton_iterations, c.counts.factorizations] {
-            self.0.u64(n as u64);
+}
+
+/// A distributed pool's error as the core sees it.
+fn distributed(e: MpiError) -> PoolError {
+    PoolError::Distributed(Box::new(e))
+}
+
+/// What a message is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// A worker's first message: its points built, or why not.
+    Setup,
+    /// A command to a worker, before it is decoded.
+    Command,
+    Evaluate,
+    Commit,
+    WriteVtu,
+    Save,
+    Restore,
+    Extract,
+    Adopt,
+}
+
+impl Kind {
+    /// The reply a command of this kind asks for.
+    fn reply(self) -> &'static str {
+        match self {
+            Kind::Setup => "the virgin tangents and committed responses of its points",
+            Kind::Command => "a command",
+            Kind::Evaluate => "the responses and RVE cost of its points",
+            Kind::Commit => "the committed responses, RVE cost and factorization counts of its points",
+            Kind::Save | Kind::Extract => "the states of its points",
+            Kind::WriteVtu | Kind::Restore | Kind::Adopt => "an acknowledgement",
         }
     }
 }
 
-impl std::ops::Deref for Writer {
-    type Target = ByteWriter;
-    fn deref(&self) -> &ByteWriter {
-        &self.0
+impl std::fmt::Display for Kind {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str(match self {
+            Kind::Setup => "setup",
+            Kind::Command => "command",
+            Kind::Evaluate => "evaluate",
+            Kind::Commit => "commit",
+            Kind::WriteVtu => "write-VTU",
+            Kind::Save => "save",
+            Kind::Restore => "restore",
+            Kind::Extract => "extract",
+            Kind::Adopt => "adopt",
+        })
     }
 }
 
-impl std::ops::DerefMut for Writer {
-    fn deref_mut(&mut self) -> &mut ByteWriter {
-        &mut self.0
+/// A point handed to a rank: global index, virgin tangent, state.
+type Incoming = (usize, Tangent, PointState);
+
+/// A command of rank 0 to a worker; point lists are the worker's points in its pool order.
+#[derive(Serialize, Deserialize)]
+enum Command {
+    /// Solve the points at their strains over a step of `dt`.
+    Evaluate {
+        dt: f64,
+        strains: Vec<Strain>,
+    },
+    Commit,
+    Revert,
+    MarkLocalized {
+        point: usize,
+    },
+    WriteVtu {
+        point: usize,
+        path: String,
+    },
+    Save,
+    Restore {
+        states: Vec<PointState>,
+    },
+    /// Give up the listed points (ascending): reply with their states and drop them.
+    Extract {
+        points: Vec<usize>,
+    },
+    /// Take over the listed points (ascending).
+    Adopt {
+        points: Vec<Incoming>,
+    },
+    Stop,
+}
+
+impl Command {
+    /// Whether the worker answers (rank 0 counts the replies owed).
+    fn has_reply(&self) -> bool {
+        !matches!(self, Command::Revert | Command::MarkLocalized { .. } | Command::Stop)
     }
 }
 
-/// An incoming message; a short or malformed one is an error naming the sending rank.
-struct Reader {
-    bytes: ByteReader<Vec<u8>>,
-    from: usize,
+/// A worker's answer to [`Command`] (and its first message, [`Reply::Ready`]).
+#[derive(Serialize, Deserialize)]
+enum Reply {
+    /// The virgin tangent and committed response of each point.
+    Ready {
+        points: Vec<(Tangent, BulkResponse)>,
+    },
+    /// The responses and the pool's cumulative RVE cost.
+    Evaluated {
+        responses: Vec<BulkResponse>,
+        #[serde(with = "RveCostDef")]
+        cost: RveCost,
+    },
+    /// The committed responses, the cumulative cost (the staggered scheme solves while
+    /// committing) and each point's factorizations on this rank (what rank 0 balances on).
+    Committed {
+        responses: Vec<BulkResponse>,
+        #[serde(with = "RveCostDef")]
+        cost: RveCost,
+        factorizations: Vec<usize>,
+    },
+    States {
+        states: Vec<PointState>,
+    },
+    Done,
+    Failed {
+        message: String,
+    },
 }
 
-impl Reader {
-    fn new(buf: Vec<u8>, from: usize) -> Reader {
-        Reader { bytes: ByteReader::new(buf, 0), from }
-    }
-    fn read<T>(&mut self, what: &str, f: impl FnOnce(&mut ByteReader<Vec<u8>>) -> Option<T>) -> Result<T, String> {
-        let len = self.bytes.input_len();
-        f(&mut self.bytes).ok_or_else(|| format!("MPI rank {}: truncated or malformed message ({len} bytes) where {what} was expected", self.from))
-    }
-    fn u64(&mut self) -> Result<u64, String> {
-        self.read("an integer", |r| r.u64())
-    }
-    fn f64(&mut self) -> Result<f64, String> {
-        self.read("a number", |r| r.f64())
-    }
-    fn usize(&mut self) -> Result<usize, String> {
-        self.read("a count", |r| r.count())
-    }
-    fn str(&mut self) -> Result<String, String> {
-        self.read("a text", |r| r.string())
-    }
-    fn strain(&mut self) -> Result<Strain, String> {
-        self.read("a strain", |r| r.strain())
-    }
-    fn tangent(&mut self) -> Result<Tangent, String> {
-        self.read("a tangent", |r| r.tangent())
-    }
-    fn response(&mut self) -> Result<BulkResponse, String> {
-        self.read("a response", |r| r.response())
-    }
-    fn cost(&mut self) -> Result<RveCost, String> {
-        let mut secs = [Duration::ZERO; 3];
-        for t in &mut secs {
-            *t = Duration::try_from_secs_f64(self.f64()?).map_err(|e| format!("MPI rank {}: RVE cost time: {e}", self.from))?;
+impl Reply {
+    fn name(&self) -> &'static str {
+        match self {
+            Reply::Ready { .. } => "its setup",
+            Reply::Evaluated { .. } => "responses",
+            Reply::Committed { .. } => "committed responses",
+            Reply::States { .. } => "point states",
+            Reply::Done => "an acknowledgement",
+            Reply::Failed { .. } => "a failure",
         }
-        // Counts, not lengths of what follows: read as plain integers.
-        let mut n = || self.u64().and_then(|v| usize::try_from(v).map_err(|e| format!("RVE cost count: {e}")));
-        let (evaluations, newton_iterations, factorizations) = (n()?, n()?, n()?);
-        Ok(RveCost { solve: secs[0], tangent: secs[1], failed: secs[2], evaluations, counts: SolveCounts { newton_iterations, factorizations } })
     }
-    fn state(&mut self) -> Result<PointState, String> {
-        self.read("a point state", |r| r.point_state())
-    }
-    /// A list of point indices or counts.
-    fn usizes(&mut self) -> Result<Vec<usize>, String> {
-        let v = self.read("a list of integers", |r| r.u64s())?;
-        v.into_iter().map(|i| usize::try_from(i).map_err(|e| format!("MPI rank {}: {e}", self.from))).collect()
-    }
-    /// One point index.
-    fn index(&mut self) -> Result<usize, String> {
-        let i = self.u64()?;
-        usize::try_from(i).map_err(|e| format!("MPI rank {}: point index: {e}", self.from))
-    }
-    /// Reads the OK/FAILED word of a reply; a failure carries its message.
-    fn status(&mut self) -> Result<(), String> {
-        match self.u64()? {
-            OK => Ok(()),
-            _ => Err(self.str()?),
+
+    /// A reply that is only an acknowledgement.
+    fn done(self, rank: usize, kind: Kind) -> Result<(), MpiError> {
+        match self {
+            Reply::Done => Ok(()),
+            other => Err(MpiError::unexpected(rank, kind, &other)),
         }
+    }
+}
+
+/// Serde's view of [`RveCost`] and [`SolveCounts`] (the core derives no serde for them): the
+/// derives name every field, so a field added there does not compile until it travels too.
+#[derive(Serialize, Deserialize)]
+#[serde(remote = "RveCost")]
+struct RveCostDef {
+    solve: Duration,
+    tangent: Duration,
+    evaluations: usize,
+    failed: Duration,
+    #[serde(with = "SolveCountsDef")]
+    counts: SolveCounts,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(remote = "SolveCounts")]
+struct SolveCountsDef {
+    newton_iterations: usize,
+    factorizations: usize,
+}
+
+/// The bytes of a message. postcard fails only on a sequence of unknown length or a
+/// `Serialize` that reports an error (a path that is not UTF-8); the messages hold neither
+/// (paths travel as checked `String`s), so a failure here is a bug of this module.
+fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
+    postcard::to_allocvec(msg).unwrap_or_else(|e| unreachable!("an MPI message could not be encoded: {e}"))
+}
+
+/// A message from `rank` about `kind`; a short or malformed one is an error naming both.
+fn decode<T: DeserializeOwned>(buf: &[u8], rank: usize, kind: Kind) -> Result<T, MpiError> {
+    postcard::from_bytes(buf).map_err(|source| MpiError::Malformed { rank, kind, len: buf.len(), expected: kind.reply(), source })
+}
+
+/// An error unless a reply covers `expected` points.
+fn check_count(rank: usize, kind: Kind, got: usize, expected: usize) -> Result<(), MpiError> {
+    if got == expected {
+        Ok(())
+    } else {
+        Err(MpiError::PointCount { rank, kind, got, expected })
     }
 }
 
@@ -252,18 +366,26 @@ pub struct Link {
 }
 
 impl Link {
-    fn send(&self, rank: usize, msg: Writer, reply: bool) {
-        self.world.process_at_rank(rank as i32).send(msg.bytes());
-        if reply {
+    fn send(&self, rank: usize, cmd: &Command) {
+        self.world.process_at_rank(rank as i32).send(&encode(cmd)[..]);
+        if cmd.has_reply() {
             self.owed.borrow_mut()[rank] += 1;
         }
     }
 
-    fn receive(&self, rank: usize) -> Reader {
+    fn receive_bytes(&self, rank: usize) -> Vec<u8> {
         let (buf, _) = self.world.process_at_rank(rank as i32).receive_vec::<u8>();
         let mut owed = self.owed.borrow_mut();
         owed[rank] = owed[rank].saturating_sub(1);
-        Reader::new(buf, rank)
+        buf
+    }
+
+    /// The reply of `rank` to a command of `kind`; a failure it reports is an error.
+    fn receive(&self, rank: usize, kind: Kind) -> Result<Reply, MpiError> {
+        match decode(&self.receive_bytes(rank), rank, kind)? {
+            Reply::Failed { message } => Err(MpiError::Failed { rank, kind, message }),
+            reply => Ok(reply),
+        }
     }
 
     /// Ranks 1..P.
@@ -276,9 +398,9 @@ impl Drop for Link {
     fn drop(&mut self) {
         for r in self.workers() {
             while self.owed.borrow()[r] > 0 {
-                self.receive(r);
+                self.receive_bytes(r);
             }
-            self.send(r, Writer::new(STOP), false);
+            self.send(r, &Command::Stop);
         }
     }
 }
@@ -316,8 +438,8 @@ impl Cluster {
     }
 
     /// Rank 0's pool builder for [`build_run_with`].
-    pub fn pool(&self, spec: PoolSpec) -> Result<Option<Box<dyn LinkedPool>>, String> {
-        let link = self.link.clone().ok_or("only MPI rank 0 builds the distributed pool")?;
+    pub fn pool(&self, spec: PoolSpec) -> Result<Option<Box<dyn LinkedPool>>, MpiError> {
+        let link = self.link.clone().ok_or(MpiError::NotRoot)?;
         Ok(Some(Box::new(MpiPool::new(link, spec)?)))
     }
 
@@ -330,40 +452,31 @@ impl Cluster {
             spec = Some(s);
             Ok(None)
         });
-        let local = match built {
-            Ok(_) => spec.map(|s| Local::new(s, rank, size)).transpose(),
-            Err(e) => Err(PoolError::Distributed(e.to_string())),
+        let failed = |e: &dyn std::fmt::Display| (None, Reply::Failed { message: e.to_string() });
+        let (mut local, ready) = match built.map(|_| spec.map(|s| Local::new(s, rank, size)).transpose()) {
+            Ok(Ok(local)) => {
+                let points = local.as_ref().map(|l| l.pool.infos().iter().map(|i| (i.initial_tangent, i.committed)).collect()).unwrap_or_default();
+                (local, Reply::Ready { points })
+            }
+            Ok(Err(e)) => failed(&e),
+            Err(e) => failed(&e),
         };
-        let mut ready = Writer::default();
-        match &local {
-            Ok(l) => {
-                ready.u64(OK);
-                let infos = l.as_ref().map(|l| l.pool.infos()).unwrap_or_default();
-                ready.u64(infos.len() as u64);
-                for i in &infos {
-                    ready.tangent(&i.initial_tangent);
-                    ready.response(&i.committed);
-                }
-            }
-            Err(e) => {
-                ready.u64(FAILED);
-                ready.string(&e.to_string());
-            }
-        }
         let root = self.world.process_at_rank(0);
-        root.send(ready.bytes());
-        let mut local = local.ok().flatten();
+        root.send(&encode(&ready)[..]);
         loop {
             let (buf, _) = root.receive_vec::<u8>();
-            let mut cmd = Reader::new(buf, 0);
-            let tag = cmd.u64().unwrap_or(STOP);
-            if tag == STOP {
-                return Ok(ExitCode::SUCCESS);
-            }
-            // Rank 0 sends nothing but Stop to a rank whose setup failed.
-            let Some(l) = local.as_mut() else { continue };
-            if let Some(reply) = serve_command(l, tag, &mut cmd) {
-                root.send(reply.bytes());
+            let reply = match decode::<Command>(&buf, 0, Kind::Command) {
+                Ok(Command::Stop) => return Ok(ExitCode::SUCCESS),
+                // Rank 0 sends nothing but Stop to a rank whose setup failed.
+                Ok(cmd) => match local.as_mut() {
+                    Some(l) => serve_command(l, cmd),
+                    None => None,
+                },
+                // Another build of multifrac on rank 0: say so rather than guess the command.
+                Err(e) => Some(Reply::Failed { message: format!("MPI rank {rank}: {e}") }),
+            };
+            if let Some(reply) = reply {
+                root.send(&encode(&reply)[..]);
             }
         }
     }
@@ -372,6 +485,7 @@ impl Cluster {
 /// One rank's share of the points: its pool, which global point each of the pool's points is,
 /// and what it needs to build the RVE of a point it takes over.
 struct Local {
+    rank: usize,
     pool: RvePool,
     /// Global index of each point of `pool`, ascending.
     global: Vec<usize>,
@@ -386,16 +500,16 @@ impl Local {
         let global = members(&round_robin(spec.links.len(), size), size).swap_remove(rank);
         let mine = global.iter().map(|&i| spec.links[i].clone()).collect();
         let pool = RvePool::new(mine, spec.coupling, spec.method, spec.newton, spec.dt0)?.with_tangent_form(spec.form);
-        Ok(Local { pool, global, links: spec.links, method: spec.method, newton: spec.newton })
+        Ok(Local { rank, pool, global, links: spec.links, method: spec.method, newton: spec.newton })
     }
 
     /// Position of global point `i` in the pool.
-    fn position(&self, i: usize) -> Result<usize, String> {
-        self.global.binary_search(&i).map_err(|_| format!("linked point {i} is not on this rank"))
+    fn position(&self, i: usize) -> Result<usize, MpiError> {
+        self.global.binary_search(&i).map_err(|_| MpiError::NotHere { rank: self.rank, point: i })
     }
 
     /// Takes the points `give` (ascending) out of the pool and returns their states, in order.
-    fn extract(&mut self, give: &[usize]) -> Result<Vec<PointState>, String> {
+    fn extract(&mut self, give: &[usize]) -> Result<Vec<PointState>, MpiError> {
         give.iter().try_for_each(|&i| self.position(i).map(|_| ()))?;
         let (mut keep, mut kept, mut states) = (Vec::new(), Vec::new(), Vec::new());
         for (p, i) in self.pool.replace_points(Vec::new()).into_iter().zip(std::mem::take(&mut self.global)) {
@@ -411,16 +525,18 @@ impl Local {
         Ok(states)
     }
 
-    /// Takes over the points `incoming` (global index, virgin tangent, state; ascending), each
-    /// on a fresh RVE of its definition, merged into the pool in global order.
-    fn adopt(&mut self, incoming: Vec<(usize, Tangent, PointState)>) -> Result<(), String> {
+    /// Takes over the points `incoming` (ascending), each on a fresh RVE of its definition,
+    /// merged into the pool in global order.
+    fn adopt(&mut self, incoming: Vec<Incoming>) -> Result<(), MpiError> {
         let mut new = Vec::with_capacity(incoming.len());
         for (i, tangent, state) in incoming {
-            let (cell, label, def) = self.links.get(i).ok_or_else(|| format!("no linked point {i} ({} points)", self.links.len()))?;
+            let (cell, label, def) = self.links.get(i).ok_or(MpiError::NoSuchPoint { rank: self.rank, point: i, count: self.links.len() })?;
             if self.global.binary_search(&i).is_ok() {
-                return Err(format!("linked point {i} is already on this rank"));
+                return Err(MpiError::AlreadyHere { rank: self.rank, point: i });
             }
-            new.push((i, LinkedPoint::from_state(*cell, *label, def, self.method, self.newton, tangent, &state).map_err(|e| e.to_string())?));
+            let point = LinkedPoint::from_state(*cell, *label, def, self.method, self.newton, tangent, &state)
+                .map_err(|source| MpiError::Pool { rank: self.rank, source: Box::new(source) })?;
+            new.push((i, point));
         }
         let old: Vec<(usize, LinkedPoint)> = std::mem::take(&mut self.global).into_iter().zip(self.pool.replace_points(Vec::new())).collect();
         let mut all: Vec<(usize, LinkedPoint)> = old.into_iter().chain(new).collect();
@@ -433,103 +549,46 @@ impl Local {
 }
 
 /// Carries out one command on this rank's points; the reply, if the command has one.
-fn serve_command(local: &mut Local, tag: u64, cmd: &mut Reader) -> Option<Writer> {
-    let failed = |msg: String| {
-        let mut w = Writer::default();
-        w.u64(FAILED);
-        w.string(&msg);
-        w
-    };
-    let ok = || {
-        let mut w = Writer::default();
-        w.u64(OK);
-        w
-    };
-    match tag {
-        EVALUATE => Some(
-            (|| {
-                let dt = cmd.f64()?;
-                let n = cmd.usize()?;
-                let strains = (0..n).map(|_| cmd.strain()).collect::<Result<Vec<_>, _>>()?;
-                let mut out = vec![BulkResponse { stress: Stress::zeros(), szz: 0.0, tangent: Tangent::zeros() }; n];
-                local.pool.evaluate(&strains, dt, &mut out).map_err(|e| e.to_string())?;
-                let mut w = ok();
-                out.iter().for_each(|r| w.response(r));
-                w.cost(&local.pool.rve_cost().unwrap_or_default());
-                Ok::<_, String>(w)
-            })()
-            .unwrap_or_else(failed),
-        ),
-        COMMIT => Some(match local.pool.commit() {
-            Ok(()) => {
-                let mut w = ok();
-                local.pool.infos().iter().for_each(|i| w.response(&i.committed));
-                // The staggered scheme solves its RVEs while committing.
-                w.cost(&local.pool.rve_cost().unwrap_or_default());
-                // Per point: what rank 0 balances on.
-                w.usizes(local.pool.points().iter().map(|p| p.counts.factorizations));
-                w
+fn serve_command(local: &mut Local, cmd: Command) -> Option<Reply> {
+    let failed = |e: &dyn std::fmt::Display| Reply::Failed { message: e.to_string() };
+    let done = |r: Result<(), PoolError>| r.map_or_else(|e| failed(&e), |()| Reply::Done);
+    Some(match cmd {
+        Command::Evaluate { dt, strains } => {
+            let mut out = vec![BulkResponse { stress: Stress::zeros(), szz: 0.0, tangent: Tangent::zeros() }; strains.len()];
+            match local.pool.evaluate(&strains, dt, &mut out) {
+                Ok(()) => Reply::Evaluated { responses: out, cost: local.pool.rve_cost().unwrap_or_default() },
+                Err(e) => failed(&e),
             }
-            Err(e) => failed(e.to_string()),
-        }),
-        REVERT => {
-            local.pool.revert();
-            None
         }
-        MARK_LOCALIZED => {
-            if let Ok(k) = cmd.index().and_then(|i| local.position(i)) {
+        Command::Commit => match local.pool.commit() {
+            Ok(()) => Reply::Committed {
+                responses: local.pool.infos().iter().map(|i| i.committed).collect(),
+                cost: local.pool.rve_cost().unwrap_or_default(),
+                factorizations: local.pool.points().iter().map(|p| p.counts.factorizations).collect(),
+            },
+            Err(e) => failed(&e),
+        },
+        Command::Revert => {
+            local.pool.revert();
+            return None;
+        }
+        Command::MarkLocalized { point } => {
+            if let Ok(k) = local.position(point) {
                 local.pool.mark_localized(k);
             }
-            None
+            return None;
         }
-        WRITE_VTU => Some(
-            (|| {
-                let k = local.position(cmd.index()?)?;
-                let path = cmd.str()?;
-                local.pool.write_rve_vtu(k, Path::new(&path)).map_err(|e| e.to_string())?;
-                Ok(ok())
-            })()
-            .unwrap_or_else(failed),
-        ),
-        SAVE => Some(match local.pool.save_states() {
-            Ok(states) => {
-                let mut w = ok();
-                w.u64(states.len() as u64);
-                states.iter().for_each(|s| w.point_state(s));
-                w
-            }
-            Err(e) => failed(e.to_string()),
-        }),
-        RESTORE => Some(
-            (|| {
-                let n = cmd.usize()?;
-                let states = (0..n).map(|_| cmd.state()).collect::<Result<Vec<_>, _>>()?;
-                local.pool.restore_states(&states).map_err(|e| e.to_string())?;
-                Ok(ok())
-            })()
-            .unwrap_or_else(failed),
-        ),
-        EXTRACT => Some(
-            (|| {
-                let give = cmd.usizes()?;
-                let states = local.extract(&give)?;
-                let mut w = ok();
-                states.iter().for_each(|s| w.point_state(s));
-                Ok(w)
-            })()
-            .unwrap_or_else(failed),
-        ),
-        ADOPT => Some(
-            (|| {
-                let n = cmd.usize()?;
-                let incoming = (0..n).map(|_| Ok((cmd.index()?, cmd.tangent()?, cmd.state()?))).collect::<Result<Vec<_>, String>>()?;
-                local.adopt(incoming)?;
-                Ok(ok())
-            })()
-            .unwrap_or_else(failed),
-        ),
-        other => Some(failed(format!("unknown command {other}"))),
-    }
+        Command::WriteVtu { point, path } => match local.position(point) {
+            Ok(k) => done(local.pool.write_rve_vtu(k, Path::new(&path))),
+            Err(e) => failed(&e),
+        },
+        Command::Save => local.pool.save_states().map_or_else(|e| failed(&e), |states| Reply::States { states }),
+        Command::Restore { states } => done(local.pool.restore_states(&states)),
+        Command::Extract { points } => local.extract(&points).map_or_else(|e| failed(&e), |states| Reply::States { states }),
+        Command::Adopt { points } => local.adopt(points).map_or_else(|e| failed(&e), |()| Reply::Done),
+        // The serving loop ends on Stop before it gets here.
+        Command::Stop => return None,
+    })
 }
 
 /// Rank 0's bookkeeping for moving points between ranks.
@@ -546,7 +605,7 @@ struct Balance {
     rebalances: usize,
     moved: usize,
     /// A failed move leaves points nowhere: every later call fails with this.
-    broken: Option<String>,
+    broken: Option<Arc<PoolError>>,
     /// Each rank's cost at the end of the last round with replies (rank 0 first).
     round_last: Vec<RveCost>,
     /// Over the rounds (evaluate, commit), each of which waits for its busiest rank: the sums of
@@ -575,7 +634,7 @@ pub struct MpiPool {
 impl MpiPool {
     /// Builds rank 0's points while the other ranks build theirs, then collects the virgin
     /// tangents of all points. Fails if any rank failed or disagrees on its point count.
-    fn new(link: Rc<Link>, spec: PoolSpec) -> Result<MpiPool, String> {
+    fn new(link: Rc<Link>, spec: PoolSpec) -> Result<MpiPool, MpiError> {
         let (n, size) = (spec.links.len(), link.size);
         // Rank 0 only: the workers never decide a move. (The ranks' ready messages still owed
         // on an early return are collected by the `Link` drop.)
@@ -587,31 +646,28 @@ impl MpiPool {
         for (cell, label, _) in &spec.links {
             mirror.push(PointInfo { cell: *cell, label: *label, localized: false, committed: virgin, initial_tangent: Tangent::zeros() });
         }
-        let local = Local::new(spec, 0, size).map_err(|e| e.to_string());
-        let mut first_err = local.as_ref().err().cloned();
+        let local = Local::new(spec, 0, size).map_err(|source| MpiError::Pool { rank: 0, source: Box::new(source) });
+        let mut first_err = None;
         for r in link.workers() {
-            let mut m = link.receive(r);
-            let got = (|| {
-                m.status().map_err(|e| format!("MPI rank {r}: {e}"))?;
-                let k = m.usize()?;
-                let expected = members[r].len();
-                if k != expected {
-                    return Err(format!("MPI rank {r} built {k} linked points, expected {expected} (did the config change while starting?)"));
+            let got = link.receive(r, Kind::Setup).and_then(|reply| match reply {
+                Reply::Ready { points } if points.len() == members[r].len() => {
+                    for (&i, (tangent, committed)) in members[r].iter().zip(points) {
+                        (mirror[i].initial_tangent, mirror[i].committed) = (tangent, committed);
+                    }
+                    Ok(())
                 }
-                for &i in &members[r] {
-                    mirror[i].initial_tangent = m.tangent()?;
-                    mirror[i].committed = m.response()?;
-                }
-                Ok(())
-            })();
+                Reply::Ready { points } => Err(MpiError::Built { rank: r, got: points.len(), expected: members[r].len() }),
+                other => Err(MpiError::unexpected(r, Kind::Setup, &other)),
+            });
             if let (Err(e), None) = (got, &first_err) {
                 first_err = Some(e);
             }
         }
+        // Rank 0's own failure first, then the lowest failing rank's.
+        let local = local?;
         if let Some(e) = first_err {
             return Err(e);
         }
-        let local = local?;
         for (&i, info) in members[0].iter().zip(local.pool.infos()) {
             mirror[i] = info;
         }
@@ -635,19 +691,19 @@ impl MpiPool {
     /// lowest failing rank is returned once all replies are in.
     fn round(
         &mut self,
-        msgs: Vec<Writer>,
+        kind: Kind,
+        msgs: Vec<Command>,
         local: impl FnOnce(&mut Local) -> Result<(), PoolError>,
-        mut read: impl FnMut(&mut Vec<PointInfo>, usize, &mut Reader) -> Result<(), String>,
+        mut read: impl FnMut(&mut Vec<PointInfo>, usize, Reply) -> Result<(), MpiError>,
     ) -> Result<(), PoolError> {
-        for (r, m) in self.link.workers().zip(msgs) {
-            self.link.send(r, m, true);
+        for (r, m) in self.link.workers().zip(&msgs) {
+            self.link.send(r, m);
         }
         let mut first = local(&mut self.local).err();
         for r in self.link.workers() {
-            let mut m = self.link.receive(r);
-            let got = m.status().and_then(|_| read(&mut self.mirror, r, &mut m));
+            let got = self.link.receive(r, kind).and_then(|reply| read(&mut self.mirror, r, reply));
             if let (Err(e), None) = (got, &first) {
-                first = Some(PoolError::Distributed(e));
+                first = Some(distributed(e));
             }
         }
         first.map_or(Ok(()), Err)
@@ -671,13 +727,14 @@ impl MpiPool {
         b.round_last = now;
     }
 
-    fn broadcast(&self, tag: u64) -> Vec<Writer> {
-        self.link.workers().map(|_| Writer::new(tag)).collect()
+    /// The same command to every worker.
+    fn broadcast(&self, cmd: impl Fn() -> Command) -> Vec<Command> {
+        self.link.workers().map(|_| cmd()).collect()
     }
 
     /// The error of an earlier failed move, which every later call repeats.
     fn check_broken(&self) -> Result<(), PoolError> {
-        self.balance.broken.as_ref().map_or(Ok(()), |e| Err(PoolError::Distributed(e.clone())))
+        self.balance.broken.as_ref().map_or(Ok(()), |e| Err(distributed(MpiError::Broken(e.clone()))))
     }
 
     /// Reassigns the points by their factorizations since the last check ([`lpt`]) if the
@@ -698,51 +755,33 @@ impl MpiPool {
         }
         let moving: Vec<usize> = (0..n).filter(|&i| new[i] != self.owners[i]).collect();
         let give: Vec<Vec<usize>> = (0..size).map(|r| moving.iter().copied().filter(|&i| self.owners[i] == r).collect()).collect();
-        let msgs = self
-            .link
-            .workers()
-            .map(|r| {
-                let mut w = Writer::new(EXTRACT);
-                w.usizes(give[r].iter().copied());
-                w
-            })
-            .collect();
+        let msgs = self.link.workers().map(|r| Command::Extract { points: give[r].clone() }).collect();
         let mut states: Vec<Option<PointState>> = vec![None; n];
         let mut mine = Vec::new();
         self.round(
+            Kind::Extract,
             msgs,
-            |l| l.extract(&give[0]).map(|s| mine = s).map_err(PoolError::Distributed),
-            |_, r, m| {
-                for &i in &give[r] {
-                    states[i] = Some(m.state()?);
+            |l| l.extract(&give[0]).map(|s| mine = s).map_err(distributed),
+            |_, r, reply| match reply {
+                Reply::States { states: got } => {
+                    check_count(r, Kind::Extract, got.len(), give[r].len())?;
+                    give[r].iter().zip(got).for_each(|(&i, s)| states[i] = Some(s));
+                    Ok(())
                 }
-                Ok(())
+                other => Err(MpiError::unexpected(r, Kind::Extract, &other)),
             },
         )?;
         for (&i, s) in give[0].iter().zip(mine) {
             states[i] = Some(s);
         }
-        let mut incoming: Vec<Vec<(usize, Tangent, PointState)>> = vec![Vec::new(); size];
+        let mut incoming: Vec<Vec<Incoming>> = vec![Vec::new(); size];
         for &i in &moving {
-            let s = states[i].take().ok_or_else(|| PoolError::State(format!("linked point {i} was not handed over by MPI rank {}", self.owners[i])))?;
+            let s = states[i].take().ok_or_else(|| distributed(MpiError::MissingState { rank: self.owners[i], kind: Kind::Extract, point: i }))?;
             incoming[new[i]].push((i, self.mirror[i].initial_tangent, s));
         }
-        let msgs = self
-            .link
-            .workers()
-            .map(|r| {
-                let mut w = Writer::new(ADOPT);
-                w.u64(incoming[r].len() as u64);
-                for (i, t, s) in &incoming[r] {
-                    w.u64(*i as u64);
-                    w.tangent(t);
-                    w.point_state(s);
-                }
-                w
-            })
-            .collect();
+        let msgs = self.link.workers().map(|r| Command::Adopt { points: std::mem::take(&mut incoming[r]) }).collect();
         let mine = std::mem::take(&mut incoming[0]);
-        self.round(msgs, |l| l.adopt(mine).map_err(PoolError::Distributed), |_, _, _| Ok(()))?;
+        self.round(Kind::Adopt, msgs, |l| l.adopt(mine).map_err(distributed), |_, r, reply| reply.done(r, Kind::Adopt))?;
         self.owners = new;
         self.members = members(&self.owners, size);
         let b = &mut self.balance;
@@ -792,33 +831,27 @@ impl PointPool for MpiPool {
         if self.balance.every > 0 && self.balance.since >= self.balance.every {
             self.balance.since = 0;
             if let Err(e) = self.rebalance() {
-                self.balance.broken = Some(format!("moving linked points between MPI ranks failed: {e}"));
+                self.balance.broken = Some(Arc::new(e));
                 self.check_broken()?;
             }
         }
         let members = self.members.clone();
-        let msgs = self
-            .link
-            .workers()
-            .map(|r| {
-                let mut w = Writer::new(EVALUATE);
-                w.f64(dt);
-                w.u64(members[r].len() as u64);
-                members[r].iter().for_each(|&i| w.strain(&strains[i]));
-                w
-            })
-            .collect();
+        let msgs = self.link.workers().map(|r| Command::Evaluate { dt, strains: members[r].iter().map(|&i| strains[i]).collect() }).collect();
         let mut mine: Vec<BulkResponse> = members[0].iter().map(|&i| out[i]).collect();
         let my_strains: Vec<Strain> = members[0].iter().map(|&i| strains[i]).collect();
         let mut theirs = vec![Vec::new(); self.link.size];
         let mut costs = vec![None; self.link.size];
         self.round(
+            Kind::Evaluate,
             msgs,
             |l| l.pool.evaluate(&my_strains, dt, &mut mine),
-            |_, r, m| {
-                theirs[r] = members[r].iter().map(|_| m.response()).collect::<Result<Vec<_>, _>>()?;
-                costs[r] = Some(m.cost()?);
-                Ok(())
+            |_, r, reply| match reply {
+                Reply::Evaluated { responses, cost } => {
+                    check_count(r, Kind::Evaluate, responses.len(), members[r].len())?;
+                    (theirs[r], costs[r]) = (responses, Some(cost));
+                    Ok(())
+                }
+                other => Err(MpiError::unexpected(r, Kind::Evaluate, &other)),
             },
         )?;
         self.update_rank_costs(costs);
@@ -834,23 +867,23 @@ impl PointPool for MpiPool {
     fn commit(&mut self) -> Result<(), PoolError> {
         self.check_broken()?;
         let members = self.members.clone();
-        let msgs = self.broadcast(COMMIT);
+        let msgs = self.broadcast(|| Command::Commit);
         let mut costs = vec![None; self.link.size];
         let mut reported: Vec<(usize, usize)> = Vec::new();
         self.round(
+            Kind::Commit,
             msgs,
             |l| l.pool.commit(),
-            |mirror, r, m| {
-                for &i in &members[r] {
-                    mirror[i].committed = m.response()?;
+            |mirror, r, reply| match reply {
+                Reply::Committed { responses, cost, factorizations } => {
+                    check_count(r, Kind::Commit, responses.len(), members[r].len())?;
+                    check_count(r, Kind::Commit, factorizations.len(), members[r].len())?;
+                    members[r].iter().zip(responses).for_each(|(&i, c)| mirror[i].committed = c);
+                    costs[r] = Some(cost);
+                    reported.extend(members[r].iter().copied().zip(factorizations));
+                    Ok(())
                 }
-                costs[r] = Some(m.cost()?);
-                let c = m.usizes()?;
-                if c.len() != members[r].len() {
-                    return Err(format!("MPI rank {r} reported the cost of {} points, it has {}", c.len(), members[r].len()));
-                }
-                reported.extend(members[r].iter().copied().zip(c));
-                Ok(())
+                other => Err(MpiError::unexpected(r, Kind::Commit, &other)),
             },
         )?;
         self.update_rank_costs(costs);
@@ -867,7 +900,7 @@ impl PointPool for MpiPool {
 
     fn revert(&mut self) {
         for r in self.link.workers() {
-            self.link.send(r, Writer::new(REVERT), false);
+            self.link.send(r, &Command::Revert);
         }
         self.local.pool.revert();
     }
@@ -892,26 +925,20 @@ impl LinkedPool for MpiPool {
                     self.local.pool.mark_localized(k);
                 }
             }
-            r => {
-                let mut w = Writer::new(MARK_LOCALIZED);
-                w.u64(i as u64);
-                self.link.send(r, w, false);
-            }
+            r => self.link.send(r, &Command::MarkLocalized { point: i }),
         }
     }
 
     fn write_rve_vtu(&mut self, i: usize, path: &Path) -> Result<(), PoolError> {
         match self.owners[i] {
             0 => {
-                let k = self.local.position(i).map_err(PoolError::Distributed)?;
+                let k = self.local.position(i).map_err(distributed)?;
                 self.local.pool.write_rve_vtu(k, path)
             }
             r => {
-                let mut w = Writer::new(WRITE_VTU);
-                w.u64(i as u64);
-                w.string(&path.to_string_lossy());
-                self.link.send(r, w, true);
-                Ok(self.link.receive(r).status().map_err(|e| format!("MPI rank {r}: {e}"))?)
+                let text = path.to_str().ok_or_else(|| distributed(MpiError::Path { rank: r, path: path.to_path_buf() }))?;
+                self.link.send(r, &Command::WriteVtu { point: i, path: text.to_string() });
+                self.link.receive(r, Kind::WriteVtu).and_then(|reply| reply.done(r, Kind::WriteVtu)).map_err(distributed)
             }
         }
     }
@@ -920,46 +947,37 @@ impl LinkedPool for MpiPool {
         let n = self.mirror.len();
         let members = self.members.clone();
         let mut slots: Vec<Option<PointState>> = vec![None; n];
-        let msgs = self.broadcast(SAVE);
+        let msgs = self.broadcast(|| Command::Save);
         let mut mine = Vec::new();
         self.round(
+            Kind::Save,
             msgs,
             |l| l.pool.save_states().map(|s| mine = s),
-            |_, r, m| {
-                let k = m.usize()?;
-                if k != members[r].len() {
-                    return Err(format!("MPI rank {r} saved {k} points"));
+            |_, r, reply| match reply {
+                Reply::States { states } => {
+                    check_count(r, Kind::Save, states.len(), members[r].len())?;
+                    members[r].iter().zip(states).for_each(|(&i, s)| slots[i] = Some(s));
+                    Ok(())
                 }
-                for &i in &members[r] {
-                    slots[i] = Some(m.state()?);
-                }
-                Ok(())
+                other => Err(MpiError::unexpected(r, Kind::Save, &other)),
             },
         )?;
         for (&i, s) in members[0].iter().zip(mine) {
             slots[i] = Some(s);
         }
-        slots.into_iter().enumerate().map(|(i, s)| s.ok_or_else(|| PoolError::State(format!("no saved state for linked point {i}")))).collect()
+        let owners = &self.owners;
+        slots.into_iter().enumerate().map(|(i, s)| s.ok_or_else(|| distributed(MpiError::MissingState { rank: owners[i], kind: Kind::Save, point: i }))).collect()
     }
 
     fn restore_states(&mut self, states: &[PointState]) -> Result<(), PoolError> {
         let n = self.mirror.len();
         if states.len() != n {
-            return Err(PoolError::State(format!("{} saved points for {n} linked points", states.len())));
+            return Err(PoolError::StateCount { saved: states.len(), linked: n });
         }
         let members = self.members.clone();
-        let msgs = self
-            .link
-            .workers()
-            .map(|r| {
-                let mut w = Writer::new(RESTORE);
-                w.u64(members[r].len() as u64);
-                members[r].iter().for_each(|&i| w.point_state(&states[i]));
-                w
-            })
-            .collect();
+        let msgs = self.link.workers().map(|r| Command::Restore { states: members[r].iter().map(|&i| states[i].clone()).collect() }).collect();
         let mine: Vec<PointState> = members[0].iter().map(|&i| states[i].clone()).collect();
-        self.round(msgs, |l| l.pool.restore_states(&mine), |_, _, _| Ok(()))?;
+        self.round(Kind::Restore, msgs, |l| l.pool.restore_states(&mine), |_, r, reply| reply.done(r, Kind::Restore))?;
         for (m, s) in self.mirror.iter_mut().zip(states) {
             m.committed = s.committed;
             m.localized = s.localized;
@@ -1013,5 +1031,53 @@ mod tests {
         assert!(!worth_moving(&[10, 10], &[10, 10]));
         assert!(!worth_moving(&[0, 0], &[0, 0]));
         assert_eq!(members(&[1, 0, 1, 1], 2), vec![vec![1], vec![0, 2, 3]]);
+    }
+
+    /// Source: the MPI pool's contract (moved points and rank counts stay bit-identical) and
+    /// postcard's wire format (f64 as its 8 little-endian bytes, durations as whole seconds
+    /// and nanoseconds). Expected: a commit reply with NaN payloads, -0.0 and subnormals and
+    /// a cost of odd durations comes back with the same bits and the same durations.
+    #[test]
+    fn replies_round_trip_bit_exactly() {
+        let bits = [0x7ff8_0000_dead_beef_u64, 0x8000_0000_0000_0000, 0x0000_0000_0000_0001];
+        let v = |k: usize| Strain::new(f64::from_bits(bits[k % 3]), f64::from_bits(bits[(k + 1) % 3]), f64::from_bits(bits[(k + 2) % 3]));
+        let response = BulkResponse { stress: v(0), szz: f64::from_bits(bits[1]), tangent: Tangent::from_fn(|i, j| f64::from_bits(bits[(i + j) % 3])) };
+        let cost = RveCost {
+            solve: Duration::new(3, 999_999_999),
+            tangent: Duration::from_nanos(1),
+            evaluations: 7,
+            failed: Duration::new(u64::MAX, 0),
+            counts: SolveCounts { newton_iterations: 11, factorizations: 5 },
+        };
+        let bytes = encode(&Reply::Committed { responses: vec![response; 2], cost, factorizations: vec![5, 0] });
+        let Reply::Committed { responses, cost: back, factorizations } = decode(&bytes, 1, Kind::Commit).unwrap() else { panic!("not a commit reply") };
+        let all = |r: &BulkResponse| r.stress.iter().chain(r.tangent.iter()).chain([&r.szz]).map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(responses.iter().map(all).collect::<Vec<_>>(), vec![all(&response); 2]);
+        assert_eq!((back, factorizations), (cost, vec![5, 0]));
+    }
+
+    /// Source: the MPI pool's contract (a malformed message is an error naming the rank, the
+    /// message kind and what was expected; a reply of the wrong kind names both kinds).
+    /// Setup: a save reply cut short, and an acknowledgement where states were expected.
+    #[test]
+    fn malformed_and_unexpected_replies_name_rank_and_kind() {
+        let state = PointState {
+            u: vec![1.0; 4],
+            history: vec![],
+            time: 0.5,
+            strain: Strain::zeros(),
+            committed: BulkResponse { stress: Stress::zeros(), szz: 0.0, tangent: Tangent::identity() },
+            localized: false,
+            linearization: None,
+            lu: false,
+            factored: None,
+        };
+        let bytes = encode(&Reply::States { states: vec![state] });
+        let err = decode::<Reply>(&bytes[..bytes.len() - 3], 2, Kind::Save).err().expect("a cut reply is refused");
+        assert!(matches!(err, MpiError::Malformed { rank: 2, kind: Kind::Save, .. }), "{err}");
+        let text = err.to_string();
+        assert!(text.starts_with("MPI rank 2:") && text.contains("save message") && text.contains("the states of its points"), "{text}");
+        let err = MpiError::unexpected(3, Kind::Save, &Reply::Done);
+        assert_eq!(err.to_string(), "MPI rank 3: answered the save command with an acknowledgement, expected the states of its points");
     }
 }

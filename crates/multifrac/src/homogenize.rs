@@ -477,7 +477,7 @@ pub struct Rve {
 /// A converged RVE state with its linearized response to the macro strain, from which the
 /// next solve starts (see [`Rve::initial_guess`]). Part of a checkpoint, so that a restarted
 /// run takes the same Newton iterations as the uninterrupted one.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Linearization {
     pub strain: Strain,
     pub u: Vec<f64>,
@@ -491,7 +491,7 @@ pub struct Linearization {
 }
 
 /// Change of displacements and macro strain over one committed step of length `dt`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepIncrement {
     pub du: Vec<f64>,
     pub de: Strain,

@@ -5,7 +5,6 @@
 pub mod assembly;
 pub mod bifurcation;
 pub mod checkpoint;
-pub mod codec;
 pub mod dof;
 pub mod element;
 pub mod homogenize;

@@ -4,7 +4,7 @@ use crate::homogenize::{EvaluateCost, Linearization, Rve, RveDefinition, Tangent
 use crate::io::write_model_vtu;
 use crate::material::BulkResponse;
 use crate::model::{PointPool, SolveCounts};
-use crate::solver::{NewtonSettings, PoolError};
+use crate::solver::{NewtonSettings, PoolError, SavedPart};
 use crate::voigt::{isotropic_from_moduli, isotropic_moduli, Strain, Tangent};
 use rayon::prelude::*;
 use std::path::Path;
@@ -71,7 +71,7 @@ pub struct PointInfo {
 }
 
 /// Committed state of one linked point (checkpoints, transfer between MPI ranks).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PointState {
     pub u: Vec<f64>,
     pub history: Vec<f64>,
@@ -237,13 +237,13 @@ impl LinkedPoint {
     /// Restores a state saved by [`LinkedPoint::state`].
     fn restore(&mut self, s: &PointState) -> Result<(), PoolError> {
         if !self.rve.restore_committed_state(&s.u, &s.history, s.time, s.strain) || !self.rve.restore_committed_linearization(s.linearization.clone()) {
-            return Err(PoolError::State(format!("the saved RVE state of element {} does not fit its mesh", self.label)));
+            return Err(PoolError::State { element: self.label, part: SavedPart::Fields });
         }
         self.rve.set_solver_lu(s.lu);
         if let Some(values) = &s.factored {
             let fits = self.rve.restore_factored_tangent(values).map_err(|e| PoolError::Rve { element: self.label, source: e })?;
             if !fits {
-                return Err(PoolError::State(format!("the saved RVE factors of element {} do not fit its mesh", self.label)));
+                return Err(PoolError::State { element: self.label, part: SavedPart::Factors });
             }
         }
         self.committed = s.committed;
@@ -418,7 +418,7 @@ impl LinkedPool for RvePool {
     }
 
     fn write_rve_vtu(&mut self, i: usize, path: &Path) -> Result<(), PoolError> {
-        write_model_vtu(path, self.points[i].rve.model(), false).map_err(|e| PoolError::Output(e.to_string()))
+        write_model_vtu(path, self.points[i].rve.model(), false).map_err(|source| PoolError::Output { element: self.points[i].label, source })
     }
 
     fn save_states(&mut self) -> Result<Vec<PointState>, PoolError> {
@@ -427,7 +427,7 @@ impl LinkedPool for RvePool {
 
     fn restore_states(&mut self, states: &[PointState]) -> Result<(), PoolError> {
         if states.len() != self.points.len() {
-            return Err(PoolError::State(format!("{} saved points for {} linked points", states.len(), self.points.len())));
+            return Err(PoolError::StateCount { saved: states.len(), linked: self.points.len() });
         }
         self.points.iter_mut().zip(states).try_for_each(|(p, s)| p.restore(s))
     }

@@ -8,7 +8,7 @@ use faer::{Conj, MatMut, Par};
 use std::sync::Arc;
 
 /// Why a solve or a step failed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum SolverError {
     /// Newton did not reach the tolerance.
     #[error("Newton did not converge after {iterations} iterations (relative residual {residual:.3e})")]
@@ -25,7 +25,7 @@ pub enum SolverError {
 }
 
 /// Why a pool of material points (the FE² RVEs) failed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum PoolError {
     /// The RVE of a macro element did not solve.
     #[error("RVE of element {element}: {source}")]
@@ -33,21 +33,37 @@ pub enum PoolError {
     /// The model has points evaluated by a pool but was given none.
     #[error("model has external points but no pool")]
     Missing,
-    /// Saved states that do not fit the pool (checkpoints).
+    /// A saved RVE state (checkpoint, or a point moved between MPI ranks) that does not fit the
+    /// RVE of its element.
+    #[error("the saved RVE {part} of element {element} does not fit its mesh")]
+    State { element: u64, part: SavedPart },
+    /// A different number of saved states than the pool has points.
+    #[error("{saved} saved points for {linked} linked points")]
+    StateCount { saved: usize, linked: usize },
+    /// The VTU file of an element's RVE could not be written (the error names the file).
+    #[error("RVE of element {element}: {source}")]
+    Output { element: u64, source: crate::mesh::MeshError },
+    /// A pool spread over processes failed: a rank failed or sent a malformed message (the
+    /// error, defined where the transport is, names the rank and the message).
     #[error("{0}")]
-    State(String),
-    /// An RVE's VTU file could not be written.
-    #[error("{0}")]
-    Output(String),
-    /// A rank of a distributed pool failed or sent a malformed message (the text names it).
-    #[error("{0}")]
-    Distributed(String),
+    Distributed(Box<dyn std::error::Error + Send + Sync>),
 }
 
-/// A distributed pool's messages arrive as text that already names the rank.
-impl From<String> for PoolError {
-    fn from(message: String) -> PoolError {
-        PoolError::Distributed(message)
+/// The part of a saved RVE state that does not fit ([`PoolError::State`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SavedPart {
+    /// Displacements, history, committed strain or the predictor.
+    Fields,
+    /// The matrix of the held factors.
+    Factors,
+}
+
+impl std::fmt::Display for SavedPart {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str(match self {
+            SavedPart::Fields => "state",
+            SavedPart::Factors => "factored matrix",
+        })
     }
 }
 

@@ -97,7 +97,7 @@ fn relax_mean(y: f64) -> f64 {
 }
 
 /// Result of a bulk update.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BulkResponse {
     /// In-plane stress.
     pub stress: Stress,
