@@ -9,7 +9,8 @@
 //! and moves a point by its saved state ([`PointState`]), which carries everything the next
 //! solve depends on, so results stay bit-identical. The other ranks serve commands until rank 0
 //! sends Stop, which it does on every exit path (the [`Link`] drop), after collecting every
-//! reply still owed, so no rank is left blocked.
+//! reply still owed, so no rank is left blocked. Messages are [`Command`]s and [`Reply`]s in
+//! postcard's wire format (f64 as its bits), so a value arrives exactly as it was sent.
 use crate::run_config::{build_run_with, PoolSpec};
 use anyhow::Result;
 use mpi::environment::Universe;
