@@ -1,28 +1,27 @@
 //! The TOML targets: each input is written to `case/fuzz_case.toml` in a scratch directory and
-//! fed in-process to the function the `multifrac` subcommand calls (the binary's `main` only
-//! parses flags and maps errors to exit codes). The scratch directory holds copies of the
-//! repository's `examples/` and `fuzz/seeds/`, so the seeds' relative mesh and image paths
-//! (`../examples/…`, `../fuzz/seeds/…`) resolve, and every output a mutated config names (the
-//! mesh, a microstructure `image`, the drive CSV) lands in the scratch directory, not in the
-//! repository. The property: `Ok`, or an error whose message (as the binary prints it
-//! after `error: `) starts with a file it names (`PATH.toml:…`, a mesh or an image); a panic is a
-//! finding by itself.
+//! fed in-process to the validation entry of `multifrac_cli::api` that the `multifrac`
+//! subcommand runs before its work: a run config is validated into its model (no RVE of the
+//! pool is solved), an RVE file into its RVE model (no solve), a PREP file into its meshing job
+//! (nothing is meshed); a drive config runs (it is cheap). The scratch directory holds copies
+//! of the repository's `examples/` and `fuzz/seeds/`, so the seeds' relative mesh and image
+//! paths (`../examples/…`, `../fuzz/seeds/…`) resolve. The property: `Ok`, or an error whose
+//! message (as the binary prints it after `error: `) starts with a file it names
+//! (`PATH.toml:…`, a mesh or an image); a panic is a finding by itself.
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use multifrac_cli::input::BadInput;
-use multifrac_cli::{commands, drive, prep};
+use multifrac_cli::api::{self, HomogenizeOptions, Run};
 
 /// The config kind, i.e. the subcommand it is fed to.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Kind {
-    /// `multifrac check RUN.toml`: run config → validated model, RVE pool and settings.
+    /// `multifrac check RUN.toml` ([`Run::from_path`]): run config → validated model and settings.
     Run,
-    /// `multifrac homogenize RVE.toml` (default flags): RVE file → RVE, then its virgin C*.
+    /// [`api::check_rve`] with the default flags of `multifrac homogenize`: RVE file → RVE model.
     Rve,
-    /// `multifrac drive DRIVE.toml --out …`: material law and strain/opening history.
+    /// `multifrac drive DRIVE.toml` ([`api::drive`]): material law and strain/opening history → CSV.
     Drive,
-    /// `multifrac mesh PREP.toml --out …`: preprocessor config, then the mesh it asks for.
+    /// [`api::check_prep`] with `--out case/mesh.inp`: PREP file → meshing job.
     Prep,
 }
 
@@ -53,25 +52,16 @@ pub fn check(kind: Kind, input: &[u8]) -> Result<Outcome, String> {
     let config = case.join("fuzz_case.toml");
     std::fs::write(&config, input).map_err(|e| format!("cannot write the case: {e}"))?;
     let result = match kind {
-        Kind::Run => commands::check(&config),
-        Kind::Rve => commands::homogenize(&config, "condensation", None, 1.0),
-        Kind::Drive => drive::drive(&config, Some(case.join("drive.csv"))),
-        Kind::Prep => prep::mesh(&config, Some(case.join("mesh.inp"))),
+        Kind::Run => Run::from_path(&config).map(|_| ()),
+        Kind::Rve => api::check_rve(&config, &HomogenizeOptions::default()).map(|_| ()),
+        Kind::Drive => api::drive(&config).map(|_| ()),
+        Kind::Prep => api::check_prep(&config, Some(&case.join("mesh.inp"))),
     };
     match result {
-        Ok(_) => Ok(Outcome::Accepted),
-        Err(e) => {
-            // As the binary prints it: exit 2 for bad input, 1 for a run that failed.
-            let message = match e.downcast_ref::<BadInput>() {
-                Some(bad) => bad.to_string(),
-                None => format!("{e:#}"),
-            };
-            if located(&message) {
-                Ok(Outcome::Rejected)
-            } else {
-                Err(format!("error without a file location: {message}"))
-            }
-        }
+        Ok(()) => Ok(Outcome::Accepted),
+        // As the binary prints it after `error: `.
+        Err(e) if located(&e.to_string()) => Ok(Outcome::Rejected),
+        Err(e) => Err(format!("error without a file location: {e}")),
     }
 }
 
