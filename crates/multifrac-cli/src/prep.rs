@@ -63,9 +63,9 @@
 //! vtu = false                # also FILE.vtu
 //! msh = false                # also FILE.msh
 //! ```
+use crate::api::Result;
 use crate::config::base_dir;
 use crate::input::{BadInput, Source};
-use anyhow::Result;
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::voigt::Plane;
 use multifrac_pre::band::{build_band_specimen, BandConfig, BandReport};
@@ -881,12 +881,23 @@ fn default_out(config: &Path) -> PathBuf {
 /// Width in pixels of mesh figures.
 const FIGURE_PX: u32 = 1200;
 
-/// Runs the preprocessor for one PREP file.
-pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
+/// A PREP file validated into the job it asks for, before anything is meshed or written.
+pub(crate) struct Prepared {
+    src: Source,
+    raw: Prep,
+    job: Job,
+    micro_png: Option<(PathBuf, u32)>,
+    out: PathBuf,
+    plane: Plane,
+}
+
+/// Validates a PREP file and its output path (`multifrac check`, the fuzz target): every bad
+/// input that [`mesh`] can find without meshing.
+pub(crate) fn prepare(config: &Path, out: Option<PathBuf>) -> Result<Prepared, BadInput> {
     let (src, raw) = read_prep(config)?;
     let plane = Plane::from(raw.output.plane);
     if raw.band.is_some() && !matches!(raw.geometry, Geometry::Specimen(_)) {
-        return Err(src.error("band", "", format!("only used by kind = \"specimen\" (with band_width), not kind = \"{}\"", raw.geometry.kind())).into());
+        return Err(src.error("band", "", format!("only used by kind = \"specimen\" (with band_width), not kind = \"{}\"", raw.geometry.kind())));
     }
     // A band specimen cracks its band matrix by default, like an RVE.
     let cohesive_kind = if raw.band.is_some() { "band" } else { raw.geometry.kind() };
@@ -894,10 +905,16 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
     let base = base_dir(config);
     let out = out.unwrap_or_else(|| default_out(config));
     if !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("inp")) {
-        return Err(BadInput(format!("--out {}: expected a .inp path (set vtu/msh under [output] for other formats)", out.display())).into());
+        return Err(BadInput(format!("--out {}: expected a .inp path (set vtu/msh under [output] for other formats)", out.display())));
     }
     let job = build_job(&src, &base, &raw, cohesive)?;
     let micro_png = microstructure_png(&src, &base, &raw.geometry)?;
+    Ok(Prepared { src, raw, job, micro_png, out, plane })
+}
+
+/// Runs the preprocessor for one PREP file.
+pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
+    let Prepared { src, raw, job, micro_png, out, plane } = prepare(config, out)?;
     let mut band_report = None;
     let (result, target) = match &job {
         Job::Pipeline(cfg) => {
@@ -923,7 +940,7 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
     };
     let mut written: Vec<String> = Vec::new();
     let mut save = |p: PathBuf, r: Result<(), PreError>| -> Result<()> {
-        r.map_err(|e| anyhow::anyhow!("{e}"))?;
+        r?;
         written.push(p.display().to_string());
         Ok(())
     };
