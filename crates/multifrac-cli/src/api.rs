@@ -207,8 +207,8 @@ impl Run {
         let sim = &v.simulation;
         RunSpec {
             kind: v.kind,
-            nodes: sim.model.mesh.num_nodes(),
-            elements: sim.model.mesh.num_cells(),
+            nodes: sim.model.mesh().num_nodes(),
+            elements: sim.model.mesh().num_cells(),
             dofs: sim.model.num_dofs(),
             linked_points: v.pool.as_ref().map_or(0, |p| p.links.len()),
             boundary_conditions: sim.dirichlet.len(),

@@ -559,7 +559,7 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
 /// return a meaningless answer (zero load) instead of failing.
 fn check_supported(src: &Source, sim: &Simulation) -> Result<(), BadInput> {
     let fixed: Vec<(usize, usize)> = sim.dirichlet.iter().flat_map(|d| d.nodes.iter().map(move |&n| (n, d.component))).collect();
-    multifrac::supports::check_supports(&sim.model.mesh, &fixed).map_err(|e| BadInput(format!("{}: [[bc]]: {e}", src.path)))
+    multifrac::supports::check_supports(sim.model.mesh(), &fixed).map_err(|e| BadInput(format!("{}: [[bc]]: {e}", src.path)))
 }
 
 /// The RVE of a link: one definition shared by its points, or a realization per point.

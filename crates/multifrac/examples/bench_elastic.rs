@@ -204,10 +204,12 @@ fn run(beam: &Beam) -> Result<Run, String> {
     let law = BulkLaw::elastic(YOUNG, POISSON).map_err(|e| e.to_string())?;
     let mut model = timed(&mut ph.setup, || Model::new(mesh, Plane::Strain, THICKNESS, vec![law], vec![], roles, Some(pattern.clone()))).map_err(|e| e.to_string())?;
     let n = model.num_dofs();
+    let mut u = vec![0.0; n];
     for (node, comp, value) in beam.prescribed() {
         model.prescribe(dof(node, comp), value);
-        model.u[dof(node, comp)] = value;
+        u[dof(node, comp)] = value;
     }
+    model.set_trial_displacement(&u);
     timed(&mut ph.assembly, || model.assemble(0.0, &mut None)).map_err(|e| e.to_string())?;
     // Newton's first iteration from u = 0 with the prescribed values in place: K du = −f_int
     // on the free DOFs, du = 0 on the prescribed ones.
@@ -215,7 +217,7 @@ fn run(beam: &Beam) -> Result<Run, String> {
         let mut values = model.tangent().map(<[f64]>::to_vec).ok_or("tangent not available after assembly")?;
         pattern.apply_dirichlet(&mut values, model.constraints());
         let fixed = model.constraints().mask();
-        let rhs: Vec<f64> = (0..n).map(|d| if fixed[d] { 0.0 } else { -model.f_int[d] }).collect();
+        let rhs: Vec<f64> = (0..n).map(|d| if fixed[d] { 0.0 } else { -model.f_int()[d] }).collect();
         Ok::<_, String>((values, rhs))
     })?;
     timed(&mut ph.symbolic, || pattern.symbolic_llt().map(|_| ()).ok_or("symbolic Cholesky failed"))?;
@@ -226,18 +228,19 @@ fn run(beam: &Beam) -> Result<Run, String> {
     let peak_mib = peak_mib();
     drop((solver, values));
     let fixed = model.constraints().mask().to_vec();
-    for ((u, du), fixed) in model.u.iter_mut().zip(&rhs).zip(fixed) {
+    for ((u, du), fixed) in u.iter_mut().zip(&rhs).zip(fixed) {
         if !fixed {
             *u += du;
         }
     }
+    model.set_trial_displacement(&u);
     // The library's own step must accept this state without iterating; it also leaves the
     // internal forces (reactions) of the solution in f_int.
     let info = model.advance(1.0, &NewtonSettings::default(), None).map_err(|e| e.to_string())?;
-    let f = &model.f_int;
+    let f = model.f_int();
     let load = f[dof(beam.load, 1)];
     let sum_y = load + f[dof(beam.support_left, 1)] + f[dof(beam.support_right, 1)];
-    let deflection = beam.deflection(&model.u);
+    let deflection = beam.deflection(model.u());
     Ok(Run {
         dofs: n,
         nnz: pattern.nnz(),
@@ -249,7 +252,7 @@ fn run(beam: &Beam) -> Result<Run, String> {
         load,
         equilibrium: [sum_y.abs() / load.abs(), f[dof(beam.support_left, 0)].abs() / load.abs()],
         newton_iterations: info.iterations,
-        u: model.u.clone(),
+        u: model.u().to_vec(),
     })
 }
 
@@ -317,7 +320,7 @@ fn run_end_to_end(beam: &Beam) -> Result<(Duration, Duration, usize, f64), Strin
         model.prescribe(dof(node, comp), value);
     }
     let info = timed(&mut t_advance, || model.advance(1.0, &NewtonSettings::default(), None)).map_err(|e| e.to_string())?;
-    Ok((t_new, t_advance, info.iterations, beam.deflection(&model.u)))
+    Ok((t_new, t_advance, info.iterations, beam.deflection(model.u())))
 }
 
 struct Args {

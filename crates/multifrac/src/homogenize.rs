@@ -40,9 +40,9 @@ use crate::material::{BulkLaw, BulkResponse, CohesiveLaw};
 use crate::mesh::{Cell, Mesh};
 use crate::model::mean_strain::MeanStrain;
 use crate::model::{CellRole, Model, ModelError, SolveCounts};
-use crate::periodic::periodic_ties;
+use crate::periodic::{periodic_ties, PeriodicError};
 use crate::seams::{border_seams, SEAM_SET};
-use crate::solver::{NewtonSettings, SolverError};
+use crate::solver::{NewtonSettings, Singularity, SolverError};
 use crate::voigt::{isotropic_moduli, isotropic_tangent, Plane, Strain, Stress, Tangent};
 use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
@@ -87,6 +87,40 @@ impl BoundaryCondition {
     }
 }
 
+/// Why a mesh and its materials do not make an RVE, or not under the requested boundary
+/// condition.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RveError {
+    #[error("{0}")]
+    Model(#[from] ModelError),
+    #[error("{0}")]
+    Periodic(#[from] PeriodicError),
+    #[error("an RVE cannot contain linked (external) points")]
+    LinkedPoints,
+    #[error("the RVE mesh has no nodes")]
+    NoNodes,
+    #[error("border cohesive: the RVE already has cohesive seams across its border")]
+    SeamsPresent,
+    #[error("border cohesive: the mesh already has an element set `{SEAM_SET}`, the name of the seams' set; rename it")]
+    SeamSetTaken,
+    #[error("border cohesive: node {node} cannot be the anchor: it is the master of a ghost or used by no triangle")]
+    AnchorNotFree { node: u64 },
+    #[error("border cohesive: anchor index {index} is not a node of the mesh ({nodes} nodes)")]
+    AnchorOutOfRange { index: usize, nodes: usize },
+    #[error("border cohesive: no node can be the anchor (every triangle node is on a Left or Bottom edge)")]
+    NoAnchor,
+    #[error("cohesive seams across the border (border_cohesive) need the periodic boundary condition, not the {bc} one")]
+    SeamsNeedPeriodic { bc: &'static str },
+    #[error("traction BC: the boundary does not determine the average strain")]
+    TractionIndeterminate,
+    #[error("minimal/traction boundary condition: triangle edges cover {covered:.6} of the {side} side of the RVE's bounding box, of length {length:.6}: these BCs need the whole box boundary (no pore or gap on it)")]
+    BoundaryGap { covered: f64, side: &'static str, length: f64 },
+    #[error("minimal/traction boundary condition: the RVE has no boundary edges")]
+    NoBoundaryEdges,
+    #[error("minimal/traction boundary condition: no two boundary nodes far enough apart along x to hold the rotation")]
+    NoRotationHold,
+}
+
 /// Everything needed to instantiate RVEs of one microstructure; all RVEs built from one
 /// definition share its sparsity pattern and symbolic factorization.
 #[derive(Clone)]
@@ -128,12 +162,12 @@ pub struct BorderCohesive {
 impl RveDefinition {
     /// Validates the RVE (roles, geometry) and precomputes its pattern and boundary nodes
     /// (every node on the bounding box, including cohesive duplicates).
-    pub fn new(mesh: Mesh, plane: Plane, thickness: f64, bulk_laws: Vec<BulkLaw>, cohesive_laws: Vec<CohesiveLaw>, roles: Vec<CellRole>) -> Result<RveDefinition, ModelError> {
+    pub fn new(mesh: Mesh, plane: Plane, thickness: f64, bulk_laws: Vec<BulkLaw>, cohesive_laws: Vec<CohesiveLaw>, roles: Vec<CellRole>) -> Result<RveDefinition, RveError> {
         if roles.iter().any(|r| matches!(r, CellRole::External(_))) {
-            return Err(ModelError::Invalid("an RVE cannot contain linked (external) points".into()));
+            return Err(RveError::LinkedPoints);
         }
         if mesh.nodes.is_empty() {
-            return Err(ModelError::Invalid("the RVE mesh has no nodes".into()));
+            return Err(RveError::NoNodes);
         }
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for p in &mesh.nodes {
@@ -184,34 +218,32 @@ impl RveDefinition {
     /// `BorderCohesive`. The anchor is the node closest to the box centre that is not the master
     /// of a ghost; σ̄ and C* do not depend on that choice. Errors: unmatched border edges (naming
     /// the edge), a definition that already has seams or a set named `BorderCohesive`.
-    pub fn with_border_cohesive(self, law: CohesiveLaw) -> Result<RveDefinition, ModelError> {
+    pub fn with_border_cohesive(self, law: CohesiveLaw) -> Result<RveDefinition, RveError> {
         self.border_cohesive_with(law, None)
     }
 
     /// As [`Self::with_border_cohesive`] with a chosen anchor node (0-based index of a node of
     /// the mesh that a triangle uses and that is not on a Left/Bottom edge paired with a seam).
-    pub fn with_border_cohesive_anchored(self, law: CohesiveLaw, anchor: usize) -> Result<RveDefinition, ModelError> {
+    pub fn with_border_cohesive_anchored(self, law: CohesiveLaw, anchor: usize) -> Result<RveDefinition, RveError> {
         self.border_cohesive_with(law, Some(anchor))
     }
 
-    fn border_cohesive_with(self, law: CohesiveLaw, anchor: Option<usize>) -> Result<RveDefinition, ModelError> {
+    fn border_cohesive_with(self, law: CohesiveLaw, anchor: Option<usize>) -> Result<RveDefinition, RveError> {
         if self.border.is_some() {
-            return Err(ModelError::Invalid("border cohesive: the RVE already has cohesive seams across its border".into()));
+            return Err(RveError::SeamsPresent);
         }
         if self.mesh.element_set(SEAM_SET).is_some() {
-            return Err(ModelError::Invalid(format!("border cohesive: the mesh already has an element set `{SEAM_SET}`, the name of the seams' set; rename it")));
+            return Err(RveError::SeamSetTaken);
         }
-        let seams = border_seams(&self.mesh, self.lo, self.hi).map_err(|e| ModelError::Invalid(e.to_string()))?;
+        let seams = border_seams(&self.mesh, self.lo, self.hi)?;
         let label = |n: usize| self.mesh.node_labels.get(n).copied().unwrap_or(n as u64 + 1);
         let anchor = match anchor {
             Some(a) if seams.can_anchor(&self.mesh, a) => a,
             Some(a) if a < self.mesh.num_nodes() => {
-                return Err(ModelError::Invalid(format!("border cohesive: node {} cannot be the anchor: it is the master of a ghost or used by no triangle", label(a))));
+                return Err(RveError::AnchorNotFree { node: label(a) });
             }
-            Some(a) => return Err(ModelError::Invalid(format!("border cohesive: anchor index {a} is not a node of the mesh ({} nodes)", self.mesh.num_nodes()))),
-            None => seams
-                .default_anchor(&self.mesh, self.origin)
-                .ok_or_else(|| ModelError::Invalid("border cohesive: no node can be the anchor (every triangle node is on a Left or Bottom edge)".into()))?,
+            Some(a) => return Err(RveError::AnchorOutOfRange { index: a, nodes: self.mesh.num_nodes() }),
+            None => seams.default_anchor(&self.mesh, self.origin).ok_or(RveError::NoAnchor)?,
         };
         let RveDefinition { mut mesh, plane, thickness, bulk_laws, mut cohesive_laws, mut roles, origin, lo, hi, .. } = self;
         let cells = seams.add_to(&mut mesh);
@@ -238,11 +270,11 @@ impl RveDefinition {
     /// the error names the first node without a partner). An RVE with seams across its border
     /// ([`Self::with_border_cohesive`]) is periodic already: `Periodic` keeps it as it is, any
     /// other BC is an error.
-    pub fn with_boundary_condition(mut self, bc: BoundaryCondition) -> Result<RveDefinition, ModelError> {
+    pub fn with_boundary_condition(mut self, bc: BoundaryCondition) -> Result<RveDefinition, RveError> {
         if self.border.is_some() {
             return match bc {
                 BoundaryCondition::Periodic => Ok(self),
-                other => Err(ModelError::Invalid(format!("cohesive seams across the border (border_cohesive) need the periodic boundary condition, not the {} one", other.name()))),
+                other => Err(RveError::SeamsNeedPeriodic { bc: other.name() }),
             };
         }
         self.mean = None;
@@ -252,7 +284,7 @@ impl RveDefinition {
                 self.levers = dof_levers(affine_levers(&self.mesh, &self.boundary, self.origin));
             }
             BoundaryCondition::Periodic => {
-                let ties = periodic_ties(&self.mesh, self.lo, self.hi, self.origin).map_err(|e| ModelError::Invalid(e.to_string()))?;
+                let ties = periodic_ties(&self.mesh, self.lo, self.hi, self.origin)?;
                 self.pattern = Arc::new(Pattern::with_node_map(&self.mesh, ties.node_map));
                 self.levers = dof_levers(ties.levers);
             }
@@ -270,9 +302,9 @@ impl RveDefinition {
     /// The RVE under uniform traction driven by a macro stress ([`StressDrivenRve`]), in the
     /// virgin state, whatever this definition's own boundary condition (an RVE with seams
     /// across its border is refused: those need the periodic BC).
-    pub fn stress_driven(&self) -> Result<StressDrivenRve, ModelError> {
+    pub fn stress_driven(&self) -> Result<StressDrivenRve, RveError> {
         if self.border.is_some() {
-            return Err(ModelError::Invalid("cohesive seams across the border (border_cohesive) need the periodic boundary condition, not the traction one".into()));
+            return Err(RveError::SeamsNeedPeriodic { bc: "traction" });
         }
         let (levers, constraint) = minimal_constraint(&self.mesh, self.lo, self.hi, self.origin, self.thickness)?;
         let pattern = if self.pattern.node_map().is_none() { self.pattern.clone() } else { Arc::new(Pattern::new(&self.mesh)) };
@@ -280,8 +312,7 @@ impl RveDefinition {
         for &(d, _) in &levers {
             model.prescribe(d, 0.0);
         }
-        let to_traction =
-            constraint.per_mode().transpose().try_inverse().ok_or_else(|| ModelError::Invalid("traction BC: the boundary does not determine the average strain".into()))?;
+        let to_traction = constraint.per_mode().transpose().try_inverse().ok_or(RveError::TractionIndeterminate)?;
         Ok(StressDrivenRve { model, to_traction: to_traction * (self.area * self.thickness), constraint, settings: NewtonSettings::default(), dt: 0.0 })
     }
 
@@ -364,7 +395,7 @@ fn dof_levers(levers: Vec<(usize, [f64; 2])>) -> DofLevers {
 /// F from the outward box normals of the triangle edges on the box (each node gets half of each
 /// adjacent edge's length × normal), H = Fᵀ(affine field). Errors: a box side not fully covered
 /// by triangle edges, pins too close to fix the rotation.
-fn minimal_constraint(mesh: &Mesh, lo: [f64; 2], hi: [f64; 2], origin: [f64; 2], t: f64) -> Result<(DofLevers, MeanStrain), ModelError> {
+fn minimal_constraint(mesh: &Mesh, lo: [f64; 2], hi: [f64; 2], origin: [f64; 2], t: f64) -> Result<(DofLevers, MeanStrain), RveError> {
     let size = (hi[0] - lo[0]).max(hi[1] - lo[1]);
     let tol = 1e-9 * size;
     // Box sides as (axis, coordinate, outward normal sign).
@@ -392,10 +423,7 @@ fn minimal_constraint(mesh: &Mesh, lo: [f64; 2], hi: [f64; 2], origin: [f64; 2],
     for (side, &(axis, _, _)) in sides.iter().enumerate() {
         let length = hi[1 - axis] - lo[1 - axis];
         if (covered[side] - length).abs() > 1e-6 * length {
-            return Err(ModelError::Invalid(format!(
-                "minimal/traction boundary condition: triangle edges cover {:.6} of the {} side of the RVE's bounding box, of length {length:.6}: these BCs need the whole box boundary (no pore or gap on it)",
-                covered[side], names[side]
-            )));
+            return Err(RveError::BoundaryGap { covered: covered[side], side: names[side], length });
         }
     }
     let on_boundary: Vec<usize> = (0..mesh.num_nodes()).filter(|&n| area_normal[n] != [0.0, 0.0]).collect();
@@ -418,10 +446,10 @@ fn minimal_constraint(mesh: &Mesh, lo: [f64; 2], hi: [f64; 2], origin: [f64; 2],
         })
     };
     let (Some(a), Some(b)) = (nearest(lo), nearest([hi[0], lo[1]])) else {
-        return Err(ModelError::Invalid("minimal/traction boundary condition: the RVE has no boundary edges".into()));
+        return Err(RveError::NoBoundaryEdges);
     };
     if (mesh.nodes[b][0] - mesh.nodes[a][0]).abs() < 0.5 * (hi[0] - lo[0]) {
-        return Err(ModelError::Invalid("minimal/traction boundary condition: no two boundary nodes far enough apart along x to hold the rotation".into()));
+        return Err(RveError::NoRotationHold);
     }
     let lever = |n: usize| [mesh.nodes[n][0] - origin[0], mesh.nodes[n][1] - origin[1]];
     let mut levers = dof_levers(vec![(a, lever(a))]);
@@ -558,7 +586,7 @@ impl Rve {
     }
 
     fn save_committed(&mut self) {
-        self.snapshot = Some(Snapshot { u: self.model.committed_u().to_vec(), history: self.model.history().committed_values().to_vec(), time: self.model.time });
+        self.snapshot = Some(Snapshot { u: self.model.committed_u().to_vec(), history: self.model.history().committed_values().to_vec(), time: self.model.time() });
     }
 
     fn restore_committed(&mut self) {
@@ -609,7 +637,7 @@ impl Rve {
             }
             TangentMethod::Probing { size } => (self.probed_tangent(strain, dt, &stress, size)?, None),
         };
-        self.last_trial = Some(Linearization { strain: *strain, u: self.model.u.clone(), dt, response, step: None });
+        self.last_trial = Some(Linearization { strain: *strain, u: self.model.u().to_vec(), dt, response, step: None });
         Ok((BulkResponse { stress, szz: self.average_szz(), tangent }, solve))
     }
 
@@ -663,7 +691,7 @@ impl Rve {
 
     /// Adds the affine field `de·(x − origin)` to every node of `u`.
     fn add_affine(&self, u: &mut [f64], de: &Strain) {
-        for (n, p) in self.model.mesh.nodes.iter().enumerate() {
+        for (n, p) in self.model.mesh().nodes.iter().enumerate() {
             let (x, y) = (p[0] - self.origin[0], p[1] - self.origin[1]);
             u[dof(n, 0)] += de[0] * x + 0.5 * de[2] * y;
             u[dof(n, 1)] += 0.5 * de[2] * x + de[1] * y;
@@ -697,7 +725,7 @@ impl Rve {
     fn solve_to(&mut self, strain: &Strain, dt: f64, reuse_held_factors: bool) -> Result<Stress, SolverError> {
         self.prescribe(strain);
         self.continuation_solves = 0;
-        let start = self.model.u.clone();
+        let start = self.model.u().to_vec();
         if self.model.solve_trial(1.0, dt, &self.settings, reuse_held_factors).is_err() {
             self.continue_to(&start, dt)?;
         }
@@ -723,7 +751,7 @@ impl Rve {
             match self.model.solve_trial(s, s * dt, &self.settings, false) {
                 Ok(_) => {
                     done = s;
-                    u_done.copy_from_slice(&self.model.u);
+                    u_done.copy_from_slice(self.model.u());
                     h *= 2.0;
                 }
                 Err(e) => {
@@ -744,7 +772,7 @@ impl Rve {
     pub fn boundary_stress(&self) -> Stress {
         match self.model.mean_strain_forces() {
             Some(f) => f / self.volume,
-            None => Stress::from_fn(|j, _| self.modes[j].iter().zip(&self.model.f_int).map(|(g, f)| g * f).sum::<f64>() / self.volume),
+            None => Stress::from_fn(|j, _| self.modes[j].iter().zip(self.model.f_int()).map(|(g, f)| g * f).sum::<f64>() / self.volume),
         }
     }
 
@@ -754,22 +782,22 @@ impl Rve {
         for (c, out) in self.model.outputs().iter().enumerate() {
             s += out.stress * self.model.cell_area(c);
         }
-        s * (self.model.thickness / self.volume)
+        s * (self.model.thickness() / self.volume)
     }
 
     fn average_szz(&self) -> f64 {
         let s: f64 = self.model.outputs().iter().enumerate().map(|(c, o)| o.szz * self.model.cell_area(c)).sum();
-        s * self.model.thickness / self.volume
+        s * self.model.thickness() / self.volume
     }
 
     /// Forward-difference probes from the committed state; the trial state at `strain` is
     /// restored afterwards, so probing never commits anything.
     fn probed_tangent(&mut self, strain: &Strain, dt: f64, stress: &Stress, h: f64) -> Result<Tangent, SolverError> {
-        let (u_trial, hist_trial) = (self.model.u.clone(), self.model.history().trial_values().to_vec());
+        let (u_trial, hist_trial) = (self.model.u().to_vec(), self.model.history().trial_values().to_vec());
         // `solve_to` committed the trial inside the model; `commit` reads it from there.
-        let (hist_step, time_step) = (self.model.history().committed_values().to_vec(), self.model.time);
+        let (hist_step, time_step) = (self.model.history().committed_values().to_vec(), self.model.time());
         let outputs_trial = self.model.outputs().to_vec();
-        let f_trial = self.model.f_int.clone();
+        let f_trial = self.model.f_int().to_vec();
         let mut c = Tangent::zeros();
         for k in 0..3 {
             self.restore_committed();
@@ -810,7 +838,7 @@ impl Rve {
     pub fn committed_state(&self) -> (Vec<f64>, Vec<f64>, f64, Strain) {
         match &self.snapshot {
             Some(s) => (s.u.clone(), s.history.clone(), s.time, self.strain_committed),
-            None => (self.model.committed_u().to_vec(), self.model.history().committed_values().to_vec(), self.model.time, self.strain_committed),
+            None => (self.model.committed_u().to_vec(), self.model.history().committed_values().to_vec(), self.model.time(), self.strain_committed),
         }
     }
 
@@ -920,7 +948,7 @@ impl StressDrivenRve {
 
     /// Average strain of the current displacements.
     pub fn strain(&self) -> Strain {
-        self.average_strain(&self.model.u)
+        self.average_strain(self.model.u())
     }
 
     /// H⁻¹ Fᵀu: the boundary average of sym(u ⊗ n) (H is V_box·I for a box covered by edges).
@@ -942,7 +970,7 @@ impl StressDrivenRve {
         for (k, x) in columns.iter().enumerate() {
             compliance.set_column(k, &self.average_strain(x));
         }
-        compliance.try_inverse().ok_or_else(|| SolverError::Singular("the RVE's compliance under uniform traction is singular".into()))
+        compliance.try_inverse().ok_or(SolverError::Singular(Singularity::TractionCompliance))
     }
 }
 

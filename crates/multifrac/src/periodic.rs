@@ -12,10 +12,18 @@
 //! boundary conditions differ only in what they impose along the edges.
 use crate::mesh::Mesh;
 
-/// Why the mesh cannot carry periodic boundary conditions.
+/// Why the mesh cannot carry periodic boundary conditions (node labels as in the input).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("periodic boundary conditions: {0}")]
-pub struct PeriodicError(pub(crate) String);
+pub enum PeriodicError {
+    #[error("periodic boundary conditions: node {node} at ({}, {}) on the {side} edge has no partner on the {other} edge; opposite edges need nodes at the same positions (mesh it with `[mesh] periodic = true` in `multifrac mesh`, or with Gmsh `Periodic Curve`)", at[0], at[1])]
+    UnpairedNode { node: u64, at: [f64; 2], side: &'static str, other: &'static str },
+    #[error("periodic boundary conditions: border edge from node {from} at ({}, {}) to node {to} at ({}, {}) on the {side} edge has no partner on the {other} edge (no edge there between the same {along}); cohesive seams across the border need opposite edges meshed alike (mesh it with `[mesh] periodic = true` in `multifrac mesh`, or with Gmsh `Periodic Curve`)", from_at[0], from_at[1], to_at[0], to_at[1])]
+    UnpairedEdge { from: u64, from_at: [f64; 2], to: u64, to_at: [f64; 2], side: &'static str, other: &'static str, along: &'static str },
+    #[error("periodic boundary conditions: a tiling needs at least one tile along each axis, got {nx} × {ny}")]
+    NoTiles { nx: usize, ny: usize },
+    #[error("periodic boundary conditions: the cell has no triangles to tile")]
+    EmptyCell,
+}
 
 /// The ties of a periodic RVE.
 #[derive(Debug, Clone, PartialEq)]
@@ -59,14 +67,11 @@ pub fn periodic_ties(mesh: &Mesh, lo: [f64; 2], hi: [f64; 2], origin: [f64; 2]) 
         };
         let (minus, plus) = (edge(lo[axis]), edge(hi[axis]));
         let names = [["Left", "Right"], ["Bottom", "Top"]][axis];
-        let unmatched = |g: &[usize], side: &str, other: &str| {
-            let p = mesh.nodes[g[0]];
-            PeriodicError(format!(
-                "node {} at ({}, {}) on the {side} edge has no partner on the {other} edge; opposite edges need nodes at the same positions (mesh it with `[mesh] periodic = true` in `multifrac mesh`, or with Gmsh `Periodic Curve`)",
-                mesh.node_labels.get(g[0]).copied().unwrap_or(g[0] as u64 + 1),
-                p[0],
-                p[1]
-            ))
+        let unmatched = |g: &[usize], side: &'static str, other: &'static str| PeriodicError::UnpairedNode {
+            node: mesh.node_labels.get(g[0]).copied().unwrap_or(g[0] as u64 + 1),
+            at: mesh.nodes[g[0]],
+            side,
+            other,
         };
         let (mut i, mut j) = (0, 0);
         while i < minus.len() || j < plus.len() {

@@ -110,18 +110,15 @@ pub fn border_seams(mesh: &Mesh, lo: [f64; 2], hi: [f64; 2]) -> Result<BorderSea
         let what = ["heights", "abscissae"][axis];
         let unmatched = |e: &SideEdge, s: usize| {
             let label = |n: usize| mesh.node_labels.get(n).copied().unwrap_or(n as u64 + 1);
-            let (p, q) = (mesh.nodes[e.nodes[0]], mesh.nodes[e.nodes[1]]);
-            PeriodicError(format!(
-                "border edge from node {} at ({}, {}) to node {} at ({}, {}) on the {} edge has no partner on the {} edge (no edge there between the same {what}); cohesive seams across the border need opposite edges meshed alike (mesh it with `[mesh] periodic = true` in `multifrac mesh`, or with Gmsh `Periodic Curve`)",
-                label(e.nodes[0]),
-                p[0],
-                p[1],
-                label(e.nodes[1]),
-                q[0],
-                q[1],
-                names[s],
-                names[1 - s]
-            ))
+            PeriodicError::UnpairedEdge {
+                from: label(e.nodes[0]),
+                from_at: mesh.nodes[e.nodes[0]],
+                to: label(e.nodes[1]),
+                to_at: mesh.nodes[e.nodes[1]],
+                side: names[s],
+                other: names[1 - s],
+                along: what,
+            }
         };
         let (minus, plus) = (&sides[axis][0], &sides[axis][1]);
         let (mut i, mut j) = (0, 0);

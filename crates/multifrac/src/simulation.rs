@@ -430,7 +430,7 @@ impl Simulation {
             let (started, vtu_before) = (Instant::now(), clocks.vtu);
             let newly = self.localize_and_eliminate(out, step, t, &mut summary, &mut clocks.vtu)?;
             clocks.localization += started.elapsed().saturating_sub(clocks.vtu - vtu_before);
-            let reached_end = s.adaptive.is_some() && self.model.time >= s.end_time * (1.0 - 1e-12);
+            let reached_end = s.adaptive.is_some() && self.model.time() >= s.end_time * (1.0 - 1e-12);
             let last = step == s.steps || reached_end;
             if step % s.vtk_every.max(1) == 0 || last || !newly.is_empty() {
                 timed(&mut clocks.vtu, || out.global_frame(step, t, &self.model))?;
@@ -443,7 +443,7 @@ impl Simulation {
                 })?;
             }
             progress(&Progress { step, steps: s.steps, time: t, info, load, eliminated_total: summary.eliminated.len(), rves: summary.linked_points - summary.eliminated.len() });
-            if ends_after(&s, step, load, newly.len(), reached_end, self.model.time, &mut summary) {
+            if ends_after(&s, step, load, newly.len(), reached_end, self.model.time(), &mut summary) {
                 break;
             }
         }
@@ -476,7 +476,7 @@ impl Simulation {
                 None => (step as f64 * dt, dt),
                 Some(_) => {
                     // The step that reaches the end time lands on it exactly.
-                    let t0 = self.model.time;
+                    let t0 = self.model.time();
                     if t0 + *dt_next >= end_time * (1.0 - 1e-12) {
                         (end_time, end_time - t0)
                     } else {

@@ -13,15 +13,90 @@ pub enum SolverError {
     /// Newton did not reach the tolerance.
     #[error("Newton did not converge after {iterations} iterations (relative residual {residual:.3e})")]
     NotConverged { iterations: usize, residual: f64 },
-    /// The tangent could not be factorized.
-    #[error("the tangent matrix is singular or could not be factorized ({0})")]
-    Singular(String),
+    /// The tangent could not be factorized, or a matrix derived from it is singular.
+    #[error("{0}")]
+    Singular(Singularity),
     /// NaN or infinity appeared in the residual or the solution.
     #[error("non-finite values in the {0}")]
     NonFinite(&'static str),
     /// A material point (e.g. an RVE) failed.
     #[error("material point failed: {0}")]
     Point(Box<PoolError>),
+    /// A solver operation called out of order: a programming error of the caller, not a
+    /// property of the input.
+    #[error("solver used out of order: {0}")]
+    Usage(SolverUsage),
+}
+
+/// What turned out singular.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum Singularity {
+    #[error("the tangent matrix is singular or could not be factorized (symbolic LU failed)")]
+    SymbolicLu,
+    #[error("the tangent matrix is singular or could not be factorized (sparse LU: {0})")]
+    Lu(LuFailure),
+    #[error("the average-strain constraint's Schur complement FᵀK⁻¹F is singular")]
+    MeanStrainSchur,
+    #[error("the RVE's compliance under uniform traction is singular")]
+    TractionCompliance,
+    #[error("the reference load produces no increment in the arc-length norm (no cohesive opening moves)")]
+    ArcLengthNoIncrement,
+    #[error("the controlled relative displacement does not open under the reference load (dw/dλ = {rate:.3e})")]
+    ArcLengthNoOpening { rate: f64 },
+    #[error("the step unloads elastically (no energy released)")]
+    ElasticUnloading,
+}
+
+/// Why faer's sparse LU gave up ([`faer::sparse::linalg::LuError`], kept as plain data so that
+/// solver errors stay `Clone + PartialEq`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum LuFailure {
+    #[error("no pivot at step {0}")]
+    NoPivot(usize),
+    #[error("an index overflow")]
+    IndexOverflow,
+    #[error("out of memory")]
+    OutOfMemory,
+}
+
+impl From<faer::sparse::linalg::LuError> for LuFailure {
+    fn from(e: faer::sparse::linalg::LuError) -> LuFailure {
+        use faer::sparse::{linalg::LuError, FaerError};
+        match e {
+            LuError::SymbolicSingular { index } => LuFailure::NoPivot(index),
+            LuError::Generic(FaerError::IndexOverflow) => LuFailure::IndexOverflow,
+            LuError::Generic(_) => LuFailure::OutOfMemory,
+        }
+    }
+}
+
+/// A solver operation called out of order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum SolverUsage {
+    #[error("no factorization")]
+    NoFactorization,
+    #[error("no symbolic factorization")]
+    NoSymbolic,
+    #[error("no factorization workspace")]
+    NoWorkspace,
+    #[error("{len} values are not whole columns of length {n}")]
+    PartialColumns { len: usize, n: usize },
+    #[error("right-hand sides of different lengths")]
+    UnequalColumns,
+    #[error("factorize_and_solve needs a fresh assembly")]
+    StaleAssembly,
+    #[error("condensation needs the tangent of the converged state")]
+    StaleCondensation,
+    #[error("a tied model condenses only on the modes given to set_condensation_modes")]
+    TiedOtherModes,
+    #[error("a tied model needs set_condensation_modes before condensing")]
+    TiedNoModes,
+    #[error("the average-strain constraint condenses untied models onto the three strain modes")]
+    MeanStrainModes,
+    #[error("no average-strain constraint")]
+    NoMeanStrain,
+    #[error("average-strain constraint: no factorization")]
+    MeanStrainUnfactored,
 }
 
 /// Why a pool of material points (the FE² RVEs) failed.
@@ -148,8 +223,8 @@ impl LinearSolver {
             }
         }
         self.use_lu = true;
-        let sym = self.pattern.symbolic_lu().ok_or_else(|| SolverError::Singular("symbolic LU failed".into()))?;
-        let lu = Lu::try_new_with_symbolic(sym.clone(), mat).map_err(|e| SolverError::Singular(format!("{e:?}")))?;
+        let sym = self.pattern.symbolic_lu().ok_or(SolverError::Singular(Singularity::SymbolicLu))?;
+        let lu = Lu::try_new_with_symbolic(sym.clone(), mat).map_err(|e| SolverError::Singular(Singularity::Lu(LuFailure::from(e))))?;
         self.factor = Some(Factor::Lu(Box::new(lu)));
         Ok(())
     }
@@ -165,18 +240,18 @@ impl LinearSolver {
     /// triangular solves cost little more than one column (the RVE condensation's three).
     pub fn solve_columns_in_place(&mut self, columns: &mut [f64], n: usize) -> Result<(), SolverError> {
         if n == 0 || !columns.len().is_multiple_of(n) {
-            return Err(SolverError::Singular(format!("{} values are not whole columns of length {n}", columns.len())));
+            return Err(SolverError::Usage(SolverUsage::PartialColumns { len: columns.len(), n }));
         }
         for block in columns.chunks_mut(SOLVE_COLUMNS * n) {
             let view = MatMut::from_column_major_slice_mut(block, n, block.len() / n);
             match &self.factor {
                 Some(Factor::Llt(l)) => {
-                    let sym = self.pattern.symbolic_llt().ok_or_else(|| SolverError::Singular("no symbolic factorization".into()))?;
-                    let (_, mem) = self.scratch.as_mut().ok_or_else(|| SolverError::Singular("no factorization workspace".into()))?;
+                    let sym = self.pattern.symbolic_llt().ok_or(SolverError::Usage(SolverUsage::NoSymbolic))?;
+                    let (_, mem) = self.scratch.as_mut().ok_or(SolverError::Usage(SolverUsage::NoWorkspace))?;
                     LltRef::new(sym, l).solve_in_place_with_conj(Conj::No, view, Par::Seq, MemStack::new(mem));
                 }
                 Some(Factor::Lu(f)) => f.solve_in_place(view),
-                None => return Err(SolverError::Singular("no factorization".into())),
+                None => return Err(SolverError::Usage(SolverUsage::NoFactorization)),
             }
         }
         if columns.iter().any(|v| !v.is_finite()) {
@@ -190,7 +265,7 @@ impl LinearSolver {
     pub fn solve_all_in_place(&mut self, rhs: &mut [Vec<f64>]) -> Result<(), SolverError> {
         let Some(n) = rhs.first().map(Vec::len) else { return Ok(()) };
         if rhs.iter().any(|r| r.len() != n) {
-            return Err(SolverError::Singular("right-hand sides of different lengths".into()));
+            return Err(SolverError::Usage(SolverUsage::UnequalColumns));
         }
         let mut columns: Vec<f64> = rhs.iter().flatten().copied().collect();
         self.solve_columns_in_place(&mut columns, n)?;

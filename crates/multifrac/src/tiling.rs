@@ -25,9 +25,9 @@ pub const CORNER_SET: &str = "Corner";
 /// are renumbered 1, 2, … in tile order.
 pub fn tile_periodic_cell(cell: &Mesh, nx: usize, ny: usize) -> Result<Mesh, PeriodicError> {
     if nx == 0 || ny == 0 {
-        return Err(PeriodicError(format!("a tiling needs at least one tile along each axis, got {nx} × {ny}")));
+        return Err(PeriodicError::NoTiles { nx, ny });
     }
-    let (lo, hi) = triangle_box(cell).ok_or_else(|| PeriodicError("the cell has no triangles to tile".into()))?;
+    let (lo, hi) = triangle_box(cell).ok_or(PeriodicError::EmptyCell)?;
     let seams = border_seams(cell, lo, hi)?;
     let period = [hi[0] - lo[0], hi[1] - lo[1]];
     let (n, c) = (cell.num_nodes(), cell.num_cells());

@@ -55,9 +55,9 @@ fn assembled_tangent_matches_finite_differences() {
         // Trial state beyond the committed one.
         let base: Vec<f64> = (0..16).map(|d| m.committed_u()[d] * 1.3 + 1e-4 * (d as f64 - 7.0)).collect();
         let eval = |m: &mut Model, u: &[f64]| -> Vec<f64> {
-            m.u.copy_from_slice(u);
+            m.set_trial_displacement(u);
             m.assemble(0.1, &mut None).unwrap();
-            m.f_int.clone()
+            m.f_int().to_vec()
         };
         let _ = eval(&mut m, &base);
         let k = m.tangent().expect("fresh tangent").to_vec();
@@ -107,8 +107,8 @@ fn reaction_per_width_equals_law_traction() {
                 m.prescribe(dof(n, 0), a);
             }
             m.advance(dt, &NewtonSettings { residual_tol: 1e-11, ..Default::default() }, None).unwrap_or_else(|e| panic!("{name}: step {step}: {e}"));
-            let reaction: f64 = [5, 6].iter().map(|&n| m.f_int[dof(n, 0)]).sum();
-            let opening = m.u[dof(4, 0)] - m.u[dof(1, 0)];
+            let reaction: f64 = [5, 6].iter().map(|&n| m.f_int()[dof(n, 0)]).sum();
+            let opening = m.u()[dof(4, 0)] - m.u()[dof(1, 0)];
             let r = law.update([opening, 0.0], dt, &hist, &mut trial);
             hist.copy_from_slice(&trial);
             let t = reaction / (height * 0.5);
@@ -147,6 +147,6 @@ fn floating_block_behind_separated_interface_still_solves() {
     }
     let info = m.advance(1.0, &NewtonSettings::default(), None).expect("floating block must not make the tangent singular");
     assert!(info.iterations <= 2);
-    let reaction: f64 = [0, 3].iter().map(|&n| m.f_int[dof(n, 0)]).sum();
+    let reaction: f64 = [0, 3].iter().map(|&n| m.f_int()[dof(n, 0)]).sum();
     assert!(reaction.abs() < 1e-9, "separated interface transmits {reaction}");
 }

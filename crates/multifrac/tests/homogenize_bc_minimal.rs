@@ -146,12 +146,12 @@ fn homogeneous_rve_is_exact_under_every_boundary_condition() {
             assert!((r.stress - expected).norm() <= 1e-10 * expected.norm(), "{plane:?}: multiplier σ̄ {} vs C ε̄ {expected}", r.stress);
             assert!((rve.volume_average_stress() - expected).norm() <= 1e-10 * expected.norm());
             let m = rve.model();
-            let worst = (0..m.mesh.num_nodes())
+            let worst = (0..m.mesh().num_nodes())
                 .map(|n| {
                     // u − ε̄·x is a rigid translation at most (the pins hold it at the origin's value).
-                    let (p, q) = (m.mesh.nodes[n], m.mesh.nodes[0]);
+                    let (p, q) = (m.mesh().nodes[n], m.mesh().nodes[0]);
                     let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
-                    let du = [m.u[dof(n, 0)] - m.u[dof(0, 0)], m.u[dof(n, 1)] - m.u[dof(0, 1)]];
+                    let du = [m.u()[dof(n, 0)] - m.u()[dof(0, 0)], m.u()[dof(n, 1)] - m.u()[dof(0, 1)]];
                     (du[0] - e[0] * dx - 0.5 * e[2] * dy).abs().max((du[1] - 0.5 * e[2] * dx - e[1] * dy).abs())
                 })
                 .fold(0.0f64, f64::max);
@@ -242,13 +242,13 @@ fn minimal_stress_is_the_multiplier_and_satisfies_hill_mandel() {
     for (name, mut rve, e) in cases {
         let sigma = rve.evaluate(&e, 1.0).unwrap().stress;
         let m = rve.model();
-        let volume = (0..m.mesh.num_cells()).map(|c| m.cell_area(c)).sum::<f64>() * m.thickness;
+        let volume = (0..m.mesh().num_cells()).map(|c| m.cell_area(c)).sum::<f64>() * m.thickness();
         // Any origin: the boundary forces sum to zero.
         let (x0, y0) = (0.3, -0.2);
         let mut moment = Stress::zeros();
         let mut largest = 0.0f64;
-        for n in 0..m.mesh.num_nodes() {
-            let (f, p) = ([m.f_int[dof(n, 0)], m.f_int[dof(n, 1)]], m.mesh.nodes[n]);
+        for n in 0..m.mesh().num_nodes() {
+            let (f, p) = ([m.f_int()[dof(n, 0)], m.f_int()[dof(n, 1)]], m.mesh().nodes[n]);
             moment += Stress::new(f[0] * (p[0] - x0), f[1] * (p[1] - y0), 0.5 * (f[0] * (p[1] - y0) + f[1] * (p[0] - x0)));
             largest = largest.max(f[0].abs().max(f[1].abs()));
         }
@@ -257,18 +257,18 @@ fn minimal_stress_is_the_multiplier_and_satisfies_hill_mandel() {
         assert!((moment - sigma).norm() <= 1e-9 * sigma.norm(), "{name}: Σ sym(f⊗x)/V = {moment} vs multiplier {sigma}");
         assert!((vol - sigma).norm() <= 1e-9 * sigma.norm(), "{name}: volume average {vol} vs multiplier {sigma}");
         assert!((0..m.num_dofs()).any(|d| m.constraints().is_fixed(d)), "{name}: the pins are prescribed DOFs");
-        let a = area_normals(&m.mesh, [-0.5, -0.5], [0.5, 0.5]);
+        let a = area_normals(m.mesh(), [-0.5, -0.5], [0.5, 0.5]);
         for (n, an) in a.iter().enumerate() {
-            let t = [m.thickness * (sigma[0] * an[0] + sigma[2] * an[1]), m.thickness * (sigma[2] * an[0] + sigma[1] * an[1])];
-            let off = (m.f_int[dof(n, 0)] - t[0]).abs().max((m.f_int[dof(n, 1)] - t[1]).abs());
-            assert!(off <= 1e-9 * largest, "{name}: node {n} at {:?}: force off the uniform traction by {off} (largest {largest})", m.mesh.nodes[n]);
+            let t = [m.thickness() * (sigma[0] * an[0] + sigma[2] * an[1]), m.thickness() * (sigma[2] * an[0] + sigma[1] * an[1])];
+            let off = (m.f_int()[dof(n, 0)] - t[0]).abs().max((m.f_int()[dof(n, 1)] - t[1]).abs());
+            assert!(off <= 1e-9 * largest, "{name}: node {n} at {:?}: force off the uniform traction by {off} (largest {largest})", m.mesh().nodes[n]);
         }
         let mut terms = Vec::new();
-        for (c, cell) in m.mesh.cells.iter().enumerate() {
+        for (c, cell) in m.mesh().cells.iter().enumerate() {
             match cell {
-                Cell::Tri3(_) => terms.push(m.cell_area(c) * m.thickness * m.outputs()[c].stress.dot(&m.outputs()[c].strain)),
+                Cell::Tri3(_) => terms.push(m.cell_area(c) * m.thickness() * m.outputs()[c].stress.dot(&m.outputs()[c].strain)),
                 Cell::Cohesive4(_) => {
-                    let law = &m.cohesive_laws[0];
+                    let law = &m.cohesive_laws()[0];
                     let hl = law.history_len();
                     let history = m.history().committed(c);
                     for p in 0..2 {

@@ -385,7 +385,7 @@ fn the_anchor_node_does_not_change_stress_or_tangent() {
             rve.evaluate(&trial, 1.0).unwrap();
             rve.evaluate(&trial, 1.0).unwrap();
             let a = d.border_cohesive().unwrap().anchor;
-            let f = &rve.model().f_int;
+            let f = rve.model().f_int();
             (f[2 * a].hypot(f[2 * a + 1]) / rve.last_response().unwrap().stress.norm(), rve)
         })
         .collect();

@@ -20,14 +20,14 @@ struct Fields {
 fn fields(rve: &Rve) -> Fields {
     let model = rve.model();
     let (mut bulk, mut cohesive) = (Vec::new(), Vec::new());
-    for (c, cell) in model.mesh.cells.iter().enumerate() {
+    for (c, cell) in model.mesh().cells.iter().enumerate() {
         match cell {
             Cell::Tri3(_) => {
                 let o = model.outputs()[c];
-                bulk.push((model.cell_area(c) * model.thickness, o.strain, o.stress));
+                bulk.push((model.cell_area(c) * model.thickness(), o.strain, o.stress));
             }
             Cell::Cohesive4(_) => {
-                let law = &model.cohesive_laws[0];
+                let law = &model.cohesive_laws()[0];
                 let hl = law.history_len();
                 let history = model.history().committed(c);
                 for p in 0..2 {

@@ -25,9 +25,9 @@ fn inclusion(plane: Plane, matrix: BulkLaw, particle: BulkLaw) -> RveDefinition 
 /// the same abscissa on Bottom/Top, relative to |ε̄|; and the largest fluctuation |u − ε̄·x|.
 fn periodicity_defect(rve: &Rve, e: &Strain) -> (f64, f64) {
     let m = rve.model();
-    let nodes = &m.mesh.nodes;
+    let nodes = &m.mesh().nodes;
     let affine = |p: [f64; 2]| [e[0] * p[0] + 0.5 * e[2] * p[1], 0.5 * e[2] * p[0] + e[1] * p[1]];
-    let u = |n: usize| [m.u[dof(n, 0)], m.u[dof(n, 1)]];
+    let u = |n: usize| [m.u()[dof(n, 0)], m.u()[dof(n, 1)]];
     let (mut defect, mut fluctuation) = (0.0f64, 0.0f64);
     for a in 0..nodes.len() {
         let ua = u(a);

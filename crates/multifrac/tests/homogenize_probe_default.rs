@@ -39,7 +39,7 @@ fn frozen_interior_tangent(rve: &multifrac::homogenize::Rve, def: &multifrac::ho
     let model = rve.model();
     let values = model.tangent().expect("the converged tangent is still unmodified after condensation");
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in &model.mesh.nodes {
+    for p in &model.mesh().nodes {
         for i in 0..2 {
             lo[i] = lo[i].min(p[i]);
             hi[i] = hi[i].max(p[i]);
@@ -49,7 +49,7 @@ fn frozen_interior_tangent(rve: &multifrac::homogenize::Rve, def: &multifrac::ho
     let n = model.num_dofs();
     let mut modes = vec![vec![0.0; n]; 3];
     for &node in def.boundary() {
-        let (x, y) = (model.mesh.nodes[node][0] - c[0], model.mesh.nodes[node][1] - c[1]);
+        let (x, y) = (model.mesh().nodes[node][0] - c[0], model.mesh().nodes[node][1] - c[1]);
         modes[0][2 * node] = x;
         modes[1][2 * node + 1] = y;
         modes[2][2 * node] = 0.5 * y;

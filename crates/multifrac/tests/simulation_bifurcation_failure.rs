@@ -70,7 +70,7 @@ fn a_bifurcation_check_that_fails_ends_the_run_and_keeps_its_results() {
     }
     let dirichlet =
         vec![Dirichlet { set: "Left".into(), nodes: left, component: 0, end_value: 0.0 }, Dirichlet { set: "Right".into(), nodes: right, component: 0, end_value: 1e-3 }];
-    let forces_end = vec![0.0; 2 * model.mesh.nodes.len()];
+    let forces_end = vec![0.0; 2 * model.mesh().nodes.len()];
     let zero = BulkResponse { stress: Strain::zeros(), szz: 0.0, tangent: Tangent::zeros() };
     let pool = DegenerateInitialPool { committed: vec![zero; n], trial: vec![zero; n] };
     let settings = RunSettings {

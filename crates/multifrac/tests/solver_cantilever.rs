@@ -69,8 +69,8 @@ fn solve(nx: usize, ny: usize) -> (f64, f64, f64) {
     model.set_external_forces(&f);
     model.advance(1.0, &NewtonSettings::default(), None).unwrap();
     let mid = right.iter().copied().find(|&n| nodes[n][1].abs() < 1e-12).unwrap();
-    let reaction: f64 = left.iter().map(|&n| model.f_int[dof(n, 1)]).sum();
-    (model.u[dof(mid, 1)], reaction, applied)
+    let reaction: f64 = left.iter().map(|&n| model.f_int()[dof(n, 1)]).sum();
+    (model.u()[dof(mid, 1)], reaction, applied)
 }
 
 /// Convergence of the tip deflection. Expected: error → 0 at rate 2 in the element size for

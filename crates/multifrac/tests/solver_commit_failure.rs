@@ -68,7 +68,7 @@ fn a_failed_commit_is_reverted_and_cut_back() {
     assert_eq!(info.cutbacks, 1);
     assert_eq!(pool.reverts, 1);
     assert_eq!(pool.committed_dts, vec![0.5, 0.5]);
-    assert_eq!(model.time, 1.0);
+    assert_eq!(model.time(), 1.0);
 
     let mut model = stretched_block();
     let mut pool = FlakyPool { failures_left: 2, reverts: 0, committed_dts: vec![], trial_dt: 0.0 };
@@ -77,6 +77,6 @@ fn a_failed_commit_is_reverted_and_cut_back() {
     // The pool's error comes back typed, naming the element.
     assert!(matches!(&err, SolverError::Point(p) if matches!(**p, PoolError::Rve { element: 1, .. })), "{err}");
     assert!(err.to_string().contains("RVE of element 1"), "{err}");
-    assert_eq!(model.time, 0.0);
+    assert_eq!(model.time(), 0.0);
     assert!(pool.committed_dts.is_empty());
 }

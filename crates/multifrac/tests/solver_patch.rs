@@ -41,7 +41,7 @@ fn patch_test_plane_strain_stress_and_anisotropic() {
             assert!((out.strain - eps).norm() <= 1e-12 * eps.norm(), "{plane:?}: strain {:?}", out.strain);
             assert!((out.stress - sigma).norm() <= 1e-12 * sigma.norm(), "{plane:?}: stress {:?}", out.stress);
         }
-        if let (Plane::Strain, BulkLaw::Elastic { nu, .. }) = (plane, &model.bulk_laws[0]) {
+        if let (Plane::Strain, BulkLaw::Elastic { nu, .. }) = (plane, &model.bulk_laws()[0]) {
             let szz = nu * (sigma[0] + sigma[1]);
             assert!(model.outputs().iter().all(|o| (o.szz - szz).abs() < 1e-9 * sigma.norm()));
         }

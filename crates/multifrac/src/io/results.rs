@@ -8,7 +8,7 @@ use std::path::Path;
 /// Point data: displacement; cell data: strain, stress [xx, yy, xy, zz], damage, opening,
 /// status (1 active, 0 eliminated).
 pub fn write_model_vtu(path: &Path, model: &Model, triangles_only: bool) -> Result<(), MeshError> {
-    let cells: Vec<usize> = (0..model.mesh.num_cells()).filter(|&c| !triangles_only || matches!(model.mesh.cells[c], Cell::Tri3(_))).collect();
+    let cells: Vec<usize> = (0..model.mesh().num_cells()).filter(|&c| !triangles_only || matches!(model.mesh().cells[c], Cell::Tri3(_))).collect();
     let outs = model.outputs();
     let mut strain = Vec::with_capacity(3 * cells.len());
     let mut stress = Vec::with_capacity(4 * cells.len());
@@ -25,9 +25,9 @@ pub fn write_model_vtu(path: &Path, model: &Model, triangles_only: bool) -> Resu
     }
     write_vtu(
         path,
-        &model.mesh,
+        model.mesh(),
         &cells,
-        &[Field { name: "displacement", components: 2, values: &model.u }],
+        &[Field { name: "displacement", components: 2, values: model.u() }],
         &[
             Field { name: "strain", components: 3, values: &strain },
             Field { name: "stress", components: 4, values: &stress },

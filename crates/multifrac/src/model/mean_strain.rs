@@ -24,7 +24,7 @@
 //! A start that violates the constraint is first moved onto it along F (the smallest change).
 use super::Condensation;
 use crate::dof::Constraints;
-use crate::solver::{LinearSolver, SolverError};
+use crate::solver::{LinearSolver, Singularity, SolverError, SolverUsage};
 use nalgebra::{Matrix3, Vector3};
 
 /// The constraint rows, their target and the solves of the current factorization.
@@ -126,7 +126,7 @@ impl MeanStrain {
         }
         solver.solve_all_in_place(&mut x)?;
         let s = Matrix3::from_fn(|i, k| self.free_dot(&x[k], constraints)[i]);
-        let s_inv = s.try_inverse().ok_or_else(|| SolverError::Singular("the average-strain constraint's Schur complement FᵀK⁻¹F is singular".into()))?;
+        let s_inv = s.try_inverse().ok_or(SolverError::Singular(Singularity::MeanStrainSchur))?;
         self.solved = Some((x, s_inv));
         Ok(())
     }
@@ -134,7 +134,7 @@ impl MeanStrain {
     /// `X dλ` added to `du` for `dλ = S⁻¹(gap − F_fᵀ du)`, with `gap` the constraint residual
     /// of `base + du` over `du` (see the module doc).
     fn correct(&self, du: &mut [f64], gap: Vector3<f64>, constraints: &Constraints) -> Result<Vector3<f64>, SolverError> {
-        let (x, s_inv) = self.solved.as_ref().ok_or_else(|| SolverError::Singular("average-strain constraint: no factorization".into()))?;
+        let (x, s_inv) = self.solved.as_ref().ok_or(SolverError::Usage(SolverUsage::MeanStrainUnfactored))?;
         let dl = s_inv * (gap - self.free_dot(du, constraints));
         for (d, v) in du.iter_mut().enumerate() {
             *v += x[0][d] * dl[0] + x[1][d] * dl[1] + x[2][d] * dl[2];

@@ -74,7 +74,7 @@ use super::{timed, Clocks, CurvePoint, Progress, RunError, RunOutput, Simulation
 use crate::material::{BulkLaw, CohesiveLaw};
 use crate::mesh::Cell;
 use crate::model::{CellRole, Model, StepInfo};
-use crate::solver::{NewtonSettings, SolverError};
+use crate::solver::{NewtonSettings, Singularity, SolverError};
 use std::time::Instant;
 
 /// The norm the arc is measured in, or the indirect displacement control that replaces it.
@@ -166,10 +166,10 @@ pub fn arc_length_obstacle(model: &Model) -> Option<ArcLengthError> {
     if model.num_external() > 0 {
         return Some(ArcLengthError::LinkedPoints { count: model.num_external() });
     }
-    if model.bulk_laws.iter().any(|l| matches!(l, BulkLaw::Viscoelastic(_))) {
+    if model.bulk_laws().iter().any(|l| matches!(l, BulkLaw::Viscoelastic(_))) {
         return Some(ArcLengthError::ViscoelasticBulk);
     }
-    if model.cohesive_laws.iter().any(|l| matches!(l, CohesiveLaw::AllenSearcy(_))) {
+    if model.cohesive_laws().iter().any(|l| matches!(l, CohesiveLaw::AllenSearcy(_))) {
         return Some(ArcLengthError::AllenSearcyCohesive);
     }
     None
@@ -239,7 +239,7 @@ impl Path {
         model.factorize_and_solve(&mut [&mut uf])?;
         let uf_norm = self.dot(&uf, &uf).sqrt();
         if !(uf_norm > 0.0 && uf_norm.is_finite()) {
-            return Err(SolverError::Singular("the reference load produces no increment in the arc-length norm (no cohesive opening moves)".into()));
+            return Err(SolverError::Singular(Singularity::ArcLengthNoIncrement));
         }
         // Indirect control: the "arc" is the increment of w = g·u, and w must grow.
         if let Some(g) = &self.relative {
@@ -249,7 +249,7 @@ impl Path {
                 Spec::Arc(a) => (a / gf, a),
             };
             if !(dw > 0.0 && dlam.is_finite()) {
-                return Err(SolverError::Singular(format!("the controlled relative displacement does not open under the reference load (dw/dλ = {gf:.3e})")));
+                return Err(SolverError::Singular(Singularity::ArcLengthNoOpening { rate: gf }));
             }
             return self.iterate(model, &u0, uf, dlam, dw, newton);
         }
@@ -349,7 +349,7 @@ fn dotv(a: &[f64], b: &[f64]) -> f64 {
 /// each pair once.
 fn opening_pairs(model: &Model) -> Vec<(usize, usize)> {
     let mut pairs = std::collections::BTreeSet::new();
-    for (c, cell) in model.mesh.cells.iter().enumerate() {
+    for (c, cell) in model.mesh().cells.iter().enumerate() {
         if let (Cell::Cohesive4(n), CellRole::Cohesive(_), true) = (cell, model.roles()[c], model.active()[c]) {
             for (bottom, top) in [(n[0], n[3]), (n[1], n[2])] {
                 for comp in 0..2 {
@@ -425,7 +425,7 @@ impl Simulation {
         };
         let mut path = Path { fhat, pairs, relative, dissipating: false, free, lambda: 0.0, arc: None, previous: None };
         let displacement =
-            |m: &Model| measure.nodes.iter().map(|&n| m.u[2 * n] * measure.direction[0] + m.u[2 * n + 1] * measure.direction[1]).sum::<f64>() / measure.nodes.len() as f64;
+            |m: &Model| measure.nodes.iter().map(|&n| m.u()[2 * n] * measure.direction[0] + m.u()[2 * n + 1] * measure.direction[1]).sum::<f64>() / measure.nodes.len() as f64;
 
         let mut summary = Summary::starting(self.model.num_dofs(), 0);
         let mut clocks = Clocks::default();
@@ -449,7 +449,7 @@ impl Simulation {
                     // refused, and retried on a shorter arc.
                     let released = path.released(self.model.committed_u(), &ok.1, ok.2);
                     if path.dissipating && ok.2 < 0.0 && released <= UNLOADING_TOLERANCE * path.stored(self.model.committed_u()).abs() {
-                        return Err(SolverError::Singular("the step unloads elastically (no energy released)".into()));
+                        return Err(SolverError::Singular(Singularity::ElasticUnloading));
                     }
                     Ok(ok)
                 });

@@ -199,9 +199,9 @@ pub fn unit(k: usize) -> Strain {
 /// displacements (recomputed from the element geometry, independently of the assembly).
 pub fn cohesive_opening(rve: &Rve, c: usize, p: usize) -> [f64; 2] {
     let model = rve.model();
-    let nodes = model.mesh.cells[c].nodes();
-    let x: [[f64; 2]; 4] = std::array::from_fn(|i| model.mesh.nodes[nodes[i]]);
-    let u: [f64; 8] = std::array::from_fn(|i| model.u[2 * nodes[i / 2] + i % 2]);
+    let nodes = model.mesh().cells[c].nodes();
+    let x: [[f64; 2]; 4] = std::array::from_fn(|i| model.mesh().nodes[nodes[i]]);
+    let u: [f64; 8] = std::array::from_fn(|i| model.u()[2 * nodes[i / 2] + i % 2]);
     let geometry = CohesiveGeometry::new(x).expect("cohesive element of the test mesh has a length");
     geometry.opening(&u, CohesiveIntegration::Lobatto.points()[p])
 }
@@ -209,9 +209,9 @@ pub fn cohesive_opening(rve: &Rve, c: usize, p: usize) -> [f64; 2] {
 /// Integration weight (length share × thickness) of one Lobatto point of cohesive cell `c`.
 pub fn cohesive_weight(rve: &Rve, c: usize) -> f64 {
     let model = rve.model();
-    let nodes = model.mesh.cells[c].nodes();
-    let (a, b) = (model.mesh.nodes[nodes[0]], model.mesh.nodes[nodes[1]]);
-    0.5 * ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt() * model.thickness
+    let nodes = model.mesh().cells[c].nodes();
+    let (a, b) = (model.mesh().nodes[nodes[0]], model.mesh().nodes[nodes[1]]);
+    0.5 * ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt() * model.thickness()
 }
 
 /// Stiff circular inclusion (E = 10, ν = 0.2) in a matrix (E = 1, ν = 0.3), plane strain, on

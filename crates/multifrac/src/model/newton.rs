@@ -1,0 +1,440 @@
+//! Newton solution of a step: the driver with cut-back, the line search, the
+//! residual and its force floor, factorization and the reuse of held factors.
+use super::{Model, PointPool, SolveCounts};
+use crate::dof::dof;
+use crate::solver::{NewtonSettings, SolverError, SolverUsage};
+
+/// Statistics of one converged step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepInfo {
+    /// Newton iterations summed over the sub-steps.
+    pub iterations: usize,
+    /// Number of step halvings.
+    pub cutbacks: usize,
+    /// Number of sub-steps taken.
+    pub substeps: usize,
+}
+
+/// Most halvings of a Newton step in the backtracking line search.
+pub const LINE_SEARCH_HALVINGS: usize = 4;
+
+/// Most regula-falsi steps of the slope line search.
+pub const LINE_SEARCH_SECANTS: usize = 6;
+
+/// Slope reduction that ends the line search: |R(α)·du| ≤ this × R(0)·du (Crisfield's 0.8 is
+/// the usual loose value; a tighter one finds contact kinks more exactly at little cost).
+pub const LINE_SEARCH_SLOPE: f64 = 0.25;
+
+/// The residual reduction a Newton iteration on reused factors must reach to be kept
+/// ([`Model::set_reuse_factors`]). Measured on RVE steps: 2.5e-3–7e-3 where the old factors are
+/// a good iteration matrix, 0.8 after an interface separated (`homogenize_bc_minimal.rs`).
+pub(super) const REUSE_CONTRACTION: f64 = 0.1;
+
+/// External forces at fraction `s` of the way from `start` to `end`.
+pub(super) fn forces_at(start: &[f64], end: &[f64], s: f64) -> Vec<f64> {
+    start.iter().zip(end).map(|(a, b)| a + s * (b - a)).collect()
+}
+
+pub(super) fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+impl Model {
+    /// Advances the model by `dt`: prescribed DOFs and external forces move linearly from their
+    /// committed values to the targets. On non-convergence the step is halved (sub-steps are
+    /// committed as they converge) up to `settings.max_cutbacks` times.
+    pub fn advance(&mut self, dt: f64, settings: &NewtonSettings, mut pool: Option<&mut dyn PointPool>) -> Result<StepInfo, SolverError> {
+        let start_u: Vec<f64> = self.u_committed.clone();
+        let start_f = self.f_ext_committed.clone();
+        let end_f = self.f_ext_target.clone();
+        let mut info = StepInfo::default();
+        let (mut done, mut h) = (0.0f64, 1.0f64);
+        while done < 1.0 - 1e-12 {
+            let s = (done + h).min(1.0);
+            self.move_prescribed_to(&start_u, s);
+            let f_s = forces_at(&start_f, &end_f, s);
+            let sub_dt = (s - done) * dt;
+            // A pool that fails while committing (the staggered scheme solves its RVEs there) is
+            // a failed attempt like a Newton failure: reverted and cut back, never half-committed.
+            let attempt = self.newton(sub_dt, &f_s, settings, &mut pool).and_then(|it| {
+                self.f_ext_target.copy_from_slice(&f_s);
+                self.commit_step(sub_dt, &mut pool).map(|()| it)
+            });
+            match attempt {
+                Ok(it) => {
+                    info.iterations += it;
+                    info.substeps += 1;
+                    done = s;
+                }
+                Err(e) => {
+                    self.revert_step(&mut pool);
+                    if info.cutbacks >= settings.max_cutbacks {
+                        self.f_ext_target.copy_from_slice(&end_f);
+                        return Err(e);
+                    }
+                    info.cutbacks += 1;
+                    h *= 0.5;
+                }
+            }
+        }
+        self.f_ext_target.copy_from_slice(&end_f);
+        Ok(info)
+    }
+
+    /// Accepts the trial state of a converged step of length `dt`.
+    pub(super) fn commit_step(&mut self, dt: f64, pool: &mut Option<&mut dyn PointPool>) -> Result<(), SolverError> {
+        if let Some(p) = pool.as_deref_mut() {
+            p.commit()?;
+        }
+        self.history.commit();
+        self.u_committed.copy_from_slice(&self.u);
+        self.f_ext_committed.copy_from_slice(&self.f_ext_target);
+        self.time += dt;
+        Ok(())
+    }
+
+    /// Discards the trial state.
+    pub(super) fn revert_step(&mut self, pool: &mut Option<&mut dyn PointPool>) {
+        if let Some(p) = pool.as_deref_mut() {
+            p.revert();
+        }
+        self.history.revert();
+        self.u.copy_from_slice(&self.u_committed);
+    }
+
+    /// Solves the step of length `dt` from the committed state with the prescribed DOFs (and tie
+    /// offsets) at fraction `s` of the way to their targets, starting Newton from the current
+    /// `u`, **without committing**: the trial state is left in place for the caller (an RVE's
+    /// continuation in its macro strain, see `homogenize::Rve`). No cut-back: the caller chooses
+    /// the fractions. External forces are taken at the committed level plus `s` of the change.
+    ///
+    /// With `reuse_held_factors` (and reuse on, [`Model::set_reuse_factors`]) the first iteration
+    /// runs on the factors the solver holds instead of the start's tangent.
+    pub fn solve_trial(&mut self, s: f64, dt: f64, settings: &NewtonSettings, reuse_held_factors: bool) -> Result<usize, SolverError> {
+        let start_u = self.u_committed.clone();
+        self.move_prescribed_to(&start_u, s);
+        let f_s = forces_at(&self.f_ext_committed, &self.f_ext_target, s);
+        self.reuse_next = reuse_held_factors;
+        let result = self.newton(dt, &f_s, settings, &mut None);
+        self.reuse_next = false;
+        result
+    }
+
+    /// Accepts the trial state left by [`Model::solve_trial`] at fraction 1 as the end of a step
+    /// of length `dt`.
+    pub fn commit_trial(&mut self, dt: f64) -> Result<(), SolverError> {
+        self.commit_step(dt, &mut None)
+    }
+
+    /// Free-DOF residual `f_ext − f_int` into `rhs`; returns its norm relative to the load level.
+    pub(super) fn residual(&self, f_ext: &[f64], rhs: &mut [f64]) -> f64 {
+        let mut r2 = 0.0;
+        for d in 0..rhs.len() {
+            rhs[d] = if self.constraints.is_fixed(d) { 0.0 } else { f_ext[d] - self.f_int[d] };
+        }
+        // A slave's forces act on its master (the reduced system PᵀKP).
+        for &(slave, master) in &self.ties {
+            for comp in 0..2 {
+                let dm = dof(master, comp);
+                if !self.constraints.is_fixed(dm) {
+                    rhs[dm] += f_ext[dof(slave, comp)] - self.f_int[dof(slave, comp)];
+                }
+            }
+        }
+        if let Some(m) = &self.mean {
+            m.balance_residual(rhs, &self.constraints);
+        }
+        for r in rhs.iter() {
+            r2 += r * r;
+        }
+        // The load level: the larger of the external forces and the internal forces, which hold
+        // the reactions, so an RVE (no external force) is measured against its boundary forces.
+        // Round-off in the residual is ~1e-16 × the element force contributions, which these
+        // norms bound from below wherever the body carries force, so a tolerance ≥ 1e-13 cannot
+        // stagnate on round-off there. Where it carries (almost) none — a fully separated crack —
+        // a floor takes over: a millionth of the elastic force scale of the current displacement
+        // (the round-off of |f_int| there is ~1e-16 of that scale, ten orders below the floor).
+        // An assembly without the matrix still assembles its diagonal, so the scale is current.
+        let floor = 1e-6 * self.pattern.diagonal_scale(&self.values, &self.constraints) * norm(&self.u);
+        let fref = norm(f_ext).max(norm(&self.f_int)).max(floor);
+        if fref > 0.0 {
+            r2.sqrt() / fref
+        } else {
+            r2.sqrt()
+        }
+    }
+
+    /// Newton iterations for the current targets; returns the iteration count. Converged only
+    /// when the relative residual (see [`Model::residual`]) meets `settings.residual_tol`: no
+    /// looser acceptance on small increments, so every accepted state is at the stated tolerance.
+    ///
+    /// Without external points the step length comes from [`Model::line_search`]: contact and
+    /// saturating damage make the step problem piecewise smooth, and undamped Newton cycles
+    /// there. With an RVE pool every residual costs a full set of RVE solves, so the global step
+    /// stays undamped.
+    pub(super) fn newton(&mut self, dt: f64, f_ext: &[f64], settings: &NewtonSettings, pool: &mut Option<&mut dyn PointPool>) -> Result<usize, SolverError> {
+        let n = self.num_dofs();
+        let mut rhs = vec![0.0; n];
+        self.factor_fresh = false;
+        let reuse = self.reuse_next && self.reuse_factors && self.solver.has_factors() && pool.is_none();
+        self.assemble_parts(dt, pool, !reuse)?;
+        let mut rel = self.residual(f_ext, &mut rhs);
+        self.newton_residuals.clear();
+        for it in 0..=settings.max_iterations {
+            self.newton_residuals.push(rel);
+            if !rel.is_finite() {
+                return Err(SolverError::NonFinite("residual"));
+            }
+            if rel <= settings.residual_tol || rel == 0.0 {
+                if !self.tangent_fresh {
+                    // Converged at a start assembled without its matrix: the caller
+                    // (condensation) needs the tangent of this state.
+                    self.assemble(dt, pool)?;
+                }
+                return Ok(it);
+            }
+            if it == settings.max_iterations {
+                break;
+            }
+            self.counts.newton_iterations += 1;
+            let reused = it == 0 && reuse;
+            if !reused {
+                self.factorize_tangent()?;
+            }
+            let (u0, r0, rel0) = (self.u.clone(), rhs.clone(), rel);
+            self.solver.solve_in_place(&mut rhs)?;
+            if let Some(m) = &self.mean {
+                m.project_step(&self.u, &mut rhs, &self.constraints)?;
+            }
+            let du = rhs.clone();
+            rel = if pool.is_none() { self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)? } else { self.try_step(&u0, &du, 1.0, dt, f_ext, &mut rhs, pool)?.0 };
+            let kept = rel <= REUSE_CONTRACTION * rel0;
+            if reused && !kept {
+                // The previous factors did not gain an order of magnitude: the tangent changed
+                // too much over the step (softening, separation). Back to the start, on with
+                // full Newton: a softening step can have several equilibria, and the iterates'
+                // path picks one, so such a step takes the full-Newton path it always took.
+                rel = self.try_step(&u0, &vec![0.0; n], 0.0, dt, f_ext, &mut rhs, pool)?.0;
+            }
+        }
+        Err(SolverError::NotConverged { iterations: settings.max_iterations, residual: rel })
+    }
+
+    /// Moves the free DOFs to `u0 + alpha·du` (tied slaves follow), assembles, and returns the
+    /// relative residual (residual left in `rhs`) and the directional derivative `rhs·du`.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn try_step(
+        &mut self,
+        u0: &[f64],
+        du: &[f64],
+        alpha: f64,
+        dt: f64,
+        f_ext: &[f64],
+        rhs: &mut [f64],
+        pool: &mut Option<&mut dyn PointPool>,
+    ) -> Result<(f64, f64), SolverError> {
+        for d in 0..self.num_dofs() {
+            if !self.constraints.is_fixed(d) {
+                self.u[d] = u0[d] + alpha * du[d];
+            }
+        }
+        self.apply_ties();
+        self.assemble(dt, pool)?;
+        let rel = self.residual(f_ext, rhs);
+        Ok((rel, rhs.iter().zip(du).map(|(r, d)| r * d).sum()))
+    }
+
+    /// Step length along the Newton direction `du` (residual `r0`, relative `rel0` at the start)
+    /// for a model without external points; returns the new relative residual.
+    ///
+    /// The step problems of our laws derive from an incremental energy Π (elastic and
+    /// viscoelastic bulk, contact penalty, cohesive tractions g(λ)·u_i/λ with δ_n = δ_t), whose
+    /// slope along the step is −R(α)·du. Contact switches and fully damaged interfaces make Π
+    /// only piecewise smooth: a full Newton step then overshoots the kink, and backtracking on
+    /// |R| stalls at tiny steps (measured: an RVE crack closing in compression crept from 1e-5
+    /// to 5e-6 over 16 iterations). So the step is chosen where the slope vanishes — Crisfield's
+    /// line search (Non-linear Finite Element Analysis of Solids and Structures, vol. 1, §9.3):
+    /// accept when |R(α)·du| ≤ [`LINE_SEARCH_SLOPE`]·R(0)·du, otherwise Illinois regula falsi on
+    /// the slope within [0, 1]. Where R(0)·du ≤ 0 (an indefinite, softening tangent) the slope
+    /// says nothing and the step is halved while |R| does not decrease.
+    pub(super) fn line_search(&mut self, du: &[f64], r0: &[f64], rel0: f64, dt: f64, f_ext: &[f64], rhs: &mut [f64]) -> Result<f64, SolverError> {
+        let u0 = self.u.clone();
+        let g0: f64 = r0.iter().zip(du).map(|(r, d)| r * d).sum();
+        let (rel1, g1) = self.try_step(&u0, du, 1.0, dt, f_ext, rhs, &mut None)?;
+        if g0 > 0.0 && g0.is_finite() && rel1.is_finite() {
+            if g1 >= -LINE_SEARCH_SLOPE * g0 {
+                return Ok(rel1);
+            }
+            let (mut lo, mut hi) = ((0.0, g0), (1.0, g1));
+            let mut rel = rel1;
+            for _ in 0..LINE_SEARCH_SECANTS {
+                let a = hi.0 - hi.1 * (hi.0 - lo.0) / (hi.1 - lo.1);
+                let (r, g) = self.try_step(&u0, du, a, dt, f_ext, rhs, &mut None)?;
+                rel = r;
+                if g.abs() <= LINE_SEARCH_SLOPE * g0 || !r.is_finite() {
+                    break;
+                }
+                if g < 0.0 {
+                    hi = (a, g);
+                    lo.1 *= 0.5;
+                } else {
+                    lo = (a, g);
+                    hi.1 *= 0.5;
+                }
+            }
+            return Ok(rel);
+        }
+        let (mut alpha, mut rel) = (1.0, rel1);
+        for _ in 0..LINE_SEARCH_HALVINGS {
+            if rel.is_finite() && rel < rel0 {
+                break;
+            }
+            alpha *= 0.5;
+            rel = self.try_step(&u0, du, alpha, dt, f_ext, rhs, &mut None)?.0;
+        }
+        Ok(rel)
+    }
+
+    /// Numeric factorization of the assembled tangent with its Dirichlet rows applied.
+    pub(super) fn factorize_tangent(&mut self) -> Result<(), SolverError> {
+        self.pattern.apply_dirichlet(&mut self.values, &self.constraints);
+        self.tangent_fresh = false;
+        self.counts.factorizations += 1;
+        if self.reuse_factors {
+            self.factored = None;
+        }
+        self.solver.factorize(&self.values)?;
+        if let Some(m) = self.mean.as_mut() {
+            m.factorized(&mut self.solver, &self.constraints)?;
+        }
+        if self.reuse_factors {
+            self.factored = Some(self.values.clone());
+        }
+        self.factor_fresh = true;
+        Ok(())
+    }
+
+    /// Lets the first iteration of a Newton solve that asks for it ([`Model::solve_trial`]) reuse
+    /// the factors the solver holds from the previous solve (modified Newton) instead of
+    /// factorizing the start's tangent. An RVE's steps are small changes of a converged state,
+    /// whose last factors are a good iteration matrix: measured on the main job's cell, the
+    /// first iteration then takes the predicted start's residual from 0.03–0.13 to 1e-4–3e-4,
+    /// and the one full iteration after it to 1e-10, so a step costs one factorization instead
+    /// of two (BENCHMARKS.md, `bench_rve`).
+    /// Any iteration matrix leaves the converged state what it is (the residual decides), and
+    /// where the old factors do not lower the residual tenfold ([`REUSE_CONTRACTION`]) the
+    /// iteration is undone. The matrix
+    /// that was factored is kept ([`Model::factored_tangent`]) so that a saved state can carry
+    /// it: without it a restarted or moved RVE would take another first iteration and its
+    /// results would differ in the last bits.
+    pub fn set_reuse_factors(&mut self, on: bool) {
+        self.reuse_factors = on;
+        if !on {
+            self.factored = None;
+        }
+    }
+
+    /// The matrix (Dirichlet rows applied) of the factorization held, when factor reuse is on.
+    pub fn factored_tangent(&self) -> Option<&[f64]> {
+        self.factored.as_deref()
+    }
+
+    /// Factors `values` (a matrix saved from [`Model::factored_tangent`] of this model) into the
+    /// solver, as the next Newton solve's first iteration matrix. Not counted as solve work: it
+    /// rebuilds what a saved state had. `false` (nothing changed) if the length does not fit.
+    pub fn restore_factored_tangent(&mut self, values: &[f64]) -> Result<bool, SolverError> {
+        if values.len() != self.values.len() {
+            return Ok(false);
+        }
+        self.solver.factorize(values)?;
+        if let Some(m) = self.mean.as_mut() {
+            m.factorized(&mut self.solver, &self.constraints)?;
+        }
+        self.factored = self.reuse_factors.then(|| values.to_vec());
+        self.factor_fresh = false;
+        Ok(true)
+    }
+
+    /// Newton iterations and factorizations done so far (monotonic).
+    pub fn solve_counts(&self) -> SolveCounts {
+        self.counts
+    }
+
+    /// True once the linear solver has switched to LU for good ([`LinearSolver::uses_lu`]).
+    pub fn solver_uses_lu(&self) -> bool {
+        self.solver.uses_lu()
+    }
+
+    /// Restores the LU/Cholesky choice of a saved state ([`LinearSolver::set_use_lu`]).
+    pub fn set_solver_lu(&mut self, lu: bool) {
+        self.solver.set_use_lu(lu);
+    }
+
+    /// Wall time of one numeric factorization of the current tangent plus one solve, the
+    /// unit in which the cost of an RVE step is stated (benchmarks): assembles at the current
+    /// state first (not timed), leaves `u` and the history untouched, counts the factorization,
+    /// and puts back the factors held before (not timed), so the next solve's first iteration
+    /// is the one it would have been without the measurement.
+    pub fn time_factorization_and_solve(&mut self, dt: f64) -> Result<std::time::Duration, SolverError> {
+        let held = self.factored.clone();
+        self.assemble(dt, &mut None)?;
+        let mut rhs = vec![0.0; self.num_dofs()];
+        self.residual(&self.f_ext_target.clone(), &mut rhs);
+        let start = std::time::Instant::now();
+        self.factorize_tangent()?;
+        self.solver.solve_in_place(&mut rhs)?;
+        let elapsed = start.elapsed();
+        if let Some(values) = held {
+            self.restore_factored_tangent(&values)?;
+        }
+        Ok(elapsed)
+    }
+
+    /// Relative residual at every iteration of the last Newton solve, the start included.
+    pub fn newton_residuals(&self) -> &[f64] {
+        &self.newton_residuals
+    }
+
+    // Primitives of the path-following controls (`simulation::arc_length`): the control owns
+    // the load factor and the constraint, the model evaluates, factorizes and commits.
+    // Single-scale models only (no external points).
+
+    /// Evaluates every active cell at the current `u` and writes the free-DOF residual
+    /// `f_ext − f_int` into `rhs`; returns its relative norm (as Newton measures it). The
+    /// tangent of this state is then ready for [`Model::factorize_and_solve`].
+    pub fn assemble_residual(&mut self, dt: f64, f_ext: &[f64], rhs: &mut [f64]) -> Result<f64, SolverError> {
+        self.factor_fresh = false;
+        self.assemble(dt, &mut None)?;
+        Ok(self.residual(f_ext, rhs))
+    }
+
+    /// Factorizes the tangent of the last [`Model::assemble_residual`] and solves it in place for
+    /// every right-hand side (entries at prescribed DOFs are zeroed first, so the solutions are
+    /// zero there). One factorization, any number of back-substitutions.
+    pub fn factorize_and_solve(&mut self, rhs: &mut [&mut [f64]]) -> Result<(), SolverError> {
+        if !self.factor_fresh {
+            if !self.tangent_fresh {
+                return Err(SolverError::Usage(SolverUsage::StaleAssembly));
+            }
+            self.counts.newton_iterations += 1;
+            self.factorize_tangent()?;
+        }
+        for r in rhs.iter_mut() {
+            for (d, v) in r.iter_mut().enumerate() {
+                if self.constraints.is_fixed(d) {
+                    *v = 0.0;
+                }
+            }
+            self.solver.solve_in_place(r)?;
+            if r.iter().any(|v| !v.is_finite()) {
+                return Err(SolverError::NonFinite("solution"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Discards the trial state: history and displacements back to the committed ones.
+    pub fn revert_trial(&mut self) {
+        self.revert_step(&mut None);
+    }
+}
