@@ -4,26 +4,14 @@
 //! the cost identity it implies holds, and that a saved and restored RVE (checkpoint, MPI move)
 //! iterates bit for bit as the uninterrupted one.
 mod common_rve;
-use common_rve::{inclusion_cell, inclusion_roles, max_damage};
+use common_rve::{damaging_definition, max_damage};
 use multifrac::homogenize::{RveDefinition, TangentMethod};
-use multifrac::material::{AllenSearcy, BulkLaw, BulkResponse, CohesiveLaw};
+use multifrac::material::BulkResponse;
 use multifrac::model::PointPool;
 use multifrac::multiscale::{Coupling, LinkedPool, RvePool};
 use multifrac::solver::NewtonSettings;
-use multifrac::voigt::{Plane, Strain, Stress};
+use multifrac::voigt::{Strain, Stress};
 use std::sync::Arc;
-
-/// The inclusion cell with a damaging Allen–Searcy interface (E^C(t) = 0.5 + 0.5e^{−t},
-/// δ = 0.01, A = 2, m = 0.2, default penalty).
-fn damaging_definition() -> RveDefinition {
-    let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, true);
-    let roles = inclusion_roles(&mesh);
-    let prony = vec![(0.5, 1.0)];
-    let penalty = AllenSearcy::initial_normal_stiffness(0.01, 0.5, &prony);
-    let law = AllenSearcy::new(0.01, 0.01, [0.0, 0.0], 0.5, prony, 2.0, 0.2, penalty).unwrap();
-    let bulk = vec![BulkLaw::elastic(1.0, 0.2).unwrap(), BulkLaw::elastic(0.4, 0.2).unwrap()];
-    RveDefinition::new(mesh, Plane::Strain, 1.0, bulk, vec![CohesiveLaw::AllenSearcy(law)], roles).unwrap()
-}
 
 /// A mixed strain path, step k.
 fn path(k: usize) -> Strain {

@@ -2,9 +2,9 @@
 //! (Rve::last_cost): the start of Newton is the last converged state moved by its condensed
 //! response ∂u/∂ε̄ (plus the previous step's drift at the first evaluation of a step).
 mod common_rve;
-use common_rve::{inclusion_cell, inclusion_roles, max_damage};
+use common_rve::{damaging_definition, inclusion_cell, inclusion_roles, max_damage};
 use multifrac::homogenize::{Rve, RveDefinition};
-use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};
+use multifrac::material::BulkLaw;
 use multifrac::voigt::{Plane, Strain, Stress};
 
 /// The O-grid inclusion cell, stiff matrix and soft particle, no cohesive elements.
@@ -12,18 +12,6 @@ fn elastic_definition() -> RveDefinition {
     let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, false);
     let roles = inclusion_roles(&mesh);
     RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(1.0, 0.2).unwrap(), BulkLaw::elastic(0.4, 0.3).unwrap()], vec![], roles).unwrap()
-}
-
-/// The same cell with a damaging Allen–Searcy interface (E^C(t) = 0.5 + 0.5e^{−t}, δ = 0.01,
-/// A = 2, m = 0.2, default penalty).
-fn damaging_definition() -> RveDefinition {
-    let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, true);
-    let roles = inclusion_roles(&mesh);
-    let prony = vec![(0.5, 1.0)];
-    let penalty = AllenSearcy::initial_normal_stiffness(0.01, 0.5, &prony);
-    let law = AllenSearcy::new(0.01, 0.01, [0.0, 0.0], 0.5, prony, 2.0, 0.2, penalty).unwrap();
-    let bulk = vec![BulkLaw::elastic(1.0, 0.2).unwrap(), BulkLaw::elastic(0.4, 0.2).unwrap()];
-    RveDefinition::new(mesh, Plane::Strain, 1.0, bulk, vec![CohesiveLaw::AllenSearcy(law)], roles).unwrap()
 }
 
 /// A mixed strain path, step k.

@@ -3,24 +3,10 @@
 //! reaches the same end state as a direct solve, and the condensed tangent after a continued
 //! solve is the consistent one (central differences of full re-solves from the committed state).
 mod common_rve;
-use common_rve::{inclusion_cell, inclusion_roles, max_damage};
-use multifrac::homogenize::{Rve, RveDefinition};
-use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};
+use common_rve::{damaging_definition, max_damage};
+use multifrac::homogenize::Rve;
 use multifrac::solver::NewtonSettings;
-use multifrac::voigt::{Plane, Strain, Tangent};
-
-/// The O-grid inclusion cell with an Allen–Searcy interface around the particle (the main
-/// job's law scaled to a unit cell: E^C(t) = 0.5 + 0.5e^{−t}, δ = 0.01, A = 2, m = 0.2, the
-/// default penalty E^C(0)/δ_n).
-fn damaging_definition() -> RveDefinition {
-    let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, true);
-    let roles = inclusion_roles(&mesh);
-    let bulk = vec![BulkLaw::elastic(1.0, 0.2).unwrap(), BulkLaw::elastic(0.4, 0.2).unwrap()];
-    let prony = vec![(0.5, 1.0)];
-    let penalty = AllenSearcy::initial_normal_stiffness(0.01, 0.5, &prony);
-    let law = AllenSearcy::new(0.01, 0.01, [0.0, 0.0], 0.5, prony, 2.0, 0.2, penalty).unwrap();
-    RveDefinition::new(mesh, Plane::Strain, 1.0, bulk, vec![CohesiveLaw::AllenSearcy(law)], roles).unwrap()
-}
+use multifrac::voigt::{Strain, Tangent};
 
 fn settings(max_iterations: usize, residual_tol: f64) -> NewtonSettings {
     NewtonSettings { max_iterations, residual_tol, max_cutbacks: 8 }

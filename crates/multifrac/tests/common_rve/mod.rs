@@ -4,7 +4,7 @@
 #![allow(dead_code)]
 use multifrac::element::{CohesiveGeometry, CohesiveIntegration};
 use multifrac::homogenize::{Rve, RveDefinition};
-use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
+use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::CellRole;
 use multifrac::solver::NewtonSettings;
@@ -224,6 +224,19 @@ pub fn debonding_definition() -> RveDefinition {
     let bulk = vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()];
     let law = RateIndependent::new(Softening::Bilinear, 0.01, 2.5e-5, 100.0, 1.0, 100.0).unwrap();
     RveDefinition::new(mesh, Plane::Strain, 1.0, bulk, vec![CohesiveLaw::RateIndependent(law)], roles).unwrap()
+}
+
+/// The O-grid inclusion cell with an Allen–Searcy interface around the particle (the main
+/// job's law scaled to a unit cell: E^C(t) = 0.5 + 0.5e^{−t}, δ = 0.01, A = 2, m = 0.2, the
+/// default penalty E^C(0)/δ_n), matrix E = 1, particle E = 0.4, ν = 0.2.
+pub fn damaging_definition() -> RveDefinition {
+    let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, true);
+    let roles = inclusion_roles(&mesh);
+    let bulk = vec![BulkLaw::elastic(1.0, 0.2).unwrap(), BulkLaw::elastic(0.4, 0.2).unwrap()];
+    let prony = vec![(0.5, 1.0)];
+    let penalty = AllenSearcy::initial_normal_stiffness(0.01, 0.5, &prony);
+    let law = AllenSearcy::new(0.01, 0.01, [0.0, 0.0], 0.5, prony, 2.0, 0.2, penalty).unwrap();
+    RveDefinition::new(mesh, Plane::Strain, 1.0, bulk, vec![CohesiveLaw::AllenSearcy(law)], roles).unwrap()
 }
 
 /// Tight Newton settings: the tangent comparisons divide stress errors by small strain
