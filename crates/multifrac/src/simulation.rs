@@ -291,6 +291,10 @@ pub enum RunError {
     ArcLength(#[from] ArcLengthError),
     #[error("{0}")]
     Checkpoint(#[from] CheckpointError),
+    /// A result was reported to a [`ResultsDir`] before its `start` or `resume` (a caller
+    /// driving the output itself out of order).
+    #[error("results directory: a record came before the run's start or resume")]
+    OutputNotOpen,
     /// The RVE pool failed outside a solve (saving or restoring states, writing an RVE).
     #[error("{0}")]
     Pool(#[from] PoolError),

@@ -30,7 +30,7 @@ use multifrac::model::{CellRole, Model, PointPool};
 use multifrac::multiscale::{LinkedPool, PointInfo, PointState};
 use multifrac::simulation::{
     ArcLengthError, ArcLengthSettings, ArcNorm, BifurcationRecord, Control, CurvePoint, DetQCurve, Dirichlet, Elimination, LoadMeasure, OutputCursor, RelativeDisplacement,
-    RunError, RunOutput, RunSettings, Simulation, Status, StepWork, StoredCheckpoint, Summary, TangentRecord,
+    ResultsDir, RunError, RunOutput, RunSettings, Simulation, Status, StepWork, StoredCheckpoint, Summary, TangentRecord,
 };
 use multifrac::solver::{NewtonSettings, PoolError};
 use multifrac::voigt::{isotropic_tangent, Plane, Strain, Tangent};
@@ -600,4 +600,22 @@ fn each_arc_length_error_comes_from_its_trigger() {
         assert_eq!(arc_error(&mut sim), ArcLengthError::EmptyRelativeSet(which));
     }
     assert!(!dir.exists());
+}
+
+// Source: the RunOutput contract (simulation/output.rs) — a record needs an open results
+// directory, and a library call out of order is an error of the call, never a panic.
+// Setup: a fresh ResultsDir in a temporary directory, no start or resume.
+// Expected: a curve point, an end of step and the cursor are each RunError::OutputNotOpen, and
+// nothing is written into the directory.
+#[test]
+fn a_record_before_start_is_an_error_not_a_panic() {
+    let dir = std::env::temp_dir().join(format!("multifrac_output_not_open_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut out = ResultsDir::new(&dir);
+    let point = CurvePoint { step: 1, time: 0.1, displacement: 0.0, load: 0.0 };
+    assert!(matches!(out.curve_point(&point), Err(RunError::OutputNotOpen)));
+    assert!(matches!(out.end_step(1), Err(RunError::OutputNotOpen)));
+    assert!(matches!(out.cursor(), Err(RunError::OutputNotOpen)));
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "nothing written before start");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -136,8 +136,8 @@ pub trait RunOutput {
 }
 
 /// The results directory: the files of the README's "Outputs of a run" in `dir`. A record
-/// reported before [`RunOutput::start`] or [`RunOutput::resume`] panics (the loop always opens
-/// the output first).
+/// reported before [`RunOutput::start`] or [`RunOutput::resume`] is a
+/// [`RunError::OutputNotOpen`] (the loop always opens the output first).
 pub struct ResultsDir {
     dir: PathBuf,
     open: Option<Open>,
@@ -179,17 +179,16 @@ impl ResultsDir {
         ResultsDir { dir: dir.to_path_buf(), open: None }
     }
 
-    /// # Panics
-    /// Before [`RunOutput::start`] or [`RunOutput::resume`] (the loop always calls one first).
-    fn open(&mut self) -> &mut Open {
-        self.open.as_mut().expect("RunOutput::start or resume precedes every record")
+    /// The open files; an error before [`RunOutput::start`] or [`RunOutput::resume`].
+    fn open(&mut self) -> Result<&mut Open, RunError> {
+        self.open.as_mut().ok_or(RunError::OutputNotOpen)
     }
 
     /// Appends one line to the CSV file of `layout`.
     fn row(&mut self, layout: &layout::CsvLayout, line: fmt::Arguments) -> Result<(), RunError> {
         let k = layout::CSV_FILES.iter().position(|c| c.file == layout.file).expect("a CSV file of the layout");
         let path = self.dir.join(layout.file);
-        writeln!(self.open().csv[k], "{line}").map_err(io_err(&path))
+        writeln!(self.open()?.csv[k], "{line}").map_err(io_err(&path))
     }
 
     fn checkpoint_path(&self) -> PathBuf {
@@ -275,7 +274,7 @@ impl RunOutput for ResultsDir {
     fn global_frame(&mut self, step: usize, time: f64, model: &Model) -> Result<(), RunError> {
         let name = format!("{}/global_{step:05}.vtu", layout::VTK_DIR);
         write_model_vtu(&self.dir.join(&name), model, true)?;
-        self.open().global_pvd.push(time, &name)?;
+        self.open()?.global_pvd.push(time, &name)?;
         Ok(())
     }
 
@@ -283,7 +282,7 @@ impl RunOutput for ResultsDir {
         let name = format!("{}/rve_{element}_{step:05}.vtu", layout::VTK_DIR);
         pool.write_rve_vtu(index, &self.dir.join(&name))?;
         let pvd = self.dir.join(layout::rve_pvd(element));
-        let open = self.open();
+        let open = self.open()?;
         let k = match open.rve_pvd.iter().position(|(l, _)| *l == element) {
             Some(k) => k,
             None => {
@@ -297,16 +296,14 @@ impl RunOutput for ResultsDir {
 
     fn end_step(&mut self, _step: usize) -> Result<(), RunError> {
         let dir = self.dir.clone();
-        for (w, c) in self.open().csv.iter_mut().zip(layout::CSV_FILES) {
+        for (w, c) in self.open()?.csv.iter_mut().zip(layout::CSV_FILES) {
             w.flush().map_err(io_err(&dir.join(c.file)))?;
         }
         Ok(())
     }
 
-    /// # Panics
-    /// Before [`RunOutput::start`] or [`RunOutput::resume`].
     fn cursor(&self) -> Result<OutputCursor, RunError> {
-        let open = self.open.as_ref().expect("RunOutput::start or resume precedes a checkpoint");
+        let open = self.open.as_ref().ok_or(RunError::OutputNotOpen)?;
         let csv_lengths =
             open.csv.iter().zip(layout::CSV_FILES).map(|(w, c)| w.get_ref().metadata().map(|m| m.len()).map_err(io_err(&self.dir.join(c.file)))).collect::<Result<_, _>>()?;
         Ok(OutputCursor { csv_lengths, rve_series: open.rve_pvd.iter().map(|(l, _)| *l).collect() })
