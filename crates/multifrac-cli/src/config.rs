@@ -4,7 +4,7 @@ use crate::input::{BadInput, Source};
 use multifrac::homogenize::{BoundaryCondition, RveDefinition};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw, Material, MaterialError, RateIndependent, Softening, Viscoelastic};
 use multifrac::mesh::{Cell, Mesh};
-use multifrac::model::CellRole;
+use multifrac::model::{CellRole, ModelSpec};
 use multifrac::voigt::{Plane, Tangent};
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -238,7 +238,8 @@ pub fn build_rve_on(src: &Source, prefix: &str, raw: &RawRve, mesh: Mesh, what: 
     let table = prefix.trim_end_matches('.');
     let bc = parse_boundary_condition(&raw.bc).ok_or_else(|| src.error(table, "bc", format!("\"{}\": expected {BOUNDARY_CONDITIONS}", raw.bc)))?;
     let border = raw.border_cohesive.as_ref().map(|name| border_law(src, table, &materials, name, bc, &raw.bc)).transpose()?;
-    let def = RveDefinition::new(mesh, plane, raw.thickness, a.bulk, a.cohesive, roles).map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
+    let def = RveDefinition::new(ModelSpec { mesh, plane, thickness: raw.thickness, bulk_laws: a.bulk, cohesive_laws: a.cohesive, roles })
+        .map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
     match border {
         // The seams replace the edge ties of the periodic BC (with_border_cohesive makes it periodic).
         Some(law) => def.with_border_cohesive(law).map_err(|e| src.error(table, "border_cohesive", format!("{e} ({what})"))),

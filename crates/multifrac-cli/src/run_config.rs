@@ -6,7 +6,7 @@ use multifrac::dof::dof;
 use multifrac::homogenize::{RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
 use multifrac::mesh::{Cell, Mesh};
-use multifrac::model::{CellRole, Model};
+use multifrac::model::{CellRole, Model, ModelSpec};
 use multifrac::multiscale::{Coupling, LinkedPool, RvePool, TangentForm};
 use multifrac::simulation::{AdaptiveSteps, ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RelativeDisplacement, RunSettings, Simulation, StopCriteria};
 use multifrac::solver::NewtonSettings;
@@ -531,7 +531,8 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
         }
     }
     let config_hash = multifrac::checkpoint::inputs_hash(inputs.iter().map(|v| v.as_slice()));
-    let model = Model::new(mesh, plane, a.thickness, assignment.bulk, assignment.cohesive, roles, None).map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
+    let model = Model::new(ModelSpec { mesh, plane, thickness: a.thickness, bulk_laws: assignment.bulk, cohesive_laws: assignment.cohesive, roles }, None)
+        .map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
     let pool = (!pool_links.is_empty()).then(|| PoolSpec { links: pool_links, coupling, method, form, newton: rve_newton, dt0 });
     let settings = RunSettings {
         checkpoint_every: raw.checkpoint.as_ref().map(|c| c.every_steps),

@@ -11,7 +11,7 @@ use common::{bin, csv, tmpdir, uniaxial_square_config};
 use multifrac::homogenize::{BoundaryCondition, RveDefinition};
 use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::Cell;
-use multifrac::model::CellRole;
+use multifrac::model::{CellRole, ModelSpec};
 use multifrac::voigt::{Plane, Strain, Tangent};
 use std::path::{Path, PathBuf};
 
@@ -57,7 +57,15 @@ fn library_definition(dir: &Path) -> RveDefinition {
         })
         .collect();
     let czm = CohesiveLaw::RateIndependent(RateIndependent::new(Softening::Bilinear, 3.0, 0.01, 1.0e5, 1.0, 1.0e5).unwrap());
-    RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(5000.0, 0.2).unwrap(), BulkLaw::elastic(20000.0, 0.25).unwrap()], vec![czm], roles).unwrap()
+    RveDefinition::new(ModelSpec {
+        mesh,
+        plane: Plane::Strain,
+        thickness: 1.0,
+        bulk_laws: vec![BulkLaw::elastic(5000.0, 0.2).unwrap(), BulkLaw::elastic(20000.0, 0.25).unwrap()],
+        cohesive_laws: vec![czm],
+        roles,
+    })
+    .unwrap()
 }
 
 /// `multifrac homogenize ARGS`: C* and the JSON.

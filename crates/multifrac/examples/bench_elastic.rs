@@ -12,7 +12,7 @@ use multifrac::assembly::Pattern;
 use multifrac::dof::dof;
 use multifrac::material::BulkLaw;
 use multifrac::mesh::{Cell, Mesh};
-use multifrac::model::{CellRole, Model};
+use multifrac::model::{CellRole, Model, ModelSpec};
 use multifrac::solver::{LinearSolver, NewtonSettings};
 use multifrac::voigt::Plane;
 use std::io::{BufWriter, Write};
@@ -202,7 +202,10 @@ fn run(beam: &Beam) -> Result<Run, String> {
     let mesh = beam.mesh.clone();
     let roles = vec![CellRole::Bulk(0); mesh.num_cells()];
     let law = BulkLaw::elastic(YOUNG, POISSON).map_err(|e| e.to_string())?;
-    let mut model = timed(&mut ph.setup, || Model::new(mesh, Plane::Strain, THICKNESS, vec![law], vec![], roles, Some(pattern.clone()))).map_err(|e| e.to_string())?;
+    let mut model = timed(&mut ph.setup, || {
+        Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: THICKNESS, bulk_laws: vec![law], cohesive_laws: vec![], roles }, Some(pattern.clone()))
+    })
+    .map_err(|e| e.to_string())?;
     let n = model.num_dofs();
     let mut u = vec![0.0; n];
     for (node, comp, value) in beam.prescribed() {
@@ -315,7 +318,8 @@ fn run_end_to_end(beam: &Beam) -> Result<(Duration, Duration, usize, f64), Strin
     let law = BulkLaw::elastic(YOUNG, POISSON).map_err(|e| e.to_string())?;
     let mesh = beam.mesh.clone();
     let (mut t_new, mut t_advance) = (Duration::ZERO, Duration::ZERO);
-    let mut model = timed(&mut t_new, || Model::new(mesh, Plane::Strain, THICKNESS, vec![law], vec![], roles, None)).map_err(|e| e.to_string())?;
+    let mut model = timed(&mut t_new, || Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: THICKNESS, bulk_laws: vec![law], cohesive_laws: vec![], roles }, None))
+        .map_err(|e| e.to_string())?;
     for (node, comp, value) in beam.prescribed() {
         model.prescribe(dof(node, comp), value);
     }

@@ -11,7 +11,7 @@
 use multifrac::homogenize::RveDefinition;
 use multifrac::material::BulkLaw;
 use multifrac::mesh::{Cell, Mesh};
-use multifrac::model::CellRole;
+use multifrac::model::{CellRole, ModelSpec};
 use multifrac::voigt::{Plane, Strain, Tangent};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -93,7 +93,8 @@ fn homogenize(path: &Path) -> Result<(Timed, Mesh, RveDefinition), String> {
     let roles = (0..mesh.num_cells()).map(|c| CellRole::Bulk(usize::from(particle.binary_search(&c).is_ok()))).collect();
     let laws = PHASES.iter().map(|&(e, nu)| BulkLaw::elastic(e, nu).map_err(|e| e.to_string())).collect::<Result<Vec<_>, _>>()?;
     let (start, cpu0) = (Instant::now(), cpu_seconds());
-    let def = RveDefinition::new(mesh.clone(), Plane::Strain, 1.0, laws, vec![], roles).map_err(|e| e.to_string())?;
+    let def =
+        RveDefinition::new(ModelSpec { mesh: mesh.clone(), plane: Plane::Strain, thickness: 1.0, bulk_laws: laws, cohesive_laws: vec![], roles }).map_err(|e| e.to_string())?;
     let mut rve = def.instantiate();
     let setup = start.elapsed().as_secs_f64();
     let mut c = Tangent::zeros();
@@ -112,7 +113,15 @@ fn homogenize(path: &Path) -> Result<(Timed, Mesh, RveDefinition), String> {
     let self_check = (c - condensed).abs().max() / condensed.abs().max();
     // From scratch (a new definition: its own pattern and symbolic analysis), as a user's run.
     let t = Instant::now();
-    let fresh = RveDefinition::new(def.mesh.clone(), def.plane, def.thickness, def.bulk_laws.clone(), vec![], def.roles.clone()).map_err(|e| e.to_string())?;
+    let fresh = RveDefinition::new(ModelSpec {
+        mesh: def.mesh.clone(),
+        plane: def.plane,
+        thickness: def.thickness,
+        bulk_laws: def.bulk_laws.clone(),
+        cohesive_laws: vec![],
+        roles: def.roles.clone(),
+    })
+    .map_err(|e| e.to_string())?;
     fresh.instantiate().evaluate(&Strain::zeros(), 1.0).map_err(|e| e.to_string())?;
     let condensed = t.elapsed().as_secs_f64();
     Ok((Timed { dofs: 2 * mesh.num_nodes(), read, setup, solves: total - setup, total, cpu, c, self_check, condensed }, mesh, def))

@@ -12,7 +12,7 @@
 use multifrac::homogenize::{BoundaryCondition, RveDefinition, TangentMethod};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};
 use multifrac::mesh::Cell;
-use multifrac::model::{CellRole, SolveCounts};
+use multifrac::model::{CellRole, ModelSpec, SolveCounts};
 use multifrac::voigt::{Plane, Strain, Tangent};
 use std::time::{Duration, Instant};
 
@@ -33,7 +33,15 @@ fn definition(path: &str, periodic: bool, minimal: bool) -> RveDefinition {
     let prony = vec![(5000.0, 1.0)];
     let penalty = AllenSearcy::initial_normal_stiffness(1.0, 5000.0, &prony);
     let czm = CohesiveLaw::AllenSearcy(AllenSearcy::new(1.0, 1.0, [0.0, 0.0], 5000.0, prony, 2.0, 0.2, penalty).unwrap());
-    let def = RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(5000.0, 0.2).unwrap(), BulkLaw::elastic(2000.0, 0.2).unwrap()], vec![czm.clone()], roles).unwrap();
+    let def = RveDefinition::new(ModelSpec {
+        mesh,
+        plane: Plane::Strain,
+        thickness: 1.0,
+        bulk_laws: vec![BulkLaw::elastic(5000.0, 0.2).unwrap(), BulkLaw::elastic(2000.0, 0.2).unwrap()],
+        cohesive_laws: vec![czm.clone()],
+        roles,
+    })
+    .unwrap();
     if periodic {
         def.with_boundary_condition(BoundaryCondition::Periodic).and_then(|d| d.with_border_cohesive(czm)).expect("a periodic mesh")
     } else if minimal {

@@ -39,7 +39,7 @@ use crate::dof::dof;
 use crate::material::{BulkLaw, BulkResponse, CohesiveLaw};
 use crate::mesh::{Cell, Mesh};
 use crate::model::mean_strain::MeanStrain;
-use crate::model::{CellRole, Model, ModelError, SolveCounts};
+use crate::model::{CellRole, Model, ModelError, ModelSpec, SolveCounts};
 use crate::periodic::{periodic_ties, PeriodicError};
 use crate::seams::{border_seams, SEAM_SET};
 use crate::solver::{NewtonSettings, Singularity, SolverError};
@@ -162,7 +162,8 @@ pub struct BorderCohesive {
 impl RveDefinition {
     /// Validates the RVE (roles, geometry) and precomputes its pattern and boundary nodes
     /// (every node on the bounding box, including cohesive duplicates).
-    pub fn new(mesh: Mesh, plane: Plane, thickness: f64, bulk_laws: Vec<BulkLaw>, cohesive_laws: Vec<CohesiveLaw>, roles: Vec<CellRole>) -> Result<RveDefinition, RveError> {
+    pub fn new(spec: ModelSpec) -> Result<RveDefinition, RveError> {
+        let ModelSpec { mesh, plane, thickness, bulk_laws, cohesive_laws, roles } = spec;
         if roles.iter().any(|r| matches!(r, CellRole::External(_))) {
             return Err(RveError::LinkedPoints);
         }
@@ -186,7 +187,10 @@ impl RveDefinition {
             .collect();
         let pattern = Arc::new(Pattern::new(&mesh));
         let origin = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
-        let probe = Model::new(mesh.clone(), plane, thickness, bulk_laws.clone(), cohesive_laws.clone(), roles.clone(), Some(pattern.clone()))?;
+        let probe = Model::new(
+            ModelSpec { mesh: mesh.clone(), plane, thickness, bulk_laws: bulk_laws.clone(), cohesive_laws: cohesive_laws.clone(), roles: roles.clone() },
+            Some(pattern.clone()),
+        )?;
         let area: f64 = (0..mesh.num_cells()).map(|c| probe.cell_area(c)).sum();
         let levers = dof_levers(affine_levers(&mesh, &boundary, origin));
         Ok(RveDefinition {
@@ -250,7 +254,7 @@ impl RveDefinition {
         cohesive_laws.push(law);
         let k = cohesive_laws.len() - 1;
         roles.extend(cells.iter().map(|_| CellRole::Cohesive(k)));
-        let mut def = RveDefinition::new(mesh, plane, thickness, bulk_laws, cohesive_laws, roles)?;
+        let mut def = RveDefinition::new(ModelSpec { mesh, plane, thickness, bulk_laws, cohesive_laws, roles })?;
         // The ghosts sit on the box (to round-off): keep the cell's own box and origin.
         (def.lo, def.hi, def.origin) = (lo, hi, origin);
         let ties = seams.ties(&def.mesh, anchor, origin);
@@ -308,7 +312,17 @@ impl RveDefinition {
         }
         let (levers, constraint) = minimal_constraint(&self.mesh, self.lo, self.hi, self.origin, self.thickness)?;
         let pattern = if self.pattern.node_map().is_none() { self.pattern.clone() } else { Arc::new(Pattern::new(&self.mesh)) };
-        let mut model = Model::new(self.mesh.clone(), self.plane, self.thickness, self.bulk_laws.clone(), self.cohesive_laws.clone(), self.roles.clone(), Some(pattern))?;
+        let mut model = Model::new(
+            ModelSpec {
+                mesh: self.mesh.clone(),
+                plane: self.plane,
+                thickness: self.thickness,
+                bulk_laws: self.bulk_laws.clone(),
+                cohesive_laws: self.cohesive_laws.clone(),
+                roles: self.roles.clone(),
+            },
+            Some(pattern),
+        )?;
         for &(d, _) in &levers {
             model.prescribe(d, 0.0);
         }
@@ -346,8 +360,18 @@ impl RveDefinition {
 
     /// A fresh RVE in the virgin state.
     pub fn instantiate(&self) -> Rve {
-        let model = Model::new(self.mesh.clone(), self.plane, self.thickness, self.bulk_laws.clone(), self.cohesive_laws.clone(), self.roles.clone(), Some(self.pattern.clone()))
-            .expect("validated in RveDefinition::new");
+        let model = Model::new(
+            ModelSpec {
+                mesh: self.mesh.clone(),
+                plane: self.plane,
+                thickness: self.thickness,
+                bulk_laws: self.bulk_laws.clone(),
+                cohesive_laws: self.cohesive_laws.clone(),
+                roles: self.roles.clone(),
+            },
+            Some(self.pattern.clone()),
+        )
+        .expect("validated in RveDefinition::new");
         let modes = strain_modes(self.mesh.num_nodes(), &self.levers);
         let mut rve = Rve {
             model,

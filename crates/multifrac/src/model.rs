@@ -67,6 +67,19 @@ pub enum ModelError {
     ForeignPattern,
 }
 
+/// What a model is built from: the mesh, the 2D idealization, the laws and what each cell is
+/// made of (`roles[c]` for cell `c`, indexing `bulk_laws` or `cohesive_laws`).
+#[derive(Debug, Clone)]
+pub struct ModelSpec {
+    pub mesh: Mesh,
+    pub plane: Plane,
+    /// Out-of-plane thickness (> 0).
+    pub thickness: f64,
+    pub bulk_laws: Vec<BulkLaw>,
+    pub cohesive_laws: Vec<CohesiveLaw>,
+    pub roles: Vec<CellRole>,
+}
+
 /// What is wrong with one cell of a model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum ElementProblem {
@@ -205,15 +218,8 @@ pub struct Model {
 impl Model {
     /// Builds a model; `roles[c]` says what cell `c` is. `pattern` may be shared with other
     /// models on the same mesh (pass `None` to compute it).
-    pub fn new(
-        mesh: Mesh,
-        plane: Plane,
-        thickness: f64,
-        bulk_laws: Vec<BulkLaw>,
-        cohesive_laws: Vec<CohesiveLaw>,
-        roles: Vec<CellRole>,
-        pattern: Option<Arc<Pattern>>,
-    ) -> Result<Model, ModelError> {
+    pub fn new(spec: ModelSpec, pattern: Option<Arc<Pattern>>) -> Result<Model, ModelError> {
+        let ModelSpec { mesh, plane, thickness, bulk_laws, cohesive_laws, roles } = spec;
         if roles.len() != mesh.num_cells() {
             return Err(ModelError::RoleCount { roles: roles.len(), cells: mesh.num_cells() });
         }

@@ -31,7 +31,7 @@ mod common_struct;
 use common_struct::{split_grid, uniform, Split};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};
 use multifrac::mesh::Cell;
-use multifrac::model::{CellRole, Model};
+use multifrac::model::{CellRole, Model, ModelSpec};
 use multifrac::simulation::{AdaptiveSteps, Control, Dirichlet, RunSettings, Simulation, Status, Summary};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Plane;
@@ -92,7 +92,8 @@ fn adaptive_steps_follow_a_rate_dependent_interface_past_its_peak() {
     let mesh = g.mesh.clone();
     let roles = mesh.cells.iter().map(|c| if matches!(c, Cell::Tri3(_)) { CellRole::Bulk(0) } else { CellRole::Cohesive(0) }).collect();
     let law = CohesiveLaw::AllenSearcy(AllenSearcy::new(1.0, 1.0, [0.0, 0.0], E_INF, vec![PRONY], A, M, 1e4).unwrap());
-    let model = Model::new(mesh, Plane::Stress, 1.0, vec![BulkLaw::elastic(1e12, 0.0).unwrap()], vec![law], roles, None).unwrap();
+    let model =
+        Model::new(ModelSpec { mesh, plane: Plane::Stress, thickness: 1.0, bulk_laws: vec![BulkLaw::elastic(1e12, 0.0).unwrap()], cohesive_laws: vec![law], roles }, None).unwrap();
     let t_end = 0.95;
     let dir = std::env::temp_dir().join(format!("multifrac-adaptive-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -136,7 +137,8 @@ fn adaptive_steps_grow_on_easy_steps_and_shrink_on_hard_ones() {
     let mesh = g.mesh.clone();
     let roles = mesh.cells.iter().map(|c| if matches!(c, Cell::Tri3(_)) { CellRole::Bulk(0) } else { CellRole::Cohesive(0) }).collect();
     let law = CohesiveLaw::RateIndependent(RateIndependent::new(Softening::Bilinear, sigma_c, g_c, k0, 1.0, k0).unwrap());
-    let model = Model::new(mesh, Plane::Stress, 1.0, vec![BulkLaw::elastic(e, 0.0).unwrap()], vec![law], roles, None).unwrap();
+    let model =
+        Model::new(ModelSpec { mesh, plane: Plane::Stress, thickness: 1.0, bulk_laws: vec![BulkLaw::elastic(e, 0.0).unwrap()], cohesive_laws: vec![law], roles }, None).unwrap();
     let dir = std::env::temp_dir().join(format!("multifrac-adaptive-strip-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let dt0 = 0.05;

@@ -34,7 +34,7 @@ use common_struct::petersson::{check_energy_identity, check_published_points, B,
 use multifrac::dof::dof;
 use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::Cell;
-use multifrac::model::{CellRole, Model};
+use multifrac::model::{CellRole, Model, ModelSpec};
 use multifrac::simulation::{ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RelativeDisplacement, RunSettings, Simulation, Status, Summary};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Plane;
@@ -50,7 +50,8 @@ fn run_beam(norm: impl FnOnce(&common_struct::SplitGrid) -> ArcNorm, name: &str)
     let roles = mesh.cells.iter().map(|c| if matches!(c, Cell::Tri3(_)) { CellRole::Bulk(0) } else { CellRole::Cohesive(0) }).collect();
     let (sup, pin, load) = (mesh.node_sets["Supports"].clone(), mesh.node_sets["Pin"].clone(), mesh.node_sets["Load"].clone());
     let law = CohesiveLaw::RateIndependent(RateIndependent::new(Softening::Exponential, SIGMA_C, G_C, K0, 1.0, K0).unwrap());
-    let model = Model::new(mesh, Plane::Strain, B, vec![BulkLaw::elastic(30000.0, 0.2).unwrap()], vec![law], roles, None).unwrap();
+    let model = Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: B, bulk_laws: vec![BulkLaw::elastic(30000.0, 0.2).unwrap()], cohesive_laws: vec![law], roles }, None)
+        .unwrap();
     let mut forces = vec![0.0; model.num_dofs()];
     for &n in &load {
         forces[dof(n, 1)] = -REFERENCE / load.len() as f64;

@@ -35,7 +35,7 @@ use common_struct::{split_grid, uniform, Split};
 use multifrac::dof::dof;
 use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::Cell;
-use multifrac::model::{CellRole, Model};
+use multifrac::model::{CellRole, Model, ModelSpec};
 use multifrac::simulation::{ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RelativeDisplacement, RunSettings, Simulation, Status};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Plane;
@@ -68,7 +68,8 @@ fn strip(l: f64, control: Control, pull: f64, steps: usize, out: &Path) -> Simul
     let mesh = g.mesh.clone();
     let roles = mesh.cells.iter().map(|c| if matches!(c, Cell::Tri3(_)) { CellRole::Bulk(0) } else { CellRole::Cohesive(0) }).collect();
     let law = CohesiveLaw::RateIndependent(RateIndependent::new(Softening::Bilinear, SIGMA_C, G_C, K0, 1.0, K0).unwrap());
-    let model = Model::new(mesh, Plane::Stress, 1.0, vec![BulkLaw::elastic(E, 0.0).unwrap()], vec![law], roles, None).unwrap();
+    let model =
+        Model::new(ModelSpec { mesh, plane: Plane::Stress, thickness: 1.0, bulk_laws: vec![BulkLaw::elastic(E, 0.0).unwrap()], cohesive_laws: vec![law], roles }, None).unwrap();
     let left = g.nodes_where(|p| p[0].abs() < 1e-9);
     let right = g.nodes_where(|p| (p[0] - l).abs() < 1e-9);
     let corner = g.nodes_at([0.0, 0.0], 1e-9);

@@ -2,7 +2,7 @@
 use multifrac::dof::dof;
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::{Cell, Mesh};
-use multifrac::model::{CellRole, Model};
+use multifrac::model::{CellRole, Model, ModelSpec};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Plane;
 
@@ -21,7 +21,7 @@ fn two_blocks(height: f64) -> Mesh {
 fn model(law: CohesiveLaw, height: f64) -> Model {
     let mesh = two_blocks(height);
     let roles = vec![CellRole::Bulk(0), CellRole::Bulk(0), CellRole::Bulk(0), CellRole::Bulk(0), CellRole::Cohesive(0)];
-    Model::new(mesh, Plane::Strain, 0.5, vec![BulkLaw::elastic(1.0e5, 0.25).unwrap()], vec![law], roles, None).unwrap()
+    Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 0.5, bulk_laws: vec![BulkLaw::elastic(1.0e5, 0.25).unwrap()], cohesive_laws: vec![law], roles }, None).unwrap()
 }
 
 fn laws() -> Vec<(&'static str, CohesiveLaw)> {

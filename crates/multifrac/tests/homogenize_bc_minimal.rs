@@ -12,7 +12,7 @@ use multifrac::dof::dof;
 use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
 use multifrac::mesh::{Cell, Mesh};
-use multifrac::model::CellRole;
+use multifrac::model::{CellRole, ModelSpec};
 use multifrac::voigt::{Plane, Strain, Stress, Tangent};
 
 fn with(def: &RveDefinition, bc: BoundaryCondition) -> RveDefinition {
@@ -130,7 +130,7 @@ fn homogeneous_rve_is_exact_under_every_boundary_condition() {
     ] {
         let cells = [(ogrid.clone(), inclusion_roles(&ogrid), true), (rect.clone(), vec![CellRole::Bulk(0); rect.num_cells()], false)];
         for (mesh, roles, pairs) in cells {
-            let def = RveDefinition::new(mesh, plane, 0.8, vec![law.clone(), law.clone()], vec![], roles).unwrap();
+            let def = RveDefinition::new(ModelSpec { mesh, plane, thickness: 0.8, bulk_laws: vec![law.clone(), law.clone()], cohesive_laws: vec![], roles }).unwrap();
             let bcs: &[BoundaryCondition] = if pairs {
                 &[BoundaryCondition::Affine, BoundaryCondition::Periodic, BoundaryCondition::Minimal, BoundaryCondition::Traction]
             } else {
@@ -202,7 +202,15 @@ fn affine_is_stiffer_than_periodic_is_stiffer_than_minimal_equal_to_traction() {
         cells.push((format!("random seed {seed}"), mesh, roles, law));
     }
     for (name, mesh, roles, particle) in cells {
-        let def = RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(1.0, 0.3).unwrap(), particle], vec![], roles).unwrap();
+        let def = RveDefinition::new(ModelSpec {
+            mesh,
+            plane: Plane::Strain,
+            thickness: 1.0,
+            bulk_laws: vec![BulkLaw::elastic(1.0, 0.3).unwrap(), particle],
+            cohesive_laws: vec![],
+            roles,
+        })
+        .unwrap();
         let [aff, per, min, tra] =
             [BoundaryCondition::Affine, BoundaryCondition::Periodic, BoundaryCondition::Minimal, BoundaryCondition::Traction].map(|bc| virgin_tangent(&def, bc));
         let scale = aff.norm();
@@ -233,7 +241,15 @@ fn affine_is_stiffer_than_periodic_is_stiffer_than_minimal_equal_to_traction() {
 fn minimal_stress_is_the_multiplier_and_satisfies_hill_mandel() {
     let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, false);
     let roles = inclusion_roles(&mesh);
-    let elastic = RveDefinition::new(mesh, Plane::Strain, 0.6, vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()], vec![], roles).unwrap();
+    let elastic = RveDefinition::new(ModelSpec {
+        mesh,
+        plane: Plane::Strain,
+        thickness: 0.6,
+        bulk_laws: vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()],
+        cohesive_laws: vec![],
+        roles,
+    })
+    .unwrap();
     let mut cases: Vec<(&str, Rve, Strain)> = vec![("elastic", with(&elastic, BoundaryCondition::Minimal).instantiate(), Strain::new(1.1e-3, -0.6e-3, 0.8e-3))];
     let mut damaged = with(&debonding_definition(), BoundaryCondition::Minimal).instantiate();
     damaged.set_newton(tight_newton());
@@ -298,14 +314,14 @@ fn minimal_stress_is_the_multiplier_and_satisfies_hill_mandel() {
 /// probing = condensation to 1e-8 (round-off / (h/|ε̄|)).
 #[test]
 fn minimal_condensation_is_the_consistent_tangent() {
-    let def = RveDefinition::new(
-        inclusion_cell(0.5, 0.25, 8, 3, 6, false),
-        Plane::Strain,
-        1.0,
-        vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()],
-        vec![],
-        inclusion_roles(&inclusion_cell(0.5, 0.25, 8, 3, 6, false)),
-    )
+    let def = RveDefinition::new(ModelSpec {
+        mesh: inclusion_cell(0.5, 0.25, 8, 3, 6, false),
+        plane: Plane::Strain,
+        thickness: 1.0,
+        bulk_laws: vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()],
+        cohesive_laws: vec![],
+        roles: inclusion_roles(&inclusion_cell(0.5, 0.25, 8, 3, 6, false)),
+    })
     .unwrap();
     let e = Strain::new(1e-3, -0.4e-3, 0.6e-3);
     let minimal = with(&def, BoundaryCondition::Minimal);
@@ -369,10 +385,17 @@ fn border_cohesive_refuses_minimal_and_traction() {
     let law = multifrac::material::CohesiveLaw::RateIndependent(
         multifrac::material::RateIndependent::new(multifrac::material::Softening::Bilinear, 0.01, 2.5e-5, 100.0, 1.0, 100.0).unwrap(),
     );
-    let def = RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()], vec![], roles)
-        .unwrap()
-        .with_border_cohesive(law)
-        .unwrap();
+    let def = RveDefinition::new(ModelSpec {
+        mesh,
+        plane: Plane::Strain,
+        thickness: 1.0,
+        bulk_laws: vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()],
+        cohesive_laws: vec![],
+        roles,
+    })
+    .unwrap()
+    .with_border_cohesive(law)
+    .unwrap();
     for bc in [BoundaryCondition::Minimal, BoundaryCondition::Traction] {
         let e = def.clone().with_boundary_condition(bc).err().expect("refused").to_string();
         assert!(e.contains("border_cohesive") && e.contains(&format!("not the {} one", bc.name())), "{e}");
@@ -400,7 +423,8 @@ fn a_box_side_without_edges_is_refused() {
         mesh.cell_labels = (1..=mesh.cells.len() as u64).collect();
         mesh.element_sets.clear();
         let roles = vec![CellRole::Bulk(0); mesh.num_cells()];
-        let def = RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(1.0, 0.3).unwrap()], vec![], roles).unwrap();
+        let def = RveDefinition::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 1.0, bulk_laws: vec![BulkLaw::elastic(1.0, 0.3).unwrap()], cohesive_laws: vec![], roles })
+            .unwrap();
         let e = def.clone().with_boundary_condition(BoundaryCondition::Minimal).err().expect("refused").to_string();
         assert!(e.contains(&format!("of the {side} side")) && e.contains("need the whole box boundary"), "{e}");
         let e = def.stress_driven().err().expect("refused").to_string();

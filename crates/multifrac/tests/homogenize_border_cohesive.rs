@@ -8,7 +8,7 @@ use common_rve::{inclusion_cell, inclusion_roles, rel_diff, tight_newton};
 use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition};
 use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::{Cell, Mesh};
-use multifrac::model::CellRole;
+use multifrac::model::{CellRole, ModelSpec};
 use multifrac::voigt::{isotropic_tangent, Plane, Strain, Tangent};
 
 fn bilinear(sigma_c: f64, g_c: f64, k0: f64) -> CohesiveLaw {
@@ -187,9 +187,29 @@ fn the_cell_has_the_tangent_and_stress_of_its_2x2_tiling_virgin_and_damaged() {
     let grid =
         (grid_roles(&grid_mesh), grid_mesh, vec![BulkLaw::elastic(1.0, 0.25).unwrap()], bilinear(0.02, 4e-4, 100.0), bilinear(0.03, 1e-3, 100.0), Strain::new(2e-3, 3.5e-3, 5e-4));
     for (case, (roles, mesh, bulk, inner, border, step)) in [inclusion, grid].into_iter().enumerate() {
-        let cell = RveDefinition::new(mesh.clone(), Plane::Strain, 1.0, bulk.clone(), vec![inner.clone()], roles.clone()).unwrap().with_border_cohesive(border.clone()).unwrap();
+        let cell = RveDefinition::new(ModelSpec {
+            mesh: mesh.clone(),
+            plane: Plane::Strain,
+            thickness: 1.0,
+            bulk_laws: bulk.clone(),
+            cohesive_laws: vec![inner.clone()],
+            roles: roles.clone(),
+        })
+        .unwrap()
+        .with_border_cohesive(border.clone())
+        .unwrap();
         let (tiled_mesh, tiled_roles) = tiling(&mesh, &roles, 2, 1);
-        let tiled = RveDefinition::new(tiled_mesh, Plane::Strain, 1.0, bulk, vec![inner, border.clone()], tiled_roles).unwrap().with_border_cohesive(border).unwrap();
+        let tiled = RveDefinition::new(ModelSpec {
+            mesh: tiled_mesh,
+            plane: Plane::Strain,
+            thickness: 1.0,
+            bulk_laws: bulk,
+            cohesive_laws: vec![inner, border.clone()],
+            roles: tiled_roles,
+        })
+        .unwrap()
+        .with_border_cohesive(border)
+        .unwrap();
         assert!((tiled.area() - 4.0 * cell.area()).abs() < 1e-12 * tiled.area());
         let (mut a, mut b) = (cell.instantiate(), tiled.instantiate());
         a.set_newton(tight_newton());
@@ -260,8 +280,17 @@ fn a_homogeneous_cell_with_elastic_seams_has_the_series_spring_tangent() {
     let roles = grid_roles(&mesh);
     for k in [50.0, 1e6] {
         let law = bilinear(1.0, 1.0, k);
-        let def =
-            RveDefinition::new(mesh.clone(), Plane::Strain, 1.0, vec![BulkLaw::elastic(e_mod, nu).unwrap()], vec![], roles.clone()).unwrap().with_border_cohesive(law).unwrap();
+        let def = RveDefinition::new(ModelSpec {
+            mesh: mesh.clone(),
+            plane: Plane::Strain,
+            thickness: 1.0,
+            bulk_laws: vec![BulkLaw::elastic(e_mod, nu).unwrap()],
+            cohesive_laws: vec![],
+            roles: roles.clone(),
+        })
+        .unwrap()
+        .with_border_cohesive(law)
+        .unwrap();
         let mut rve = def.instantiate();
         let e = Strain::new(1e-3, -0.4e-3, 0.6e-3);
         let r = rve.evaluate(&e, 1.0).unwrap();
@@ -297,7 +326,17 @@ fn a_crack_crosses_the_border_only_with_border_cohesive() {
     let mesh = grid_cell(8, 8, 1.0, 1.0, Some(4));
     let roles = grid_roles(&mesh);
     let weak_law = bilinear(0.1, 0.005, 1e3);
-    let base = || RveDefinition::new(mesh.clone(), Plane::Strain, 1.0, vec![BulkLaw::elastic(e_mod, nu).unwrap()], vec![weak_law.clone()], roles.clone()).unwrap();
+    let base = || {
+        RveDefinition::new(ModelSpec {
+            mesh: mesh.clone(),
+            plane: Plane::Strain,
+            thickness: 1.0,
+            bulk_laws: vec![BulkLaw::elastic(e_mod, nu).unwrap()],
+            cohesive_laws: vec![weak_law.clone()],
+            roles: roles.clone(),
+        })
+        .unwrap()
+    };
     let seamed = base().with_border_cohesive(bilinear(10.0, 1.0, 1e3)).unwrap();
     let drive = |def: &RveDefinition| -> (Tangent, Tangent, Rve) {
         let mut rve = def.instantiate();
@@ -351,8 +390,15 @@ fn the_anchor_node_does_not_change_stress_or_tangent() {
     let roles = inclusion_roles(&mesh);
     let law = bilinear(0.01, 2.5e-5, 100.0);
     let base = || {
-        RveDefinition::new(mesh.clone(), Plane::Strain, 1.0, vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()], vec![law.clone()], roles.clone())
-            .unwrap()
+        RveDefinition::new(ModelSpec {
+            mesh: mesh.clone(),
+            plane: Plane::Strain,
+            thickness: 1.0,
+            bulk_laws: vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()],
+            cohesive_laws: vec![law.clone()],
+            roles: roles.clone(),
+        })
+        .unwrap()
     };
     let closest = |x: [f64; 2]| {
         (0..mesh.num_nodes()).min_by(|&a, &b| {
@@ -420,13 +466,21 @@ fn seam_bookkeeping_and_errors() {
     let top = (0..moved.num_nodes()).find(|&n| moved.nodes[n] == [0.5, 1.0]).unwrap();
     moved.nodes[top][0] = 0.55;
     let roles = grid_roles(&moved);
-    let err = RveDefinition::new(moved, Plane::Strain, 1.0, elastic(), vec![], roles).unwrap().with_border_cohesive(law.clone()).err().expect("refused").to_string();
+    let err = RveDefinition::new(ModelSpec { mesh: moved, plane: Plane::Strain, thickness: 1.0, bulk_laws: elastic(), cohesive_laws: vec![], roles })
+        .unwrap()
+        .with_border_cohesive(law.clone())
+        .err()
+        .expect("refused")
+        .to_string();
     // The first unpaired edge in order along the side is the Bottom one under the moved node.
     assert!(err.contains("border edge from node 2 at (0.25, 0) to node 3 at (0.5, 0) on the Bottom edge has no partner on the Top edge"), "{err}");
 
     let mesh = grid_cell(4, 4, 1.0, 1.0, None);
     let roles = grid_roles(&mesh);
-    let def = RveDefinition::new(mesh, Plane::Strain, 1.0, elastic(), vec![], roles).unwrap().with_border_cohesive(law.clone()).unwrap();
+    let def = RveDefinition::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 1.0, bulk_laws: elastic(), cohesive_laws: vec![], roles })
+        .unwrap()
+        .with_border_cohesive(law.clone())
+        .unwrap();
     let b = def.border_cohesive().unwrap().clone();
     assert_eq!((b.law, def.cohesive_laws.len(), &def.cohesive_laws[0]), (0, 1, &law));
     assert_eq!(b.cells, (32..40).collect::<Vec<_>>());
@@ -445,6 +499,11 @@ fn seam_bookkeeping_and_errors() {
     let mut named = grid_cell(4, 4, 1.0, 1.0, None);
     named.element_sets.insert("bordercohesive".into(), vec![0]);
     let roles = grid_roles(&named);
-    let err = RveDefinition::new(named, Plane::Strain, 1.0, elastic(), vec![], roles).unwrap().with_border_cohesive(law).err().expect("set name taken").to_string();
+    let err = RveDefinition::new(ModelSpec { mesh: named, plane: Plane::Strain, thickness: 1.0, bulk_laws: elastic(), cohesive_laws: vec![], roles })
+        .unwrap()
+        .with_border_cohesive(law)
+        .err()
+        .expect("set name taken")
+        .to_string();
     assert!(err.contains("already has an element set `BorderCohesive`"), "{err}");
 }

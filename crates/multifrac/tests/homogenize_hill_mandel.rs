@@ -5,6 +5,7 @@ use common_rve::{cohesive_opening, cohesive_weight, debonding_definition, inclus
 use multifrac::homogenize::{Rve, RveDefinition};
 use multifrac::material::BulkLaw;
 use multifrac::mesh::Cell;
+use multifrac::model::ModelSpec;
 use multifrac::voigt::{Plane, Strain, Stress};
 
 /// Per-point state of the RVE after an evaluation: triangles (A·t, ε, σ) and cohesive
@@ -53,7 +54,7 @@ fn elastic_heterogeneous_rve_satisfies_hill_mandel() {
     let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, false);
     let roles = inclusion_roles(&mesh);
     let laws = vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()];
-    let def = RveDefinition::new(mesh, Plane::Strain, 0.6, laws, vec![], roles).unwrap();
+    let def = RveDefinition::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 0.6, bulk_laws: laws, cohesive_laws: vec![], roles }).unwrap();
     let volume = def.area() * 0.6;
     let mut rve = def.instantiate();
     let e = Strain::new(1.1e-3, -0.6e-3, 0.8e-3);

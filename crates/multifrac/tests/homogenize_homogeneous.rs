@@ -4,7 +4,7 @@ mod common_rve;
 use common_rve::rel_diff;
 use multifrac::homogenize::{RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
-use multifrac::model::CellRole;
+use multifrac::model::{CellRole, ModelSpec};
 use multifrac::voigt::{isotropic_tangent, Plane, Strain, Tangent};
 
 /// Source: affine BC u = ε̄·x (dissertation eq. 3.2) on a homogeneous body has the exact
@@ -29,7 +29,7 @@ fn homogeneous_rve_returns_the_input_material() {
     let strain = Strain::new(1.2e-3, -0.7e-3, 0.9e-3);
     for (plane, law, c) in cases {
         let roles = vec![CellRole::Bulk(0); mesh.num_cells()];
-        let def = RveDefinition::new(mesh.clone(), plane, 0.8, vec![law], vec![], roles).unwrap();
+        let def = RveDefinition::new(ModelSpec { mesh: mesh.clone(), plane, thickness: 0.8, bulk_laws: vec![law], cohesive_laws: vec![], roles }).unwrap();
         assert!((def.area() - 2.2 * 1.5).abs() < 1e-12, "area {}", def.area());
         let mut rve = def.instantiate();
         let r = rve.evaluate(&strain, 1.0).unwrap();

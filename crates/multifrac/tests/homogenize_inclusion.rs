@@ -4,6 +4,7 @@ mod common_rve;
 use common_rve::{bulk_shear, hashin_shtrikman, inclusion_cell, inclusion_roles, min_sym_eig, rel_diff};
 use multifrac::homogenize::{isotropic_projection, RveDefinition};
 use multifrac::material::BulkLaw;
+use multifrac::model::ModelSpec;
 use multifrac::voigt::{isotropic_tangent, Plane, Strain, Tangent};
 
 struct Result {
@@ -19,7 +20,7 @@ fn homogenize(plane: Plane, matrix: (f64, f64), inclusion: (f64, f64)) -> Result
     let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, false);
     let roles = inclusion_roles(&mesh);
     let laws = vec![BulkLaw::elastic(matrix.0, matrix.1).unwrap(), BulkLaw::elastic(inclusion.0, inclusion.1).unwrap()];
-    let def = RveDefinition::new(mesh, plane, 1.0, laws, vec![], roles).unwrap();
+    let def = RveDefinition::new(ModelSpec { mesh, plane, thickness: 1.0, bulk_laws: laws, cohesive_laws: vec![], roles }).unwrap();
     let fractions = def.volume_fractions();
     let f = fractions.iter().find(|(n, _)| n == "Inclusion").unwrap().1;
     let fm = fractions.iter().find(|(n, _)| n == "Matrix").unwrap().1;

@@ -9,6 +9,7 @@ use common_rve::{check_damaged_condensation_is_second_order, debonding_definitio
 use multifrac::dof::dof;
 use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
+use multifrac::model::ModelSpec;
 use multifrac::voigt::{isotropic_tangent, Plane, Strain, Tangent};
 
 fn periodic(def: RveDefinition) -> RveDefinition {
@@ -18,7 +19,7 @@ fn periodic(def: RveDefinition) -> RveDefinition {
 fn inclusion(plane: Plane, matrix: BulkLaw, particle: BulkLaw) -> RveDefinition {
     let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, false);
     let roles = inclusion_roles(&mesh);
-    RveDefinition::new(mesh, plane, 1.0, vec![matrix, particle], vec![], roles).unwrap()
+    RveDefinition::new(ModelSpec { mesh, plane, thickness: 1.0, bulk_laws: vec![matrix, particle], cohesive_laws: vec![], roles }).unwrap()
 }
 
 /// Largest |u(x⁺) − u(x⁻) − ε̄·(x⁺ − x⁻)| over node pairs at the same height on Left/Right and
@@ -147,7 +148,7 @@ fn a_mesh_without_matching_edges_is_refused_with_the_node_named() {
     mesh.nodes[n][1] += 0.01;
     let roles = inclusion_roles(&mesh);
     let law = BulkLaw::elastic(1.0, 0.3).unwrap();
-    let def = RveDefinition::new(mesh, Plane::Strain, 1.0, vec![law.clone(), law], vec![], roles).unwrap();
+    let def = RveDefinition::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 1.0, bulk_laws: vec![law.clone(), law], cohesive_laws: vec![], roles }).unwrap();
     let e = def.with_boundary_condition(BoundaryCondition::Periodic).err().expect("refused").to_string();
     let named = |k: usize| e.contains(&format!("node {} at", k + 1));
     assert!((named(n) || named(partner)) && e.contains("has no partner on the"), "{e}");

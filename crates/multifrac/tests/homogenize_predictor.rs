@@ -5,13 +5,22 @@ mod common_rve;
 use common_rve::{damaging_definition, inclusion_cell, inclusion_roles, max_damage};
 use multifrac::homogenize::{Rve, RveDefinition};
 use multifrac::material::BulkLaw;
+use multifrac::model::ModelSpec;
 use multifrac::voigt::{Plane, Strain, Stress};
 
 /// The O-grid inclusion cell, stiff matrix and soft particle, no cohesive elements.
 fn elastic_definition() -> RveDefinition {
     let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, false);
     let roles = inclusion_roles(&mesh);
-    RveDefinition::new(mesh, Plane::Strain, 1.0, vec![BulkLaw::elastic(1.0, 0.2).unwrap(), BulkLaw::elastic(0.4, 0.3).unwrap()], vec![], roles).unwrap()
+    RveDefinition::new(ModelSpec {
+        mesh,
+        plane: Plane::Strain,
+        thickness: 1.0,
+        bulk_laws: vec![BulkLaw::elastic(1.0, 0.2).unwrap(), BulkLaw::elastic(0.4, 0.3).unwrap()],
+        cohesive_laws: vec![],
+        roles,
+    })
+    .unwrap()
 }
 
 /// A mixed strain path, step k.

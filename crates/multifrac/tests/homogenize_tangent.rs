@@ -4,6 +4,7 @@ mod common_rve;
 use common_rve::{debonding_definition, inclusion_cell, inclusion_roles, load_past_debonding, max_damage, rel_diff, tight_newton, unit};
 use multifrac::homogenize::{Rve, RveDefinition, TangentMethod};
 use multifrac::material::BulkLaw;
+use multifrac::model::ModelSpec;
 use multifrac::voigt::{Plane, Strain, Tangent};
 
 /// The debonding RVE loaded along x to ε̄_xx = 4.5e-3 in committed steps (interface points at
@@ -39,7 +40,7 @@ fn condensation_equals_probing_for_an_elastic_rve() {
     let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, false);
     let roles = inclusion_roles(&mesh);
     let laws = vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()];
-    let bonded = RveDefinition::new(mesh, Plane::Strain, 1.0, laws, vec![], roles).unwrap();
+    let bonded = RveDefinition::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 1.0, bulk_laws: laws, cohesive_laws: vec![], roles }).unwrap();
     let strain = Strain::new(1e-3, -0.3e-3, 0.5e-3);
     for (name, def) in [("bonded", bonded), ("cohesive, elastic range", debonding_definition())] {
         let mut rve = def.instantiate();

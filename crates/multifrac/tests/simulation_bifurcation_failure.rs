@@ -10,7 +10,7 @@ mod common;
 use multifrac::bifurcation::{BifurcationError, LocalizationCheck};
 use multifrac::dof::dof;
 use multifrac::material::BulkResponse;
-use multifrac::model::{CellRole, Model, PointPool};
+use multifrac::model::{CellRole, Model, ModelSpec, PointPool};
 use multifrac::multiscale::{LinkedPool, PointInfo, PointState};
 use multifrac::simulation::{Control, Dirichlet, RunError, RunSettings, Simulation};
 use multifrac::solver::{NewtonSettings, PoolError};
@@ -64,7 +64,7 @@ fn a_bifurcation_check_that_fails_ends_the_run_and_keeps_its_results() {
     let n = mesh.num_cells();
     let roles: Vec<CellRole> = (0..n).map(CellRole::External).collect();
     let (left, right) = (mesh.node_sets["Left"].clone(), mesh.node_sets["Right"].clone());
-    let mut model = Model::new(mesh, Plane::Strain, 1.0, vec![], vec![], roles, None).unwrap();
+    let mut model = Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 1.0, bulk_laws: vec![], cohesive_laws: vec![], roles }, None).unwrap();
     for &node in &left {
         model.prescribe(dof(node, 1), 0.0);
     }

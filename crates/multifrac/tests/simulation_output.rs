@@ -26,7 +26,7 @@ use multifrac::checkpoint::Checkpoint;
 use multifrac::dof::dof;
 use multifrac::material::{AllenSearcy, BulkLaw, BulkResponse, CohesiveLaw, Viscoelastic};
 use multifrac::mesh::Mesh;
-use multifrac::model::{CellRole, Model, PointPool};
+use multifrac::model::{CellRole, Model, ModelSpec, PointPool};
 use multifrac::multiscale::{LinkedPool, PointInfo, PointState};
 use multifrac::simulation::{
     ArcLengthError, ArcLengthSettings, ArcNorm, BifurcationRecord, Control, CurvePoint, DetQCurve, Dirichlet, Elimination, LoadMeasure, OutputCursor, RelativeDisplacement,
@@ -242,7 +242,7 @@ fn square(linked: bool, out_dir: &Path) -> Simulation {
     let corner = vec![left[0]];
     let roles: Vec<CellRole> = (0..n).map(|c| if linked { CellRole::External(c) } else { CellRole::Bulk(0) }).collect();
     let bulk = if linked { vec![] } else { vec![BulkLaw::elastic(E, NU).unwrap()] };
-    let model = Model::new(mesh, Plane::Strain, 1.0, bulk, vec![], roles, None).unwrap();
+    let model = Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 1.0, bulk_laws: bulk, cohesive_laws: vec![], roles }, None).unwrap();
     let dirichlet = vec![
         Dirichlet { set: "Left".into(), nodes: left, component: 0, end_value: 0.0 },
         Dirichlet { set: "Corner".into(), nodes: corner, component: 1, end_value: 0.0 },
@@ -534,7 +534,7 @@ fn each_arc_length_error_comes_from_its_trigger() {
         let mut sim = arc_square(&dir);
         let mesh = mesh();
         let roles = vec![CellRole::Bulk(0); mesh.num_cells()];
-        sim.model = Model::new(mesh, Plane::Strain, 1.0, vec![bulk], cohesive, roles, None).unwrap();
+        sim.model = Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 1.0, bulk_laws: vec![bulk], cohesive_laws: cohesive, roles }, None).unwrap();
         sim
     };
     let viscoelastic = BulkLaw::Viscoelastic(Viscoelastic::new(E, vec![(E, 1.0)], NU).unwrap());

@@ -14,7 +14,7 @@ mod common;
 use multifrac::dof::dof;
 use multifrac::material::BulkLaw;
 use multifrac::mesh::Mesh;
-use multifrac::model::{CellRole, Model};
+use multifrac::model::{CellRole, Model, ModelSpec};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Plane;
 
@@ -44,7 +44,8 @@ fn solve(nx: usize, ny: usize) -> (f64, f64, f64) {
     let left = mesh.node_sets["Left"].clone();
     let right = mesh.node_sets["Right"].clone();
     let nodes = mesh.nodes.clone();
-    let mut model = Model::new(mesh, Plane::Stress, 1.0, vec![BulkLaw::elastic(E, NU).unwrap()], vec![], roles, None).unwrap();
+    let mut model =
+        Model::new(ModelSpec { mesh, plane: Plane::Stress, thickness: 1.0, bulk_laws: vec![BulkLaw::elastic(E, NU).unwrap()], cohesive_laws: vec![], roles }, None).unwrap();
     for &n in &left {
         let u = exact_u(nodes[n][0], nodes[n][1]);
         model.prescribe(dof(n, 0), u[0]);

@@ -4,7 +4,7 @@
 mod common;
 use multifrac::dof::dof;
 use multifrac::material::BulkResponse;
-use multifrac::model::{CellRole, Model, PointPool};
+use multifrac::model::{CellRole, Model, ModelSpec, PointPool};
 use multifrac::solver::{NewtonSettings, PoolError, SolverError};
 use multifrac::voigt::{isotropic_tangent, Plane, Strain};
 
@@ -43,7 +43,7 @@ fn stretched_block() -> Model {
     let mesh = common::rectangle(2, 2, 0.0, 0.0, 1.0, 1.0);
     let roles: Vec<CellRole> = (0..mesh.num_cells()).map(CellRole::External).collect();
     let (left, right) = (mesh.node_sets["Left"].clone(), mesh.node_sets["Right"].clone());
-    let mut model = Model::new(mesh, Plane::Strain, 1.0, vec![], vec![], roles, None).unwrap();
+    let mut model = Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 1.0, bulk_laws: vec![], cohesive_laws: vec![], roles }, None).unwrap();
     for &n in &left {
         model.prescribe(dof(n, 0), 0.0);
         model.prescribe(dof(n, 1), 0.0);

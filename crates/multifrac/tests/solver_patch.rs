@@ -2,7 +2,7 @@
 mod common;
 use multifrac::dof::dof;
 use multifrac::material::BulkLaw;
-use multifrac::model::{CellRole, Model};
+use multifrac::model::{CellRole, Model, ModelSpec};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::{isotropic_tangent, Plane, Strain, Tangent};
 
@@ -13,7 +13,7 @@ fn solve_affine(plane: Plane, law: BulkLaw, strain: Strain) -> (Model, Tangent) 
     let roles = vec![CellRole::Bulk(0); mesh.num_cells()];
     let boundary: Vec<usize> = ["Left", "Right", "Bottom", "Top"].iter().flat_map(|s| mesh.node_sets[*s].clone()).collect();
     let nodes = mesh.nodes.clone();
-    let mut model = Model::new(mesh, plane, 0.7, vec![law], vec![], roles, None).unwrap();
+    let mut model = Model::new(ModelSpec { mesh, plane, thickness: 0.7, bulk_laws: vec![law], cohesive_laws: vec![], roles }, None).unwrap();
     for n in boundary {
         let [x, y] = nodes[n];
         model.prescribe(dof(n, 0), strain[0] * x + 0.5 * strain[2] * y);

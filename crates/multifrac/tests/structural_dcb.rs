@@ -22,7 +22,7 @@ use common_struct::{split_grid, uniform, Split};
 use multifrac::dof::dof;
 use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::Cell;
-use multifrac::model::{CellRole, Model};
+use multifrac::model::{CellRole, Model, ModelSpec};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::Plane;
 
@@ -48,7 +48,8 @@ fn cohesive_dcb_follows_lefm_elastic_and_propagation_branches() {
     let mesh = g.mesh;
     let roles = mesh.cells.iter().map(|c| if matches!(c, Cell::Tri3(_)) { CellRole::Bulk(0) } else { CellRole::Cohesive(0) }).collect();
     let law = CohesiveLaw::RateIndependent(RateIndependent::new(Softening::Exponential, SIGMA_C, G_C, K0, 1.0, K0).unwrap());
-    let mut model = Model::new(mesh, Plane::Stress, 1.0, vec![BulkLaw::elastic(E, 0.3).unwrap()], vec![law], roles, None).unwrap();
+    let mut model =
+        Model::new(ModelSpec { mesh, plane: Plane::Stress, thickness: 1.0, bulk_laws: vec![BulkLaw::elastic(E, 0.3).unwrap()], cohesive_laws: vec![law], roles }, None).unwrap();
     for &n in &fixed {
         model.prescribe(dof(n, 0), 0.0);
         model.prescribe(dof(n, 1), 0.0);

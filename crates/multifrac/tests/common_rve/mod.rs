@@ -6,7 +6,7 @@ use multifrac::element::{CohesiveGeometry, CohesiveIntegration};
 use multifrac::homogenize::{Rve, RveDefinition};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::{Cell, Mesh};
-use multifrac::model::CellRole;
+use multifrac::model::{CellRole, ModelSpec};
 use multifrac::solver::NewtonSettings;
 use multifrac::voigt::{Plane, Strain, Tangent};
 use std::f64::consts::FRAC_PI_2;
@@ -223,7 +223,7 @@ pub fn debonding_definition() -> RveDefinition {
     let roles = inclusion_roles(&mesh);
     let bulk = vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()];
     let law = RateIndependent::new(Softening::Bilinear, 0.01, 2.5e-5, 100.0, 1.0, 100.0).unwrap();
-    RveDefinition::new(mesh, Plane::Strain, 1.0, bulk, vec![CohesiveLaw::RateIndependent(law)], roles).unwrap()
+    RveDefinition::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 1.0, bulk_laws: bulk, cohesive_laws: vec![CohesiveLaw::RateIndependent(law)], roles }).unwrap()
 }
 
 /// The O-grid inclusion cell with an Allen–Searcy interface around the particle (the main
@@ -236,7 +236,7 @@ pub fn damaging_definition() -> RveDefinition {
     let prony = vec![(0.5, 1.0)];
     let penalty = AllenSearcy::initial_normal_stiffness(0.01, 0.5, &prony);
     let law = AllenSearcy::new(0.01, 0.01, [0.0, 0.0], 0.5, prony, 2.0, 0.2, penalty).unwrap();
-    RveDefinition::new(mesh, Plane::Strain, 1.0, bulk, vec![CohesiveLaw::AllenSearcy(law)], roles).unwrap()
+    RveDefinition::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 1.0, bulk_laws: bulk, cohesive_laws: vec![CohesiveLaw::AllenSearcy(law)], roles }).unwrap()
 }
 
 /// Tight Newton settings: the tangent comparisons divide stress errors by small strain
