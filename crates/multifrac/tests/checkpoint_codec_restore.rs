@@ -2,25 +2,19 @@
 //! for bit as the uninterrupted one, and states that do not fit the pool are typed errors
 //! naming the element and the part that does not fit.
 mod common_rve;
-use common_rve::{inclusion_cell, inclusion_roles};
+use common_rve::damaging_definition;
 use multifrac::checkpoint::Checkpoint;
 use multifrac::homogenize::{RveDefinition, TangentMethod};
-use multifrac::material::{AllenSearcy, BulkLaw, BulkResponse, CohesiveLaw};
+use multifrac::material::BulkResponse;
 use multifrac::model::{ModelState, PointPool};
 use multifrac::multiscale::{Coupling, LinkedPool, PointState, RvePool};
 use multifrac::solver::{NewtonSettings, PoolError, SavedPart};
-use multifrac::voigt::{Plane, Strain, Stress};
+use multifrac::voigt::{Strain, Stress};
 use std::sync::Arc;
 
-/// The inclusion cell with a damaging Allen–Searcy interface (as in homogenize_factor_reuse.rs).
+/// The inclusion cell with a damaging Allen–Searcy interface (common_rve).
 fn definition() -> Arc<RveDefinition> {
-    let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, true);
-    let roles = inclusion_roles(&mesh);
-    let prony = vec![(0.5, 1.0)];
-    let penalty = AllenSearcy::initial_normal_stiffness(0.01, 0.5, &prony);
-    let law = AllenSearcy::new(0.01, 0.01, [0.0, 0.0], 0.5, prony, 2.0, 0.2, penalty).unwrap();
-    let bulk = vec![BulkLaw::elastic(1.0, 0.2).unwrap(), BulkLaw::elastic(0.4, 0.2).unwrap()];
-    Arc::new(RveDefinition::new(mesh, Plane::Strain, 1.0, bulk, vec![CohesiveLaw::AllenSearcy(law)], roles).unwrap())
+    Arc::new(damaging_definition())
 }
 
 /// A one-point pool (macro element 7) of the cell.

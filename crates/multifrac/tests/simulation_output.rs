@@ -194,7 +194,8 @@ impl LinkedPool for Scripted {
         self.localized[i] = true;
     }
     fn write_rve_vtu(&mut self, i: usize, path: &Path) -> Result<(), PoolError> {
-        std::fs::write(path, format!("point {i}")).map_err(|source| PoolError::Output { element: i as u64, source: multifrac::mesh::MeshError::Io { path: path.display().to_string(), source } })
+        std::fs::write(path, format!("point {i}"))
+            .map_err(|source| PoolError::Output { element: i as u64, source: multifrac::mesh::MeshError::Io { path: path.display().to_string(), source } })
     }
     fn save_states(&mut self) -> Result<Vec<PointState>, PoolError> {
         Ok(Vec::new())
