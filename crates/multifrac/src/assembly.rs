@@ -174,22 +174,6 @@ impl Pattern {
         }
     }
 
-    /// Zeroes the diagonal entries of `values` (see [`Pattern::scatter_diagonal`]).
-    pub fn zero_diagonal(&self, values: &mut [f64]) {
-        self.diagonal.iter().for_each(|&s| values[s] = 0.0);
-    }
-
-    /// Adds only the entries of a cell's element matrix that land on the diagonal (with a node
-    /// map, off-diagonal element entries between a slave and its master do too): enough for
-    /// [`Pattern::diagonal_scale`] after an assembly that needs no matrix.
-    pub fn scatter_diagonal(&self, values: &mut [f64], c: usize, k_e: &[f64]) {
-        for (&s, k) in self.cell_slots(c).iter().zip(k_e) {
-            if self.transpose[s as usize] == s {
-                values[s as usize] += k;
-            }
-        }
-    }
-
     /// Mean |K_ii| over the free DOFs (1 when there is none or it is 0): the stiffness scale.
     pub fn diagonal_scale(&self, values: &[f64], constraints: &Constraints) -> f64 {
         let fixed = constraints.mask();

@@ -21,9 +21,11 @@ fn path(k: usize) -> Strain {
 // Source: the residual decides convergence, not the iteration matrix (any matrix that lowers the
 // residual leads to the same converged state of the step), and the algorithm of
 // Model::newton with reuse: the first iteration of every solve after the first factorizes
-// nothing, each later iteration factorizes once, and the condensation factorizes the converged
-// tangent when the last iteration was the reused one. So a solve of n ≥ 1 iterations costs
-// max(n − 1, 1) factorizations (n = 0: one, the condensation's).
+// nothing when its start residual exceeds 1e-3 (model::newton::REUSE_ABOVE), each later
+// iteration factorizes once, and the condensation factorizes the converged tangent when the last
+// iteration was the reused one. So such a solve of n ≥ 1 iterations costs max(n − 1, 1)
+// factorizations; a solve from a smaller start iterates in full, n (n = 0: one, the
+// condensation's).
 // Setup: two copies of the damaging cell along the same 10-step path, reuse on and off,
 // tolerance 1e-12 (tight, so both converged states are within round-off of the step's
 // solution); interface damage reaches 0.2–0.95.
@@ -39,14 +41,17 @@ fn reused_factors_change_the_cost_not_the_solution() {
     let tight = NewtonSettings { max_iterations: 40, residual_tol: 1e-12, max_cutbacks: 8 };
     with.set_newton(tight);
     without.set_newton(tight);
-    let (mut facts_with, mut facts_without) = (0, 0);
+    let (mut facts_with, mut facts_without, mut reused_steps) = (0, 0, 0);
     for k in 1..=10 {
         let a: Stress = with.evaluate(&path(k), 0.1).unwrap().stress;
         let b: Stress = without.evaluate(&path(k), 0.1).unwrap().stress;
         assert!((a - b).norm() <= 1e-8 * b.norm(), "step {k}: {a:?} vs {b:?}");
         let c = with.last_cost().counts;
         if k > 1 && with.last_continuation_solves() == 0 {
-            assert_eq!(c.factorizations, c.newton_iterations.saturating_sub(1).max(1), "step {k}: {c:?}");
+            let start = with.model().newton_residuals()[0];
+            let expected = if start > 1e-3 { c.newton_iterations.saturating_sub(1).max(1) } else { c.newton_iterations.max(1) };
+            assert_eq!(c.factorizations, expected, "step {k}: start residual {start:e}, {c:?}");
+            reused_steps += usize::from(start > 1e-3);
         }
         facts_with += c.factorizations;
         facts_without += without.last_cost().counts.factorizations;
@@ -55,6 +60,7 @@ fn reused_factors_change_the_cost_not_the_solution() {
     }
     let damage = max_damage(&with);
     assert!(damage > 0.2 && damage < 0.95, "interface damage {damage}: the path should soften without separating");
+    assert!(reused_steps > 0, "some steps should start above the reuse threshold");
     assert!(facts_with < facts_without, "factorizations with reuse {facts_with}, without {facts_without}");
 }
 

@@ -87,14 +87,6 @@ impl Model {
     /// outputs. Element kernels run in parallel blocks; the scatter is sequential in cell order,
     /// so results do not depend on the thread count.
     pub fn assemble(&mut self, dt: f64, pool: &mut Option<&mut dyn PointPool>) -> Result<(), SolverError> {
-        self.assemble_parts(dt, pool, true)
-    }
-
-    /// [`Model::assemble`], with the tangent matrix only if `matrix` (otherwise only its
-    /// diagonal, which the residual's force floor needs): a Newton iteration that reuses the
-    /// previous factors needs only the residual of its start, and scattering the element
-    /// matrices is about a quarter of an RVE assembly (measured with `perf`).
-    pub(super) fn assemble_parts(&mut self, dt: f64, pool: &mut Option<&mut dyn PointPool>, matrix: bool) -> Result<(), SolverError> {
         let mut external = vec![BulkResponse { stress: Stress::zeros(), szz: 0.0, tangent: Default::default() }; self.num_external];
         if self.num_external > 0 {
             let strains: Vec<Strain> = (0..self.mesh.num_cells())
@@ -109,15 +101,11 @@ impl Model {
             let pool = pool.as_deref_mut().ok_or(PoolError::Missing)?;
             pool.evaluate(&strains, dt, &mut external)?;
         }
-        if matrix {
-            self.values.fill(0.0);
-            if let Some(t) = self.tie_modes.as_mut() {
-                t.k_g.iter_mut().chain(t.kt_g.iter_mut()).for_each(|v| v.fill(0.0));
-            }
-        } else {
-            self.pattern.zero_diagonal(&mut self.values);
-        }
+        self.values.fill(0.0);
         self.f_int.fill(0.0);
+        if let Some(t) = self.tie_modes.as_mut() {
+            t.k_g.iter_mut().chain(t.kt_g.iter_mut()).for_each(|v| v.fill(0.0));
+        }
         let ncells = self.mesh.num_cells();
         let (kbuf, fbuf) = (&mut self.kernel_matrices, &mut self.kernel_forces);
         let (committed, mut trial, hist_offsets) = self.history.trial_chunks();
@@ -156,19 +144,15 @@ impl Model {
                 let i = c - start;
                 let nodes = self.mesh.cells[c].nodes();
                 let nd = 2 * nodes.len();
-                scatter_vector(&mut self.f_int, nodes, &fbuf[8 * i..8 * i + nd]);
                 let k_e = &kbuf[64 * i..64 * i + nd * nd];
-                if !matrix {
-                    self.pattern.scatter_diagonal(&mut self.values, c, k_e);
-                    continue;
-                }
                 scatter_matrix(&mut self.values, self.pattern.cell_slots(c), k_e);
+                scatter_vector(&mut self.f_int, nodes, &fbuf[8 * i..8 * i + nd]);
                 if let Some(t) = self.tie_modes.as_mut() {
                     t.accumulate(nodes, k_e);
                 }
             }
         }
-        self.tangent_fresh = matrix;
+        self.tangent_fresh = true;
         Ok(())
     }
 

@@ -30,6 +30,13 @@ pub const LINE_SEARCH_SLOPE: f64 = 0.25;
 /// a good iteration matrix, 0.8 after an interface separated (`homogenize_bc_minimal.rs`).
 pub(super) const REUSE_CONTRACTION: f64 = 0.1;
 
+/// Start residual above which a solve asked to reuse the held factors does so. From a smaller
+/// one, one full iteration usually meets the tolerance on its own (measured on RVE steps: full
+/// iterations take 1e-4–3e-4 to ~1e-10), and an iteration on old factors (tenfold to a
+/// thousandfold) would leave a second one to do: measured on the main job, reusing at every
+/// start cost 10 % more RVE iterations than it saved in factorizations.
+pub(super) const REUSE_ABOVE: f64 = 1e-3;
+
 /// External forces at fraction `s` of the way from `start` to `end`.
 pub(super) fn forces_at(start: &[f64], end: &[f64], s: f64) -> Vec<f64> {
     start.iter().zip(end).map(|(a, b)| a + s * (b - a)).collect()
@@ -154,7 +161,6 @@ impl Model {
         // stagnate on round-off there. Where it carries (almost) none — a fully separated crack —
         // a floor takes over: a millionth of the elastic force scale of the current displacement
         // (the round-off of |f_int| there is ~1e-16 of that scale, ten orders below the floor).
-        // An assembly without the matrix still assembles its diagonal, so the scale is current.
         let floor = 1e-6 * self.pattern.diagonal_scale(&self.values, &self.constraints) * norm(&self.u);
         let fref = norm(f_ext).max(norm(&self.f_int)).max(floor);
         if fref > 0.0 {
@@ -176,9 +182,9 @@ impl Model {
         let n = self.num_dofs();
         let mut rhs = vec![0.0; n];
         self.factor_fresh = false;
-        let reuse = self.reuse_next && self.reuse_factors && self.solver.has_factors() && pool.is_none();
-        self.assemble_parts(dt, pool, !reuse)?;
+        self.assemble(dt, pool)?;
         let mut rel = self.residual(f_ext, &mut rhs);
+        let reuse = self.reuse_next && self.reuse_factors && self.solver.has_factors() && pool.is_none() && rel > REUSE_ABOVE;
         self.newton_residuals.clear();
         for it in 0..=settings.max_iterations {
             self.newton_residuals.push(rel);
@@ -186,11 +192,6 @@ impl Model {
                 return Err(SolverError::NonFinite("residual"));
             }
             if rel <= settings.residual_tol || rel == 0.0 {
-                if !self.tangent_fresh {
-                    // Converged at a start assembled without its matrix: the caller
-                    // (condensation) needs the tangent of this state.
-                    self.assemble(dt, pool)?;
-                }
                 return Ok(it);
             }
             if it == settings.max_iterations {
