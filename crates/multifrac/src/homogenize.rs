@@ -312,17 +312,7 @@ impl RveDefinition {
         }
         let (levers, constraint) = minimal_constraint(&self.mesh, self.lo, self.hi, self.origin, self.thickness)?;
         let pattern = if self.pattern.node_map().is_none() { self.pattern.clone() } else { Arc::new(Pattern::new(&self.mesh)) };
-        let mut model = Model::new(
-            ModelSpec {
-                mesh: self.mesh.clone(),
-                plane: self.plane,
-                thickness: self.thickness,
-                bulk_laws: self.bulk_laws.clone(),
-                cohesive_laws: self.cohesive_laws.clone(),
-                roles: self.roles.clone(),
-            },
-            Some(pattern),
-        )?;
+        let mut model = Model::new(self.model_spec(), Some(pattern))?;
         for &(d, _) in &levers {
             model.prescribe(d, 0.0);
         }
@@ -358,20 +348,21 @@ impl RveDefinition {
             .collect()
     }
 
+    /// What each RVE's model is built from.
+    fn model_spec(&self) -> ModelSpec {
+        ModelSpec {
+            mesh: self.mesh.clone(),
+            plane: self.plane,
+            thickness: self.thickness,
+            bulk_laws: self.bulk_laws.clone(),
+            cohesive_laws: self.cohesive_laws.clone(),
+            roles: self.roles.clone(),
+        }
+    }
+
     /// A fresh RVE in the virgin state.
     pub fn instantiate(&self) -> Rve {
-        let model = Model::new(
-            ModelSpec {
-                mesh: self.mesh.clone(),
-                plane: self.plane,
-                thickness: self.thickness,
-                bulk_laws: self.bulk_laws.clone(),
-                cohesive_laws: self.cohesive_laws.clone(),
-                roles: self.roles.clone(),
-            },
-            Some(self.pattern.clone()),
-        )
-        .expect("validated in RveDefinition::new");
+        let model = Model::new(self.model_spec(), Some(self.pattern.clone())).expect("validated in RveDefinition::new");
         let modes = strain_modes(self.mesh.num_nodes(), &self.levers);
         let mut rve = Rve {
             model,
