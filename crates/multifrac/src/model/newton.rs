@@ -215,7 +215,7 @@ impl Model {
                 // too much over the step (softening, separation). Back to the start, on with
                 // full Newton: a softening step can have several equilibria, and the iterates'
                 // path picks one, so such a step takes the full-Newton path it always took.
-                rel = self.try_step(&u0, &vec![0.0; n], 0.0, dt, f_ext, &mut rhs, pool)?.0;
+                rel = self.try_step(&u0, &du, 0.0, dt, f_ext, &mut rhs, pool)?.0;
             }
         }
         Err(SolverError::NotConverged { iterations: settings.max_iterations, residual: rel })
@@ -301,15 +301,16 @@ impl Model {
         self.pattern.apply_dirichlet(&mut self.values, &self.constraints);
         self.tangent_fresh = false;
         self.counts.factorizations += 1;
-        if self.reuse_factors {
-            self.factored = None;
-        }
+        // The copy's buffer is taken (so a failed factorization leaves none) and reused, not
+        // reallocated at every factorization.
+        let mut copy = self.factored.take();
         self.solver.factorize(&self.values)?;
         if let Some(m) = self.mean.as_mut() {
             m.factorized(&mut self.solver, &self.constraints)?;
         }
         if self.reuse_factors {
-            self.factored = Some(self.values.clone());
+            copy.get_or_insert_with(Vec::new).clone_from(&self.values);
+            self.factored = copy;
         }
         self.factor_fresh = true;
         Ok(())
