@@ -40,7 +40,7 @@ use multifrac::homogenize::{isotropic_projection, BoundaryCondition, RveDefiniti
 use multifrac::io::layout;
 use multifrac::multiscale::TangentForm;
 use multifrac::simulation::{Progress, RunError, Summary};
-use multifrac::solver::SolverError;
+use multifrac::solver::{PoolError, SolverError};
 use multifrac::voigt::{isotropic_moduli, Plane, Strain, Tangent};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -66,6 +66,9 @@ pub enum Error {
     Prep(multifrac_pre::PreError),
     /// Drawing figures.
     Plot(multifrac_plot::PlotError),
+    /// The RVE pool of `config` could not be built: a linked RVE did not solve in its virgin
+    /// state, or (MPI) a rank failed.
+    Pool { config: String, source: Box<PoolError> },
     /// A worker rank of an MPI run failed.
     #[cfg(feature = "mpi")]
     Worker(anyhow::Error),
@@ -79,6 +82,10 @@ pub fn exit_code(e: &Error) -> u8 {
         // A checkpoint of other inputs (or a damaged one) is the user's to fix, like any bad input.
         Error::Run(RunError::Checkpoint(_)) => 2,
         Error::Run(_) => 1,
+        // An RVE of the config that does not solve at zero strain is the config's to fix; a
+        // failed MPI rank is not.
+        Error::Pool { source, .. } if matches!(**source, PoolError::Distributed(_)) => 1,
+        Error::Pool { .. } => 2,
         Error::NotConverged { .. } | Error::Solve { .. } | Error::Io { .. } | Error::Mesh(_) | Error::Prep(_) | Error::Plot(_) => 1,
         #[cfg(feature = "mpi")]
         Error::Worker(_) => 1,
@@ -93,6 +100,7 @@ impl fmt::Display for Error {
                 write!(f, "{}: a step did not converge after every cut-back; the results of the {} converged steps are kept", dir.display(), summary.steps_completed)
             }
             Error::Run(e) => e.fmt(f),
+            Error::Pool { config, source } => write!(f, "{config}: {source}"),
             Error::Solve { path, source } => write!(f, "{}: RVE solve failed: {source}", path.display()),
             Error::Io { path, source } => write!(f, "cannot write {}: {source}", path.display()),
             Error::Mesh(e) => e.fmt(f),
@@ -109,6 +117,7 @@ impl std::error::Error for Error {
         match self {
             Error::BadInput(_) | Error::NotConverged { .. } => None,
             Error::Run(e) => Some(e),
+            Error::Pool { source, .. } => Some(source.as_ref()),
             Error::Solve { source, .. } => Some(source),
             Error::Io { source, .. } => Some(source),
             Error::Mesh(e) => Some(e),
@@ -193,7 +202,7 @@ impl Run {
     /// Validates a run config given as text; relative paths in it resolve against `base_dir`.
     /// Messages name the config `<config>`.
     pub fn from_str(text: &str, base_dir: &Path) -> Result<Run> {
-        Run::from_source(Source { path: "<config>".into(), text: text.to_string() }, base_dir)
+        Run::from_source(Source::new("<config>", text), base_dir)
     }
 
     fn from_source(src: Source, base: &Path) -> Result<Run> {
@@ -228,19 +237,19 @@ impl Run {
     pub(crate) fn execute_with(
         self,
         options: &RunOptions,
-        pool: impl FnOnce(run_config::PoolSpec) -> std::result::Result<Option<Box<dyn multifrac::multiscale::LinkedPool>>, String>,
+        pool: impl FnOnce(run_config::PoolSpec) -> std::result::Result<Option<Box<dyn multifrac::multiscale::LinkedPool>>, PoolError>,
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<Summary> {
         let out = &options.out;
         if options.resume && options.force {
-            return Err(BadInput("--resume continues the run in the directory, --force clears it: give one of them".into()).into());
+            return Err(BadInput::arguments("--resume continues the run in the directory, --force clears it: give one of them").into());
         }
         if !options.resume {
             prepare_out_dir(out, &self.text, options.force)?;
         }
-        std::fs::create_dir_all(out).map_err(|e| BadInput(format!("{}: cannot create the results directory ({e}): expected a writable directory", out.display())))?;
+        std::fs::create_dir_all(out).map_err(|e| BadInput::in_file(out.display(), format!("cannot create the results directory ({e}): expected a writable directory")))?;
         if options.resume && !out.join(layout::CHECKPOINT).exists() {
-            return Err(BadInput(format!("--resume: {} has no checkpoint.bin (add [checkpoint] every_steps = N to the config)", out.display())).into());
+            return Err(BadInput::flag("--resume", format!("{} has no checkpoint.bin (add [checkpoint] every_steps = N to the config)", out.display())).into());
         }
         // RVEs run in parallel; each sparse factorization stays sequential inside.
         multifrac::solver::sequential_factorizations();
@@ -263,7 +272,7 @@ impl Run {
 /// another run are refused (bad input) unless `force` clears them. Only files a run writes are
 /// removed.
 fn prepare_out_dir(out: &Path, text: &str, force: bool) -> Result<()> {
-    let unreadable = |e: std::io::Error| BadInput(format!("{}: cannot list the results directory ({e}): expected a readable directory", out.display()));
+    let unreadable = |e: std::io::Error| BadInput::in_file(out.display(), format!("cannot list the results directory ({e}): expected a readable directory"));
     let entries: Vec<std::fs::DirEntry> = match std::fs::read_dir(out) {
         Ok(rd) => rd.collect::<std::io::Result<_>>().map_err(unreadable)?,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
@@ -276,10 +285,10 @@ fn prepare_out_dir(out: &Path, text: &str, force: bool) -> Result<()> {
     let copy = std::fs::read(out.join(layout::CONFIG_COPY)).ok();
     if copy.as_deref() != Some(text.as_bytes()) && !force {
         let what = if copy.is_some() { "its config.toml differs from this run's config" } else { "it has no config.toml" };
-        return Err(BadInput(format!(
-            "{}: holds the results of another run ({what}); use --force to clear them, --resume to continue that run, or --out for another directory",
-            out.display()
-        ))
+        return Err(BadInput::in_file(
+            out.display(),
+            format!("holds the results of another run ({what}); use --force to clear them, --resume to continue that run, or --out for another directory"),
+        )
         .into());
     }
     for path in ours {
@@ -336,7 +345,7 @@ impl Default for HomogenizeOptions {
 impl HomogenizeOptions {
     /// Parses a `bc` value (`affine`, `periodic`, `minimal`, `traction`) given as a flag.
     pub fn parse_bc(value: &str) -> Result<BoundaryCondition> {
-        Ok(parse_boundary_condition(value).ok_or_else(|| BadInput(format!("--bc {value}: expected {}", BOUNDARY_CONDITIONS.replace('"', ""))))?)
+        Ok(parse_boundary_condition(value).ok_or_else(|| BadInput::flag(format!("--bc {value}"), format!("expected {}", BOUNDARY_CONDITIONS.replace('"', ""))))?)
     }
 }
 
@@ -407,17 +416,17 @@ pub struct RveSpec {
 fn rve_definition(rve: &Path, options: &HomogenizeOptions) -> Result<RveDefinition> {
     let dt = options.dt;
     if !(dt > 0.0 && dt.is_finite()) {
-        return Err(BadInput(format!("--dt {dt}: expected a finite time step > 0")).into());
+        return Err(BadInput::flag(format!("--dt {dt}"), "expected a finite time step > 0").into());
     }
     let mut def = read_rve_file(rve)?;
     if let Some(bc) = options.bc {
-        def = def.with_boundary_condition(bc).map_err(|e| BadInput(format!("{}: --bc: {e}", rve.display())))?;
+        def = def.with_boundary_condition(bc).map_err(|e| BadInput::in_file(rve.display(), format!("--bc: {e}")))?;
     }
     if def.boundary_condition() == BoundaryCondition::Traction && options.tangent != TangentChoice::Condensation {
-        return Err(BadInput(format!(
-            "--tangent {}: with bc = traction C* is the inverse of the stress-driven compliance (three unit-stress solves); probing applies to the strain-driven BCs",
-            options.tangent.name()
-        ))
+        return Err(BadInput::flag(
+            format!("--tangent {}", options.tangent.name()),
+            "with bc = traction C* is the inverse of the stress-driven compliance (three unit-stress solves); probing applies to the strain-driven BCs",
+        )
         .into());
     }
     Ok(def)
@@ -427,7 +436,7 @@ fn rve_definition(rve: &Path, options: &HomogenizeOptions) -> Result<RveDefiniti
 pub fn check_rve(rve: &Path, options: &HomogenizeOptions) -> Result<RveSpec> {
     let def = rve_definition(rve, options)?;
     if def.boundary_condition() == BoundaryCondition::Traction {
-        def.stress_driven().map_err(|e| BadInput(format!("{}: {e}", rve.display())))?;
+        def.stress_driven().map_err(|e| BadInput::in_file(rve.display(), e))?;
     } else {
         def.instantiate();
     }
@@ -442,7 +451,7 @@ pub fn homogenize(rve: &Path, options: &HomogenizeOptions) -> Result<Homogenized
     let traction = def.boundary_condition() == BoundaryCondition::Traction;
     // Uniform traction standalone is stress-driven: C* = (dε̄/dσ̄)⁻¹ from unit stresses.
     let c: Tangent = if traction {
-        let mut r = def.stress_driven().map_err(|e| BadInput(format!("{}: {e}", rve.display())))?;
+        let mut r = def.stress_driven().map_err(|e| BadInput::in_file(rve.display(), e))?;
         r.solve(&multifrac::voigt::Stress::zeros(), dt).map_err(solve_failed)?;
         r.tangent().map_err(solve_failed)?
     } else {
@@ -498,7 +507,7 @@ pub fn mesh(prep: &Path, out: Option<&Path>) -> Result<()> {
 fn check_out_parent(out: Option<&Path>) -> Result<(), BadInput> {
     let Some(parent) = out.and_then(Path::parent).filter(|p| !p.as_os_str().is_empty()) else { return Ok(()) };
     if !parent.is_dir() {
-        return Err(BadInput(format!("--out {}: the directory {} does not exist", out.map_or(String::new(), |o| o.display().to_string()), parent.display())));
+        return Err(BadInput::flag(format!("--out {}", out.map_or(String::new(), |o| o.display().to_string())), format!("the directory {} does not exist", parent.display())));
     }
     Ok(())
 }

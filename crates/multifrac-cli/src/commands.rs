@@ -22,7 +22,7 @@ fn default_out(config: &Path) -> PathBuf {
 pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots: bool, resume: bool, force: bool) -> Result<()> {
     if let Some(n) = threads {
         if n == 0 {
-            return Err(BadInput("--threads: expected at least 1".into()).into());
+            return Err(BadInput::flag("--threads", "expected at least 1").into());
         }
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().ok();
     }
@@ -55,7 +55,7 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
     let result = run.execute_with(
         &options,
         |spec| match &cluster {
-            Some(c) => c.pool(spec).map_err(|e| e.to_string()),
+            Some(c) => c.pool(spec).map_err(|e| multifrac::solver::PoolError::Distributed(Box::new(e))),
             None => spec.in_process(),
         },
         &mut progress,
@@ -104,7 +104,7 @@ pub fn check(config: &Path) -> Result<()> {
 
 /// `multifrac homogenize`: prints the virgin C* as JSON.
 pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>, dt: f64) -> Result<()> {
-    let tangent = TangentChoice::from_name(tangent).ok_or_else(|| BadInput(format!("--tangent {tangent}: expected condensation, probing or isotropic")))?;
+    let tangent = TangentChoice::from_name(tangent).ok_or_else(|| BadInput::flag(format!("--tangent {tangent}"), "expected condensation, probing or isotropic"))?;
     let bc = bc.map(HomogenizeOptions::parse_bc).transpose()?;
     let h = api::homogenize(rve, &HomogenizeOptions { tangent, bc, dt })?;
     out!("{:#}", h.to_json());
@@ -131,20 +131,20 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<()> {
 /// `multifrac bifurcation`: the acoustic tensor analysis of a tangent given as JSON.
 pub fn bifurcation(path: &Path, step_deg: f64) -> Result<()> {
     let src = Source::read(path)?;
-    let v: serde_json::Value = serde_json::from_str(&src.text).map_err(|e| BadInput(format!("{}:{}: {e}", src.path, e.line())))?;
-    let rows = v.get("C").and_then(|c| c.as_array()).ok_or_else(|| BadInput(format!("{}: expected a JSON object with key \"C\" (3×3 array)", src.path)))?;
+    let v: serde_json::Value = serde_json::from_str(&src.text).map_err(|e| BadInput::at_line(&src.path, e.line(), e))?;
+    let rows = v.get("C").and_then(|c| c.as_array()).ok_or_else(|| BadInput::in_file(&src.path, "expected a JSON object with key \"C\" (3×3 array)"))?;
     let mut c = Tangent::zeros();
     if rows.len() != 3 {
-        return Err(BadInput(format!("{}: \"C\" has {} rows: expected 3", src.path, rows.len())).into());
+        return Err(BadInput::in_file(&src.path, format!("\"C\" has {} rows: expected 3", rows.len())).into());
     }
     for (i, row) in rows.iter().enumerate() {
-        let r = row.as_array().filter(|r| r.len() == 3).ok_or_else(|| BadInput(format!("{}: \"C\" row {}: expected 3 numbers", src.path, i + 1)))?;
+        let r = row.as_array().filter(|r| r.len() == 3).ok_or_else(|| BadInput::in_file(&src.path, format!("\"C\" row {}: expected 3 numbers", i + 1)))?;
         for (j, x) in r.iter().enumerate() {
-            c[(i, j)] = x.as_f64().ok_or_else(|| BadInput(format!("{}: \"C\"[{}][{}]: expected a number", src.path, i + 1, j + 1)))?;
+            c[(i, j)] = x.as_f64().ok_or_else(|| BadInput::in_file(&src.path, format!("\"C\"[{}][{}]: expected a number", i + 1, j + 1)))?;
         }
     }
-    let min = det_q_minimum(&c).map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
-    let curve = det_q_curve(&c, step_deg).map_err(|e| BadInput(format!("--step-deg: {e}")))?;
+    let min = det_q_minimum(&c).map_err(|e| BadInput::in_file(&src.path, e))?;
+    let curve = det_q_curve(&c, step_deg).map_err(|e| BadInput::flag("--step-deg", e))?;
     let json = serde_json::json!({
         "det_min": min.det_min,
         "theta_min_deg": min.theta_min_deg(),
@@ -158,8 +158,8 @@ pub fn bifurcation(path: &Path, step_deg: f64) -> Result<()> {
 
 /// `multifrac convert`: a mesh in another format (by extension).
 pub fn convert(input: &Path, output: &Path, plane: &str) -> Result<()> {
-    let plane = Plane::from_name(plane).ok_or_else(|| BadInput(format!("--plane {plane}: expected strain or stress")))?;
-    let mf = multifrac::io::read_mesh(input).map_err(|e| BadInput(e.to_string()))?;
+    let plane = Plane::from_name(plane).ok_or_else(|| BadInput::flag(format!("--plane {plane}"), "expected strain or stress"))?;
+    let mf = multifrac::io::read_mesh(input).map_err(BadInput::from)?;
     for w in &mf.warnings {
         eprintln!("warning: {w}");
     }
@@ -171,12 +171,12 @@ pub fn convert(input: &Path, output: &Path, plane: &str) -> Result<()> {
 
 /// `multifrac tile`: the `nx × ny` tiling of a periodic cell (multifrac::tiling).
 pub fn tile(cell: &Path, nx: usize, ny: usize, output: &Path, plane: &str) -> Result<()> {
-    let plane = Plane::from_name(plane).ok_or_else(|| BadInput(format!("--plane {plane}: expected strain or stress")))?;
-    let mf = multifrac::io::read_mesh(cell).map_err(|e| BadInput(e.to_string()))?;
+    let plane = Plane::from_name(plane).ok_or_else(|| BadInput::flag(format!("--plane {plane}"), "expected strain or stress"))?;
+    let mf = multifrac::io::read_mesh(cell).map_err(BadInput::from)?;
     for w in &mf.warnings {
         eprintln!("warning: {w}");
     }
-    let block = multifrac::tiling::tile_periodic_cell(&mf.mesh, nx, ny).map_err(|e| BadInput(format!("{}: {e}", cell.display())))?;
+    let block = multifrac::tiling::tile_periodic_cell(&mf.mesh, nx, ny).map_err(|e| BadInput::in_file(cell.display(), e))?;
     multifrac::io::write_mesh(output, &block, mf.plane.unwrap_or(plane)).map_err(Error::Mesh)?;
     let seams = block.element_set(multifrac::seams::SEAM_SET).map_or(0, |s| s.len());
     eprintln!("{} tiled {nx} × {ny} → {} ({} nodes, {} elements, {seams} cohesive elements between tiles)", cell.display(), output.display(), block.num_nodes(), block.num_cells());
@@ -194,7 +194,7 @@ fn draw(dir: &Path) {
 /// `multifrac plot`: (re)draws the figures and report.html of a results directory.
 pub fn plot(dir: &Path) -> Result<()> {
     if !dir.is_dir() {
-        return Err(BadInput(format!("{}: not a results directory", dir.display())).into());
+        return Err(BadInput::in_file(dir.display(), "not a results directory").into());
     }
     let r = multifrac_plot::plot_results_dir(dir).map_err(Error::Plot)?;
     for n in &r.notes {

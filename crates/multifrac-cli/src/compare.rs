@@ -11,6 +11,7 @@
 use crate::api::{Error, Result};
 use crate::input::BadInput;
 use crate::output::out;
+use multifrac_plot::PlotError;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -45,15 +46,15 @@ impl RunFacts {
 
 /// A required field of `summary.json`.
 fn field<'a>(s: &'a Value, path: &Path, key: &str) -> Result<&'a Value, BadInput> {
-    s.get(key).ok_or_else(|| BadInput(format!("{}: key `{key}` missing (expected a multifrac summary.json)", path.display())))
+    s.get(key).ok_or_else(|| BadInput::in_file(path.display(), format!("key `{key}` missing (expected a multifrac summary.json)")))
 }
 
 fn number(s: &Value, path: &Path, key: &str) -> Result<f64, BadInput> {
-    field(s, path, key)?.as_f64().ok_or_else(|| BadInput(format!("{}: `{key}`: expected a number", path.display())))
+    field(s, path, key)?.as_f64().ok_or_else(|| BadInput::in_file(path.display(), format!("`{key}`: expected a number")))
 }
 
 fn count(s: &Value, path: &Path, key: &str) -> Result<u64, BadInput> {
-    field(s, path, key)?.as_u64().ok_or_else(|| BadInput(format!("{}: `{key}`: expected a non-negative integer", path.display())))
+    field(s, path, key)?.as_u64().ok_or_else(|| BadInput::in_file(path.display(), format!("`{key}`: expected a non-negative integer")))
 }
 
 /// DOFs of one RVE: twice the node count of the first `vtk/rve_*.vtu` (by name), read with
@@ -65,22 +66,26 @@ fn rve_dofs(dir: &Path) -> Result<Option<u64>, BadInput> {
         entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("rve_") && n.ends_with(".vtu"))).collect();
     files.sort();
     let Some(file) = files.first() else { return Ok(None) };
-    let mesh = multifrac::io::read_vtu(file).map_err(|e| BadInput(e.to_string()))?;
+    let mesh = multifrac::io::read_vtu(file).map_err(BadInput::from)?;
     Ok(Some(2 * mesh.mesh.num_nodes() as u64))
 }
 
 /// Reads one results directory.
 fn read_run(label: String, dir: &Path) -> Result<RunFacts, BadInput> {
     if !dir.is_dir() {
-        return Err(BadInput(format!("{}: not a results directory", dir.display())));
+        return Err(BadInput::in_file(dir.display(), "not a results directory"));
     }
     let path = dir.join(multifrac::io::layout::SUMMARY);
-    let text = std::fs::read_to_string(&path).map_err(|e| BadInput(format!("{}: cannot read ({e}); is the run finished?", path.display())))?;
-    let s: Value = serde_json::from_str(&text).map_err(|e| BadInput(format!("{}:{}: {e}", path.display(), e.line())))?;
-    let curve = multifrac_plot::read_load_curve(dir).map_err(|e| BadInput(e.to_string()))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| BadInput::in_file(path.display(), format!("cannot read ({e}); is the run finished?")))?;
+    let s: Value = serde_json::from_str(&text).map_err(|e| BadInput::at_line(path.display(), e.line(), e))?;
+    let curve = multifrac_plot::read_load_curve(dir).map_err(|e| match e {
+        PlotError::Io { path, source } => BadInput::in_file(path.display(), source),
+        PlotError::Csv { path, line, message } => BadInput::at_line(path.display(), line, message),
+        e => BadInput::in_file(dir.display(), e),
+    })?;
     let peak = curve.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1)).filter(|p| p.1 > 0.0);
     let Some((displacement_at_peak, peak_load)) = peak else {
-        return Err(BadInput(format!("{}: no step with a non-zero load", dir.join(multifrac::io::layout::LOAD_DISPLACEMENT.file).display())));
+        return Err(BadInput::in_file(dir.join(multifrac::io::layout::LOAD_DISPLACEMENT.file).display(), "no step with a non-zero load"));
     };
     // Secant stiffness of the first step with a non-zero displacement (before any damage
     // has had time to grow much: the elastic stiffness of the discretization).
@@ -122,20 +127,20 @@ fn pre_peak_gap(a: &RunFacts, b: &RunFacts) -> f64 {
 
 pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<()> {
     if runs.len() < 2 {
-        return Err(BadInput(format!("{} results directory given: expected at least two to compare", runs.len())).into());
+        return Err(BadInput::arguments(format!("{} results directory given: expected at least two to compare", runs.len())).into());
     }
     let labels: Vec<String> = match labels {
         Some(l) => {
             let v: Vec<String> = l.split(',').map(|s| s.trim().to_string()).collect();
             if v.len() != runs.len() || v.iter().any(|s| s.is_empty()) {
-                return Err(BadInput(format!("--labels {l}: expected {} non-empty comma-separated labels, one per results directory", runs.len())).into());
+                return Err(BadInput::flag(format!("--labels {l}"), format!("expected {} non-empty comma-separated labels, one per results directory", runs.len())).into());
             }
             v
         }
         None => runs.iter().map(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| d.display().to_string())).collect(),
     };
     let facts: Vec<RunFacts> = labels.into_iter().zip(runs).map(|(l, d)| read_run(l, d)).collect::<Result<_, _>>()?;
-    std::fs::create_dir_all(out).map_err(|e| BadInput(format!("--out {}: cannot create the directory ({e}): expected a writable directory", out.display())))?;
+    std::fs::create_dir_all(out).map_err(|e| BadInput::flag(format!("--out {}", out.display()), format!("cannot create the directory ({e}): expected a writable directory")))?;
     let curves: Vec<(String, Vec<(f64, f64)>)> = facts.iter().map(|f| (f.label.clone(), f.curve.clone())).collect();
     let fig = multifrac_plot::plot_load_comparison(&out.join("load_displacement_compare"), &curves).map_err(Error::Plot)?;
     let reference = &facts[0];

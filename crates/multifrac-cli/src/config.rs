@@ -150,7 +150,7 @@ pub fn load_mesh(src: &Source, table: &str, key: &str, base: &Path, file: &str) 
     if path.is_dir() || !matches!(ext.as_deref(), Some("inp" | "msh" | "vtu")) {
         return Err(src.error(table, key, format!("\"{file}\": expected a .inp, .msh or .vtu mesh file")));
     }
-    let mf = multifrac::io::read_mesh(&path).map_err(|e| BadInput(e.to_string()))?;
+    let mf = multifrac::io::read_mesh(&path).map_err(BadInput::from)?;
     for w in &mf.warnings {
         eprintln!("warning: {w}");
     }
@@ -239,7 +239,7 @@ pub fn build_rve_on(src: &Source, prefix: &str, raw: &RawRve, mesh: Mesh, what: 
     let bc = parse_boundary_condition(&raw.bc).ok_or_else(|| src.error(table, "bc", format!("\"{}\": expected {BOUNDARY_CONDITIONS}", raw.bc)))?;
     let border = raw.border_cohesive.as_ref().map(|name| border_law(src, table, &materials, name, bc, &raw.bc)).transpose()?;
     let def = RveDefinition::new(ModelSpec { mesh, plane, thickness: raw.thickness, bulk_laws: a.bulk, cohesive_laws: a.cohesive, roles })
-        .map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
+        .map_err(|e| BadInput::in_file(&src.path, e))?;
     match border {
         // The seams replace the edge ties of the periodic BC (with_border_cohesive makes it periodic).
         Some(law) => def.with_border_cohesive(law).map_err(|e| src.error(table, "border_cohesive", format!("{e} ({what})"))),

@@ -453,17 +453,11 @@ fn read_prep(config: &Path) -> Result<(Source, Prep), BadInput> {
     Ok((src, prep))
 }
 
-/// `file:line: `key`: message` for byte `offset` of the document.
-fn at_offset(src: &Source, offset: usize, key: &str, message: impl std::fmt::Display) -> BadInput {
-    let line = src.text[..offset.min(src.text.len())].matches('\n').count() + 1;
-    BadInput(format!("{}:{line}: `{key}`: {message}", src.path))
-}
-
 /// Reads `[geometry]` (`table` is its span and value in the document). Errors name the key at
 /// fault, or the table for a missing key, and the kind (and specimen) whose keys apply.
 fn read_geometry(src: &Source, table: Spanned<DeValue<'_>>) -> Result<Geometry, BadInput> {
     let DeValue::Table(entries) = table.get_ref() else {
-        return Err(at_offset(src, table.span().start, "geometry", format!("expected a table, found {}", table.get_ref().type_str())));
+        return Err(src.at_offset(table.span().start, "geometry", format!("expected a table, found {}", table.get_ref().type_str())));
     };
     // Each key with the span from its name to the end of its value.
     let keys: Vec<(String, std::ops::Range<usize>)> = entries.iter().map(|(k, v)| (k.get_ref().to_string(), k.span().start..v.span().end)).collect();
@@ -481,9 +475,9 @@ fn read_geometry(src: &Source, table: Spanned<DeValue<'_>>) -> Result<Geometry, 
         let offset = e.span().map_or(0, |s| s.start);
         match key_at(offset) {
             // An unknown name of the kind (or specimen) is at that key; no context then.
-            Some(key) if key == "geometry.kind" || (key == "geometry.specimen" && kind == "specimen") => at_offset(src, offset, &key, e.message()),
-            Some(key) => at_offset(src, offset, &key, format_args!("{} ({context})", e.message())),
-            None => at_offset(src, offset, "geometry", format_args!("{} ({context})", e.message())),
+            Some(key) if key == "geometry.kind" || (key == "geometry.specimen" && kind == "specimen") => src.at_offset(offset, &key, e.message()),
+            Some(key) => src.at_offset(offset, &key, format_args!("{} ({context})", e.message())),
+            None => src.at_offset(offset, "geometry", format_args!("{} ({context})", e.message())),
         }
     })
 }
@@ -496,11 +490,11 @@ fn retag<'i>(src: &Source, table: Spanned<DeValue<'i>>, tag: &str, names: &[&str
     let expected = names.iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", ");
     let DeValue::Table(mut entries) = table.into_inner() else { unreachable!("read_geometry checked the table") };
     let Some((key, value)) = entries.remove_entry(tag) else {
-        return Err(at_offset(src, span.start, "geometry", format!("`{tag}` is required: one of {expected}")));
+        return Err(src.at_offset(span.start, "geometry", format!("`{tag}` is required: one of {expected}")));
     };
     let value_span = value.span();
     let DeValue::String(name) = value.into_inner() else {
-        return Err(at_offset(src, key.span().start, &format!("geometry.{tag}"), format!("expected a string, one of {expected}")));
+        return Err(src.at_offset(key.span().start, &format!("geometry.{tag}"), format!("expected a string, one of {expected}")));
     };
     let mut wrapper = DeTable::new();
     wrapper.insert(Spanned::new(value_span, name.clone()), Spanned::new(span.clone(), DeValue::Table(entries)));
@@ -905,7 +899,7 @@ pub(crate) fn prepare(config: &Path, out: Option<PathBuf>) -> Result<Prepared, B
     let base = base_dir(config);
     let out = out.unwrap_or_else(|| default_out(config));
     if !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("inp")) {
-        return Err(BadInput(format!("--out {}: expected a .inp path (set vtu/msh under [output] for other formats)", out.display())));
+        return Err(BadInput::flag(format!("--out {}", out.display()), "expected a .inp path (set vtu/msh under [output] for other formats)"));
     }
     let job = build_job(&src, &base, &raw, cohesive)?;
     let micro_png = microstructure_png(&src, &base, &raw.geometry)?;
@@ -1023,7 +1017,10 @@ pub fn generate_realizations(config: &Path, seeds: &[u64]) -> Result<Vec<Mesh>, 
                 cohesive: cohesive.clone(),
                 renumber: raw.output.rcm,
             };
-            pipeline::run(&cfg).map(|out| out.mesh).map_err(|e| BadInput(format!("{} (realization with seed {seed})", pre_error(&src, e).0)))
+            pipeline::run(&cfg).map(|out| out.mesh).map_err(|e| {
+                let e = pre_error(&src, e);
+                BadInput { problem: format!("{} (realization with seed {seed})", e.problem), ..e }
+            })
         })
         .collect()
 }

@@ -9,7 +9,7 @@ use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::{CellRole, Model, ModelSpec};
 use multifrac::multiscale::{Coupling, LinkedPool, RvePool, TangentForm};
 use multifrac::simulation::{AdaptiveSteps, ArcLengthSettings, ArcNorm, Control, Dirichlet, LoadMeasure, RelativeDisplacement, RunSettings, Simulation, StopCriteria};
-use multifrac::solver::NewtonSettings;
+use multifrac::solver::{NewtonSettings, PoolError};
 use multifrac::voigt::{Plane, Strain};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -289,12 +289,17 @@ pub struct Validated {
 
 impl Validated {
     /// The run of this config writing to `out_dir`, with the pool `pool` builds.
-    pub fn into_simulation(self, out_dir: &Path, resume: bool, pool: impl FnOnce(PoolSpec) -> Result<Option<Box<dyn LinkedPool>>, String>) -> Result<Simulation, BadInput> {
+    pub fn into_simulation(
+        self,
+        out_dir: &Path,
+        resume: bool,
+        pool: impl FnOnce(PoolSpec) -> Result<Option<Box<dyn LinkedPool>>, PoolError>,
+    ) -> Result<Simulation, crate::api::Error> {
         let mut simulation = self.simulation;
         simulation.settings.out_dir = out_dir.to_path_buf();
         simulation.settings.resume = resume;
         if let Some(spec) = self.pool {
-            simulation.pool = pool(spec).map_err(|e| BadInput(format!("{}: {e}", self.source)))?;
+            simulation.pool = pool(spec).map_err(|source| crate::api::Error::Pool { config: self.source.clone(), source: Box::new(source) })?;
         }
         Ok(simulation)
     }
@@ -314,15 +319,20 @@ pub struct PoolSpec {
 
 impl PoolSpec {
     /// The in-process (rayon) pool.
-    pub fn in_process(self) -> Result<Option<Box<dyn LinkedPool>>, String> {
-        Ok(Some(Box::new(RvePool::new(self.links, self.coupling, self.method, self.newton, self.dt0).map_err(|e| e.to_string())?.with_tangent_form(self.form))))
+    pub fn in_process(self) -> Result<Option<Box<dyn LinkedPool>>, PoolError> {
+        Ok(Some(Box::new(RvePool::new(self.links, self.coupling, self.method, self.newton, self.dt0)?.with_tangent_form(self.form))))
     }
 }
 
 /// Reads and validates a run config writing to `out_dir`, with the pool built by `pool` (MPI
 /// ranks; `None` leaves the run without one).
 #[cfg(feature = "mpi")]
-pub fn build_run_with(path: &Path, out_dir: &Path, resume: bool, pool: impl FnOnce(PoolSpec) -> Result<Option<Box<dyn LinkedPool>>, String>) -> Result<Simulation, BadInput> {
+pub fn build_run_with(
+    path: &Path,
+    out_dir: &Path,
+    resume: bool,
+    pool: impl FnOnce(PoolSpec) -> Result<Option<Box<dyn LinkedPool>>, PoolError>,
+) -> Result<Simulation, crate::api::Error> {
     validate(&Source::read(path)?, &crate::config::base_dir(path))?.into_simulation(out_dir, resume, pool)
 }
 
@@ -428,10 +438,10 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
             (LinkedRve::Shared(def), true) => {
                 let mut rve = def.instantiate();
                 rve.set_tangent_method(method);
-                let r = rve.evaluate(&Strain::zeros(), dt0).map_err(|e| BadInput(format!("{}: RVE `{}` could not be homogenized: {e}", src.path, link.rve)))?;
-                assignment
-                    .bulk
-                    .push(BulkLaw::anisotropic(form.deliver(&r.tangent)).map_err(|e| BadInput(format!("{}: RVE `{}`: homogenized tangent unusable: {e}", src.path, link.rve)))?);
+                let r = rve.evaluate(&Strain::zeros(), dt0).map_err(|e| BadInput::in_file(&src.path, format!("RVE `{}` could not be homogenized: {e}", link.rve)))?;
+                assignment.bulk.push(
+                    BulkLaw::anisotropic(form.deliver(&r.tangent)).map_err(|e| BadInput::in_file(&src.path, format!("RVE `{}`: homogenized tangent unusable: {e}", link.rve)))?,
+                );
                 Some(assignment.bulk.len() - 1)
             }
             _ => None,
@@ -532,7 +542,7 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
     }
     let config_hash = multifrac::checkpoint::inputs_hash(inputs.iter().map(|v| v.as_slice()));
     let model = Model::new(ModelSpec { mesh, plane, thickness: a.thickness, bulk_laws: assignment.bulk, cohesive_laws: assignment.cohesive, roles }, None)
-        .map_err(|e| BadInput(format!("{}: {e}", src.path)))?;
+        .map_err(|e| BadInput::in_file(&src.path, e))?;
     let pool = (!pool_links.is_empty()).then(|| PoolSpec { links: pool_links, coupling, method, form, newton: rve_newton, dt0 });
     let settings = RunSettings {
         checkpoint_every: raw.checkpoint.as_ref().map(|c| c.every_steps),
@@ -560,7 +570,7 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
 /// return a meaningless answer (zero load) instead of failing.
 fn check_supported(src: &Source, sim: &Simulation) -> Result<(), BadInput> {
     let fixed: Vec<(usize, usize)> = sim.dirichlet.iter().flat_map(|d| d.nodes.iter().map(move |&n| (n, d.component))).collect();
-    multifrac::supports::check_supports(sim.model.mesh(), &fixed).map_err(|e| BadInput(format!("{}: [[bc]]: {e}", src.path)))
+    multifrac::supports::check_supports(sim.model.mesh(), &fixed).map_err(|e| BadInput::in_file(&src.path, format!("[[bc]]: {e}")))
 }
 
 /// The RVE of a link: one definition shared by its points, or a realization per point.

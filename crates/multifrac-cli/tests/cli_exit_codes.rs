@@ -109,3 +109,16 @@ fn a_run_that_does_not_converge_is_exit_code_1_with_its_results_kept() {
     assert_eq!(code, Some(1), "{stderr}");
     assert!(out.join("summary.json").is_file());
 }
+
+/// The RVE pool: a linked RVE of the config that fails is the config's to fix (2), a failed MPI
+/// rank is not (1). The errors are built directly: a virgin RVE that fails to solve cannot be
+/// written as a config that passes validation (every law is checked before).
+#[test]
+fn pool_errors_map_by_their_cause() {
+    use multifrac::solver::PoolError;
+    let pool = |source: PoolError| Error::Pool { config: "c.toml".into(), source: Box::new(source) };
+    assert_eq!(exit_code(&pool(PoolError::StateCount { saved: 3, linked: 4 })), 2);
+    let rank: Box<dyn std::error::Error + Send + Sync> = "rank 1 died".into();
+    assert_eq!(exit_code(&pool(PoolError::Distributed(rank))), 1);
+    assert_eq!(pool(PoolError::StateCount { saved: 3, linked: 4 }).to_string(), "c.toml: 3 saved points for 4 linked points");
+}

@@ -141,6 +141,23 @@ pub enum MeshError {
     UnsupportedFormat { path: String },
 }
 
+impl MeshError {
+    /// The file (and line) the error is about: every message starts with it.
+    pub fn location(&self) -> Location {
+        match self {
+            MeshError::Io { path, .. } | MeshError::UnsupportedFormat { path } => Location::whole(path),
+            MeshError::Invalid { at, .. }
+            | MeshError::DuplicateLabel { at, .. }
+            | MeshError::UndefinedNode { at, .. }
+            | MeshError::DegenerateTriangle { at, .. }
+            | MeshError::CohesivePairMismatch { at, .. }
+            | MeshError::ZeroLengthCohesive { at, .. }
+            | MeshError::EmptySet { at, .. }
+            | MeshError::UnknownSetMember { at, .. } => at.clone(),
+        }
+    }
+}
+
 /// Something in a mesh that is accepted but worth telling the user.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Warning {
