@@ -14,7 +14,7 @@
 //! between the band and the outside grid go to [`BAND_EDGE_SET`], so a run can choose whether
 //! a crack may run along the band's border.
 use crate::cohesive::{insert_cohesive, CohesiveConfig, CohesiveReport, COHESIVE_SET};
-use crate::error::{check_positive, invalid, BadValue, Param, PreError, Scope};
+use crate::error::{check_positive, invalid, BadValue, InputMeshProblem, Param, PreError, Scope};
 use crate::generate::{single_particle, Microstructure, Particle, SingleCell};
 use crate::geometry::{Point, Rect};
 use crate::mesher::{mesh_geometry_with_border_points, Geometry, MeshConfig, MATRIX_SET, PARTICLE_SET};
@@ -162,7 +162,7 @@ fn join(t: &Mesh, in_band: &[bool], bm: &Mesh, band: &Rect, band_set: &str, tol:
         if in_band[e] {
             continue;
         }
-        let Cell::Tri3(tri) = c else { return Err(PreError::InvalidMesh(format!("template element {} is not a triangle", t.cell_labels[e]))) };
+        let Cell::Tri3(tri) = c else { return Err(PreError::InvalidMesh(InputMeshProblem::NotATriangle { label: t.cell_labels[e] })) };
         let tri = tri.map(|v| map_node(v, &mut nodes));
         let fan = (0..3).find_map(|k| {
             let (a, b) = (tri[k], tri[(k + 1) % 3]);
@@ -223,7 +223,7 @@ fn join(t: &Mesh, in_band: &[bool], bm: &Mesh, band: &Rect, band_set: &str, tol:
             let i = match on_band(p) {
                 Some(i) => i,
                 None if map[v] != usize::MAX => map[v],
-                _ => return Err(PreError::InvalidMesh(format!("node set `{name}` has a node at ({}, {}) inside the band, where the grid is replaced", p[0], p[1]))),
+                _ => return Err(PreError::InvalidMesh(InputMeshProblem::NodeSetInBand { set: name.clone(), at: p })),
             };
             s.push(i);
         }

@@ -8,7 +8,7 @@
 //! `t = (x_b1 − x_b0)/|…|` points from the bottom into the top element. Matrix–particle
 //! interfaces have the particle at the bottom (normal out of the particle); otherwise the
 //! element with the smaller index is the bottom.
-use crate::error::PreError;
+use crate::error::{InputMeshProblem, PreError};
 use crate::geometry::{Point, Rect};
 use crate::mesher::{MATRIX_SET, PARTICLE_SET};
 use multifrac::mesh::{Cell, Mesh};
@@ -56,12 +56,7 @@ pub fn insert_cohesive(mesh: &Mesh, cfg: &CohesiveConfig) -> Result<(Mesh, Cohes
     for (i, c) in mesh.cells.iter().enumerate() {
         match c {
             Cell::Tri3(t) => tris.push(*t),
-            Cell::Cohesive4(_) => {
-                return Err(PreError::InvalidMesh(format!(
-                    "element {} is already cohesive; insertion needs a triangle mesh",
-                    mesh.cell_labels.get(i).copied().unwrap_or(i as u64 + 1)
-                )))
-            }
+            Cell::Cohesive4(_) => return Err(PreError::InvalidMesh(InputMeshProblem::AlreadyCohesive { label: mesh.cell_labels.get(i).copied().unwrap_or(i as u64 + 1) })),
         }
     }
     let mut zone = vec![false; nc];
@@ -69,7 +64,7 @@ pub fn insert_cohesive(mesh: &Mesh, cfg: &CohesiveConfig) -> Result<(Mesh, Cohes
         let set = mesh.element_set(name).ok_or_else(|| PreError::MissingSet(name.clone()))?;
         for &e in set {
             if e >= nc {
-                return Err(PreError::InvalidMesh(format!("element set `{name}` refers to element index {e} ≥ {nc}")));
+                return Err(PreError::InvalidMesh(InputMeshProblem::SetIndexOutOfRange { set: name.clone(), index: e, cells: nc }));
             }
             zone[e] = true;
         }
@@ -142,12 +137,11 @@ pub fn insert_cohesive(mesh: &Mesh, cfg: &CohesiveConfig) -> Result<(Mesh, Cohes
             j += 1;
         }
         if j - i > 2 {
-            return Err(PreError::InvalidMesh(format!(
-                "edge between node labels {} and {} is shared by {} triangles",
-                mesh.node_labels.get(edges[i].0).copied().unwrap_or(0),
-                mesh.node_labels.get(edges[i].1).copied().unwrap_or(0),
-                j - i
-            )));
+            return Err(PreError::InvalidMesh(InputMeshProblem::NonManifoldEdge {
+                a: mesh.node_labels.get(edges[i].0).copied().unwrap_or(0),
+                b: mesh.node_labels.get(edges[i].1).copied().unwrap_or(0),
+                triangles: j - i,
+            }));
         }
         if j - i == 2 {
             let (e1, e2) = (edges[i].2, edges[i + 1].2);

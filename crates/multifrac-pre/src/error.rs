@@ -19,7 +19,7 @@ pub enum PreError {
     Image { path: String, message: String },
     /// The mesher failed (invalid constraint geometry, e.g. crossing boundaries).
     #[error("meshing failed: {0}")]
-    Mesh(String),
+    Mesh(MeshingFailure),
     /// Two particles touch, overlap or are too close to mesh (particles numbered from 1 in input
     /// order, as in the segmentation's particle table). `gap` is empty or says the gap in use
     /// (", now 0.003").
@@ -33,7 +33,59 @@ pub enum PreError {
     MeshFile(#[from] multifrac::mesh::MeshError),
     /// The input mesh is unusable for the requested operation.
     #[error("input mesh: {0}")]
-    InvalidMesh(String),
+    InvalidMesh(InputMeshProblem),
+}
+
+/// Why the mesher could not mesh a geometry. Particles are numbered from 1 in input order.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum MeshingFailure {
+    /// A particle outline with fewer than three vertices.
+    #[error("particle {particle} has {vertices} vertices (need ≥ 3)")]
+    TooFewVertices { particle: usize, vertices: usize },
+    /// A particle vertex outside the RVE rectangle.
+    #[error("particle {particle} has a vertex outside the RVE at ({}, {})", at[0], at[1])]
+    VertexOutside { particle: usize, at: [f64; 2] },
+    /// A particle's boundary crosses the RVE border (no other particle is involved).
+    #[error("boundary of particle {particle} crosses the RVE border near ({:.6}, {:.6})", at[0], at[1])]
+    CrossesBorder { particle: usize, at: [f64; 2] },
+    /// The triangulator rejected a vertex (a coordinate too small or too large for it).
+    #[error("inserting ({}, {}): {reason}", at[0], at[1])]
+    Insertion { at: [f64; 2], reason: spade::InsertionError },
+    /// The Delaunay refinement stopped before meeting the angle and area limits.
+    #[error("Delaunay refinement did not complete (input angles too small?)")]
+    RefinementIncomplete,
+    /// The graded size field was still violated after `passes` refinement passes.
+    #[error("size field not met after {passes} refinement passes")]
+    SizeFieldNotMet { passes: usize },
+    /// A triangle below the angle limit that no pair of close particles explains.
+    #[error("a triangle near ({:.6}, {:.6}) has a {angle_deg:.2}° angle, below mesh.min_angle_deg = {min_angle_deg}", at[0], at[1])]
+    SmallAngle { at: [f64; 2], angle_deg: f64, min_angle_deg: f64 },
+    /// Meshing with mirrored border nodes did not make opposite edges match.
+    #[error("periodic border: opposite edges still differ after {passes} meshing passes")]
+    PeriodicBorderUnmatched { passes: usize },
+    /// `mesh.periodic = true`, but the solver's own pairing of border nodes fails on the mesh.
+    #[error("mesh.periodic = true, but the mesh cannot carry them: {0}")]
+    PeriodicTies(multifrac::periodic::PeriodicError),
+}
+
+/// Why an input mesh (imported, or a specimen template) cannot be used. Labels are the mesh's.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum InputMeshProblem {
+    /// Cohesive insertion needs a mesh of triangles only.
+    #[error("element {label} is already cohesive; insertion needs a triangle mesh")]
+    AlreadyCohesive { label: u64 },
+    /// An element set that names an element index the mesh does not have.
+    #[error("element set `{set}` refers to element index {index} ≥ {cells}")]
+    SetIndexOutOfRange { set: String, index: usize, cells: usize },
+    /// An edge shared by more than two triangles (a non-manifold mesh).
+    #[error("edge between node labels {a} and {b} is shared by {triangles} triangles")]
+    NonManifoldEdge { a: u64, b: u64, triangles: usize },
+    /// A template element that is not a triangle.
+    #[error("template element {label} is not a triangle")]
+    NotATriangle { label: u64 },
+    /// A node set with a node where the band replaces the grid.
+    #[error("node set `{set}` has a node at ({}, {}) inside the band, where the grid is replaced", at[0], at[1])]
+    NodeSetInBand { set: String, at: [f64; 2] },
 }
 
 impl PreError {

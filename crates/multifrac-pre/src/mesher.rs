@@ -7,7 +7,7 @@
 //! so this is what makes the minimum angle hold for every triangle.
 //! With `periodic`, opposite edges get nodes at the same positions (`crate::periodic_border`):
 //! the mesh is rebuilt with every border node mirrored until refinement adds none.
-use crate::error::{check, check_integer, check_positive, Param, PreError, Range, Scope};
+use crate::error::{check, check_integer, check_positive, MeshingFailure, Param, PreError, Range, Scope};
 use crate::geometry::{bbox, clip_to_rect, contains, cut_sharp_vertices, flatten_border_contacts, make_ccw, perimeter, polygon_distance, resample, signed_area, Point, Rect};
 use crate::periodic_border::{pair_border_vertices, BorderSides};
 use multifrac::mesh::{Cell, Mesh};
@@ -226,14 +226,14 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
     border_pts.extend(extra.iter().copied().filter(|p| on_border(p, &r)));
     for (k, poly) in geo.particles.iter().enumerate() {
         if poly.len() < 3 {
-            return Err(PreError::Mesh(format!("particle {k} has {} vertices (need ≥ 3)", poly.len())));
+            return Err(PreError::Mesh(MeshingFailure::TooFewVertices { particle: k + 1, vertices: poly.len() }));
         }
         let mut poly: Vec<Point> = poly.clone();
         make_ccw(&mut poly);
         // Snap vertices onto the border within tolerance so border constraints are collinear.
         for p in poly.iter_mut() {
             if p[0] < r.x0 - tol || p[0] > r.x1 + tol || p[1] < r.y0 - tol || p[1] > r.y1 + tol {
-                return Err(PreError::Mesh(format!("particle {k} has a vertex outside the RVE at ({}, {})", p[0], p[1])));
+                return Err(PreError::Mesh(MeshingFailure::VertexOutside { particle: k + 1, at: *p }));
             }
             for (axis, lo, hi) in [(0, r.x0, r.x1), (1, r.y0, r.y1)] {
                 if (p[axis] - lo).abs() <= tol {
@@ -276,8 +276,12 @@ pub fn mesh_geometry_with_border_points(geo: &Geometry, cfg: &MeshConfig, extra:
         }
         sides = found.mirrored(&fixed, tol);
     }
-    Err(PreError::Mesh(format!("periodic border: opposite edges still differ after {PERIODIC_PASSES} meshing passes")))
+    Err(PreError::Mesh(MeshingFailure::PeriodicBorderUnmatched { passes: PERIODIC_PASSES }))
 }
+
+/// Refinement passes (Delaunay refinement, then the size field's added vertices) before the
+/// mesher gives up on the graded size field.
+const REFINEMENT_PASSES: usize = 60;
 
 /// Meshing passes a periodic mesh may take before giving up.
 const PERIODIC_PASSES: usize = 12;
@@ -288,7 +292,7 @@ const PERIODIC_PASSES: usize = 12;
 fn triangulate(r: &Rect, polys: &[Vec<Point>], ids: &[usize], border_pts: &[Point], cfg: &MeshConfig, report: ConditionReport) -> Result<(Mesh, MeshStats), PreError> {
     let tol = 1e-9 * r.width().max(r.height());
     let mut cdt = Cdt::new();
-    let ins = |cdt: &mut Cdt, p: Point| cdt.insert(Point2::new(p[0], p[1])).map_err(|e| PreError::Mesh(format!("inserting ({}, {}): {e:?}", p[0], p[1])));
+    let ins = |cdt: &mut Cdt, p: Point| cdt.insert(Point2::new(p[0], p[1])).map_err(|reason| PreError::Mesh(MeshingFailure::Insertion { at: p, reason }));
     // Border: corners, particle vertices on it and a division at max_size, sorted per side.
     let mut border = border_loop(r, border_pts, cfg.max_size);
     border.dedup_by(|a, b| dist(*a, *b) <= tol);
@@ -318,7 +322,7 @@ fn triangulate(r: &Rect, polys: &[Vec<Point>], ids: &[usize], border_pts: &[Poin
                 let other = (0..polys.len()).filter(|&j| j != k).min_by(|&x, &y| vertex_distance(p, &polys[x]).total_cmp(&vertex_distance(p, &polys[y])));
                 return Err(match other {
                     Some(j) => PreError::ParticlesTooClose { a: ids[k] + 1, b: ids[j] + 1, at: p, what: "have crossing boundaries".into(), gap: String::new() },
-                    None => PreError::Mesh(format!("boundary of particle {} crosses the RVE border near ({:.6}, {:.6})", ids[k] + 1, p[0], p[1])),
+                    None => PreError::Mesh(MeshingFailure::CrossesBorder { particle: ids[k] + 1, at: p }),
                 });
             }
             cdt.add_constraint(a, b);
@@ -334,10 +338,10 @@ fn triangulate(r: &Rect, polys: &[Vec<Point>], ids: &[usize], border_pts: &[Poin
             .with_max_additional_vertices(50_000_000)
     };
     let g = cfg.growth_rate - 1.0;
-    for _pass in 0..60 {
+    for _pass in 0..REFINEMENT_PASSES {
         let res = cdt.refine(params());
         if !res.refinement_complete {
-            return Err(PreError::Mesh("Delaunay refinement did not complete (input angles too small?)".into()));
+            return Err(PreError::Mesh(MeshingFailure::RefinementIncomplete));
         }
         let h = size_field(&cdt, &h0, cfg.max_size, g);
         let mut add: Vec<Point> = Vec::new();
@@ -364,7 +368,7 @@ fn triangulate(r: &Rect, polys: &[Vec<Point>], ids: &[usize], border_pts: &[Poin
             ins(&mut cdt, p)?;
         }
     }
-    Err(PreError::Mesh("size field not met after 60 refinement passes".into()))
+    Err(PreError::Mesh(MeshingFailure::SizeFieldNotMet { passes: REFINEMENT_PASSES }))
 }
 
 /// Target boundary segment length of a particle: `min(max_size, perimeter / min_segments)`.
@@ -523,7 +527,7 @@ fn angle_failure(mesh: &Mesh, polys: &[Vec<Point>], ids: &[usize], cfg: &MeshCon
             };
         }
     }
-    PreError::Mesh(format!("a triangle near ({:.6}, {:.6}) has a {min_angle:.2}° angle, below mesh.min_angle_deg = {}", at[0], at[1], cfg.min_angle_deg))
+    PreError::Mesh(MeshingFailure::SmallAngle { at, angle_deg: min_angle, min_angle_deg: cfg.min_angle_deg })
 }
 
 fn on_border(p: &Point, r: &Rect) -> bool {

@@ -2,7 +2,7 @@
 //! source (generator, single particle, image, homogeneous block, or an imported mesh for
 //! Case II) → mesh → optional cohesive insertion → boundary sets → RCM → export.
 use crate::cohesive::{insert_cohesive, CohesiveConfig, CohesiveReport};
-use crate::error::{BadValue, Param, PreError, Scope};
+use crate::error::{BadValue, MeshingFailure, Param, PreError, Scope};
 use crate::figure::{boundaries_marked, render_mesh, render_microstructure};
 use crate::generate::{generate, single_particle, GeneratorConfig, Microstructure, SingleCell};
 use crate::geometry::Rect;
@@ -151,7 +151,7 @@ pub fn run(cfg: &PrepConfig) -> Result<PrepOutput, PreError> {
         // The guarantee, checked by the pairing the solver itself will use.
         let (lo, hi) = ([rect.x0, rect.y0], [rect.x1, rect.y1]);
         let centre = [0.5 * (rect.x0 + rect.x1), 0.5 * (rect.y0 + rect.y1)];
-        multifrac::periodic::periodic_ties(&mesh, lo, hi, centre).map_err(|e| PreError::Mesh(format!("mesh.periodic = true, but the mesh cannot carry them: {e}")))?;
+        multifrac::periodic::periodic_ties(&mesh, lo, hi, centre).map_err(|e| PreError::Mesh(MeshingFailure::PeriodicTies(e)))?;
     }
     let rcm = cfg.renumber.then(|| renumber_rcm(&mut mesh));
     // Statistics of the final mesh; the outline conditioning happened before meshing.

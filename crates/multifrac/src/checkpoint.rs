@@ -34,8 +34,32 @@ pub enum CheckpointError {
     Encode { path: String, source: postcard::Error },
     #[error("{path}: the checkpoint was written for a different configuration (its inputs changed); start the run again without --resume")]
     OtherConfig { path: String },
-    #[error("{path}: the checkpoint does not fit this model ({what})")]
-    Mismatch { path: String, what: String },
+    #[error("{path}: the checkpoint does not fit this model ({part})")]
+    Mismatch { path: String, part: CheckpointPart },
+    /// The saved RVE states do not fit the pool's points.
+    #[error("{path}: the checkpoint does not fit this model ({source})")]
+    Points { path: String, source: Box<crate::solver::PoolError> },
+}
+
+/// The part of a checkpoint that does not fit the model it is restored into.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CheckpointPart {
+    /// Degrees of freedom, cells or history of the global model.
+    GlobalModel,
+    /// The number of Dirichlet boundary conditions.
+    BoundaryConditions,
+    /// Linked RVE points saved for a run without any, or none saved for a run with them.
+    LinkedPoints,
+}
+
+impl std::fmt::Display for CheckpointPart {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            CheckpointPart::GlobalModel => "global model size",
+            CheckpointPart::BoundaryConditions => "number of boundary conditions",
+            CheckpointPart::LinkedPoints => "linked RVE points",
+        })
+    }
 }
 
 /// Everything needed to continue a run after its last checkpointed step.

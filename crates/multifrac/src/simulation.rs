@@ -6,7 +6,7 @@
 pub mod arc_length;
 pub mod output;
 use crate::bifurcation::{det_q_curve, BifurcationError, LocalizationCheck};
-use crate::checkpoint::{Checkpoint, CheckpointError};
+use crate::checkpoint::{Checkpoint, CheckpointError, CheckpointPart};
 use crate::dof::dof;
 use crate::material::BulkResponse;
 use crate::model::{Model, PointPool, StepInfo};
@@ -609,20 +609,22 @@ impl Simulation {
 
     /// Puts the model, the pool, the BCs and the summary back to a checkpoint read from `location`.
     fn restore(&mut self, ck: &Checkpoint, location: &str, summary: &mut Summary) -> Result<(), RunError> {
-        let mismatch = |what: &str| RunError::Checkpoint(CheckpointError::Mismatch { path: location.to_string(), what: what.to_string() });
+        let mismatch = |part: CheckpointPart| RunError::Checkpoint(CheckpointError::Mismatch { path: location.to_string(), part });
         if !self.model.restore_saved_state(&ck.model) {
-            return Err(mismatch("global model size"));
+            return Err(mismatch(CheckpointPart::GlobalModel));
         }
         if ck.dirichlet_nodes.len() != self.dirichlet.len() {
-            return Err(mismatch("number of boundary conditions"));
+            return Err(mismatch(CheckpointPart::BoundaryConditions));
         }
         for (bc, nodes) in self.dirichlet.iter_mut().zip(&ck.dirichlet_nodes) {
             bc.nodes = nodes.clone();
         }
         match (self.pool.as_mut(), &ck.points) {
-            (Some(pool), Some(states)) => pool.restore_states(states).map_err(|e| mismatch(&e.to_string()))?,
+            (Some(pool), Some(states)) => {
+                pool.restore_states(states).map_err(|source| RunError::Checkpoint(CheckpointError::Points { path: location.to_string(), source: Box::new(source) }))?
+            }
             (None, None) => {}
-            _ => return Err(mismatch("linked RVE points")),
+            _ => return Err(mismatch(CheckpointPart::LinkedPoints)),
         }
         summary.steps_completed = ck.step;
         summary.peak_load = ck.peak_load;
