@@ -219,7 +219,7 @@ impl Run {
             nodes: sim.model.mesh().num_nodes(),
             elements: sim.model.mesh().num_cells(),
             dofs: sim.model.num_dofs(),
-            linked_points: v.pool.as_ref().map_or(0, |p| p.links.len()),
+            linked_points: v.pool.as_ref().map_or(0, |p| p.len()),
             boundary_conditions: sim.dirichlet.len(),
             steps: sim.settings.steps,
         }

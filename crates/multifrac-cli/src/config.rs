@@ -275,11 +275,11 @@ pub fn read_rve_file(path: &Path) -> Result<RveDefinition, BadInput> {
 
 /// Per-point realizations: the materials, assignment, plane and bc of an RVE file on each of
 /// `meshes` (named by `what`, e.g. "seed 7"), built in parallel; the file's own `mesh`, if it
-/// has one, is not used.
-pub fn read_rve_file_on(path: &Path, meshes: Vec<(Mesh, String)>) -> Result<Vec<RveDefinition>, BadInput> {
+/// has one, is not used (`warn`: say so).
+pub fn read_rve_file_on(path: &Path, meshes: Vec<(Mesh, String)>, warn: bool) -> Result<Vec<RveDefinition>, BadInput> {
     let src = Source::read(path)?;
     let raw: RawRve = src.parse()?;
-    if let Some(m) = &raw.mesh {
+    if let (Some(m), true) = (&raw.mesh, warn) {
         eprintln!("warning: {}: mesh = \"{m}\" is not used: every linked point gets its own generated realization", src.path);
     }
     meshes.into_par_iter().map(|(mesh, what)| build_rve_on(&src, "", &raw, mesh, &format!("realization {what}"))).collect()

@@ -281,7 +281,7 @@ pub struct Validated {
     /// Without a pool; `settings.out_dir` empty, `settings.resume` false.
     pub simulation: Simulation,
     /// The linked points of an FE² run (`None` when no point is two-way linked).
-    pub pool: Option<PoolSpec>,
+    pub pool: Option<PoolPlan>,
     pub kind: &'static str,
     /// The config's name in messages.
     pub source: String,
@@ -298,10 +298,62 @@ impl Validated {
         let mut simulation = self.simulation;
         simulation.settings.out_dir = out_dir.to_path_buf();
         simulation.settings.resume = resume;
-        if let Some(spec) = self.pool {
+        if let Some(plan) = self.pool {
+            let (spec, realization_meshes) = plan.into_spec()?;
+            if !realization_meshes.is_empty() {
+                // A checkpoint must match the microstructure of every point, not only the PREP file
+                // it was generated from (the generator may change between builds).
+                let before = simulation.settings.config_hash.to_le_bytes();
+                simulation.settings.config_hash = multifrac::checkpoint::inputs_hash(std::iter::once(&before[..]).chain(realization_meshes.iter().map(|m| m.as_slice())));
+            }
             simulation.pool = pool(spec).map_err(|source| crate::api::Error::Pool { config: self.source.clone(), source: Box::new(source) })?;
         }
         Ok(simulation)
+    }
+}
+
+/// The linked points of a validated run, some of whose RVEs (per-point realizations) are not
+/// built yet: [`PoolPlan::into_spec`] builds them.
+pub struct PoolPlan {
+    /// `(cell, label, RVE)` in the model's external point order.
+    links: Vec<(usize, u64, LinkedRve)>,
+    /// The per-point realizations the links name, by RVE name.
+    realizations: BTreeMap<String, Realizations>,
+    coupling: Coupling,
+    method: TangentMethod,
+    form: TangentForm,
+    newton: NewtonSettings,
+    dt0: f64,
+}
+
+impl PoolPlan {
+    /// Number of linked points.
+    pub fn len(&self) -> usize {
+        self.links.len()
+    }
+
+    /// Builds the remaining realizations; returns the pool's spec and the geometry of every
+    /// realization's mesh (for the checkpoint identity).
+    fn into_spec(self) -> Result<(PoolSpec, Vec<Vec<u8>>), BadInput> {
+        let mut built = BTreeMap::new();
+        let mut meshes = Vec::new();
+        for (name, r) in self.realizations {
+            let per_point = r.build()?;
+            meshes.extend(per_point.values().map(|d| mesh_geometry_bytes(&d.mesh)));
+            built.insert(name, per_point);
+        }
+        let links = self
+            .links
+            .into_iter()
+            .map(|(cell, label, rve)| {
+                let def = match rve {
+                    LinkedRve::Shared(def) => def,
+                    LinkedRve::Realization(name) => built[&name][&label].clone(),
+                };
+                (cell, label, def)
+            })
+            .collect();
+        Ok((PoolSpec { links, coupling: self.coupling, method: self.method, form: self.form, newton: self.newton, dt0: self.dt0 }, meshes))
     }
 }
 
@@ -419,10 +471,10 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
     let mut rves: BTreeMap<String, Arc<RveDefinition>> = BTreeMap::new();
     let mut pool_links = Vec::new();
     for (set, link) in links {
-        let linked = match (realized.get(&link.rve), rves.get(&link.rve)) {
-            (Some(per_point), _) => LinkedRve::PerPoint(per_point),
-            (None, Some(d)) => LinkedRve::Shared(d.clone()),
-            (None, None) => {
+        let linked = match (realized.contains_key(&link.rve), rves.get(&link.rve)) {
+            (true, _) => LinkedRve::Realization(link.rve.clone()),
+            (false, Some(d)) => LinkedRve::Shared(d.clone()),
+            (false, None) => {
                 let r = raw.rve.get(&link.rve).ok_or_else(|| src.error("assign", &set, format!("RVE `{}` is not defined (expected a [rve.{}] table)", link.rve, link.rve)))?;
                 let def = Arc::new(match r {
                     RawRveRef::File(f) => crate::config::read_rve_file(&existing(src, &base, &link.rve, "file", &f.file)?)?,
@@ -456,7 +508,7 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
             assignment.roles[c] = Some(match hierarchical_law {
                 Some(l) => CellRole::Bulk(l),
                 None => {
-                    pool_links.push((c, mesh.cell_labels[c], linked.for_cell(mesh.cell_labels[c])));
+                    pool_links.push((c, mesh.cell_labels[c], linked.clone()));
                     CellRole::External(pool_links.len() - 1)
                 }
             });
@@ -535,7 +587,7 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
         }
     }
     let mut hashed = std::collections::HashSet::new();
-    for def in rves.values().chain(pool_links.iter().map(|(_, _, d)| d)) {
+    for def in rves.values() {
         if hashed.insert(Arc::as_ptr(def)) {
             inputs.push(mesh_geometry_bytes(&def.mesh));
         }
@@ -543,7 +595,7 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
     let config_hash = multifrac::checkpoint::inputs_hash(inputs.iter().map(|v| v.as_slice()));
     let model = Model::new(ModelSpec { mesh, plane, thickness: a.thickness, bulk_laws: assignment.bulk, cohesive_laws: assignment.cohesive, roles }, None)
         .map_err(|e| BadInput::in_file(&src.path, e))?;
-    let pool = (!pool_links.is_empty()).then(|| PoolSpec { links: pool_links, coupling, method, form, newton: rve_newton, dt0 });
+    let pool = (!pool_links.is_empty()).then(|| PoolPlan { links: pool_links, realizations: realized, coupling, method, form, newton: rve_newton, dt0 });
     let settings = RunSettings {
         checkpoint_every: raw.checkpoint.as_ref().map(|c| c.every_steps),
         resume: false,
@@ -573,33 +625,48 @@ fn check_supported(src: &Source, sim: &Simulation) -> Result<(), BadInput> {
     multifrac::supports::check_supports(sim.model.mesh(), &fixed).map_err(|e| BadInput::in_file(&src.path, format!("[[bc]]: {e}")))
 }
 
-/// The RVE of a link: one definition shared by its points, or a realization per point.
-enum LinkedRve<'a> {
+/// The RVE of a link: one definition shared by its points, or the point's own realization of
+/// the named RVE ([`Realizations`]).
+#[derive(Clone)]
+enum LinkedRve {
     Shared(Arc<RveDefinition>),
-    PerPoint(&'a BTreeMap<u64, Arc<RveDefinition>>),
+    Realization(String),
 }
 
-impl LinkedRve<'_> {
-    /// The RVE of the linked element `label` ([`realizations`] built one for every linked label).
-    fn for_cell(&self, label: u64) -> Arc<RveDefinition> {
-        match self {
-            LinkedRve::Shared(def) => def.clone(),
-            LinkedRve::PerPoint(per_point) => per_point[&label].clone(),
+/// The per-point realizations of an RVE with `generate`: point k of `labels` (element-label
+/// order) is meshed from the PREP file with seed `seeds[k]`. Validation builds only the first
+/// one — it checks the PREP and RVE files against each other (sets, materials, plane), which
+/// every realization shares — so `multifrac check` meshes one cell, not one per point;
+/// [`Realizations::build`] meshes the others when the pool is built.
+struct Realizations {
+    name: String,
+    generate: PathBuf,
+    file: PathBuf,
+    labels: Vec<u64>,
+    seeds: Vec<u64>,
+    first: Arc<RveDefinition>,
+}
+
+impl Realizations {
+    /// Every point's definition by element label, the rest meshed in parallel.
+    fn build(self) -> Result<BTreeMap<u64, Arc<RveDefinition>>, BadInput> {
+        let rest = &self.seeds[1..];
+        let mut defs = vec![self.first];
+        if !rest.is_empty() {
+            eprintln!("meshing {} more realizations of RVE `{}` ({}, seeds {}..={})", rest.len(), self.name, self.generate.display(), rest[0], rest[rest.len() - 1]);
+            let meshes = crate::prep::generate_realizations(&self.generate, rest)?;
+            let named = meshes.into_iter().zip(rest).map(|(m, s)| (m, format!("seed {s}"))).collect();
+            defs.extend(crate::config::read_rve_file_on(&self.file, named, false)?.into_iter().map(Arc::new));
         }
+        Ok(self.labels.into_iter().zip(defs).collect())
     }
 }
 
 /// Per-point realizations of the RVEs with `generate`: the two-way linked elements of each
 /// such RVE in element-label order, point k meshed from the PREP file with seed + k (so a
-/// point keeps its microstructure when other sets are added or reordered), all in parallel.
-fn realizations(
-    src: &Source,
-    base: &Path,
-    raw: &RawRun,
-    mesh: &Mesh,
-    plane: Plane,
-    links: &[(String, &RawLink)],
-) -> Result<BTreeMap<String, BTreeMap<u64, Arc<RveDefinition>>>, BadInput> {
+/// point keeps its microstructure when other sets are added or reordered); the first one is
+/// built here ([`Realizations`]).
+fn realizations(src: &Source, base: &Path, raw: &RawRun, mesh: &Mesh, plane: Plane, links: &[(String, &RawLink)]) -> Result<BTreeMap<String, Realizations>, BadInput> {
     let mut out = BTreeMap::new();
     for (name, r) in &raw.rve {
         let RawRveRef::File(RawRveFile { file, generate: Some(generate), seed }) = r else { continue };
@@ -627,15 +694,10 @@ fn realizations(
             .collect::<Result<Vec<u64>, BadInput>>()?;
         let generate = existing(src, base, name, "generate", generate)?;
         let file = existing(src, base, name, "file", file)?;
-        eprintln!("meshing {} realizations of RVE `{name}` ({}, seeds {}..={})", labels.len(), generate.display(), seeds[0], seeds[seeds.len() - 1]);
-        let meshes = crate::prep::generate_realizations(&generate, &seeds)?;
-        let defs = crate::config::read_rve_file_on(&file, meshes.into_iter().zip(&seeds).map(|(m, s)| (m, format!("seed {s}"))).collect())?;
-        let mut per_point = BTreeMap::new();
-        for (label, def) in labels.into_iter().zip(defs) {
-            check_rve_plane(src, name, &def, plane)?;
-            per_point.insert(label, Arc::new(def));
-        }
-        out.insert(name.clone(), per_point);
+        let mesh = crate::prep::generate_realizations(&generate, &seeds[..1])?.pop().expect("one realization per seed");
+        let first = crate::config::read_rve_file_on(&file, vec![(mesh, format!("seed {}", seeds[0]))], true)?.pop().expect("one definition per mesh");
+        check_rve_plane(src, name, &first, plane)?;
+        out.insert(name.clone(), Realizations { name: name.clone(), generate, file, labels, seeds, first: Arc::new(first) });
     }
     Ok(out)
 }

@@ -158,6 +158,31 @@ fn bad_realization_inputs_are_located_errors() {
     check(&cfg, &["assign.Link", "hierarchical"]);
 }
 
+/// `multifrac check` builds the first realization only — enough to check the RVE file against
+/// the generated mesh (its sets, materials and plane, which every realization shares) — and the
+/// run meshes the other three (`LINKED` has four points). Expected: check succeeds and meshes no
+/// further realization; an assignment to a set the generator does not make is found by check;
+/// the run reports the three further realizations.
+#[test]
+fn check_builds_one_realization_and_the_run_the_others() {
+    let dir = tmpdir("realizations-lazy");
+    let cfg = case(&dir, "");
+    let o = bin().args(["check", cfg.to_str().unwrap()]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("more realizations"), "{err}");
+    let o = run(&cfg, &dir.join("out"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains(&format!("meshing {} more realizations of RVE `c`", LINKED.len() - 1)), "{err}");
+    // The generated cells have no set `Phase9`.
+    std::fs::write(dir.join("cell.toml"), RVE.replace("Phase2 = \"particle\"", "Phase9 = \"particle\"")).unwrap();
+    let o = bin().args(["check", cfg.to_str().unwrap()]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("cell.toml") && err.contains("Phase9"), "{err}");
+}
+
 /// The checkpoint identity covers what the RVEs are made of, not only the config: a resumed run
 /// whose generator file (realizations) or RVE mesh file (shared RVE) changed is refused, and
 /// one whose inputs are unchanged resumes (each point's state goes back into its own
