@@ -20,7 +20,7 @@ use mpi::Threading;
 use multifrac::homogenize::{RveDefinition, TangentMethod};
 use multifrac::material::BulkResponse;
 use multifrac::model::{PointPool, SolveCounts};
-use multifrac::multiscale::{LinkedPoint, LinkedPool, PointInfo, PointState, RveCost, RvePool};
+use multifrac::multiscale::{Distribution, LinkedPoint, LinkedPool, PointInfo, PointState, RveCost, RvePool};
 use multifrac::solver::{NewtonSettings, PoolError};
 use multifrac::voigt::{Strain, Stress, Tangent};
 use serde::de::DeserializeOwned;
@@ -805,24 +805,39 @@ impl MpiPool {
 /// when the pool goes away at the end of the run.
 impl Drop for MpiPool {
     fn drop(&mut self) {
-        let costs = self.costs_by_rank();
-        let facts: Vec<f64> = costs.iter().map(|c| c.counts.factorizations as f64).collect();
-        let secs: Vec<f64> = costs.iter().map(thread_seconds).collect();
-        let b = &self.balance;
-        let per_round = |k: usize| if b.round_mean[k] > 0.0 { b.round_max[k] / b.round_mean[k] } else { 1.0 };
+        let d = self.distribution_now();
+        let facts: Vec<f64> = d.factorizations_by_rank.iter().map(|&f| f as f64).collect();
         let list = |v: &[f64], p: usize| v.iter().map(|x| format!("{x:.p$}")).collect::<Vec<_>>().join(" ");
         eprintln!(
             "multifrac: MPI balance: checked every {} commits, {} rebalances moved {} points; per rank RVE factorizations {} (max/mean {:.3}), RVE thread seconds {} (max/mean {:.3}); summed over the rounds, busiest over mean rank: factorizations {:.3}, thread seconds {:.3}",
-            self.balance.every,
-            self.balance.rebalances,
-            self.balance.moved,
+            d.rebalance_every,
+            d.rebalances,
+            d.moved_points,
             list(&facts, 0),
             imbalance(&facts),
-            list(&secs, 2),
-            imbalance(&secs),
-            per_round(0),
-            per_round(1)
+            list(&d.thread_seconds_by_rank, 2),
+            imbalance(&d.thread_seconds_by_rank),
+            d.rounds_busiest_over_mean[0],
+            d.rounds_busiest_over_mean[1]
         );
+    }
+}
+
+impl MpiPool {
+    /// The balance so far, as `summary.json` and the closing stderr line report it.
+    fn distribution_now(&self) -> Distribution {
+        let costs = self.costs_by_rank();
+        let b = &self.balance;
+        let per_round = |k: usize| if b.round_mean[k] > 0.0 { b.round_max[k] / b.round_mean[k] } else { 1.0 };
+        Distribution {
+            ranks: self.link.size,
+            rebalance_every: b.every,
+            rebalances: b.rebalances,
+            moved_points: b.moved,
+            factorizations_by_rank: costs.iter().map(|c| c.counts.factorizations).collect(),
+            thread_seconds_by_rank: costs.iter().map(thread_seconds).collect(),
+            rounds_busiest_over_mean: [per_round(0), per_round(1)],
+        }
     }
 }
 
@@ -916,6 +931,10 @@ impl LinkedPool for MpiPool {
     fn rve_cost(&self) -> Option<RveCost> {
         let local = self.local.pool.rve_cost()?;
         Some(self.rank_costs.iter().skip(1).fold(local, |sum, c| sum + *c))
+    }
+
+    fn distribution(&self) -> Option<Distribution> {
+        Some(self.distribution_now())
     }
 
     fn mark_localized(&mut self, i: usize) {

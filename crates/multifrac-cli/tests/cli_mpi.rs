@@ -257,7 +257,9 @@ fn balance_line(stderr: &str) -> (usize, usize) {
 /// rank owns them then), in-process, then under `mpirun -n 2` and `-n 3` with
 /// `MULTIFRAC_REBALANCE_EVERY=1` (a balance check at every commit). Expected: every result
 /// file equal to the single-process run's to 1e-12 (observed 0), eliminations at two or more
-/// steps, and points moved in both MPI runs (a no-op rebalancing would report none).
+/// steps, and points moved in both MPI runs (a no-op rebalancing would report none), reported
+/// alike on stderr and in `summary.json` → `timing.mpi`, whose per-rank factorizations add up to
+/// the run's.
 #[test]
 fn rebalanced_ranks_match_single_process_softening() {
     let dir = tmpdir("rebalance");
@@ -265,6 +267,8 @@ fn rebalanced_ranks_match_single_process_softening() {
     let single = dir.join("single");
     let o = run(&cfg, &single, 0, &["--threads", "2"]);
     assert!(o.status.success(), "single run failed:\n{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(single.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["timing"].get("mpi").is_none(), "an in-process run has no MPI balance: {}", summary["timing"]);
     let eliminated = std::fs::read_to_string(single.join("eliminated.csv")).unwrap();
     let steps: std::collections::BTreeSet<&str> = eliminated.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
     assert!(steps.len() >= 2, "eliminations at {steps:?}: the case does not localize progressively");
@@ -276,6 +280,13 @@ fn rebalanced_ranks_match_single_process_softening() {
         let (n, worst) = compare_dirs(&single, &mpi, 1e-12);
         let (rebalances, moved) = balance_line(&err);
         assert!(rebalances > 0 && moved > 0, "-n {ranks}: no point moved ({rebalances} rebalances)");
+        // summary.json → timing.mpi: the same moves, and the ranks' factorizations add up to
+        // the run's count (each factorization happens on exactly one rank).
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(mpi.join("summary.json")).unwrap()).unwrap();
+        let m = &summary["timing"]["mpi"];
+        assert_eq!((m["ranks"].as_u64(), m["rebalances"].as_u64(), m["moved_points"].as_u64()), (Some(ranks as u64), Some(rebalances as u64), Some(moved as u64)), "{m}");
+        let by_rank: u64 = m["rve_factorizations_by_rank"].as_array().unwrap().iter().map(|f| f.as_u64().unwrap()).sum();
+        assert_eq!(Some(by_rank), summary["timing"]["rve_factorizations"].as_u64(), "{m}");
         eprintln!("-n {ranks}: {n} files compared, largest relative difference {worst:e}, {rebalances} rebalances moved {moved} points");
     }
 }

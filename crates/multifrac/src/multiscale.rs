@@ -106,6 +106,29 @@ pub trait LinkedPool: PointPool {
     fn rve_cost(&self) -> Option<RveCost> {
         None
     }
+    /// How the points were spread over processes (`None`: an in-process pool).
+    fn distribution(&self) -> Option<Distribution> {
+        None
+    }
+}
+
+/// How a pool spread over processes shared the RVE work (`summary.json` → `timing.mpi`), since
+/// the pool was built (a resumed run counts from its restart).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Distribution {
+    pub ranks: usize,
+    /// Commits between balance checks (0: never rebalanced).
+    pub rebalance_every: usize,
+    /// Balance checks that moved points, and the points moved in all.
+    pub rebalances: usize,
+    pub moved_points: usize,
+    /// RVE factorizations and RVE thread seconds (solve + tangent + failed) by rank, rank 0 first.
+    pub factorizations_by_rank: Vec<usize>,
+    pub thread_seconds_by_rank: Vec<f64>,
+    /// Over the evaluate and commit rounds, each of which waits for its busiest rank: the summed
+    /// busiest rank's work over the summed mean rank's, in factorizations and in thread seconds
+    /// (1: every round perfectly balanced).
+    pub rounds_busiest_over_mean: [f64; 2],
 }
 
 /// Cost of the RVE evaluations of a pool: [`Rve::last_cost`] summed over every evaluation of

@@ -135,6 +135,8 @@ pub struct Summary {
     pub linked_points: usize,
     pub messages: Vec<String>,
     pub timing: RunTiming,
+    /// How a distributed RVE pool shared its work (`None` in-process).
+    pub distribution: Option<crate::multiscale::Distribution>,
 }
 
 impl Summary {
@@ -153,6 +155,7 @@ impl Summary {
             linked_points,
             messages: Vec::new(),
             timing: RunTiming::default(),
+            distribution: None,
         }
     }
 }
@@ -454,6 +457,7 @@ impl Simulation {
         summary.peak_load = summary.peak_load.abs();
         summary.wall_seconds = start.elapsed().as_secs_f64();
         summary.timing = clocks.timing(summary.wall_seconds, cost_before, self.pool.as_ref().and_then(|p| p.rve_cost()));
+        summary.distribution = self.pool.as_ref().and_then(|p| p.distribution());
         out.summary(&summary)?;
         Ok(summary)
     }

@@ -320,7 +320,7 @@ impl RunOutput for ResultsDir {
 
 /// Writes `summary.json` atomically (temporary file + rename).
 fn write_summary(path: &Path, s: &Summary) -> Result<(), RunError> {
-    let json = serde_json::json!({
+    let mut json = serde_json::json!({
         "status": s.status.as_str(),
         "steps_completed": s.steps_completed,
         "peak_load": s.peak_load,
@@ -348,6 +348,17 @@ fn write_summary(path: &Path, s: &Summary) -> Result<(), RunError> {
             "checkpoint": s.timing.checkpoint,
         },
     });
+    if let Some(d) = &s.distribution {
+        json["timing"]["mpi"] = serde_json::json!({
+            "ranks": d.ranks,
+            "rebalance_every": d.rebalance_every,
+            "rebalances": d.rebalances,
+            "moved_points": d.moved_points,
+            "rve_factorizations_by_rank": d.factorizations_by_rank,
+            "rve_thread_seconds_by_rank": d.thread_seconds_by_rank,
+            "rounds_busiest_over_mean": { "factorizations": d.rounds_busiest_over_mean[0], "thread_seconds": d.rounds_busiest_over_mean[1] },
+        });
+    }
     let tmp = path.with_extension("json.tmp");
     std::fs::write(&tmp, serde_json::to_string_pretty(&json).unwrap_or_default()).map_err(io_err(&tmp))?;
     std::fs::rename(&tmp, path).map_err(io_err(path))?;
