@@ -33,7 +33,7 @@
 //! let h = homogenize(&examples.join("rve_small.toml"), &HomogenizeOptions::default()).unwrap();
 //! assert!(h.c[0][0] > 0.0);
 //! ```
-use crate::config::{base_dir, parse_boundary_condition, read_rve_file, BOUNDARY_CONDITIONS};
+use crate::config::{base_dir, read_rve_file};
 use crate::input::{BadInput, Source};
 use crate::run_config::{self, Validated};
 use multifrac::homogenize::{isotropic_projection, BoundaryCondition, RveDefinition, TangentMethod};
@@ -298,8 +298,8 @@ fn prepare_out_dir(out: &Path, text: &str, force: bool) -> Result<()> {
     Ok(())
 }
 
-/// How the tangent C* of [`homogenize`] is computed and delivered.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How the tangent C* of [`homogenize`] is computed and delivered (`--tangent`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum TangentChoice {
     /// Static condensation of the RVE stiffness.
     #[default]
@@ -319,11 +319,6 @@ impl TangentChoice {
             TangentChoice::Isotropic => "isotropic",
         }
     }
-
-    /// Parses `condensation`, `probing` or `isotropic`.
-    pub fn from_name(name: &str) -> Option<TangentChoice> {
-        [TangentChoice::Condensation, TangentChoice::Probing, TangentChoice::Isotropic].into_iter().find(|t| t.name() == name)
-    }
 }
 
 /// Options of [`homogenize`] (the flags of `multifrac homogenize`).
@@ -339,13 +334,6 @@ pub struct HomogenizeOptions {
 impl Default for HomogenizeOptions {
     fn default() -> HomogenizeOptions {
         HomogenizeOptions { tangent: TangentChoice::Condensation, bc: None, dt: 1.0 }
-    }
-}
-
-impl HomogenizeOptions {
-    /// Parses a `bc` value (`affine`, `periodic`, `minimal`, `traction`) given as a flag.
-    pub fn parse_bc(value: &str) -> Result<BoundaryCondition> {
-        Ok(parse_boundary_condition(value).ok_or_else(|| BadInput::flag(format!("--bc {value}"), format!("expected {}", BOUNDARY_CONDITIONS.replace('"', ""))))?)
     }
 }
 

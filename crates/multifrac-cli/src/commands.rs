@@ -1,10 +1,11 @@
 //! The subcommands: flags in, the [`crate::api`] call, output printed. Exit codes come from
 //! [`crate::api::exit_code`].
 use crate::api::{self, Error, HomogenizeOptions, Result, Run, RunOptions, TangentChoice};
+use crate::choices::{BcChoice, PlaneChoice};
 use crate::input::{BadInput, Source};
 use crate::output::out;
 use multifrac::bifurcation::{det_q_curve, det_q_minimum};
-use multifrac::voigt::{Plane, Tangent};
+use multifrac::voigt::Tangent;
 use std::path::{Path, PathBuf};
 
 /// Default results directory `results/<config's folder>/<config stem>/`: configs of the same
@@ -103,10 +104,8 @@ pub fn check(config: &Path) -> Result<()> {
 }
 
 /// `multifrac homogenize`: prints the virgin C* as JSON.
-pub fn homogenize(rve: &Path, tangent: &str, bc: Option<&str>, dt: f64) -> Result<()> {
-    let tangent = TangentChoice::from_name(tangent).ok_or_else(|| BadInput::flag(format!("--tangent {tangent}"), "expected condensation, probing or isotropic"))?;
-    let bc = bc.map(HomogenizeOptions::parse_bc).transpose()?;
-    let h = api::homogenize(rve, &HomogenizeOptions { tangent, bc, dt })?;
+pub fn homogenize(rve: &Path, tangent: TangentChoice, bc: Option<BcChoice>, dt: f64) -> Result<()> {
+    let h = api::homogenize(rve, &HomogenizeOptions { tangent, bc: bc.map(Into::into), dt })?;
     out!("{:#}", h.to_json());
     Ok(())
 }
@@ -157,27 +156,25 @@ pub fn bifurcation(path: &Path, step_deg: f64) -> Result<()> {
 }
 
 /// `multifrac convert`: a mesh in another format (by extension).
-pub fn convert(input: &Path, output: &Path, plane: &str) -> Result<()> {
-    let plane = Plane::from_name(plane).ok_or_else(|| BadInput::flag(format!("--plane {plane}"), "expected strain or stress"))?;
+pub fn convert(input: &Path, output: &Path, plane: PlaneChoice) -> Result<()> {
     let mf = multifrac::io::read_mesh(input).map_err(BadInput::from)?;
     for w in &mf.warnings {
         eprintln!("warning: {w}");
     }
-    let plane = mf.plane.unwrap_or(plane);
+    let plane = mf.plane.unwrap_or(plane.into());
     multifrac::io::write_mesh(output, &mf.mesh, plane).map_err(Error::Mesh)?;
     eprintln!("{} → {} ({} nodes, {} elements)", input.display(), output.display(), mf.mesh.num_nodes(), mf.mesh.num_cells());
     Ok(())
 }
 
 /// `multifrac tile`: the `nx × ny` tiling of a periodic cell (multifrac::tiling).
-pub fn tile(cell: &Path, nx: usize, ny: usize, output: &Path, plane: &str) -> Result<()> {
-    let plane = Plane::from_name(plane).ok_or_else(|| BadInput::flag(format!("--plane {plane}"), "expected strain or stress"))?;
+pub fn tile(cell: &Path, nx: usize, ny: usize, output: &Path, plane: PlaneChoice) -> Result<()> {
     let mf = multifrac::io::read_mesh(cell).map_err(BadInput::from)?;
     for w in &mf.warnings {
         eprintln!("warning: {w}");
     }
     let block = multifrac::tiling::tile_periodic_cell(&mf.mesh, nx, ny).map_err(|e| BadInput::in_file(cell.display(), e))?;
-    multifrac::io::write_mesh(output, &block, mf.plane.unwrap_or(plane)).map_err(Error::Mesh)?;
+    multifrac::io::write_mesh(output, &block, mf.plane.unwrap_or(plane.into())).map_err(Error::Mesh)?;
     let seams = block.element_set(multifrac::seams::SEAM_SET).map_or(0, |s| s.len());
     eprintln!("{} tiled {nx} × {ny} → {} ({} nodes, {} elements, {seams} cohesive elements between tiles)", cell.display(), output.display(), block.num_nodes(), block.num_cells());
     Ok(())

@@ -1,5 +1,6 @@
 //! Configuration files: raw serde structs (unknown keys rejected) validated into library
 //! objects. Validation errors name the file, the line and the key.
+use crate::choices::{BcChoice, PlaneChoice};
 use crate::input::{BadInput, Source};
 use multifrac::homogenize::{BoundaryCondition, RveDefinition};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw, Material, MaterialError, RateIndependent, Softening, Viscoelastic};
@@ -97,15 +98,15 @@ impl RawMaterial {
 pub struct RawRve {
     /// Required unless the run generates a realization per point (`[rve.NAME] generate`).
     pub mesh: Option<String>,
-    #[serde(default = "strain")]
-    pub plane: String,
+    #[serde(default)]
+    pub plane: PlaneChoice,
     #[serde(default = "unit")]
     pub thickness: f64,
     /// `"affine"` (default, eq. 3.2), `"periodic"` (needs matching opposite edges), `"minimal"`
     /// (weakly imposed average strain) or `"traction"` (uniform traction, eq. 3.1; strain-driven
     /// in a run, where it is the minimal problem; stress-driven in `homogenize`).
-    #[serde(default = "affine")]
-    pub bc: String,
+    #[serde(default)]
+    pub bc: BcChoice,
     /// A cohesive material of `[materials]` for seams across the periodic border (only with
     /// `bc = "periodic"`): the cell becomes one tile of its tiling and cracks may cross the border.
     #[serde(default)]
@@ -114,29 +115,8 @@ pub struct RawRve {
     pub assign: BTreeMap<String, String>,
 }
 
-fn affine() -> String {
-    "affine".into()
-}
-
-/// The `bc` values, for messages.
-pub const BOUNDARY_CONDITIONS: &str = "\"affine\", \"periodic\", \"minimal\" or \"traction\"";
-
-/// Parses a `bc` value (see [`BOUNDARY_CONDITIONS`]).
-pub fn parse_boundary_condition(value: &str) -> Option<BoundaryCondition> {
-    [BoundaryCondition::Affine, BoundaryCondition::Periodic, BoundaryCondition::Minimal, BoundaryCondition::Traction].into_iter().find(|b| b.name() == value)
-}
-
-fn strain() -> String {
-    "strain".into()
-}
-
 fn unit() -> f64 {
     1.0
-}
-
-/// Parses `"strain"`/`"stress"`.
-pub fn parse_plane(src: &Source, table: &str, value: &str) -> Result<Plane, BadInput> {
-    Plane::from_name(value).ok_or_else(|| src.error(table, "plane", format!("\"{value}\": expected \"strain\" or \"stress\"")))
 }
 
 /// Reads a mesh file relative to `base`, printing reader warnings to stderr.
@@ -227,7 +207,7 @@ pub fn build_rve(src: &Source, base: &Path, prefix: &str, raw: &RawRve) -> Resul
 
 /// [`build_rve`] on a given mesh (`what` names it in messages, e.g. "mesh rve.inp").
 pub fn build_rve_on(src: &Source, prefix: &str, raw: &RawRve, mesh: Mesh, what: &str) -> Result<RveDefinition, BadInput> {
-    let plane = parse_plane(src, prefix.trim_end_matches('.'), &raw.plane)?;
+    let plane = Plane::from(raw.plane);
     if !(raw.thickness > 0.0 && raw.thickness.is_finite()) {
         return Err(src.error(prefix.trim_end_matches('.'), "thickness", format!("{}: expected a finite value > 0", raw.thickness)));
     }
@@ -236,8 +216,8 @@ pub fn build_rve_on(src: &Source, prefix: &str, raw: &RawRve, mesh: Mesh, what: 
     let a = assign_materials(src, &mesh, &materials, &assign)?;
     let roles = check_all_assigned(src, &mesh, &a.roles)?;
     let table = prefix.trim_end_matches('.');
-    let bc = parse_boundary_condition(&raw.bc).ok_or_else(|| src.error(table, "bc", format!("\"{}\": expected {BOUNDARY_CONDITIONS}", raw.bc)))?;
-    let border = raw.border_cohesive.as_ref().map(|name| border_law(src, table, &materials, name, bc, &raw.bc)).transpose()?;
+    let bc = BoundaryCondition::from(raw.bc);
+    let border = raw.border_cohesive.as_ref().map(|name| border_law(src, table, &materials, name, bc)).transpose()?;
     let def = RveDefinition::new(ModelSpec { mesh, plane, thickness: raw.thickness, bulk_laws: a.bulk, cohesive_laws: a.cohesive, roles })
         .map_err(|e| BadInput::in_file(&src.path, e))?;
     match border {
@@ -252,9 +232,9 @@ const COHESIVE_MODELS: &str = "model = \"exponential\", \"bilinear\" or \"allen_
 
 /// The law named by `border_cohesive = "NAME"`: a cohesive material of `[materials]`, and only
 /// with the periodic boundary condition.
-fn border_law(src: &Source, table: &str, materials: &BTreeMap<String, Material>, name: &str, bc: BoundaryCondition, bc_name: &str) -> Result<CohesiveLaw, BadInput> {
+fn border_law(src: &Source, table: &str, materials: &BTreeMap<String, Material>, name: &str, bc: BoundaryCondition) -> Result<CohesiveLaw, BadInput> {
     if bc != BoundaryCondition::Periodic {
-        return Err(src.error(table, "border_cohesive", format!("needs bc = \"periodic\" (bc is \"{bc_name}\"): the seams join the border to its periodic images")));
+        return Err(src.error(table, "border_cohesive", format!("needs bc = \"periodic\" (bc is \"{}\"): the seams join the border to its periodic images", bc.name())));
     }
     match materials.get(name) {
         Some(Material::Cohesive(law)) => Ok(law.clone()),

@@ -1,4 +1,5 @@
 //! `multifrac drive`: one material point through a piecewise-linear history (calibration).
+use crate::choices::PlaneChoice;
 use crate::config::RawMaterial;
 use crate::input::{BadInput, Source};
 use multifrac::material::drive::{drive_bulk, drive_cohesive, write_bulk_csv, write_cohesive_csv, History};
@@ -12,21 +13,17 @@ use std::path::Path;
 #[serde(deny_unknown_fields)]
 struct RawDrive {
     dt: f64,
-    #[serde(default = "strain")]
-    plane: String,
+    #[serde(default)]
+    plane: PlaneChoice,
     material: RawMaterial,
     history: BTreeMap<String, Vec<f64>>,
-}
-
-fn strain() -> String {
-    "strain".into()
 }
 
 /// The CSV of the history of the drive config `path` (the API's [`crate::api::drive`]).
 pub(crate) fn drive_csv(path: &Path) -> Result<String, BadInput> {
     let src = Source::read(path)?;
     let raw: RawDrive = src.parse()?;
-    let plane = Plane::from_name(&raw.plane).ok_or_else(|| src.error("", "plane", format!("\"{}\": expected \"strain\" or \"stress\"", raw.plane)))?;
+    let plane = Plane::from(raw.plane);
     let material = raw.material.build(&src, "material")?;
     let time = raw.history.get("time").cloned().ok_or_else(|| src.error("history", "time", "missing: expected the breakpoint times"))?;
     let columns: &[&str] = match material {

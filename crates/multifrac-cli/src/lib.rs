@@ -2,6 +2,7 @@
 //! drive; mesh) is what the `multifrac` binary, the fuzz targets (`fuzz/`) and a future Python
 //! binding share; [`commands`] are the binary's subcommands over it (flags in, output printed).
 pub mod api;
+pub mod choices;
 pub mod commands;
 mod compare;
 mod config;
@@ -13,4 +14,4 @@ mod output;
 mod prep;
 mod run_config;
 
-pub use input::BadInput;
+pub use input::{BadInput, InputLocation};

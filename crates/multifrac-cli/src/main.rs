@@ -2,6 +2,8 @@
 //! (`api::exit_code`): 0 success, 2 bad input (the message names the file, line or key and what
 //! was expected), 1 a run that could not finish.
 use clap::{Parser, Subcommand};
+use multifrac_cli::api::TangentChoice;
+use multifrac_cli::choices::{BcChoice, PlaneChoice};
 use multifrac_cli::{api, commands};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -37,14 +39,13 @@ enum Command {
     /// Homogenize an RVE in its virgin state: prints C* as JSON.
     Homogenize {
         rve: PathBuf,
-        /// `condensation`, `probing`, or `isotropic` (condensation, then the two-parameter
-        /// isotropic fit of eqs. 4.9–4.15 with its moduli, E* and ν*).
-        #[arg(long, default_value = "condensation")]
-        tangent: String,
-        /// `affine`, `periodic`, `minimal` or `traction` (stress-driven: C* from unit stresses);
-        /// overrides the RVE file's `bc` key.
-        #[arg(long)]
-        bc: Option<String>,
+        /// `isotropic`: condensation, then the two-parameter isotropic fit of eqs. 4.9–4.15
+        /// with its moduli, E* and ν*.
+        #[arg(long, value_enum, default_value_t = TangentChoice::Condensation)]
+        tangent: TangentChoice,
+        /// Overrides the RVE file's `bc` key (`traction`: stress-driven, C* from unit stresses).
+        #[arg(long, value_enum)]
+        bc: Option<BcChoice>,
         /// Time step of the virgin evaluation: a viscoelastic cohesive law's initial stiffness
         /// depends on it (a run's linked points use its first step's Δt).
         #[arg(long, default_value_t = 1.0)]
@@ -96,16 +97,16 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Element type for .inp output: strain (CPE3) or stress (CPS3).
-        #[arg(long, default_value = "strain")]
-        plane: String,
+        #[arg(long, value_enum, default_value_t = PlaneChoice::Strain)]
+        plane: PlaneChoice,
     },
     /// Convert meshes between .inp, .msh and .vtu (by extension).
     Convert {
         input: PathBuf,
         output: PathBuf,
         /// Element type for .inp output: strain (CPE3) or stress (CPS3).
-        #[arg(long, default_value = "strain")]
-        plane: String,
+        #[arg(long, value_enum, default_value_t = PlaneChoice::Strain)]
+        plane: PlaneChoice,
     },
 }
 
@@ -113,15 +114,15 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run { config, out, threads, no_plots, resume, force } => commands::run(&config, out, threads, no_plots, resume, force),
-        Command::Homogenize { rve, tangent, bc, dt } => commands::homogenize(&rve, &tangent, bc.as_deref(), dt),
+        Command::Homogenize { rve, tangent, bc, dt } => commands::homogenize(&rve, tangent, bc, dt),
         Command::Bifurcation { tangent, step_deg } => commands::bifurcation(&tangent, step_deg),
         Command::Drive { config, out } => commands::drive(&config, out),
         Command::Check { config } => commands::check(&config),
         Command::Plot { dir } => commands::plot(&dir),
         Command::Mesh { config, out } => commands::mesh(&config, out),
         Command::Compare { runs, labels, out } => commands::compare(&runs, labels.as_deref(), &out),
-        Command::Convert { input, output, plane } => commands::convert(&input, &output, &plane),
-        Command::Tile { cell, nx, ny, out, plane } => commands::tile(&cell, nx, ny, &out, &plane),
+        Command::Convert { input, output, plane } => commands::convert(&input, &output, plane),
+        Command::Tile { cell, nx, ny, out, plane } => commands::tile(&cell, nx, ny, &out, plane),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,5 +1,6 @@
 //! The run config (`multifrac run`, `multifrac check`): raw tables → a ready [`Simulation`].
-use crate::config::{assign_materials, build_materials, build_rve, check_all_assigned, load_mesh, parse_plane, RawMaterial, RawRve};
+use crate::choices::PlaneChoice;
+use crate::config::{assign_materials, build_materials, build_rve, check_all_assigned, load_mesh, RawMaterial, RawRve};
 use crate::input::{BadInput, Source};
 use multifrac::bifurcation::LocalizationCheck;
 use multifrac::dof::dof;
@@ -84,8 +85,8 @@ struct RawCheckpoint {
 #[serde(deny_unknown_fields)]
 struct RawAnalysis {
     kind: AnalysisKind,
-    #[serde(default = "strain")]
-    plane: String,
+    #[serde(default)]
+    plane: PlaneChoice,
     #[serde(default = "one")]
     thickness: f64,
     time: Option<f64>,
@@ -144,9 +145,6 @@ enum TangentChoice {
     Isotropic,
 }
 
-fn strain() -> String {
-    "strain".into()
-}
 fn one() -> f64 {
     1.0
 }
@@ -396,7 +394,7 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
     check_rve_file_keys(src)?;
     let base = base.to_path_buf();
     let a = &raw.analysis;
-    let plane = parse_plane(src, "analysis", &a.plane)?;
+    let plane = Plane::from(a.plane);
     if !(a.thickness > 0.0 && a.thickness.is_finite()) {
         return Err(src.error("analysis", "thickness", format!("{}: expected a finite value > 0", a.thickness)));
     }

@@ -1,6 +1,7 @@
 //! The library API (`multifrac_cli::api`) without the binary: a run config validated from a
 //! path or a value, RVE files homogenized and validated, PREP files validated without meshing.
 use multifrac_cli::api::{self, exit_code, Error, HomogenizeOptions, Run, TangentChoice};
+use multifrac_cli::InputLocation;
 use std::path::{Path, PathBuf};
 
 fn example(rel: &str) -> PathBuf {
@@ -54,6 +55,21 @@ fn misspelt_key_in_a_config_value_is_bad_input_at_its_line() {
     let msg = err.to_string();
     assert!(msg.starts_with(&format!("<config>:{line}: ")), "{msg}");
     assert!(msg.contains("stepz"), "{msg}");
+}
+
+/// A value outside a choice (`plane`) is refused by the config's parser at its key, with the
+/// choices. Source: DESIGN.md (`plane = "strain" | "stress"`); the expected line and key are the
+/// ones the test wrote; the location is data of the error, not only text.
+#[test]
+fn a_plane_outside_its_choices_is_bad_input_at_its_key() {
+    let dir = example("fe2_vs_dns");
+    let text = std::fs::read_to_string(dir.join("fe2_small.toml")).unwrap();
+    assert!(text.contains("\nplane = \"strain\"\n"));
+    let text = text.replace("\nplane = \"strain\"\n", "\nplane = \"strains\"\n");
+    let line = text.lines().position(|l| l.starts_with("plane = \"strains\"")).unwrap() + 1;
+    let Err(Error::BadInput(e)) = Run::from_str(&text, &dir) else { panic!("plane = \"strains\" is refused as bad input") };
+    assert_eq!(e.at, InputLocation::File { path: "<config>".into(), line: Some(line), key: Some("analysis.plane".into()) });
+    assert!(e.problem.contains("unknown variant `strains`, expected `strain` or `stress`"), "{e}");
 }
 
 /// A valid FE² config validates into the model of its mesh. Source: the mesh file itself,
@@ -110,7 +126,7 @@ fn check_rve_reports_the_mesh_of_the_rve_file() {
     let counts = inp_counts(&std::fs::read_to_string(example("fe2_vs_dns/mesh_rve_small.inp")).unwrap());
     assert_eq!((spec.nodes, spec.elements), (counts.nodes, counts.elements));
     // Probing does not apply to the stress-driven BC: refused before any solve.
-    let options = HomogenizeOptions { tangent: TangentChoice::Probing, bc: Some(HomogenizeOptions::parse_bc("traction").unwrap()), dt: 1.0 };
+    let options = HomogenizeOptions { tangent: TangentChoice::Probing, bc: Some(multifrac::homogenize::BoundaryCondition::Traction), dt: 1.0 };
     let err = api::check_rve(&example("fe2_vs_dns/rve_small.toml"), &options).unwrap_err();
     assert_eq!(exit_code(&err), 2, "{err}");
     assert!(err.to_string().starts_with("--tangent probing"), "{err}");

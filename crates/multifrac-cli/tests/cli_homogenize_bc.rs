@@ -136,10 +136,10 @@ fn bad_boundary_conditions_are_refused_with_the_choices() {
     let dir = tmpdir("homogenize-bc-bad");
     let rve = rve_file(&dir, "rve_periodic", "periodic", "");
     let e = refused(&["homogenize", rve.to_str().unwrap(), "--bc", "sideways"]);
-    assert!(e.contains("--bc sideways: expected affine, periodic, minimal or traction"), "{e}");
+    assert!(e.contains("'sideways'") && e.contains("--bc") && e.contains("[possible values: affine, periodic, minimal, traction]"), "{e}");
     let bad = rve_file(&dir, "rve_bad", "sideways", "");
     let e = refused(&["homogenize", bad.to_str().unwrap()]);
-    assert!(e.contains("bc") && e.contains("\"sideways\": expected \"affine\", \"periodic\", \"minimal\" or \"traction\""), "{e}");
+    assert!(e.contains("rve_bad.toml:") && e.contains("`bc`") && e.contains("unknown variant `sideways`, expected one of `affine`, `periodic`, `minimal`, `traction`"), "{e}");
     let seams = rve_file(&dir, "rve_seams", "minimal", "border_cohesive = \"czm\"\n");
     let e = refused(&["homogenize", seams.to_str().unwrap()]);
     assert!(e.contains("border_cohesive") && e.contains("needs bc = \"periodic\" (bc is \"minimal\")"), "{e}");

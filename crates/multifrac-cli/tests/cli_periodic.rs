@@ -170,7 +170,7 @@ fn non_periodic_mesh_and_bad_value_are_clear_errors() {
     let o = bin().args(["homogenize", rve.to_str().unwrap()]).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("rve_perodic.toml:3: `bc`") && err.contains("expected \"affine\", \"periodic\", \"minimal\" or \"traction\""), "{err}");
+    assert!(err.contains("rve_perodic.toml:3: `bc`") && err.contains("unknown variant `perodic`, expected one of `affine`, `periodic`, `minimal`, `traction`"), "{err}");
 }
 
 /// Source: as the energy-ordering test above, on a mesh from our own preprocessor. Setup:
