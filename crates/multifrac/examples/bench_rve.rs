@@ -4,11 +4,13 @@
 //! points on 1 and 2 threads, plus memory per point.
 //!
 //! Run: `cargo run --release -p multifrac --example bench_rve -- [RVE.inp] [--periodic | --minimal]
-//! [--points 8,32] [--threads 1,2] [--pool-only] [--no-reuse]` (default mesh: examples/meshes/rve_circle.inp
-//! with the Table 5.2 materials, affine BC; `--periodic`: periodic BC with cohesive elements
-//! across the border, as in the main job, for a periodic mesh; `--minimal`: the minimal kinematic
-//! BC; `--pool-only` skips the single-RVE part; `--no-reuse`: every Newton iteration factorizes,
-//! the first one included — the solver before `Model::set_reuse_factors`, for before/after rows).
+//! [--points 8,32] [--threads 1,2] [--pool-only] [--no-reuse] [--eager-tangent]` (default mesh:
+//! examples/meshes/rve_circle.inp with the Table 5.2 materials, affine BC; `--periodic`: periodic
+//! BC with cohesive elements across the border, as in the main job, for a periodic mesh;
+//! `--minimal`: the minimal kinematic BC; `--pool-only` skips the single-RVE part; `--no-reuse`:
+//! every Newton iteration factorizes, the first one included — the solver before
+//! `Model::set_reuse_factors`; `--eager-tangent`: every assembly scatters its matrix — the solver
+//! before `Model::set_lazy_tangent`; both for before/after rows).
 use multifrac::homogenize::{BoundaryCondition, RveDefinition, TangentMethod};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};
 use multifrac::mesh::Cell;
@@ -57,7 +59,7 @@ fn definition(path: &str, periodic: bool, minimal: bool) -> RveDefinition {
 /// factorization + solve of the same RVE at the same state, measured right after the step —
 /// a ratio of two times taken side by side, so the machine's load cancels. The difference of
 /// the two tangents and the damage reached are printed too.
-fn step_costs(def: &RveDefinition, strain: &dyn Fn(usize) -> Strain, reuse: bool) {
+fn step_costs(def: &RveDefinition, strain: &dyn Fn(usize) -> Strain, reuse: bool, lazy: bool) {
     let n = 20;
     let methods = [("condensation", TangentMethod::Condensation), ("probing (h = 1e-7)", TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE })];
     let mut tangents = vec![vec![Tangent::zeros(); n]; 2];
@@ -69,6 +71,7 @@ fn step_costs(def: &RveDefinition, strain: &dyn Fn(usize) -> Strain, reuse: bool
         let mut rve = def.instantiate();
         rve.set_tangent_method(*method);
         rve.set_reuse_factors(reuse);
+        rve.set_lazy_tangent(lazy);
         // As the FE² pool does (`RvePool::new`): the initial tangent at zero strain, not a step.
         rve.evaluate(&Strain::zeros(), 0.1).unwrap();
         rve.revert();
@@ -156,8 +159,9 @@ fn main() {
     println!("RVE {path}: {} DOFs, {} cells; definition (pattern) {:.1} ms", 2 * def.mesh.num_nodes(), def.mesh.num_cells(), t.elapsed().as_secs_f64() * 1e3);
     let strain = |k: usize| Strain::new(2e-4 * k as f64, -0.5e-4 * k as f64, 1e-4 * k as f64);
     let reuse = !args.iter().any(|a| a == "--no-reuse");
+    let lazy = !args.iter().any(|a| a == "--eager-tangent");
     if !args.iter().any(|a| a == "--pool-only") {
-        step_costs(&def, &strain, reuse);
+        step_costs(&def, &strain, reuse, lazy);
     }
     let before = vm_hwm_kb();
     for &np in &points {
@@ -167,6 +171,7 @@ fn main() {
                 .map(|_| {
                     let mut r = def.instantiate();
                     r.set_reuse_factors(reuse);
+                    r.set_lazy_tangent(lazy);
                     r
                 })
                 .collect();

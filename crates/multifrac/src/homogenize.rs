@@ -568,6 +568,12 @@ impl Rve {
         self.model.set_reuse_factors(on);
     }
 
+    /// Whether the solves assemble the tangent matrix only where it is used (on by default, see
+    /// [`Model::set_lazy_tangent`]; off for comparisons).
+    pub fn set_lazy_tangent(&mut self, on: bool) {
+        self.model.set_lazy_tangent(on);
+    }
+
     /// The underlying finite element model (for output).
     pub fn model(&self) -> &Model {
         &self.model

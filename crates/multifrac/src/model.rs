@@ -186,8 +186,19 @@ pub struct Model {
     pattern: Arc<Pattern>,
     solver: LinearSolver,
     values: Vec<f64>,
-    /// True while `values` hold the unmodified tangent of the current state.
+    /// True while `values` hold the unmodified tangent of the current state (or will, once
+    /// `matrix_pending` is scattered).
     tangent_fresh: bool,
+    /// The last assembly left its element matrices in `kernel_matrices` without scattering them
+    /// into `values` ([`Model::scatter_tangent`] does it on first use); `values` are logically
+    /// that scatter. Only when one block holds every cell, see `Model::evaluate_cells`.
+    matrix_pending: bool,
+    /// Likewise for the tie modes' products (`tie_modes`, [`Model::tie_products`]).
+    ties_pending: bool,
+    /// Newton may leave element matrices unscattered ([`Model::set_lazy_tangent`]).
+    lazy_tangent: bool,
+    /// The tangent's diagonal, summed apart while `matrix_pending` (the residual's floor).
+    held_diagonal: Vec<f64>,
     /// True when the solver holds a factorization computed in the current Newton solve (the
     /// tangent of the last iterate, which condensation may reuse).
     factor_fresh: bool,
@@ -303,6 +314,10 @@ impl Model {
             values: vec![0.0; pattern.nnz()],
             pattern,
             tangent_fresh: false,
+            matrix_pending: false,
+            ties_pending: false,
+            lazy_tangent: true,
+            held_diagonal: Vec::new(),
             factor_fresh: false,
             time: 0.0,
             tie_offsets: vec![[0.0; 2]; ties.len()],
@@ -344,10 +359,12 @@ impl Model {
     }
 
     /// Tangent values (in [`Model::pattern`]) of the last assembly before any Dirichlet rows
-    /// were applied; `None` once a solve has modified them. Lets a caller factorize outside
-    /// Newton, e.g. to time the phases of a solve separately.
+    /// were applied; `None` once a solve has modified them, or when the last assembly was one of
+    /// Newton's whose matrix nothing needed, so it was never scattered (`Model::evaluate_cells`);
+    /// [`Model::assemble`] always provides it. Lets a caller factorize outside Newton, e.g. to
+    /// time the phases of a solve separately.
     pub fn tangent(&self) -> Option<&[f64]> {
-        self.tangent_fresh.then_some(self.values.as_slice())
+        (self.tangent_fresh && !self.matrix_pending).then_some(self.values.as_slice())
     }
 
     /// Area of triangle `c` (0 for cohesive cells).

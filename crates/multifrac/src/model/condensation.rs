@@ -22,9 +22,17 @@ pub(super) struct TieModes {
     pub(super) modes: Vec<Vec<f64>>,
     pub(super) k_g: Vec<Vec<f64>>,
     pub(super) kt_g: Vec<Vec<f64>>,
+    /// Cells on which some mode is non-zero, in cell order: the only ones [`TieModes::accumulate`]
+    /// adds anything for (a cell of the boundary layer).
+    pub(super) cells: Vec<usize>,
 }
 
 impl TieModes {
+    /// Zeroes the products (before an assembly's accumulation).
+    pub(super) fn clear(&mut self) {
+        self.k_g.iter_mut().chain(self.kt_g.iter_mut()).for_each(|v| v.fill(0.0));
+    }
+
     /// Adds one cell's `k_e g_e` and `k_eᵀ g_e` (`k_e` row-major over the cell's node DOFs).
     pub(super) fn accumulate(&mut self, nodes: &[usize], k_e: &[f64]) {
         let nd = 2 * nodes.len();
@@ -63,6 +71,11 @@ impl Model {
         let m = modes.len();
         if self.mean.is_some() {
             return self.condense_mean_strain(modes);
+        }
+        if self.ties.is_empty() {
+            self.scatter_tangent();
+        } else {
+            self.tie_products();
         }
         let (y, z) = match &self.tie_modes {
             Some(t) if !self.ties.is_empty() => {
@@ -118,6 +131,7 @@ impl Model {
         if !self.ties.is_empty() || modes.len() != 3 {
             return Err(SolverError::Usage(SolverUsage::MeanStrainModes));
         }
+        self.scatter_tangent();
         let k_g: Vec<Vec<f64>> = modes
             .iter()
             .map(|g| {
@@ -137,6 +151,9 @@ impl Model {
     /// are accumulated from the next assembly on.
     pub fn set_condensation_modes(&mut self, modes: Vec<Vec<f64>>) {
         let zeros = vec![vec![0.0; self.num_dofs()]; modes.len()];
-        self.tie_modes = Some(TieModes { modes, k_g: zeros.clone(), kt_g: zeros });
+        let cells = (0..self.mesh.num_cells()).filter(|&c| self.mesh.cells[c].nodes().iter().any(|&n| modes.iter().any(|g| g[dof(n, 0)] != 0.0 || g[dof(n, 1)] != 0.0))).collect();
+        self.tie_modes = Some(TieModes { modes, k_g: zeros.clone(), kt_g: zeros, cells });
+        // Products of the new modes start with the next assembly, not the held matrices.
+        self.ties_pending = false;
     }
 }

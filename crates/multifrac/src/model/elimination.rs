@@ -6,6 +6,9 @@ impl Model {
     /// Removes cell `c` from the solution (connectivity and pattern unchanged). Nodes left
     /// without any active cell are fixed at their current displacement; returns those nodes.
     pub fn eliminate(&mut self, c: usize) -> Vec<usize> {
+        // Held element matrices belong to the assembly with the cell in.
+        self.scatter_tangent();
+        self.tie_products();
         self.active[c] = false;
         let mut orphans = Vec::new();
         for &node in self.mesh.cells[c].nodes() {

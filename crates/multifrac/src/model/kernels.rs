@@ -87,6 +87,28 @@ impl Model {
     /// outputs. Element kernels run in parallel blocks; the scatter is sequential in cell order,
     /// so results do not depend on the thread count.
     pub fn assemble(&mut self, dt: f64, pool: &mut Option<&mut dyn PointPool>) -> Result<(), SolverError> {
+        self.evaluate_cells(dt, pool)?;
+        self.scatter_tangent();
+        self.tie_products();
+        Ok(())
+    }
+
+    /// [`Model::assemble`] for Newton, which needs the matrix of only some of its assemblies:
+    /// the start of an iteration on held factors needs only the forces, and so does a
+    /// converged state whose condensation reuses the last factors, but for the tie products of
+    /// its boundary cells (a periodic RVE). When one block holds every cell (every RVE), the
+    /// element matrices stay in the kernel buffer and are scattered on first use
+    /// ([`Model::scatter_tangent`], [`Model::tie_products`]); the next evaluation overwrites
+    /// them unused otherwise. Deciding at use, not in advance, keeps the sequence of states
+    /// what it is: the scatter only moves, never changes, what is added (same contributions,
+    /// same order), and the residual's force floor takes its stiffness scale from a diagonal
+    /// summed from the same contributions in the same order ([`Pattern::cell_diagonal`]), so
+    /// it is bit for bit the assembled matrix's. Measured on the main job's cell: the scatter,
+    /// the tie products and the zeroing are ≈ 0.1 of a factorization + solve per assembly, and
+    /// a smooth RVE step uses the matrix of one assembly in three.
+    ///
+    /// [`Pattern::cell_diagonal`]: crate::assembly::Pattern::cell_diagonal
+    pub(super) fn evaluate_cells(&mut self, dt: f64, pool: &mut Option<&mut dyn PointPool>) -> Result<(), SolverError> {
         let mut external = vec![BulkResponse { stress: Stress::zeros(), szz: 0.0, tangent: Default::default() }; self.num_external];
         if self.num_external > 0 {
             let strains: Vec<Strain> = (0..self.mesh.num_cells())
@@ -101,12 +123,18 @@ impl Model {
             let pool = pool.as_deref_mut().ok_or(PoolError::Missing)?;
             pool.evaluate(&strains, dt, &mut external)?;
         }
-        self.values.fill(0.0);
-        self.f_int.fill(0.0);
-        if let Some(t) = self.tie_modes.as_mut() {
-            t.k_g.iter_mut().chain(t.kt_g.iter_mut()).for_each(|v| v.fill(0.0));
-        }
         let ncells = self.mesh.num_cells();
+        let deferred = self.lazy_tangent && ncells <= BLOCK;
+        self.f_int.fill(0.0);
+        if deferred {
+            self.held_diagonal.resize(self.num_dofs(), 0.0);
+            self.held_diagonal.fill(0.0);
+        } else {
+            self.values.fill(0.0);
+            if let Some(t) = self.tie_modes.as_mut() {
+                t.clear();
+            }
+        }
         let (kbuf, fbuf) = (&mut self.kernel_matrices, &mut self.kernel_forces);
         let (committed, mut trial, hist_offsets) = self.history.trial_chunks();
         let ctx = KernelContext {
@@ -144,16 +172,78 @@ impl Model {
                 let i = c - start;
                 let nodes = self.mesh.cells[c].nodes();
                 let nd = 2 * nodes.len();
-                let k_e = &kbuf[64 * i..64 * i + nd * nd];
-                scatter_matrix(&mut self.values, self.pattern.cell_slots(c), k_e);
                 scatter_vector(&mut self.f_int, nodes, &fbuf[8 * i..8 * i + nd]);
-                if let Some(t) = self.tie_modes.as_mut() {
-                    t.accumulate(nodes, k_e);
+                let k_e = &kbuf[64 * i..64 * i + nd * nd];
+                if deferred {
+                    for &(e, d) in self.pattern.cell_diagonal(c) {
+                        self.held_diagonal[d as usize] += k_e[e as usize];
+                    }
+                } else {
+                    scatter_matrix(&mut self.values, self.pattern.cell_slots(c), k_e);
+                    if let Some(t) = self.tie_modes.as_mut() {
+                        t.accumulate(nodes, k_e);
+                    }
                 }
             }
         }
+        self.matrix_pending = deferred;
+        self.ties_pending = deferred && self.tie_modes.is_some();
         self.tangent_fresh = true;
         Ok(())
+    }
+
+    /// Whether Newton's assemblies leave their element matrices unscattered until something
+    /// needs the matrix (`Model::evaluate_cells`; on by default, off for comparisons: the
+    /// results are bit for bit the same either way).
+    pub fn set_lazy_tangent(&mut self, on: bool) {
+        self.lazy_tangent = on;
+    }
+
+    /// Scatters the element matrices held by the last evaluation into `values` (nothing to do
+    /// when they are already there).
+    pub(super) fn scatter_tangent(&mut self) {
+        if !std::mem::take(&mut self.matrix_pending) {
+            return;
+        }
+        self.values.fill(0.0);
+        for c in 0..self.mesh.num_cells() {
+            if self.active[c] {
+                let nd = 2 * self.mesh.cells[c].nodes().len();
+                scatter_matrix(&mut self.values, self.pattern.cell_slots(c), &self.kernel_matrices[64 * c..64 * c + nd * nd]);
+            }
+        }
+    }
+
+    /// Accumulates the tie modes' products from the element matrices held by the last
+    /// evaluation (nothing to do when they are already accumulated).
+    pub(super) fn tie_products(&mut self) {
+        if !std::mem::take(&mut self.ties_pending) {
+            return;
+        }
+        let Some(t) = self.tie_modes.as_mut() else { return };
+        t.clear();
+        let cells = std::mem::take(&mut t.cells);
+        for &c in &cells {
+            if self.active[c] {
+                let nodes = self.mesh.cells[c].nodes();
+                let nd = 2 * nodes.len();
+                t.accumulate(nodes, &self.kernel_matrices[64 * c..64 * c + nd * nd]);
+            }
+        }
+        t.cells = cells;
+    }
+
+    /// Stiffness scale of the residual's force floor ([`Model::residual`]): mean |K_ii| over the
+    /// free DOFs of the last evaluation's tangent, from the diagonal summed on its own while the
+    /// element matrices are held (bit for bit the assembled diagonal, [`Pattern::cell_diagonal`]).
+    ///
+    /// [`Pattern::cell_diagonal`]: crate::assembly::Pattern::cell_diagonal
+    pub(super) fn stiffness_scale(&self) -> f64 {
+        if self.matrix_pending {
+            self.pattern.diagonal_scale_of(&self.held_diagonal, &self.constraints)
+        } else {
+            self.pattern.diagonal_scale(&self.values, &self.constraints)
+        }
     }
 
     pub(super) fn element_u3(&self, c: usize) -> [f64; 6] {

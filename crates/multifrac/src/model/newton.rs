@@ -161,7 +161,7 @@ impl Model {
         // stagnate on round-off there. Where it carries (almost) none — a fully separated crack —
         // a floor takes over: a millionth of the elastic force scale of the current displacement
         // (the round-off of |f_int| there is ~1e-16 of that scale, ten orders below the floor).
-        let floor = 1e-6 * self.pattern.diagonal_scale(&self.values, &self.constraints) * norm(&self.u);
+        let floor = 1e-6 * self.stiffness_scale() * norm(&self.u);
         let fref = norm(f_ext).max(norm(&self.f_int)).max(floor);
         if fref > 0.0 {
             r2.sqrt() / fref
@@ -182,7 +182,7 @@ impl Model {
         let n = self.num_dofs();
         let mut rhs = vec![0.0; n];
         self.factor_fresh = false;
-        self.assemble(dt, pool)?;
+        self.evaluate_cells(dt, pool)?;
         let mut rel = self.residual(f_ext, &mut rhs);
         let reuse = self.reuse_next && self.reuse_factors && self.solver.has_factors() && pool.is_none() && rel > REUSE_ABOVE;
         self.newton_residuals.clear();
@@ -240,7 +240,7 @@ impl Model {
             }
         }
         self.apply_ties();
-        self.assemble(dt, pool)?;
+        self.evaluate_cells(dt, pool)?;
         let rel = self.residual(f_ext, rhs);
         Ok((rel, rhs.iter().zip(du).map(|(r, d)| r * d).sum()))
     }
@@ -298,6 +298,7 @@ impl Model {
 
     /// Numeric factorization of the assembled tangent with its Dirichlet rows applied.
     pub(super) fn factorize_tangent(&mut self) -> Result<(), SolverError> {
+        self.scatter_tangent();
         self.pattern.apply_dirichlet(&mut self.values, &self.constraints);
         self.tangent_fresh = false;
         self.counts.factorizations += 1;
