@@ -22,10 +22,8 @@ pub struct Pattern {
     slot_offsets: Vec<usize>,
     slots: Vec<u32>,
     diagonal: Vec<usize>,
-    /// Per cell (offsets `diagonal_offsets`), the entries of its element matrix that land on a
-    /// diagonal slot, as (index into the row-major element matrix, DOF), in scatter order.
-    cell_diagonal: Vec<(u16, u32)>,
-    diagonal_offsets: Vec<usize>,
+    /// Per cell, how many entries of its element matrix land on a diagonal slot.
+    diagonal_entries: Vec<u8>,
     transpose: Vec<u32>,
     llt: OnceLock<Option<SymbolicCholesky<usize>>>,
     lu: OnceLock<Option<SymbolicLu<usize>>>,
@@ -118,22 +116,13 @@ impl Pattern {
                 }
             }
         }
-        let mut slot_dof = vec![u32::MAX; nnz];
-        for (d, &s) in diagonal.iter().enumerate() {
-            slot_dof[s] = d as u32;
+        let mut on_diagonal = vec![false; nnz];
+        for &s in &diagonal {
+            on_diagonal[s] = true;
         }
-        let (mut cell_diagonal, mut diagonal_offsets) = (Vec::new(), Vec::with_capacity(mesh.num_cells() + 1));
-        diagonal_offsets.push(0);
-        for c in 0..mesh.num_cells() {
-            for (i, &s) in slots[slot_offsets[c]..slot_offsets[c + 1]].iter().enumerate() {
-                if slot_dof[s as usize] != u32::MAX {
-                    cell_diagonal.push((i as u16, slot_dof[s as usize]));
-                }
-            }
-            diagonal_offsets.push(cell_diagonal.len());
-        }
+        let diagonal_entries = (0..mesh.num_cells()).map(|c| slots[slot_offsets[c]..slot_offsets[c + 1]].iter().filter(|&&s| on_diagonal[s as usize]).count() as u8).collect();
         let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
-        Pattern { symbolic, slot_offsets, slots, diagonal, cell_diagonal, diagonal_offsets, transpose, llt: OnceLock::new(), lu: OnceLock::new(), node_map }
+        Pattern { symbolic, slot_offsets, slots, diagonal, diagonal_entries, transpose, llt: OnceLock::new(), lu: OnceLock::new(), node_map }
     }
 
     /// The node map, if the pattern was built with one.
@@ -194,33 +183,26 @@ impl Pattern {
 
     /// Mean |K_ii| over the free DOFs (1 when there is none or it is 0): the stiffness scale.
     pub fn diagonal_scale(&self, values: &[f64], constraints: &Constraints) -> f64 {
-        Self::mean_free_abs(|d| values[self.diagonal[d]], self.num_dofs(), constraints)
-    }
-
-    /// The entries of cell `c`'s element matrix (row-major, as in [`Pattern::cell_slots`]) that
-    /// land on a diagonal slot, as (index, DOF), in the order `scatter_matrix` adds them: summed
-    /// over the cells in cell order from 0, they give the assembled diagonal bit for bit.
-    #[inline]
-    pub fn cell_diagonal(&self, c: usize) -> &[(u16, u32)] {
-        &self.cell_diagonal[self.diagonal_offsets[c]..self.diagonal_offsets[c + 1]]
-    }
-
-    /// [`Pattern::diagonal_scale`] from the matrix diagonal held on its own (one entry per DOF).
-    pub fn diagonal_scale_of(&self, diagonal: &[f64], constraints: &Constraints) -> f64 {
-        Self::mean_free_abs(|d| diagonal[d], self.num_dofs(), constraints)
-    }
-
-    fn mean_free_abs(entry: impl Fn(usize) -> f64, n: usize, constraints: &Constraints) -> f64 {
+        let fixed = constraints.mask();
         let (mut sum, mut count) = (0.0, 0usize);
-        for (d, _) in constraints.mask()[..n].iter().enumerate().filter(|(_, &fixed)| !fixed) {
-            sum += entry(d).abs();
-            count += 1;
+        for d in 0..self.num_dofs() {
+            if !fixed[d] {
+                sum += values[self.diagonal[d]].abs();
+                count += 1;
+            }
         }
         if count > 0 && sum > 0.0 {
             sum / count as f64
         } else {
             1.0
         }
+    }
+
+    /// How many entries of cell `c`'s element matrix land on a diagonal slot (its diagonal, and
+    /// more where a node map folds two of its nodes onto one).
+    #[inline]
+    pub fn cell_diagonal_entries(&self, c: usize) -> usize {
+        self.diagonal_entries[c] as usize
     }
 
     /// Zeroes rows and columns of prescribed DOFs and puts the stiffness scale on their

@@ -1,6 +1,7 @@
 //! Element kernels: constant strain triangle (CST) and the zero-thickness 4-node cohesive
 //! interface (COH2D4). Kernels write element stiffness `k_e` (row-major) and internal force
-//! `f_e` into caller buffers; DOF order is node-major `[u0x, u0y, u1x, u1y, …]`.
+//! `f_e` into caller buffers, apart (an assembly may need only the forces); DOF order is
+//! node-major `[u0x, u0y, u1x, u1y, …]`.
 use crate::voigt::{Strain, Stress, Tangent};
 
 /// Geometry of a CST: area and the strain–displacement operator B (3 × 6).
@@ -49,8 +50,17 @@ impl CstGeometry {
         }
     }
 
-    /// `f_e = Bᵀσ·A·t` and `k_e = BᵀCB·A·t`.
-    pub fn kernel(&self, thickness: f64, stress: &Stress, tangent: &Tangent, k_e: &mut [f64; 36], f_e: &mut [f64; 6]) {
+    /// `f_e = Bᵀσ·A·t`.
+    pub fn force(&self, thickness: f64, stress: &Stress, f_e: &mut [f64; 6]) {
+        let vol = self.area * thickness;
+        for (i, f) in f_e.iter_mut().enumerate() {
+            let bi = self.b_column(i);
+            *f = vol * (bi[0] * stress[0] + bi[1] * stress[1] + bi[2] * stress[2]);
+        }
+    }
+
+    /// `k_e = BᵀCB·A·t`.
+    pub fn matrix(&self, thickness: f64, tangent: &Tangent, k_e: &mut [f64; 36]) {
         let vol = self.area * thickness;
         let cols: [[f64; 3]; 6] = std::array::from_fn(|c| self.b_column(c));
         // CB for each column, then Bᵀ(CB).
@@ -60,12 +70,18 @@ impl CstGeometry {
         });
         for i in 0..6 {
             let bi = cols[i];
-            f_e[i] = vol * (bi[0] * stress[0] + bi[1] * stress[1] + bi[2] * stress[2]);
             for j in 0..6 {
                 let c = cb[j];
                 k_e[6 * i + j] = vol * (bi[0] * c[0] + bi[1] * c[1] + bi[2] * c[2]);
             }
         }
+    }
+
+    /// A bound on every |entry| of [`CstGeometry::matrix`]: `A·t·g²·Σ|C_rs|` with `g` the largest
+    /// |∂N/∂x|, |∂N/∂y| (each entry is `A·t·b_iᵀ C b_j`, whose terms are at most `g·|C_rs|·g`).
+    pub fn matrix_bound(&self, thickness: f64, tangent: &Tangent) -> f64 {
+        let g = self.grad.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        self.area.abs() * thickness * g * g * tangent.iter().map(|v| v.abs()).sum::<f64>()
     }
 }
 
@@ -130,12 +146,26 @@ impl CohesiveGeometry {
         [n[0] * jump[0] + n[1] * jump[1], t[0] * jump[0] + t[1] * jump[1]]
     }
 
-    /// Adds one integration point's contribution: traction `[T_n, T_t]` and tangent `∂T/∂δ`
-    /// with integration weight `weight` (length share × thickness).
-    pub fn add_point(&self, w: [f64; 2], weight: f64, traction: [f64; 2], tangent: &[[f64; 2]; 2], k_e: &mut [f64; 64], f_e: &mut [f64; 8]) {
+    /// Adds one integration point's force: traction `[T_n, T_t]` with integration weight
+    /// `weight` (length share × thickness).
+    pub fn add_point_force(&self, w: [f64; 2], weight: f64, traction: [f64; 2], f_e: &mut [f64; 8]) {
         let r = [self.normal, self.tangent]; // δ = R·jump
         let tg = [0, 1].map(|i| weight * (r[0][i] * traction[0] + r[1][i] * traction[1]));
-        // Global 2×2 tangent Rᵀ D R.
+        let coef = pair_signs(w);
+        for a in 0..4 {
+            if coef[a] == 0.0 {
+                continue;
+            }
+            for i in 0..2 {
+                f_e[2 * a + i] += coef[a] * tg[i];
+            }
+        }
+    }
+
+    /// Adds one integration point's stiffness: tangent `∂T/∂δ` with integration weight `weight`.
+    pub fn add_point_matrix(&self, w: [f64; 2], weight: f64, tangent: &[[f64; 2]; 2], k_e: &mut [f64; 64]) {
+        let r = [self.normal, self.tangent]; // δ = R·jump
+                                             // Global 2×2 tangent Rᵀ D R.
         let mut kg = [[0.0; 2]; 2];
         for i in 0..2 {
             for j in 0..2 {
@@ -148,18 +178,12 @@ impl CohesiveGeometry {
                 kg[i][j] = weight * s;
             }
         }
-        // jump = Σ_p w_p (u_top,p − u_bot,p): sign +1 on top nodes, −1 on bottom nodes.
-        let mut coef = [0.0; 4];
-        for (p, &(bot, top)) in COHESIVE_PAIRS.iter().enumerate() {
-            coef[top] += w[p];
-            coef[bot] -= w[p];
-        }
+        let coef = pair_signs(w);
         for a in 0..4 {
             if coef[a] == 0.0 {
                 continue;
             }
             for i in 0..2 {
-                f_e[2 * a + i] += coef[a] * tg[i];
                 for b in 0..4 {
                     if coef[b] == 0.0 {
                         continue;
@@ -171,4 +195,22 @@ impl CohesiveGeometry {
             }
         }
     }
+
+    /// A bound on what [`CohesiveGeometry::add_point_matrix`] adds to any |entry|:
+    /// `weight·Σ|D_ab|` (its terms are `coef·coef·weight·R_ai·D_ab·R_bj`, with |coef| ≤ 1 for pair
+    /// weights in [0, 1] and |R| ≤ 1 for a rotation).
+    pub fn point_matrix_bound(weight: f64, tangent: &[[f64; 2]; 2]) -> f64 {
+        weight.abs() * tangent.iter().flatten().map(|v| v.abs()).sum::<f64>()
+    }
+}
+
+/// Signed pair weights per node: jump = Σ_p w_p (u_top,p − u_bot,p), so +w_p on the top nodes
+/// and −w_p on the bottom nodes.
+fn pair_signs(w: [f64; 2]) -> [f64; 4] {
+    let mut coef = [0.0; 4];
+    for (p, &(bot, top)) in COHESIVE_PAIRS.iter().enumerate() {
+        coef[top] += w[p];
+        coef[bot] -= w[p];
+    }
+    coef
 }

@@ -197,8 +197,9 @@ pub struct Model {
     ties_pending: bool,
     /// Newton may leave element matrices unscattered ([`Model::set_lazy_tangent`]).
     lazy_tangent: bool,
-    /// The tangent's diagonal, summed apart while `matrix_pending` (the residual's floor).
-    held_diagonal: Vec<f64>,
+    /// Σ over cells of (entries on a diagonal slot × the cell's entry bound) while
+    /// `matrix_pending` ([`Model::held_scale_bound`]).
+    held_bound: f64,
     /// True when the solver holds a factorization computed in the current Newton solve (the
     /// tangent of the last iterate, which condensation may reuse).
     factor_fresh: bool,
@@ -317,7 +318,7 @@ impl Model {
             matrix_pending: false,
             ties_pending: false,
             lazy_tangent: true,
-            held_diagonal: Vec::new(),
+            held_bound: 0.0,
             factor_fresh: false,
             time: 0.0,
             tie_offsets: vec![[0.0; 2]; ties.len()],

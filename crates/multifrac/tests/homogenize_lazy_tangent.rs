@@ -1,8 +1,8 @@
-//! Newton's assemblies leave their element matrices unscattered until the matrix is used
+//! Newton's assemblies build and scatter their element matrices only when the matrix is used
 //! (model::Model::set_lazy_tangent): these tests check that this changes the work and nothing
 //! else — every converged state, tangent, residual history and count is the one of the eager
 //! assembly, bit for bit — and that the residual's force floor, which needs the matrix's
-//! diagonal at every assembly, is the assembled one where it decides convergence.
+//! diagonal, is the assembled one where it decides convergence.
 mod common_rve;
 use common_rve::{damaging_definition, max_damage};
 use multifrac::dof::dof;
@@ -39,12 +39,13 @@ fn periodic_definition() -> RveDefinition {
     damaging_definition().with_boundary_condition(BoundaryCondition::Periodic).and_then(|d| d.with_border_cohesive(CohesiveLaw::AllenSearcy(law))).unwrap()
 }
 
-// Source: the lazy assembly only moves where the element matrices are added into the global
-// matrix (at first use instead of at every assembly), with the same contributions in the same
-// order, and takes the force floor's diagonal from the same contributions in the same order; it
-// never changes a value Newton computes. So with factor reuse on (as the FE² pool runs) the
-// eager and the lazy RVE must agree exactly. Independent of the implementation: the eager run is
-// the assembly as it was before (`set_lazy_tangent(false)`), and equality is of bits.
+// Source: the lazy assembly only moves when the element matrices are built and added into the
+// global matrix (at first use instead of at every assembly), from the same material tangents by
+// the same operations and in the same order, and builds the matrix for the force floor wherever
+// a bound on its diagonal cannot show the floor below the forces; it never changes a value
+// Newton computes. So with factor reuse on (as the FE² pool runs) the eager and the lazy RVE
+// must agree exactly. Independent of the implementation: the eager run is the assembly as it was
+// before (`set_lazy_tangent(false)`), and equality is of bits.
 // Setup: the damaging cell under affine, periodic (with border seams) and minimal BC, each as
 // two RVEs (lazy, eager) along the same 10-step path with the default Newton settings, committed
 // after each step; interface damage must reach 0.2 or more, so steps soften and the reused

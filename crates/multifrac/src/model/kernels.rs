@@ -3,15 +3,19 @@
 use super::{CellOutput, CellRole, Geometry, Model, PointPool};
 use crate::assembly::{scatter_matrix, scatter_vector};
 use crate::dof::dof;
-use crate::element::CohesiveIntegration;
+use crate::element::{CohesiveGeometry, CohesiveIntegration};
 use crate::material::{BulkLaw, BulkResponse, CohesiveLaw};
 use crate::mesh::Mesh;
 use crate::solver::{PoolError, SolverError};
-use crate::voigt::{Plane, Strain, Stress};
+use crate::voigt::{Plane, Strain, Stress, Tangent};
 use rayon::prelude::*;
 
 /// Cells per parallel block of element kernels (bounds the kernel buffer to a few MB).
 pub(super) const BLOCK: usize = 8192;
+
+/// Slot of a cell's kernel buffer that holds, while its element matrix is not built, a bound on
+/// the matrix's entries (after the material tangents it is built from, which take at most 9).
+const HELD_BOUND: usize = 9;
 
 /// Fewest cells per parallel task of element kernels. An RVE (about a thousand cells) then
 /// assembles on its own thread: its pool already runs RVEs in parallel, and splitting their
@@ -33,8 +37,10 @@ pub(super) struct KernelContext<'a> {
 }
 
 impl KernelContext<'_> {
+    /// Evaluates cell `c`: its forces into `f`, its outputs, and into `k` its element matrix
+    /// (`full`) or the material tangents it is made from ([`Model::expand_element`]).
     #[allow(clippy::too_many_arguments)]
-    fn kernel(&self, c: usize, role: CellRole, geom: &Geometry, committed: &[f64], trial: &mut [f64], k: &mut [f64], f: &mut [f64], out: &mut CellOutput) {
+    fn kernel(&self, c: usize, role: CellRole, geom: &Geometry, committed: &[f64], trial: &mut [f64], k: &mut [f64], f: &mut [f64], out: &mut CellOutput, full: bool) {
         let nodes = self.mesh.cells[c].nodes();
         match (geom, role) {
             (Geometry::Tri(g), CellRole::Bulk(_) | CellRole::External(_)) => {
@@ -45,15 +51,24 @@ impl KernelContext<'_> {
                     CellRole::External(p) => self.external[p],
                     CellRole::Cohesive(_) => unreachable!("checked at construction"),
                 };
-                let (k36, f6): (&mut [f64; 36], &mut [f64; 6]) = ((&mut k[..36]).try_into().unwrap(), (&mut f[..6]).try_into().unwrap());
-                g.kernel(self.thickness, &resp.stress, &resp.tangent, k36, f6);
+                g.force(self.thickness, &resp.stress, (&mut f[..6]).try_into().unwrap());
+                if full {
+                    g.matrix(self.thickness, &resp.tangent, (&mut k[..36]).try_into().unwrap());
+                } else {
+                    k[..9].copy_from_slice(resp.tangent.as_slice());
+                    k[HELD_BOUND] = g.matrix_bound(self.thickness, &resp.tangent);
+                }
                 *out = CellOutput { strain, stress: resp.stress, szz: resp.szz, ..Default::default() };
             }
             (Geometry::Coh(g), CellRole::Cohesive(l)) => {
                 let law = &self.cohesive[l];
                 let ue: [f64; 8] = std::array::from_fn(|i| self.u[dof(nodes[i / 2], i % 2)]);
                 let (k64, f8): (&mut [f64; 64], &mut [f64; 8]) = (k.try_into().unwrap(), f.try_into().unwrap());
-                k64.fill(0.0);
+                if full {
+                    k64.fill(0.0);
+                } else {
+                    k64[HELD_BOUND] = 0.0;
+                }
                 f8.fill(0.0);
                 let hl = law.history_len();
                 let weight = 0.5 * g.length * self.thickness;
@@ -68,7 +83,13 @@ impl KernelContext<'_> {
                             row[i] += reg;
                         }
                     }
-                    g.add_point(w, weight, r.traction, &tangent, k64, f8);
+                    g.add_point_force(w, weight, r.traction, f8);
+                    if full {
+                        g.add_point_matrix(w, weight, &tangent, k64);
+                    } else {
+                        k64[4 * p..4 * p + 4].copy_from_slice(&[tangent[0][0], tangent[0][1], tangent[1][0], tangent[1][1]]);
+                        k64[HELD_BOUND] += CohesiveGeometry::point_matrix_bound(weight, &tangent);
+                    }
                     o.damage = o.damage.max(r.damage);
                     for (i, (o_open, o_trac)) in o.opening.iter_mut().zip(o.traction.iter_mut()).enumerate() {
                         *o_open += 0.5 * opening[i];
@@ -97,17 +118,17 @@ impl Model {
     /// the start of an iteration on held factors needs only the forces, and so does a
     /// converged state whose condensation reuses the last factors, but for the tie products of
     /// its boundary cells (a periodic RVE). When one block holds every cell (every RVE), the
-    /// element matrices stay in the kernel buffer and are scattered on first use
-    /// ([`Model::scatter_tangent`], [`Model::tie_products`]); the next evaluation overwrites
-    /// them unused otherwise. Deciding at use, not in advance, keeps the sequence of states
-    /// what it is: the scatter only moves, never changes, what is added (same contributions,
-    /// same order), and the residual's force floor takes its stiffness scale from a diagonal
-    /// summed from the same contributions in the same order ([`Pattern::cell_diagonal`]), so
-    /// it is bit for bit the assembled matrix's. Measured on the main job's cell: the scatter,
-    /// the tie products and the zeroing are ≈ 0.1 of a factorization + solve per assembly, and
-    /// a smooth RVE step uses the matrix of one assembly in three.
-    ///
-    /// [`Pattern::cell_diagonal`]: crate::assembly::Pattern::cell_diagonal
+    /// kernels keep only the material tangents each element matrix is made of, and the
+    /// matrices are built and scattered on first use ([`Model::scatter_tangent`],
+    /// [`Model::tie_products`]); the next evaluation overwrites them unused otherwise.
+    /// Deciding at use, not in advance, keeps the sequence of states what it is: the matrices
+    /// are built by the kernels' own operations from the same tangents and added in the same
+    /// order, so every value is the eager one bit for bit; and the residual's force floor,
+    /// which needs the matrix's diagonal, builds it only where a bound on the diagonal cannot
+    /// show the floor to be below the forces ([`Model::residual`]). Measured on the main job's
+    /// cell: building the element matrices is ≈ 0.07 of a factorization + solve per assembly,
+    /// scattering them and the tie products ≈ 0.1, and a smooth RVE step uses the matrix of
+    /// one assembly in three.
     pub(super) fn evaluate_cells(&mut self, dt: f64, pool: &mut Option<&mut dyn PointPool>) -> Result<(), SolverError> {
         let mut external = vec![BulkResponse { stress: Stress::zeros(), szz: 0.0, tangent: Default::default() }; self.num_external];
         if self.num_external > 0 {
@@ -127,8 +148,7 @@ impl Model {
         let deferred = self.lazy_tangent && ncells <= BLOCK;
         self.f_int.fill(0.0);
         if deferred {
-            self.held_diagonal.resize(self.num_dofs(), 0.0);
-            self.held_diagonal.fill(0.0);
+            self.held_bound = 0.0;
         } else {
             self.values.fill(0.0);
             if let Some(t) = self.tie_modes.as_mut() {
@@ -162,7 +182,7 @@ impl Model {
                     let c = start + i;
                     if self.active[c] {
                         let comm = &committed[hist_offsets[c]..hist_offsets[c + 1]];
-                        ctx.kernel(c, self.roles[c], &self.geometry[c], comm, tr, k, f, out);
+                        ctx.kernel(c, self.roles[c], &self.geometry[c], comm, tr, k, f, out, !deferred);
                     }
                 });
             for c in start..end {
@@ -173,12 +193,10 @@ impl Model {
                 let nodes = self.mesh.cells[c].nodes();
                 let nd = 2 * nodes.len();
                 scatter_vector(&mut self.f_int, nodes, &fbuf[8 * i..8 * i + nd]);
-                let k_e = &kbuf[64 * i..64 * i + nd * nd];
                 if deferred {
-                    for &(e, d) in self.pattern.cell_diagonal(c) {
-                        self.held_diagonal[d as usize] += k_e[e as usize];
-                    }
+                    self.held_bound += self.pattern.cell_diagonal_entries(c) as f64 * kbuf[64 * i + HELD_BOUND];
                 } else {
+                    let k_e = &kbuf[64 * i..64 * i + nd * nd];
                     scatter_matrix(&mut self.values, self.pattern.cell_slots(c), k_e);
                     if let Some(t) = self.tie_modes.as_mut() {
                         t.accumulate(nodes, k_e);
@@ -206,10 +224,36 @@ impl Model {
             return;
         }
         self.values.fill(0.0);
+        let mut k_e = [0.0; 64];
         for c in 0..self.mesh.num_cells() {
             if self.active[c] {
-                let nd = 2 * self.mesh.cells[c].nodes().len();
-                scatter_matrix(&mut self.values, self.pattern.cell_slots(c), &self.kernel_matrices[64 * c..64 * c + nd * nd]);
+                let nd = self.expand_element(c, &mut k_e);
+                scatter_matrix(&mut self.values, self.pattern.cell_slots(c), &k_e[..nd * nd]);
+            }
+        }
+    }
+
+    /// Element matrix of cell `c` (row-major into `k_e`; returns its size) from the material
+    /// tangents the last evaluation held for it, by the operations the kernel uses for it
+    /// ([`CstGeometry::matrix`], [`CohesiveGeometry::add_point_matrix`]), so bit for bit the
+    /// matrix an eager assembly computes.
+    ///
+    /// [`CstGeometry::matrix`]: crate::element::CstGeometry::matrix
+    /// [`CohesiveGeometry::add_point_matrix`]: crate::element::CohesiveGeometry::add_point_matrix
+    fn expand_element(&self, c: usize, k_e: &mut [f64; 64]) -> usize {
+        let held = &self.kernel_matrices[64 * c..64 * c + 9];
+        match &self.geometry[c] {
+            Geometry::Tri(g) => {
+                g.matrix(self.thickness, &Tangent::from_column_slice(held), (&mut k_e[..36]).try_into().unwrap());
+                6
+            }
+            Geometry::Coh(g) => {
+                k_e.fill(0.0);
+                let weight = 0.5 * g.length * self.thickness;
+                for (p, w) in self.integration.points().into_iter().enumerate() {
+                    g.add_point_matrix(w, weight, &point_tangent(held, p), k_e);
+                }
+                8
             }
         }
     }
@@ -223,31 +267,123 @@ impl Model {
         let Some(t) = self.tie_modes.as_mut() else { return };
         t.clear();
         let cells = std::mem::take(&mut t.cells);
+        let mut k_e = [0.0; 64];
         for &c in &cells {
             if self.active[c] {
-                let nodes = self.mesh.cells[c].nodes();
-                let nd = 2 * nodes.len();
-                t.accumulate(nodes, &self.kernel_matrices[64 * c..64 * c + nd * nd]);
+                let nd = self.expand_element(c, &mut k_e);
+                if let Some(t) = self.tie_modes.as_mut() {
+                    t.accumulate(self.mesh.cells[c].nodes(), &k_e[..nd * nd]);
+                }
             }
         }
-        t.cells = cells;
+        if let Some(t) = self.tie_modes.as_mut() {
+            t.cells = cells;
+        }
     }
 
-    /// Stiffness scale of the residual's force floor ([`Model::residual`]): mean |K_ii| over the
-    /// free DOFs of the last evaluation's tangent, from the diagonal summed on its own while the
-    /// element matrices are held (bit for bit the assembled diagonal, [`Pattern::cell_diagonal`]).
+    /// A bound on the stiffness scale of the residual's force floor (mean |K_ii| over the free
+    /// DOFs, [`Pattern::diagonal_scale`]) while the element matrices are held unbuilt: each
+    /// diagonal entry is a sum of element entries, each at most its cell's bound
+    /// ([`CstGeometry::matrix_bound`], [`CohesiveGeometry::point_matrix_bound`]), times 2 for the
+    /// round-off of either sum; and at least 1, the scale of a matrix without free diagonal.
     ///
-    /// [`Pattern::cell_diagonal`]: crate::assembly::Pattern::cell_diagonal
-    pub(super) fn stiffness_scale(&self) -> f64 {
-        if self.matrix_pending {
-            self.pattern.diagonal_scale_of(&self.held_diagonal, &self.constraints)
-        } else {
-            self.pattern.diagonal_scale(&self.values, &self.constraints)
+    /// [`Pattern::diagonal_scale`]: crate::assembly::Pattern::diagonal_scale
+    pub(super) fn held_scale_bound(&self) -> f64 {
+        let free = self.constraints.num_free();
+        if free == 0 {
+            return 1.0;
         }
+        (2.0 * self.held_bound / free as f64).max(1.0)
     }
 
     pub(super) fn element_u3(&self, c: usize) -> [f64; 6] {
         let n = self.mesh.cells[c].nodes();
         std::array::from_fn(|k| self.u[dof(n[k / 2], k % 2)])
+    }
+}
+
+/// Integration point `p`'s regularized 2×2 tangent from a cohesive cell's held tangents.
+fn point_tangent(held: &[f64], p: usize) -> [[f64; 2]; 2] {
+    [[held[4 * p], held[4 * p + 1]], [held[4 * p + 2], held[4 * p + 3]]]
+}
+
+#[cfg(test)]
+mod tests {
+    //! The bound that lets the residual skip building the matrix for its force floor
+    //! ([`Model::held_scale_bound`]) against its definition: it must be at least the stiffness
+    //! scale of the matrix the held tangents build, and each cell's entry bound at least every
+    //! |entry| of its element matrix, wherever those entries land.
+    use super::*;
+    use crate::assembly::Pattern;
+    use crate::material::{AllenSearcy, RateIndependent, Softening};
+    use crate::mesh::Cell;
+    use crate::model::ModelSpec;
+    use std::sync::Arc;
+
+    /// Two sheared quadrilaterals (two CSTs each) joined by one cohesive element; `fold` maps the
+    /// cohesive element's top nodes onto its bottom ones, as periodic ties do at a border seam,
+    /// so that off-diagonal element entries land on diagonal slots too.
+    fn model(law: CohesiveLaw, fold: bool) -> Model {
+        let mesh = Mesh {
+            // A small cell (0.05 across), so that the shape function gradients are ≫ 1.
+            nodes: [[0.0, 0.0], [1.0, 0.1], [1.2, 1.0], [0.0, 0.9], [1.0, 0.1], [2.1, 0.0], [2.0, 1.1], [1.2, 1.0]].map(|[x, y]| [0.05 * x, 0.05 * y]).to_vec(),
+            node_labels: (1..=8).collect(),
+            cells: vec![Cell::Tri3([0, 1, 2]), Cell::Tri3([0, 2, 3]), Cell::Tri3([4, 5, 6]), Cell::Tri3([4, 6, 7]), Cell::Cohesive4([2, 1, 4, 7])],
+            cell_labels: (1..=5).collect(),
+            ..Default::default()
+        };
+        let pattern = fold.then(|| Arc::new(Pattern::with_node_map(&mesh, vec![0, 1, 2, 3, 1, 5, 6, 2])));
+        let roles = vec![CellRole::Bulk(0), CellRole::Bulk(1), CellRole::Bulk(0), CellRole::Bulk(1), CellRole::Cohesive(0)];
+        let bulk = vec![BulkLaw::elastic(3.0e3, 0.3).unwrap(), BulkLaw::elastic(0.7e3, 0.1).unwrap()];
+        Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 0.4, bulk_laws: bulk, cohesive_laws: vec![law], roles }, pattern).unwrap()
+    }
+
+    // Source: the definitions of Pattern::diagonal_scale (mean |K_ii| over the free DOFs, 1
+    // without any) and of the cell bounds (CstGeometry::matrix_bound, point_matrix_bound).
+    // Setup: the two-block model unfolded and folded, with an Allen–Searcy and a bilinear
+    // interface, at trial states that open, shear and close it (contact penalty) and at the
+    // virgin state; the element matrices are held (lazy evaluation) and then built.
+    // Expected: every |entry| of every built element matrix ≤ its cell's held bound, and the
+    // scale bound ≥ the built matrix's stiffness scale; a bound that is not one would let the
+    // residual drop a floor that decides convergence.
+    #[test]
+    fn the_held_bounds_bound_the_built_matrix() {
+        let laws = [
+            CohesiveLaw::AllenSearcy(AllenSearcy::new(0.02, 0.03, [0.1, 0.05], 300.0, vec![(200.0, 0.5), (100.0, 5.0)], 0.5, 0.4, 900.0).unwrap()),
+            CohesiveLaw::RateIndependent(RateIndependent::new(Softening::Bilinear, 2.0, 0.05, 500.0, 1.3, 800.0).unwrap()),
+        ];
+        for law in laws {
+            for fold in [false, true] {
+                for (opening, shear) in [(0.0, 0.0), (0.01, 0.004), (0.03, -0.02), (-0.002, 0.01)] {
+                    let mut m = model(law.clone(), fold);
+                    let u: Vec<f64> = (0..16)
+                        .map(|d| {
+                            if d / 2 >= 4 {
+                                if d % 2 == 0 {
+                                    opening * (1.0 + 0.1 * d as f64)
+                                } else {
+                                    shear
+                                }
+                            } else {
+                                1e-4 * d as f64
+                            }
+                        })
+                        .collect();
+                    m.set_trial_displacement(&u);
+                    m.evaluate_cells(0.1, &mut None).unwrap();
+                    assert!(m.matrix_pending, "one block holds every cell: the matrices should be held");
+                    let bound = m.held_scale_bound();
+                    let mut k_e = [0.0; 64];
+                    for c in 0..m.mesh.num_cells() {
+                        let nd = m.expand_element(c, &mut k_e);
+                        let largest = k_e[..nd * nd].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                        assert!(largest <= m.kernel_matrices[64 * c + HELD_BOUND], "cell {c}: entry {largest} above its bound (fold {fold}, opening {opening})");
+                    }
+                    m.scatter_tangent();
+                    let scale = m.pattern.diagonal_scale(&m.values, &m.constraints);
+                    assert!(scale <= bound, "scale {scale} above its bound {bound} (fold {fold}, opening {opening}, shear {shear})");
+                }
+            }
+        }
     }
 }

@@ -134,7 +134,7 @@ impl Model {
     }
 
     /// Free-DOF residual `f_ext − f_int` into `rhs`; returns its norm relative to the load level.
-    pub(super) fn residual(&self, f_ext: &[f64], rhs: &mut [f64]) -> f64 {
+    pub(super) fn residual(&mut self, f_ext: &[f64], rhs: &mut [f64]) -> f64 {
         let mut r2 = 0.0;
         for d in 0..rhs.len() {
             rhs[d] = if self.constraints.is_fixed(d) { 0.0 } else { f_ext[d] - self.f_int[d] };
@@ -161,8 +161,17 @@ impl Model {
         // stagnate on round-off there. Where it carries (almost) none — a fully separated crack —
         // a floor takes over: a millionth of the elastic force scale of the current displacement
         // (the round-off of |f_int| there is ~1e-16 of that scale, ten orders below the floor).
-        let floor = 1e-6 * self.stiffness_scale() * norm(&self.u);
-        let fref = norm(f_ext).max(norm(&self.f_int)).max(floor);
+        // With the element matrices held unbuilt (`Model::evaluate_cells`) a bound on the scale
+        // shows when the floor cannot be the largest, so that the matrix is only built where
+        // the floor decides: the maximum is the same either way.
+        let (load, u_norm) = (norm(f_ext).max(norm(&self.f_int)), norm(&self.u));
+        let floor = if self.matrix_pending && 1e-6 * self.held_scale_bound() * u_norm <= load {
+            0.0
+        } else {
+            self.scatter_tangent();
+            1e-6 * self.pattern.diagonal_scale(&self.values, &self.constraints) * u_norm
+        };
+        let fref = load.max(floor);
         if fref > 0.0 {
             r2.sqrt() / fref
         } else {
