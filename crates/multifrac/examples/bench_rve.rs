@@ -9,7 +9,7 @@
 //! BC with cohesive elements across the border, as in the main job, for a periodic mesh;
 //! `--minimal`: the minimal kinematic BC; `--pool-only` skips the single-RVE part; `--no-reuse`:
 //! every Newton iteration factorizes, the first one included — the solver before
-//! `Model::set_reuse_factors`; `--eager-tangent`: every assembly scatters its matrix — the solver
+//! `Model::set_reuse_factors`; `--eager-tangent`: every assembly builds its matrix — the solver
 //! before `Model::set_lazy_tangent`; both for before/after rows).
 use multifrac::homogenize::{BoundaryCondition, RveDefinition, TangentMethod};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};

@@ -189,13 +189,14 @@ pub struct Model {
     /// True while `values` hold the unmodified tangent of the current state (or will, once
     /// `matrix_pending` is scattered).
     tangent_fresh: bool,
-    /// The last assembly left its element matrices in `kernel_matrices` without scattering them
-    /// into `values` ([`Model::scatter_tangent`] does it on first use); `values` are logically
-    /// that scatter. Only when one block holds every cell, see `Model::evaluate_cells`.
+    /// The last assembly kept only the material tangents of its element matrices in
+    /// `kernel_matrices` ([`Model::scatter_tangent`] builds and scatters them on first use);
+    /// `values` are logically that scatter. Only when one block holds every cell, see
+    /// `Model::evaluate_cells`.
     matrix_pending: bool,
     /// Likewise for the tie modes' products (`tie_modes`, [`Model::tie_products`]).
     ties_pending: bool,
-    /// Newton may leave element matrices unscattered ([`Model::set_lazy_tangent`]).
+    /// Newton may leave element matrices unbuilt ([`Model::set_lazy_tangent`]).
     lazy_tangent: bool,
     /// Σ over cells of (entries on a diagonal slot × the cell's entry bound) while
     /// `matrix_pending` ([`Model::held_scale_bound`]).
@@ -361,7 +362,7 @@ impl Model {
 
     /// Tangent values (in [`Model::pattern`]) of the last assembly before any Dirichlet rows
     /// were applied; `None` once a solve has modified them, or when the last assembly was one of
-    /// Newton's whose matrix nothing needed, so it was never scattered (`Model::evaluate_cells`);
+    /// Newton's whose matrix nothing needed, so it was never built (`Model::evaluate_cells`);
     /// [`Model::assemble`] always provides it. Lets a caller factorize outside Newton, e.g. to
     /// time the phases of a solve separately.
     pub fn tangent(&self) -> Option<&[f64]> {

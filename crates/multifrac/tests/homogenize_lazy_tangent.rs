@@ -53,7 +53,7 @@ fn periodic_definition() -> RveDefinition {
 // Expected: at every step the stress, szz, tangent, trial displacements, trial history, residual
 // history, iteration and factorization counts bit-identical. And the lazy run did defer: on the
 // periodic cell (whose condensation needs only the tie products and the last factors) the
-// converged matrix stays unscattered — `Model::tangent` is None after some step — while the eager
+// converged matrix stays unbuilt — `Model::tangent` is None after some step — while the eager
 // run always has it; otherwise the equality would say nothing.
 #[test]
 fn the_lazy_tangent_changes_the_work_not_a_bit_of_the_results() {

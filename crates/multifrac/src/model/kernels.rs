@@ -210,15 +210,15 @@ impl Model {
         Ok(())
     }
 
-    /// Whether Newton's assemblies leave their element matrices unscattered until something
-    /// needs the matrix (`Model::evaluate_cells`; on by default, off for comparisons: the
-    /// results are bit for bit the same either way).
+    /// Whether Newton's assemblies leave their element matrices unbuilt until something needs
+    /// the matrix (`Model::evaluate_cells`; on by default, off for comparisons: the results are
+    /// bit for bit the same either way).
     pub fn set_lazy_tangent(&mut self, on: bool) {
         self.lazy_tangent = on;
     }
 
-    /// Scatters the element matrices held by the last evaluation into `values` (nothing to do
-    /// when they are already there).
+    /// Builds the element matrices of the last evaluation and scatters them into `values`
+    /// (nothing to do when they are already there).
     pub(super) fn scatter_tangent(&mut self) {
         if !std::mem::take(&mut self.matrix_pending) {
             return;
@@ -258,8 +258,8 @@ impl Model {
         }
     }
 
-    /// Accumulates the tie modes' products from the element matrices held by the last
-    /// evaluation (nothing to do when they are already accumulated).
+    /// Accumulates the tie modes' products from the element matrices of the last evaluation,
+    /// built for the cells a mode touches (nothing to do when they are already accumulated).
     pub(super) fn tie_products(&mut self) {
         if !std::mem::take(&mut self.ties_pending) {
             return;
