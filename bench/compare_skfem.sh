@@ -19,8 +19,8 @@ if ! python3 -c "import skfem, scipy" 2>/dev/null; then
 fi
 rm -rf "$out"
 mkdir -p "$out"
-cargo build --release -p multifrac --example bench_elastic
-cargo run --release -q -p multifrac --example bench_elastic -- --dofs "$dofs" --write-mesh "$out" ${THREADS:+--threads "$THREADS"}
+cargo build --profile bench -p multifrac --example bench_elastic
+cargo run --profile bench -q -p multifrac --example bench_elastic -- --dofs "$dofs" --write-mesh "$out" ${THREADS:+--threads "$THREADS"}
 
 status=0
 : > "$out/ratios.txt"

@@ -20,8 +20,8 @@ if ! python3 -c "import skfem, scipy" 2>/dev/null; then
 fi
 rm -rf "$out"
 mkdir -p "$out"
-cargo build --release -p multifrac-cli --bin multifrac
-cargo build --release -p multifrac --example bench_homogenize
+cargo build --profile bench -p multifrac-cli --bin multifrac
+cargo build --profile bench -p multifrac --example bench_homogenize
 meshes=()
 for s in $sizes; do
     "$target/release/multifrac" mesh "bench/rve_bonded_$s.toml" --out "$out/rve_bonded_$s.inp" >/dev/null

@@ -17,7 +17,7 @@ cd "$(dirname "$0")/.."
 out="${BENCH_DIR:-${TMPDIR:-/tmp}/multifrac_fe2_vs_dns}"
 rm -rf "$out"
 mkdir -p "$out"
-cargo build --release -q -p multifrac-cli --bin multifrac
+cargo build --profile bench -q -p multifrac-cli --bin multifrac
 bin="${CARGO_TARGET_DIR:-target}/release/multifrac"
 echo "machine: $(nproc) cores; load average at start: $(cut -d' ' -f1-3 /proc/loadavg)"
 "$bin" tile examples/meshes/rve_circle_periodic.inp --nx 8 --ny 8 --out examples/periodic_block/block_dns.inp

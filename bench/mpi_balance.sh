@@ -25,7 +25,7 @@ rm -rf "$out"
 mkdir -p "$out/examples"
 if [ -z "${MPI_BIN:-}" ]; then
     mpi_target="${MPI_TARGET_DIR:-target/mpi}"
-    CARGO_TARGET_DIR="$mpi_target" cargo build --release -q -p multifrac-cli --features mpi
+    CARGO_TARGET_DIR="$mpi_target" cargo build --profile bench -q -p multifrac-cli --features mpi
     MPI_BIN="$mpi_target/release/multifrac"
 fi
 cp -r examples/beam_fe2 examples/meshes "$out/examples/"

@@ -22,11 +22,11 @@ mpi_target="${MPI_TARGET_DIR:-$target/mpi}"
 rm -rf "$out"
 mkdir -p "$out"
 
-cargo build --release -q -p multifrac --example bench_rve
-cargo build --release -q -p multifrac-cli --bin multifrac
+cargo build --profile bench -q -p multifrac --example bench_rve
+cargo build --profile bench -q -p multifrac-cli --bin multifrac
 mpi_bin=""
 if [ -z "${SKIP_MPI:-}" ] && command -v mpirun >/dev/null; then
-    if CARGO_TARGET_DIR="$mpi_target" cargo build --release -q -p multifrac-cli --features mpi; then
+    if CARGO_TARGET_DIR="$mpi_target" cargo build --profile bench -q -p multifrac-cli --features mpi; then
         mpi_bin="$mpi_target/release/multifrac"
     else
         echo "mpi build failed: MPI rows skipped" >&2
