@@ -36,6 +36,11 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
         multifrac::solver::sequential_factorizations();
         return c.serve(config).map(|_| ()).map_err(crate::api::Error::Worker);
     }
+    #[cfg(feature = "mpi")]
+    let rebalance_every = match &cluster {
+        Some(_) => crate::mpi_pool::rebalance_every()?,
+        None => 0,
+    };
     let options = RunOptions { out: out.unwrap_or_else(|| default_out(config)), resume, force };
     eprintln!("multifrac: reading {}", config.display());
     let run = Run::from_path(config)?;
@@ -56,7 +61,7 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
     let result = run.execute_with(
         &options,
         |spec| match &cluster {
-            Some(c) => c.pool(spec).map_err(|e| multifrac::solver::PoolError::Distributed(Box::new(e))),
+            Some(c) => c.pool(spec, rebalance_every).map_err(|e| multifrac::solver::PoolError::Distributed(Box::new(e))),
             None => spec.in_process(),
         },
         &mut progress,

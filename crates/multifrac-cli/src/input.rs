@@ -34,6 +34,8 @@ pub enum InputLocation {
     File { path: String, line: Option<usize>, key: Option<String> },
     /// A command-line flag with its value as given (`--dt -1`).
     Flag(String),
+    /// An environment variable with its value (`MULTIFRAC_REBALANCE_EVERY="often"`).
+    Environment(String),
     /// The command line as a whole (flags that contradict each other).
     Arguments,
 }
@@ -51,7 +53,7 @@ impl fmt::Display for InputLocation {
                     None => Ok(()),
                 }
             }
-            InputLocation::Flag(flag) => f.write_str(flag),
+            InputLocation::Flag(flag) | InputLocation::Environment(flag) => f.write_str(flag),
             InputLocation::Arguments => Ok(()),
         }
     }

@@ -11,6 +11,7 @@
 //! sends Stop, which it does on every exit path (the [`Link`] drop), after collecting every
 //! reply still owed, so no rank is left blocked. Messages are [`Command`]s and [`Reply`]s in
 //! postcard's wire format (f64 as its bits), so a value arrives exactly as it was sent.
+use crate::input::{BadInput, InputLocation};
 use crate::run_config::{build_run_with, PoolSpec};
 use anyhow::Result;
 use mpi::environment::Universe;
@@ -43,12 +44,15 @@ const DEFAULT_REBALANCE_EVERY: usize = 1;
 /// from the window not predicting the next steps.
 const IMBALANCE_THRESHOLD: f64 = 1.05;
 
-/// The check interval from [`REBALANCE_ENV`] (unset: the default); a bad value is an error
-/// naming the variable.
-fn rebalance_every() -> Result<usize, MpiError> {
+/// The check interval from [`REBALANCE_ENV`] (unset: the default); a bad value is bad input
+/// naming the variable, refused before the run starts.
+pub(crate) fn rebalance_every() -> Result<usize, BadInput> {
     match std::env::var_os(REBALANCE_ENV) {
         None => Ok(DEFAULT_REBALANCE_EVERY),
-        Some(v) => v.to_str().and_then(|t| t.trim().parse().ok()).ok_or_else(|| MpiError::RebalanceEvery { value: v.to_string_lossy().into_owned() }),
+        Some(v) => v.to_str().and_then(|t| t.trim().parse().ok()).ok_or_else(|| BadInput {
+            at: InputLocation::Environment(format!("{REBALANCE_ENV}={:?}", v.to_string_lossy())),
+            problem: "expected a whole number of commits (0: never rebalance)".into(),
+        }),
     }
 }
 
@@ -153,9 +157,6 @@ pub enum MpiError {
     /// An RVE output path that cannot travel as text to the rank that writes it.
     #[error("{path:?}: not valid UTF-8, so it cannot be sent to MPI rank {rank}")]
     Path { rank: usize, path: PathBuf },
-    /// A bad [`REBALANCE_ENV`].
-    #[error("{REBALANCE_ENV}={value:?}: expected a whole number of commits (0: never rebalance)")]
-    RebalanceEvery { value: String },
     #[error("only MPI rank 0 builds the distributed pool")]
     NotRoot,
     /// The pool of this rank failed (the message is the pool's: a worker's reaches rank 0 as
@@ -438,10 +439,11 @@ impl Cluster {
         self.link.is_some()
     }
 
-    /// Rank 0's pool builder for [`build_run_with`].
-    pub fn pool(&self, spec: PoolSpec) -> Result<Option<Box<dyn LinkedPool>>, MpiError> {
+    /// Rank 0's pool builder for [`build_run_with`], checking the balance every `every`
+    /// commits ([`rebalance_every`]).
+    pub fn pool(&self, spec: PoolSpec, every: usize) -> Result<Option<Box<dyn LinkedPool>>, MpiError> {
         let link = self.link.clone().ok_or(MpiError::NotRoot)?;
-        Ok(Some(Box::new(MpiPool::new(link, spec)?)))
+        Ok(Some(Box::new(MpiPool::new(link, spec, every)?)))
     }
 
     /// A worker rank's whole `run`: reads the same config, builds the RVEs of its first points,
@@ -635,11 +637,10 @@ pub struct MpiPool {
 impl MpiPool {
     /// Builds rank 0's points while the other ranks build theirs, then collects the virgin
     /// tangents of all points. Fails if any rank failed or disagrees on its point count.
-    fn new(link: Rc<Link>, spec: PoolSpec) -> Result<MpiPool, MpiError> {
+    fn new(link: Rc<Link>, spec: PoolSpec, every: usize) -> Result<MpiPool, MpiError> {
         let (n, size) = (spec.links.len(), link.size);
         // Rank 0 only: the workers never decide a move. (The ranks' ready messages still owed
         // on an early return are collected by the `Link` drop.)
-        let every = rebalance_every()?;
         let owners = round_robin(n, size);
         let members = members(&owners, size);
         let mut mirror: Vec<PointInfo> = Vec::with_capacity(n);
