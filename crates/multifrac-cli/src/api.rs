@@ -428,7 +428,7 @@ pub fn check_rve(rve: &Path, options: &HomogenizeOptions) -> Result<RveSpec> {
     } else {
         def.instantiate();
     }
-    Ok(RveSpec { nodes: def.mesh.num_nodes(), elements: def.mesh.num_cells(), bc: def.boundary_condition(), area: def.area() })
+    Ok(RveSpec { nodes: def.mesh().num_nodes(), elements: def.mesh().num_cells(), bc: def.boundary_condition(), area: def.area() })
 }
 
 /// The virgin C* of the RVE file `rve`.
@@ -454,7 +454,7 @@ pub fn homogenize(rve: &Path, options: &HomogenizeOptions) -> Result<Homogenized
     // The isotropic fit (eqs. 4.10–4.13): moduli, and E*, ν* for the plane idealization.
     let isotropic = (form == TangentForm::Isotropic).then(|| {
         let (bulk, shear) = isotropic_moduli(&c);
-        let (_, e, nu) = isotropic_projection(&c, def.plane);
+        let (_, e, nu) = isotropic_projection(&c, def.plane());
         IsotropicFit { bulk, shear, e, nu }
     });
     let c = form.deliver(&c);
@@ -462,12 +462,12 @@ pub fn homogenize(rve: &Path, options: &HomogenizeOptions) -> Result<Homogenized
         c: std::array::from_fn(|i| std::array::from_fn(|j| c[(i, j)])),
         area: def.area(),
         volume_fractions: def.volume_fractions().into_iter().collect(),
-        plane: def.plane,
+        plane: def.plane(),
         tangent: if traction { "inverse_compliance" } else { options.tangent.name() },
         bc: def.boundary_condition(),
         dt,
         isotropic,
-        border_cohesive: def.border_cohesive().map(|b| BorderSeams { seams: b.cells.len(), ghost_nodes: b.ghosts.len(), anchor_node: def.mesh.node_labels[b.anchor] }),
+        border_cohesive: def.border_cohesive().map(|b| BorderSeams { seams: b.cells.len(), ghost_nodes: b.ghosts.len(), anchor_node: def.mesh().node_labels[b.anchor] }),
     })
 }
 

@@ -337,7 +337,7 @@ impl PoolPlan {
         let mut meshes = Vec::new();
         for (name, r) in self.realizations {
             let per_point = r.build()?;
-            meshes.extend(per_point.values().map(|d| mesh_geometry_bytes(&d.mesh)));
+            meshes.extend(per_point.values().map(|d| mesh_geometry_bytes(d.mesh())));
             built.insert(name, per_point);
         }
         let links = self
@@ -587,7 +587,7 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
     let mut hashed = std::collections::HashSet::new();
     for def in rves.values() {
         if hashed.insert(Arc::as_ptr(def)) {
-            inputs.push(mesh_geometry_bytes(&def.mesh));
+            inputs.push(mesh_geometry_bytes(def.mesh()));
         }
     }
     let config_hash = multifrac::checkpoint::inputs_hash(inputs.iter().map(|v| v.as_slice()));
@@ -711,7 +711,7 @@ fn existing(src: &Source, base: &Path, name: &str, key: &str, file: &str) -> Res
 
 /// An RVE must use the plane idealization of the run.
 fn check_rve_plane(src: &Source, name: &str, def: &RveDefinition, plane: Plane) -> Result<(), BadInput> {
-    if def.plane != plane {
+    if def.plane() != plane {
         return Err(src.error(&format!("rve.{name}"), "plane", "the RVE's plane idealization differs from [analysis] plane"));
     }
     Ok(())

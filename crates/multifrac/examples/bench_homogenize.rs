@@ -113,15 +113,7 @@ fn homogenize(path: &Path) -> Result<(Timed, Mesh, RveDefinition), String> {
     let self_check = (c - condensed).abs().max() / condensed.abs().max();
     // From scratch (a new definition: its own pattern and symbolic analysis), as a user's run.
     let t = Instant::now();
-    let fresh = RveDefinition::new(ModelSpec {
-        mesh: def.mesh.clone(),
-        plane: def.plane,
-        thickness: def.thickness,
-        bulk_laws: def.bulk_laws.clone(),
-        cohesive_laws: vec![],
-        roles: def.roles.clone(),
-    })
-    .map_err(|e| e.to_string())?;
+    let fresh = RveDefinition::new(def.spec().clone()).map_err(|e| e.to_string())?;
     fresh.instantiate().evaluate(&Strain::zeros(), 1.0).map_err(|e| e.to_string())?;
     let condensed = t.elapsed().as_secs_f64();
     Ok((Timed { dofs: 2 * mesh.num_nodes(), read, setup, solves: total - setup, total, cpu, c, self_check, condensed }, mesh, def))
@@ -137,7 +129,7 @@ fn write_case(dir: &Path, mesh: &Mesh, def: &RveDefinition, r: &Timed) -> std::i
     for (c, cell) in mesh.cells.iter().enumerate() {
         if let Cell::Tri3(n) = cell {
             writeln!(tris, "{} {} {}", n[0], n[1], n[2])?;
-            let particle = matches!(def.roles[c], CellRole::Bulk(1));
+            let particle = matches!(def.spec().roles[c], CellRole::Bulk(1));
             writeln!(phase, "{}", usize::from(particle))?;
         }
     }

@@ -156,7 +156,7 @@ fn main() {
         args.iter().position(|a| a == "--threads").and_then(|i| args.get(i + 1)).map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect()).unwrap_or(vec![1, 2]);
     let t = Instant::now();
     let def = definition(&path, args.iter().any(|a| a == "--periodic"), args.iter().any(|a| a == "--minimal"));
-    println!("RVE {path}: {} DOFs, {} cells; definition (pattern) {:.1} ms", 2 * def.mesh.num_nodes(), def.mesh.num_cells(), t.elapsed().as_secs_f64() * 1e3);
+    println!("RVE {path}: {} DOFs, {} cells; definition (pattern) {:.1} ms", 2 * def.mesh().num_nodes(), def.mesh().num_cells(), t.elapsed().as_secs_f64() * 1e3);
     let strain = |k: usize| Strain::new(2e-4 * k as f64, -0.5e-4 * k as f64, 1e-4 * k as f64);
     let reuse = !args.iter().any(|a| a == "--no-reuse");
     let lazy = !args.iter().any(|a| a == "--eager-tangent");

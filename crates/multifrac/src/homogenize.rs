@@ -36,7 +36,7 @@
 //! tiling and cracks may cross the border.
 use crate::assembly::Pattern;
 use crate::dof::dof;
-use crate::material::{BulkLaw, BulkResponse, CohesiveLaw};
+use crate::material::{BulkResponse, CohesiveLaw};
 use crate::mesh::{Cell, Mesh};
 use crate::model::mean_strain::MeanStrain;
 use crate::model::{CellRole, Model, ModelError, ModelSpec, SolveCounts};
@@ -125,12 +125,8 @@ pub enum RveError {
 /// definition share its sparsity pattern and symbolic factorization.
 #[derive(Clone)]
 pub struct RveDefinition {
-    pub mesh: Mesh,
-    pub plane: Plane,
-    pub thickness: f64,
-    pub bulk_laws: Vec<BulkLaw>,
-    pub cohesive_laws: Vec<CohesiveLaw>,
-    pub roles: Vec<CellRole>,
+    /// The cell as a model: mesh (with the seams, if any), laws and roles.
+    spec: ModelSpec,
     pattern: Arc<Pattern>,
     origin: [f64; 2],
     lo: [f64; 2],
@@ -163,8 +159,8 @@ impl RveDefinition {
     /// Validates the RVE (roles, geometry) and precomputes its pattern and boundary nodes
     /// (every node on the bounding box, including cohesive duplicates).
     pub fn new(spec: ModelSpec) -> Result<RveDefinition, RveError> {
-        let ModelSpec { mesh, plane, thickness, bulk_laws, cohesive_laws, roles } = spec;
-        if roles.iter().any(|r| matches!(r, CellRole::External(_))) {
+        let mesh = &spec.mesh;
+        if spec.roles.iter().any(|r| matches!(r, CellRole::External(_))) {
             return Err(RveError::LinkedPoints);
         }
         if mesh.nodes.is_empty() {
@@ -185,32 +181,12 @@ impl RveDefinition {
                 (p[0] - lo[0]).abs() <= tol || (p[0] - hi[0]).abs() <= tol || (p[1] - lo[1]).abs() <= tol || (p[1] - hi[1]).abs() <= tol
             })
             .collect();
-        let pattern = Arc::new(Pattern::new(&mesh));
+        let pattern = Arc::new(Pattern::new(mesh));
         let origin = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
-        let probe = Model::new(
-            ModelSpec { mesh: mesh.clone(), plane, thickness, bulk_laws: bulk_laws.clone(), cohesive_laws: cohesive_laws.clone(), roles: roles.clone() },
-            Some(pattern.clone()),
-        )?;
+        let probe = Model::new(spec.clone(), Some(pattern.clone()))?;
         let area: f64 = (0..mesh.num_cells()).map(|c| probe.cell_area(c)).sum();
-        let levers = dof_levers(affine_levers(&mesh, &boundary, origin));
-        Ok(RveDefinition {
-            mesh,
-            plane,
-            thickness,
-            bulk_laws,
-            cohesive_laws,
-            roles,
-            pattern,
-            origin,
-            lo,
-            hi,
-            boundary,
-            levers,
-            bc: BoundaryCondition::Affine,
-            area,
-            border: None,
-            mean: None,
-        })
+        let levers = dof_levers(affine_levers(mesh, &boundary, origin));
+        Ok(RveDefinition { spec, pattern, origin, lo, hi, boundary, levers, bc: BoundaryCondition::Affine, area, border: None, mean: None })
     }
 
     /// The same RVE as a periodic cell whose border carries cohesive elements of `law` to its
@@ -236,29 +212,30 @@ impl RveDefinition {
         if self.border.is_some() {
             return Err(RveError::SeamsPresent);
         }
-        if self.mesh.element_set(SEAM_SET).is_some() {
+        let mesh = &self.spec.mesh;
+        if mesh.element_set(SEAM_SET).is_some() {
             return Err(RveError::SeamSetTaken);
         }
-        let seams = border_seams(&self.mesh, self.lo, self.hi)?;
-        let label = |n: usize| self.mesh.node_labels.get(n).copied().unwrap_or(n as u64 + 1);
+        let seams = border_seams(mesh, self.lo, self.hi)?;
+        let label = |n: usize| mesh.node_labels.get(n).copied().unwrap_or(n as u64 + 1);
         let anchor = match anchor {
-            Some(a) if seams.can_anchor(&self.mesh, a) => a,
-            Some(a) if a < self.mesh.num_nodes() => {
+            Some(a) if seams.can_anchor(mesh, a) => a,
+            Some(a) if a < mesh.num_nodes() => {
                 return Err(RveError::AnchorNotFree { node: label(a) });
             }
-            Some(a) => return Err(RveError::AnchorOutOfRange { index: a, nodes: self.mesh.num_nodes() }),
-            None => seams.default_anchor(&self.mesh, self.origin).ok_or(RveError::NoAnchor)?,
+            Some(a) => return Err(RveError::AnchorOutOfRange { index: a, nodes: mesh.num_nodes() }),
+            None => seams.default_anchor(mesh, self.origin).ok_or(RveError::NoAnchor)?,
         };
-        let RveDefinition { mut mesh, plane, thickness, bulk_laws, mut cohesive_laws, mut roles, origin, lo, hi, .. } = self;
-        let cells = seams.add_to(&mut mesh);
-        cohesive_laws.push(law);
-        let k = cohesive_laws.len() - 1;
-        roles.extend(cells.iter().map(|_| CellRole::Cohesive(k)));
-        let mut def = RveDefinition::new(ModelSpec { mesh, plane, thickness, bulk_laws, cohesive_laws, roles })?;
+        let RveDefinition { mut spec, origin, lo, hi, .. } = self;
+        let cells = seams.add_to(&mut spec.mesh);
+        spec.cohesive_laws.push(law);
+        let k = spec.cohesive_laws.len() - 1;
+        spec.roles.extend(cells.iter().map(|_| CellRole::Cohesive(k)));
+        let mut def = RveDefinition::new(spec)?;
         // The ghosts sit on the box (to round-off): keep the cell's own box and origin.
         (def.lo, def.hi, def.origin) = (lo, hi, origin);
-        let ties = seams.ties(&def.mesh, anchor, origin);
-        def.pattern = Arc::new(Pattern::with_node_map(&def.mesh, ties.node_map));
+        let ties = seams.ties(&def.spec.mesh, anchor, origin);
+        def.pattern = Arc::new(Pattern::with_node_map(&def.spec.mesh, ties.node_map));
         def.levers = dof_levers(ties.levers);
         def.bc = BoundaryCondition::Periodic;
         def.border = Some(BorderCohesive { law: k, cells, ghosts: (seams.num_nodes..seams.num_nodes + seams.ghosts.len()).collect(), anchor });
@@ -284,17 +261,17 @@ impl RveDefinition {
         self.mean = None;
         match bc {
             BoundaryCondition::Affine => {
-                self.pattern = Arc::new(Pattern::new(&self.mesh));
-                self.levers = dof_levers(affine_levers(&self.mesh, &self.boundary, self.origin));
+                self.pattern = Arc::new(Pattern::new(&self.spec.mesh));
+                self.levers = dof_levers(affine_levers(&self.spec.mesh, &self.boundary, self.origin));
             }
             BoundaryCondition::Periodic => {
-                let ties = periodic_ties(&self.mesh, self.lo, self.hi, self.origin)?;
-                self.pattern = Arc::new(Pattern::with_node_map(&self.mesh, ties.node_map));
+                let ties = periodic_ties(&self.spec.mesh, self.lo, self.hi, self.origin)?;
+                self.pattern = Arc::new(Pattern::with_node_map(&self.spec.mesh, ties.node_map));
                 self.levers = dof_levers(ties.levers);
             }
             BoundaryCondition::Minimal | BoundaryCondition::Traction => {
-                let (levers, mean) = minimal_constraint(&self.mesh, self.lo, self.hi, self.origin, self.thickness)?;
-                self.pattern = Arc::new(Pattern::new(&self.mesh));
+                let (levers, mean) = minimal_constraint(&self.spec.mesh, self.lo, self.hi, self.origin, self.spec.thickness)?;
+                self.pattern = Arc::new(Pattern::new(&self.spec.mesh));
                 self.levers = levers;
                 self.mean = Some(mean);
             }
@@ -310,14 +287,14 @@ impl RveDefinition {
         if self.border.is_some() {
             return Err(RveError::SeamsNeedPeriodic { bc: "traction" });
         }
-        let (levers, constraint) = minimal_constraint(&self.mesh, self.lo, self.hi, self.origin, self.thickness)?;
-        let pattern = if self.pattern.node_map().is_none() { self.pattern.clone() } else { Arc::new(Pattern::new(&self.mesh)) };
+        let (levers, constraint) = minimal_constraint(&self.spec.mesh, self.lo, self.hi, self.origin, self.spec.thickness)?;
+        let pattern = if self.pattern.node_map().is_none() { self.pattern.clone() } else { Arc::new(Pattern::new(&self.spec.mesh)) };
         let mut model = Model::new(self.model_spec(), Some(pattern))?;
         for &(d, _) in &levers {
             model.prescribe(d, 0.0);
         }
         let to_traction = constraint.per_mode().transpose().try_inverse().ok_or(RveError::TractionIndeterminate)?;
-        Ok(StressDrivenRve { model, to_traction: to_traction * (self.area * self.thickness), constraint, settings: NewtonSettings::default(), dt: 0.0 })
+        Ok(StressDrivenRve { model, to_traction: to_traction * (self.area * self.spec.thickness), constraint, settings: NewtonSettings::default(), dt: 0.0 })
     }
 
     /// The boundary condition.
@@ -338,7 +315,8 @@ impl RveDefinition {
     /// Area fraction of each element set that holds triangles.
     pub fn volume_fractions(&self) -> Vec<(String, f64)> {
         let model = self.instantiate();
-        self.mesh
+        self.spec
+            .mesh
             .element_sets
             .iter()
             .filter_map(|(name, cells)| {
@@ -350,25 +328,33 @@ impl RveDefinition {
 
     /// What each RVE's model is built from.
     fn model_spec(&self) -> ModelSpec {
-        ModelSpec {
-            mesh: self.mesh.clone(),
-            plane: self.plane,
-            thickness: self.thickness,
-            bulk_laws: self.bulk_laws.clone(),
-            cohesive_laws: self.cohesive_laws.clone(),
-            roles: self.roles.clone(),
-        }
+        self.spec.clone()
+    }
+
+    /// The cell as a model: its mesh (with the seams, if any), laws and roles.
+    pub fn spec(&self) -> &ModelSpec {
+        &self.spec
+    }
+
+    /// The cell's mesh (with the seams, if any).
+    pub fn mesh(&self) -> &Mesh {
+        &self.spec.mesh
+    }
+
+    /// The cell's 2D idealization.
+    pub fn plane(&self) -> Plane {
+        self.spec.plane
     }
 
     /// A fresh RVE in the virgin state.
     pub fn instantiate(&self) -> Rve {
         let model = Model::new(self.model_spec(), Some(self.pattern.clone())).expect("validated in RveDefinition::new");
-        let modes = strain_modes(self.mesh.num_nodes(), &self.levers);
+        let modes = strain_modes(self.spec.mesh.num_nodes(), &self.levers);
         let mut rve = Rve {
             model,
             levers: self.levers.clone(),
             origin: self.origin,
-            volume: self.area * self.thickness,
+            volume: self.area * self.spec.thickness,
             modes,
             strain_committed: Strain::zeros(),
             snapshot: None,

@@ -235,7 +235,7 @@ fn the_cell_has_the_tangent_and_stress_of_its_2x2_tiling_virgin_and_damaged() {
             b.commit(&e);
         }
         let seams = &cell.border_cohesive().unwrap().cells;
-        let inner_cells: Vec<usize> = (0..cell.mesh.num_cells()).filter(|c| matches!(cell.mesh.cells[*c], Cell::Cohesive4(_)) && !seams.contains(c)).collect();
+        let inner_cells: Vec<usize> = (0..cell.mesh().num_cells()).filter(|c| matches!(cell.mesh().cells[*c], Cell::Cohesive4(_)) && !seams.contains(c)).collect();
         let (d_inner, d_seams) = (damage_of(&a, &inner_cells), damage_of(&a, seams));
         eprintln!(
             "case {case}: max damage inner {d_inner:.3}, seams {d_seams:.3}; worst |Δσ̄| {:.2e}, |ΔC*| {:.2e} (first evaluation, reused factors: {worst_first:.2e})",
@@ -352,7 +352,7 @@ fn a_crack_crosses_the_border_only_with_border_cohesive() {
     let (virgin, end, rve) = drive(&seamed);
     let closed = series_spring(e_mod, nu, 1.0, 1.0, 1.0 / (1.0 / 1e3 + 1.0 / 1e3), 1e3);
     assert!(rel_diff(&virgin, &closed) < 1e-10, "virgin C* {virgin} vs series springs {closed}");
-    let weak = &seamed.mesh.element_sets["Weak"];
+    let weak = &seamed.mesh().element_sets["Weak"];
     let least = weak.iter().map(|&c| rve.model().outputs()[c].damage).fold(1.0, f64::min);
     assert!(least >= 1.0 - 1e-12, "weak line not fully separated (least damage {least})");
     let c22_separated = 1.0 / ((1.0 - nu * nu) / e_mod + 1.0 / 1e3);
@@ -482,13 +482,13 @@ fn seam_bookkeeping_and_errors() {
         .with_border_cohesive(law.clone())
         .unwrap();
     let b = def.border_cohesive().unwrap().clone();
-    assert_eq!((b.law, def.cohesive_laws.len(), &def.cohesive_laws[0]), (0, 1, &law));
+    assert_eq!((b.law, def.spec().cohesive_laws.len(), &def.spec().cohesive_laws[0]), (0, 1, &law));
     assert_eq!(b.cells, (32..40).collect::<Vec<_>>());
-    assert_eq!(def.mesh.element_sets["BorderCohesive"], b.cells);
-    assert!(b.cells.iter().all(|&c| def.roles[c] == CellRole::Cohesive(0) && matches!(def.mesh.cells[c], Cell::Cohesive4(_))));
-    assert_eq!(def.mesh.cell_labels[32..], (33..=40).collect::<Vec<u64>>()[..]);
+    assert_eq!(def.mesh().element_sets["BorderCohesive"], b.cells);
+    assert!(b.cells.iter().all(|&c| def.spec().roles[c] == CellRole::Cohesive(0) && matches!(def.mesh().cells[c], Cell::Cohesive4(_))));
+    assert_eq!(def.mesh().cell_labels[32..], (33..=40).collect::<Vec<u64>>()[..]);
     assert_eq!(b.ghosts, (25..35).collect::<Vec<_>>());
-    assert_eq!(def.mesh.node_labels[25..], (26..=35).collect::<Vec<u64>>()[..]);
+    assert_eq!(def.mesh().node_labels[25..], (26..=35).collect::<Vec<u64>>()[..]);
     assert_eq!(def.boundary_condition(), BoundaryCondition::Periodic);
     let def = def.with_boundary_condition(BoundaryCondition::Periodic).unwrap();
     assert!(def.border_cohesive().is_some());

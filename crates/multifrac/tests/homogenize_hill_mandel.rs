@@ -84,7 +84,7 @@ fn elastic_heterogeneous_rve_satisfies_hill_mandel() {
 #[test]
 fn cohesive_rve_balances_macro_work_with_bulk_energy_and_cohesive_work() {
     let def = debonding_definition();
-    let volume = def.area() * def.thickness;
+    let volume = def.area() * def.spec().thickness;
     let mut rve = def.instantiate();
     rve.set_newton(tight_newton());
     let mut path: Vec<Strain> = (1..=12).map(|i| Strain::new(5e-4 * i as f64, 0.0, 0.0)).collect();

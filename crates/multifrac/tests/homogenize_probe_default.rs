@@ -55,7 +55,7 @@ fn frozen_interior_tangent(rve: &multifrac::homogenize::Rve, def: &multifrac::ho
         modes[2][2 * node] = 0.5 * y;
         modes[2][2 * node + 1] = 0.5 * x;
     }
-    let volume = def.area() * def.thickness;
+    let volume = def.area() * def.spec().thickness;
     let mut t = Tangent::zeros();
     let mut kg = vec![0.0; n];
     for k in 0..3 {
