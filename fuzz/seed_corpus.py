@@ -12,6 +12,12 @@ FUZZ = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(FUZZ)
 FILE = re.compile(r'"([^"\n]*\.(?:toml|inp|msh|vtu|png))"')
 
+# Example configs left out of the corpora: validating them takes 0.1-0.3 s uninstrumented
+# (`multifrac check`: a 178 000-DOF model, the fibre RVE homogenized for the hierarchical links)
+# and 10-60 s instrumented, so their mutations took most of a run's time (libFuzzer's slow-unit
+# reports, 2026-12-16); the smaller examples reach the same config code.
+SLOW = {"periodic_block/dns.toml", "fe2_vs_dns/dns.toml", "fibre_beam/beam.toml", "fibre_beam/beam_A15.toml"}
+
 
 def kind(text):
     """The subcommand a config is for, from its tables (None: not a standalone config)."""
@@ -44,7 +50,7 @@ def main():
         if not os.path.isdir(d):
             continue
         for name in sorted(os.listdir(d)):
-            if not name.endswith(".toml"):
+            if not name.endswith(".toml") or f"{folder}/{name}" in SLOW:
                 continue
             with open(os.path.join(d, name), encoding="utf-8") as f:
                 text = f.read()

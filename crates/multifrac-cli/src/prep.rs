@@ -64,6 +64,7 @@
 //! msh = false                # also FILE.msh
 //! ```
 use crate::api::Result;
+use crate::choices::PlaneChoice;
 use crate::config::base_dir;
 use crate::input::{BadInput, Source};
 use multifrac::mesh::{Cell, Mesh};
@@ -411,24 +412,6 @@ struct RawOutput {
 impl Default for RawOutput {
     fn default() -> Self {
         RawOutput { plane: PlaneChoice::default(), rcm: true, png: true, vtu: false, msh: false }
-    }
-}
-
-/// `plane`: CPE3 or CPS3 triangles.
-#[derive(Debug, Clone, Copy, Default, Deserialize)]
-#[serde(rename_all = "snake_case")]
-enum PlaneChoice {
-    #[default]
-    Strain,
-    Stress,
-}
-
-impl From<PlaneChoice> for Plane {
-    fn from(p: PlaneChoice) -> Plane {
-        match p {
-            PlaneChoice::Strain => Plane::Strain,
-            PlaneChoice::Stress => Plane::Stress,
-        }
     }
 }
 
