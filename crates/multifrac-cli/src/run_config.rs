@@ -47,8 +47,16 @@ struct RawArcLength {
     increment: Option<f64>,
     stop_load_fraction: Option<f64>,
     target_iterations: Option<usize>,
-    norm: Option<String>,
+    norm: Option<NormChoice>,
     relative: Option<RawRelative>,
+}
+
+/// `[arc_length] norm`: what the arc measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum NormChoice {
+    Openings,
+    Displacements,
 }
 
 /// `[arc_length.relative]`: indirect displacement control of w = (mean u(to) − mean u(from))·direction.
@@ -754,11 +762,10 @@ fn arc_length_settings(src: &Source, mesh: &Mesh, raw: Option<&RawArcLength>) ->
         }
         s.target_iterations = v;
     }
-    if let Some(n) = &r.norm {
-        s.norm = match n.as_str() {
-            "openings" => ArcNorm::Openings,
-            "displacements" => ArcNorm::Displacements,
-            other => return Err(src.error("arc_length", "norm", format!("\"{other}\": expected \"openings\" or \"displacements\""))),
+    if let Some(n) = r.norm {
+        s.norm = match n {
+            NormChoice::Openings => ArcNorm::Openings,
+            NormChoice::Displacements => ArcNorm::Displacements,
         };
     }
     if let Some(rel) = &r.relative {
