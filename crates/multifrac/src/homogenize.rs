@@ -261,7 +261,7 @@ impl RveDefinition {
         self.mean = None;
         match bc {
             BoundaryCondition::Affine => {
-                self.pattern = Arc::new(Pattern::new(&self.spec.mesh));
+                self.pattern = self.plain_pattern();
                 self.levers = dof_levers(affine_levers(&self.spec.mesh, &self.boundary, self.origin));
             }
             BoundaryCondition::Periodic => {
@@ -271,7 +271,7 @@ impl RveDefinition {
             }
             BoundaryCondition::Minimal | BoundaryCondition::Traction => {
                 let (levers, mean) = minimal_constraint(&self.spec.mesh, self.lo, self.hi, self.origin, self.spec.thickness)?;
-                self.pattern = Arc::new(Pattern::new(&self.spec.mesh));
+                self.pattern = self.plain_pattern();
                 self.levers = levers;
                 self.mean = Some(mean);
             }
@@ -288,8 +288,7 @@ impl RveDefinition {
             return Err(RveError::SeamsNeedPeriodic { bc: "traction" });
         }
         let (levers, constraint) = minimal_constraint(&self.spec.mesh, self.lo, self.hi, self.origin, self.spec.thickness)?;
-        let pattern = if self.pattern.node_map().is_none() { self.pattern.clone() } else { Arc::new(Pattern::new(&self.spec.mesh)) };
-        let mut model = Model::new(self.model_spec(), Some(pattern))?;
+        let mut model = Model::new(self.spec.clone(), Some(self.plain_pattern()))?;
         for &(d, _) in &levers {
             model.prescribe(d, 0.0);
         }
@@ -326,9 +325,13 @@ impl RveDefinition {
             .collect()
     }
 
-    /// What each RVE's model is built from.
-    fn model_spec(&self) -> ModelSpec {
-        self.spec.clone()
+    /// The pattern without node map (every node into its own DOFs): the one held when it has
+    /// none (a definition's own, built once, also serves its boundary conditions without ties).
+    fn plain_pattern(&self) -> Arc<Pattern> {
+        match self.pattern.node_map() {
+            None => self.pattern.clone(),
+            Some(_) => Arc::new(Pattern::new(&self.spec.mesh)),
+        }
     }
 
     /// The cell as a model: its mesh (with the seams, if any), laws and roles.
@@ -348,7 +351,7 @@ impl RveDefinition {
 
     /// A fresh RVE in the virgin state.
     pub fn instantiate(&self) -> Rve {
-        let model = Model::new(self.model_spec(), Some(self.pattern.clone())).expect("validated in RveDefinition::new");
+        let model = Model::new(self.spec.clone(), Some(self.pattern.clone())).expect("validated in RveDefinition::new");
         let modes = strain_modes(self.spec.mesh.num_nodes(), &self.levers);
         let mut rve = Rve {
             model,

@@ -264,21 +264,17 @@ impl Model {
         if !std::mem::take(&mut self.ties_pending) {
             return;
         }
-        let Some(t) = self.tie_modes.as_mut() else { return };
+        let Some(mut t) = self.tie_modes.take() else { return };
         t.clear();
-        let cells = std::mem::take(&mut t.cells);
         let mut k_e = [0.0; 64];
-        for &c in &cells {
+        for i in 0..t.cells.len() {
+            let c = t.cells[i];
             if self.active[c] {
                 let nd = self.expand_element(c, &mut k_e);
-                if let Some(t) = self.tie_modes.as_mut() {
-                    t.accumulate(self.mesh.cells[c].nodes(), &k_e[..nd * nd]);
-                }
+                t.accumulate(self.mesh.cells[c].nodes(), &k_e[..nd * nd]);
             }
         }
-        if let Some(t) = self.tie_modes.as_mut() {
-            t.cells = cells;
-        }
+        self.tie_modes = Some(t);
     }
 
     /// A bound on the stiffness scale of the residual's force floor (mean |K_ii| over the free
