@@ -208,7 +208,7 @@ impl Source {
     }
 
     /// 1-based line of the key (or table header) at dotted `path`.
-    pub fn locate(&self, path: &str) -> Option<usize> {
+    fn locate(&self, path: &str) -> Option<usize> {
         self.keys().iter().find(|k| k.path == path).map(|k| self.line_of(k.key.start))
     }
 }
