@@ -369,7 +369,9 @@ impl RveDefinition {
             cost: EvaluateCost::default(),
             continuation_solves: 0,
         };
-        if self.bc == BoundaryCondition::Periodic {
+        // Affine and periodic cells condense with the modes' products from the boundary cells
+        // (`Model::set_condensation_modes`); the minimal BC condenses through its constraint.
+        if self.mean.is_none() {
             rve.model.set_condensation_modes(rve.modes.clone());
         }
         rve.model.set_reuse_factors(true);

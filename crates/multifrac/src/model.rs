@@ -25,7 +25,7 @@ mod newton;
 mod state;
 
 pub use condensation::Condensation;
-use condensation::TieModes;
+use condensation::ModeProducts;
 use kernels::BLOCK;
 use mean_strain::MeanStrain;
 pub use newton::{StepInfo, LINE_SEARCH_HALVINGS, LINE_SEARCH_SECANTS, LINE_SEARCH_SLOPE};
@@ -194,8 +194,8 @@ pub struct Model {
     /// `values` are logically that scatter. Only when one block holds every cell, see
     /// `Model::evaluate_cells`.
     matrix_pending: bool,
-    /// Likewise for the tie modes' products (`tie_modes`, [`Model::tie_products`]).
-    ties_pending: bool,
+    /// Likewise for the condensation modes' products (`mode_products`, [`Model::build_mode_products`]).
+    products_pending: bool,
     /// Newton may leave element matrices unbuilt ([`Model::set_lazy_tangent`]).
     lazy_tangent: bool,
     /// Σ over cells of (entries on a diagonal slot × the cell's entry bound) while
@@ -212,7 +212,7 @@ pub struct Model {
     /// Slave − master offsets of the current sub-step, per tie and component.
     tie_offsets: Vec<[f64; 2]>,
     /// With ties, the modes to condense on and their products with the unreduced tangent.
-    tie_modes: Option<TieModes>,
+    mode_products: Option<ModeProducts>,
     /// Relative residual at each iteration of the last Newton solve (convergence checks).
     newton_residuals: Vec<f64>,
     counts: SolveCounts,
@@ -317,7 +317,7 @@ impl Model {
             pattern,
             tangent_fresh: false,
             matrix_pending: false,
-            ties_pending: false,
+            products_pending: false,
             lazy_tangent: true,
             held_bound: 0.0,
             factor_fresh: false,
@@ -327,7 +327,7 @@ impl Model {
             reuse_factors: false,
             reuse_next: false,
             ties,
-            tie_modes: None,
+            mode_products: None,
             newton_residuals: Vec::new(),
             counts: SolveCounts::default(),
             mean: None,

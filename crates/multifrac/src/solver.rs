@@ -87,8 +87,8 @@ pub enum SolverUsage {
     StaleAssembly,
     #[error("condensation needs the tangent of the converged state")]
     StaleCondensation,
-    #[error("a tied model condenses only on the modes given to set_condensation_modes")]
-    TiedOtherModes,
+    #[error("a model condenses only on the modes given to set_condensation_modes")]
+    OtherModes,
     #[error("a tied model needs set_condensation_modes before condensing")]
     TiedNoModes,
     #[error("the average-strain constraint condenses untied models onto the three strain modes")]

@@ -22,6 +22,9 @@ fn default_probes_reach_equilibrium_on_a_damaged_rve() {
     let def = debonding_definition();
     let mut rve = def.instantiate();
     let e = load_past_debonding(&mut rve);
+    // Eager assemblies (bit for bit the lazy ones) keep the converged state's matrix built for
+    // `frozen_interior_tangent`: the condensation itself no longer needs it.
+    rve.set_lazy_tangent(false);
     let cond = rve.evaluate(&e, 1.0).unwrap().tangent;
     assert!(max_damage(&rve) > 0.5, "setup must be damaged: {}", max_damage(&rve));
     let frozen = frozen_interior_tangent(&rve, &def);

@@ -15,19 +15,23 @@ pub struct Condensation {
     pub response: Vec<Vec<f64>>,
 }
 
-/// Condensation modes `g` of a tied model with `K g` and `Kᵀ g` over the unreduced DOFs,
-/// accumulated at every assembly (the assembled matrix is the reduced `PᵀKP`, which cannot
-/// give them).
-pub(super) struct TieModes {
+/// Condensation modes `g` with `K g` and `Kᵀ g` over the unreduced DOFs, accumulated at every
+/// assembly from the cells the modes touch (the boundary layer). A tied model needs them: its
+/// assembled matrix is the reduced `PᵀKP`, which cannot give them. An untied one saves with
+/// them building the converged state's matrix and two products with all of it (the converged
+/// state's factors are the last Newton iteration's): measured on the affine RVE cell, ≈ 0.15 of
+/// a factorization + solve per step (BENCHMARKS.md). The sums run in another order than the
+/// matrix products', so the tangent differs from those in its last bits.
+pub(super) struct ModeProducts {
     pub(super) modes: Vec<Vec<f64>>,
     pub(super) k_g: Vec<Vec<f64>>,
     pub(super) kt_g: Vec<Vec<f64>>,
-    /// Cells on which some mode is non-zero, in cell order: the only ones [`TieModes::accumulate`]
+    /// Cells on which some mode is non-zero, in cell order: the only ones [`ModeProducts::accumulate`]
     /// adds anything for (a cell of the boundary layer).
     pub(super) cells: Vec<usize>,
 }
 
-impl TieModes {
+impl ModeProducts {
     /// Zeroes the products (before an assembly's accumulation).
     pub(super) fn clear(&mut self) {
         self.k_g.iter_mut().chain(self.kt_g.iter_mut()).for_each(|v| v.fill(0.0));
@@ -36,19 +40,27 @@ impl TieModes {
     /// Adds one cell's `k_e g_e` and `k_eᵀ g_e` (`k_e` row-major over the cell's node DOFs).
     pub(super) fn accumulate(&mut self, nodes: &[usize], k_e: &[f64]) {
         let nd = 2 * nodes.len();
-        let gdof = |a: usize| dof(nodes[a / 2], a % 2);
+        let mut index = [0usize; 8];
+        for (a, slot) in index.iter_mut().enumerate().take(nd) {
+            *slot = dof(nodes[a / 2], a % 2);
+        }
+        let index = &index[..nd];
         for ((g, kg), ktg) in self.modes.iter().zip(&mut self.k_g).zip(&mut self.kt_g) {
-            if (0..nd).all(|a| g[gdof(a)] == 0.0) {
+            let mut g_e = [0.0; 8];
+            for (ge, &d) in g_e.iter_mut().zip(index) {
+                *ge = g[d];
+            }
+            if g_e.iter().all(|&v| v == 0.0) {
                 continue;
             }
-            for r in 0..nd {
+            for (r, &dr) in index.iter().enumerate() {
                 let (mut row, mut col) = (0.0, 0.0);
-                for c in 0..nd {
-                    row += k_e[r * nd + c] * g[gdof(c)];
-                    col += k_e[c * nd + r] * g[gdof(c)];
+                for (c, ge) in g_e[..nd].iter().enumerate() {
+                    row += k_e[r * nd + c] * ge;
+                    col += k_e[c * nd + r] * ge;
                 }
-                kg[gdof(r)] += row;
-                ktg[gdof(r)] += col;
+                kg[dr] += row;
+                ktg[dr] += col;
             }
         }
     }
@@ -72,20 +84,20 @@ impl Model {
         if self.mean.is_some() {
             return self.condense_mean_strain(modes);
         }
-        if self.ties.is_empty() {
-            self.scatter_tangent();
+        if self.mode_products.is_some() {
+            self.build_mode_products();
         } else {
-            self.tie_products();
+            self.scatter_tangent();
         }
-        let (y, z) = match &self.tie_modes {
-            Some(t) if !self.ties.is_empty() => {
+        let (y, z) = match &self.mode_products {
+            Some(t) => {
                 if t.modes.as_slice() != modes {
-                    return Err(SolverError::Usage(SolverUsage::TiedOtherModes));
+                    return Err(SolverError::Usage(SolverUsage::OtherModes));
                 }
                 (t.k_g.clone(), t.kt_g.clone())
             }
-            _ if !self.ties.is_empty() => return Err(SolverError::Usage(SolverUsage::TiedNoModes)),
-            _ => {
+            None if !self.ties.is_empty() => return Err(SolverError::Usage(SolverUsage::TiedNoModes)),
+            None => {
                 let mut y = vec![vec![0.0; n]; m];
                 let mut z = vec![vec![0.0; n]; m];
                 for k in 0..m {
@@ -147,13 +159,13 @@ impl Model {
         mean.condense(modes, &k_g, &mut self.solver, &self.constraints)
     }
 
-    /// Modes to condense on in a tied model (see [`Model::condense`]); their tangent products
-    /// are accumulated from the next assembly on.
+    /// Modes to condense on (see [`Model::condense`]; a tied model needs them); their tangent
+    /// products are accumulated from the next assembly on.
     pub fn set_condensation_modes(&mut self, modes: Vec<Vec<f64>>) {
         let zeros = vec![vec![0.0; self.num_dofs()]; modes.len()];
         let cells = (0..self.mesh.num_cells()).filter(|&c| self.mesh.cells[c].nodes().iter().any(|&n| modes.iter().any(|g| g[dof(n, 0)] != 0.0 || g[dof(n, 1)] != 0.0))).collect();
-        self.tie_modes = Some(TieModes { modes, k_g: zeros.clone(), kt_g: zeros, cells });
+        self.mode_products = Some(ModeProducts { modes, k_g: zeros.clone(), kt_g: zeros, cells });
         // Products of the new modes start with the next assembly, not the held matrices.
-        self.ties_pending = false;
+        self.products_pending = false;
     }
 }

@@ -8,7 +8,7 @@ impl Model {
     pub fn eliminate(&mut self, c: usize) -> Vec<usize> {
         // Held element matrices belong to the assembly with the cell in.
         self.scatter_tangent();
-        self.tie_products();
+        self.build_mode_products();
         self.active[c] = false;
         let mut orphans = Vec::new();
         for &node in self.mesh.cells[c].nodes() {

@@ -110,7 +110,7 @@ impl Model {
     pub fn assemble(&mut self, dt: f64, pool: &mut Option<&mut dyn PointPool>) -> Result<(), SolverError> {
         self.evaluate_cells(dt, pool)?;
         self.scatter_tangent();
-        self.tie_products();
+        self.build_mode_products();
         Ok(())
     }
 
@@ -120,7 +120,7 @@ impl Model {
     /// its boundary cells (a periodic RVE). When one block holds every cell (every RVE), the
     /// kernels keep only the material tangents each element matrix is made of, and the
     /// matrices are built and scattered on first use ([`Model::scatter_tangent`],
-    /// [`Model::tie_products`]); the next evaluation overwrites them unused otherwise.
+    /// [`Model::build_mode_products`]); the next evaluation overwrites them unused otherwise.
     /// Deciding at use, not in advance, keeps the sequence of states what it is: the matrices
     /// are built by the kernels' own operations from the same tangents and added in the same
     /// order, so every value is the eager one bit for bit; and the residual's force floor,
@@ -151,7 +151,7 @@ impl Model {
             self.held_bound = 0.0;
         } else {
             self.values.fill(0.0);
-            if let Some(t) = self.tie_modes.as_mut() {
+            if let Some(t) = self.mode_products.as_mut() {
                 t.clear();
             }
         }
@@ -198,14 +198,14 @@ impl Model {
                 } else {
                     let k_e = &kbuf[64 * i..64 * i + nd * nd];
                     scatter_matrix(&mut self.values, self.pattern.cell_slots(c), k_e);
-                    if let Some(t) = self.tie_modes.as_mut() {
+                    if let Some(t) = self.mode_products.as_mut() {
                         t.accumulate(nodes, k_e);
                     }
                 }
             }
         }
         self.matrix_pending = deferred;
-        self.ties_pending = deferred && self.tie_modes.is_some();
+        self.products_pending = deferred && self.mode_products.is_some();
         self.tangent_fresh = true;
         Ok(())
     }
@@ -258,13 +258,13 @@ impl Model {
         }
     }
 
-    /// Accumulates the tie modes' products from the element matrices of the last evaluation,
+    /// Accumulates the condensation modes' products from the element matrices of the last evaluation,
     /// built for the cells a mode touches (nothing to do when they are already accumulated).
-    pub(super) fn tie_products(&mut self) {
-        if !std::mem::take(&mut self.ties_pending) {
+    pub(super) fn build_mode_products(&mut self) {
+        if !std::mem::take(&mut self.products_pending) {
             return;
         }
-        let Some(mut t) = self.tie_modes.take() else { return };
+        let Some(mut t) = self.mode_products.take() else { return };
         t.clear();
         let mut k_e = [0.0; 64];
         for i in 0..t.cells.len() {
@@ -274,7 +274,7 @@ impl Model {
                 t.accumulate(self.mesh.cells[c].nodes(), &k_e[..nd * nd]);
             }
         }
-        self.tie_modes = Some(t);
+        self.mode_products = Some(t);
     }
 
     /// A bound on the stiffness scale of the residual's force floor (mean |K_ii| over the free

@@ -72,7 +72,7 @@ impl Model {
         self.restore_state(&s.u, &s.history, s.time);
         // Held element matrices belong to the assembly with the old element status.
         self.scatter_tangent();
-        self.tie_products();
+        self.build_mode_products();
         self.active.copy_from_slice(&s.active);
         for (d, &f) in s.fixed.iter().enumerate() {
             if f {
