@@ -52,7 +52,7 @@ pub struct AllenSearcy {
     sigma_f: [f64; 2],
     prony: Prony,
     a: f64,
-    m: f64,
+    m: PowerMean,
     penalty: f64,
 }
 
@@ -71,7 +71,7 @@ impl AllenSearcy {
         check_param("A", a, a >= 0.0, "a finite value >= 0")?;
         check_param("m", m, m >= 0.0, "a finite value >= 0")?;
         check_param("penalty", penalty, penalty >= 0.0, "a finite value >= 0")?;
-        Ok(AllenSearcy { delta: [delta_n, delta_t], sigma_f, prony, a, m, penalty })
+        Ok(AllenSearcy { delta: [delta_n, delta_t], sigma_f, prony, a, m: PowerMean::new(m), penalty })
     }
 
     /// Initial normal stiffness E^C(0)/δ_n = (E_∞ + Σ E_i)/δ_n: the default contact penalty, so
@@ -106,7 +106,10 @@ impl AllenSearcy {
         let dt = dt.max(0.0);
         let (lam0, alpha0) = (committed[0], committed[1]);
         let v = [opening[0].max(0.0) / self.delta[0], opening[1] / self.delta[1]];
-        let lam1 = v[0].hypot(v[1]);
+        // Not `hypot`: its overflow-safe scaling cost ≈ 0.1 of a factorization + solve per RVE
+        // step (perf, `bench_rve`), and v is an opening over δ, far from overflow. A huge or
+        // non-finite iterate gives a non-finite λ either way, which Newton rejects.
+        let lam1 = (v[0] * v[0] + v[1] * v[1]).sqrt();
 
         // Hereditary integral H₁ = E_inf·λ₁ + Σ h_p = E′·λ₁ + r, with r independent of the opening.
         let mut r = 0.0;
@@ -125,7 +128,7 @@ impl AllenSearcy {
         let (alpha1, dalpha) = if alpha0 >= 1.0 {
             (1.0, 0.0)
         } else if grows && self.a > 0.0 && dt > 0.0 {
-            let (q, dq) = mean_power(lam0, lam1, self.m);
+            let (q, dq) = self.m.mean(lam0, lam1);
             let alpha = alpha0 + self.a * dt * q;
             if alpha >= 1.0 {
                 (1.0, 0.0)
@@ -176,29 +179,93 @@ impl AllenSearcy {
 /// Index of the first hereditary integral in the history (after λ, α and the growth switch).
 const HEREDITARY: usize = 3;
 
-/// Mean of λ^m over λ linear from `l0` to `l1` (both ≥ 0, either order), `(λ₁^{m+1} − λ₀^{m+1})/((m+1)(λ₁ − λ₀))`,
-/// and its derivative with respect to `l1`. For a short interval (|λ₁ − λ₀| below 0.1 λ₀)
-/// both come from the binomial series `Σ C(m,k) r^k/(k+1)` in r = (λ₁ − λ₀)/λ₀, which avoids the
-/// cancellation of the closed form and gives the λ₁ → λ₀ limit λ₀^m.
-fn mean_power(l0: f64, l1: f64, m: f64) -> (f64, f64) {
-    if l0 <= 0.0 {
-        return (l1.powf(m) / (m + 1.0), m * l1.powf(m - 1.0) / (m + 1.0));
-    }
-    let d = l1 - l0;
-    let r = d / l0;
-    if r.abs() < 0.1 {
-        let (mut binom, mut f, mut fp, mut rk) = (1.0, 1.0, 0.0, 1.0);
-        for k in 1..=24 {
+/// Terms of the binomial series of [`PowerMean::mean`]: |r| < 0.1 there, so the 25th term is
+/// below 1e-24 of the first, far below round-off.
+const SERIES_TERMS: usize = 25;
+
+/// The mean of λ^m over λ linear within a step, for one exponent m, with the coefficients of its
+/// short-interval series computed once: an RVE assembly evaluates it at every cohesive point,
+/// and building the binomial coefficients there took two divisions per term (measured ≈ 0.1 of
+/// a factorization + solve per assembly of the main job's cell, BENCHMARKS.md).
+#[derive(Debug, Clone, PartialEq)]
+struct PowerMean {
+    m: f64,
+    /// Boxed: inline, the coefficients would make every cohesive law value 400 bytes.
+    series: Box<PowerSeries>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct PowerSeries {
+    /// `C(m,k)/(k+1)`, the series of the mean in r = (λ₁ − λ₀)/λ₀.
+    value: [f64; SERIES_TERMS],
+    /// `k·C(m,k)/(k+1)`, the series of its derivative in r (shifted: entry k multiplies r^(k−1)).
+    slope: [f64; SERIES_TERMS],
+}
+
+impl PowerMean {
+    fn new(m: f64) -> PowerMean {
+        let (mut value, mut slope) = ([0.0; SERIES_TERMS], [0.0; SERIES_TERMS]);
+        let mut binom = 1.0;
+        value[0] = 1.0;
+        for k in 1..SERIES_TERMS {
             let kf = k as f64;
             binom *= (m - (kf - 1.0)) / kf;
-            fp += kf * binom * rk / (kf + 1.0);
-            rk *= r;
-            f += binom * rk / (kf + 1.0);
+            value[k] = binom / (kf + 1.0);
+            slope[k] = kf * binom / (kf + 1.0);
         }
-        let l0m = l0.powf(m);
-        (l0m * f, l0m / l0 * fp)
-    } else {
-        let q = (l1.powf(m + 1.0) - l0.powf(m + 1.0)) / ((m + 1.0) * d);
-        (q, (l1.powf(m) - q) / d)
+        PowerMean { m, series: Box::new(PowerSeries { value, slope }) }
+    }
+
+    /// Mean of λ^m over λ linear from `l0` to `l1` (both ≥ 0, either order), `(λ₁^{m+1} − λ₀^{m+1})/((m+1)(λ₁ − λ₀))`,
+    /// and its derivative with respect to `l1`. For a short interval (|λ₁ − λ₀| below 0.1 λ₀)
+    /// both come from the binomial series `Σ C(m,k) r^k/(k+1)` in r = (λ₁ − λ₀)/λ₀ (Horner's
+    /// rule), which avoids the cancellation of the closed form and gives the λ₁ → λ₀ limit λ₀^m.
+    fn mean(&self, l0: f64, l1: f64) -> (f64, f64) {
+        let m = self.m;
+        if l0 <= 0.0 {
+            return (l1.powf(m) / (m + 1.0), m * l1.powf(m - 1.0) / (m + 1.0));
+        }
+        let d = l1 - l0;
+        let r = d / l0;
+        if r.abs() < 0.1 {
+            let f = self.series.value.iter().rev().fold(0.0, |acc, c| acc * r + c);
+            let fp = self.series.slope[1..].iter().rev().fold(0.0, |acc, c| acc * r + c);
+            let l0m = l0.powf(m);
+            (l0m * f, l0m / l0 * fp)
+        } else {
+            let q = (l1.powf(m + 1.0) - l0.powf(m + 1.0)) / ((m + 1.0) * d);
+            (q, (l1.powf(m) - q) / d)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PowerMean;
+
+    /// The series branch of the λ^m mean (|r| < 0.1) against the closed form
+    /// `(λ₁^{m+1} − λ₀^{m+1})/((m+1)(λ₁ − λ₀))` and its derivative `(λ₁^m − q)/(λ₁ − λ₀)`,
+    /// evaluated where the closed form's cancellation is still small (|r| ≥ 0.02: relative
+    /// round-off ≲ 1e-14 for the mean, ≲ 1e-13/m for the derivative); and the r → 0 limit λ₀^m,
+    /// m·λ₀^(m−1)/2. Exponents from 0 (m = 0: the mean is 1) to the Table 5.2 value 0.2 and
+    /// beyond; λ₀ away from 1 so that the scaling by λ₀^m is exercised.
+    #[test]
+    fn the_series_matches_the_closed_form_and_its_limit() {
+        for m in [0.0, 0.2, 1.0, 2.5] {
+            let law = PowerMean::new(m);
+            let l0: f64 = 0.37;
+            for r in [-0.0999, -0.05, -0.02, 0.02, 0.05, 0.0999] {
+                let l1 = l0 * (1.0 + r);
+                let (q, dq) = law.mean(l0, l1);
+                let d = l1 - l0;
+                let closed = (l1.powf(m + 1.0) - l0.powf(m + 1.0)) / ((m + 1.0) * d);
+                let closed_slope = (l1.powf(m) - closed) / d;
+                assert!((q - closed).abs() <= 1e-13 * closed.abs(), "m = {m}, r = {r}: {q} vs {closed}");
+                assert!((dq - closed_slope).abs() <= 1e-11 * closed_slope.abs().max(1e-300) + 1e-14, "m = {m}, r = {r}: {dq} vs {closed_slope}");
+            }
+            let (q, dq) = law.mean(l0, l0);
+            assert!((q - l0.powf(m)).abs() <= 1e-15 * l0.powf(m), "m = {m}: limit {q}");
+            assert!((dq - 0.5 * m * l0.powf(m - 1.0)).abs() <= 1e-15 * l0.powf(m - 1.0), "m = {m}: slope limit {dq}");
+        }
     }
 }
