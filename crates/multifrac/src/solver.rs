@@ -2,7 +2,8 @@
 use crate::assembly::Pattern;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::cholesky::LltRef;
+use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
+use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholeskyRaw};
 use faer::sparse::linalg::solvers::Lu;
 use faer::{Conj, MatMut, Par};
 use std::sync::Arc;
@@ -175,6 +176,84 @@ enum Factor {
     Lu(Box<Lu<usize, f64>>),
 }
 
+/// `Σ a_i b_i` in four interleaved partial sums, so that the products pipeline instead of
+/// waiting on one running sum.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut lanes = [0.0; 4];
+    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = a4.remainder().iter().zip(b4.remainder()).map(|(x, y)| x * y).sum();
+    for (x, y) in a4.zip(b4) {
+        for l in 0..4 {
+            lanes[l] += x[l] * y[l];
+        }
+    }
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) + tail
+}
+
+/// Solves `K X = B` in place of the columns of `columns` (each of length `n`) with the
+/// supernodal Cholesky factor `l` of `P K Pᵀ` in faer's layout (per supernode, column-major:
+/// its diagonal block's lower triangle over the rows of its pattern), `(forward, inverse)` the
+/// fill-reducing permutation; `work` holds the permuted columns and the pattern rows.
+///
+/// Why not faer's own solve: it calls faer's general dense triangular solve and matrix product
+/// once per supernode, and on the small supernodes of an RVE's 2D mesh (a few columns each,
+/// hundreds of them) their set-up is most of the work: measured with perf on `bench_rve`'s
+/// periodic cell, one back-substitution took a quarter of a numeric factorization, with these
+/// loops an eighth (the whole bench: 5 % less CPU time). Here each supernode is a dense
+/// triangular solve and a product with its pattern rows in plain loops over contiguous slices,
+/// gathering and scattering the pattern once per column.
+fn supernodal_llt_solve(supernodes: &SymbolicSupernodalCholesky<usize>, l: &[f64], (forward, inverse): (&[usize], &[usize]), columns: &mut [f64], n: usize, work: &mut Vec<f64>) {
+    let (begin, end) = (supernodes.supernode_begin(), supernodes.supernode_end());
+    let (row_ptr, val_ptr, rows) = (supernodes.col_ptr_for_row_idx(), supernodes.col_ptr_for_val(), supernodes.row_idx());
+    // Supernode s: first column, width, height (diagonal block + pattern, from its value
+    // block), pattern rows, values.
+    let supernode = |s: usize| {
+        let (start, size) = (begin[s], end[s] - begin[s]);
+        let height = (val_ptr[s + 1] - val_ptr[s]) / size;
+        (start, size, height, &rows[row_ptr[s]..row_ptr[s] + height - size], &l[val_ptr[s]..val_ptr[s + 1]])
+    };
+    let widest_pattern = (0..begin.len()).map(|s| supernode(s).3.len()).max().unwrap_or(0);
+    work.resize(columns.len() + widest_pattern, 0.0);
+    let (x, rest) = work.split_at_mut(columns.len());
+    for (b, y) in columns.chunks(n).zip(x.chunks_mut(n)) {
+        y.iter_mut().zip(forward).for_each(|(yi, &f)| *yi = b[f]);
+    }
+    // L y = b, supernode by supernode, every column while the supernode's values are in cache.
+    for s in 0..begin.len() {
+        let (start, size, height, pattern, values) = supernode(s);
+        for y in x.chunks_mut(n) {
+            let tmp = &mut rest[..pattern.len()];
+            tmp.fill(0.0);
+            let top = &mut y[start..start + size];
+            for j in 0..size {
+                let col = &values[j * height..(j + 1) * height];
+                let yj = top[j] / col[j];
+                top[j] = yj;
+                top[j + 1..].iter_mut().zip(&col[j + 1..size]).for_each(|(t, c)| *t -= c * yj);
+                tmp.iter_mut().zip(&col[size..]).for_each(|(t, c)| *t += c * yj);
+            }
+            pattern.iter().zip(tmp.iter()).for_each(|(&r, t)| y[r] -= t);
+        }
+    }
+    // Lᵀ x = y, backwards.
+    for s in (0..begin.len()).rev() {
+        let (start, size, height, pattern, values) = supernode(s);
+        for y in x.chunks_mut(n) {
+            let tmp = &mut rest[..pattern.len()];
+            tmp.iter_mut().zip(pattern).for_each(|(t, &r)| *t = y[r]);
+            let top = &mut y[start..start + size];
+            for j in (0..size).rev() {
+                let col = &values[j * height..(j + 1) * height];
+                let sum = top[j] - dot(&col[j + 1..size], &top[j + 1..]) - dot(&col[size..], tmp);
+                top[j] = sum / col[j];
+            }
+        }
+    }
+    for (b, y) in columns.chunks_mut(n).zip(x.chunks(n)) {
+        b.iter_mut().zip(inverse).for_each(|(bi, &v)| *bi = y[v]);
+    }
+}
+
 /// Factorization of a matrix in a shared [`Pattern`]: Cholesky when symmetric positive definite,
 /// LU otherwise. Once LU has been needed the solver stays on LU (softening tangents rarely turn
 /// positive definite again, and a failed Cholesky costs a factorization).
@@ -185,12 +264,14 @@ pub struct LinearSolver {
     /// Cholesky workspace, kept across factorizations: allocating it per call (hundreds of kB
     /// for an RVE, so mmap'd) made RVE solves 20 % slower on two threads than on one.
     scratch: Option<(StackReq, MemBuffer)>,
+    /// Work space of [`supernodal_llt_solve`], kept across solves.
+    solve_work: Vec<f64>,
 }
 
 impl LinearSolver {
     /// Solver for matrices in `pattern`.
     pub fn new(pattern: Arc<Pattern>) -> LinearSolver {
-        LinearSolver { pattern, factor: None, use_lu: false, scratch: None }
+        LinearSolver { pattern, factor: None, use_lu: false, scratch: None, solve_work: Vec::new() }
     }
 
     /// The shared pattern.
@@ -247,8 +328,16 @@ impl LinearSolver {
             match &self.factor {
                 Some(Factor::Llt(l)) => {
                     let sym = self.pattern.symbolic_llt().ok_or(SolverError::Usage(SolverUsage::NoSymbolic))?;
-                    let (_, mem) = self.scratch.as_mut().ok_or(SolverError::Usage(SolverUsage::NoWorkspace))?;
-                    LltRef::new(sym, l).solve_in_place_with_conj(Conj::No, view, Par::Seq, MemStack::new(mem));
+                    match (sym.raw(), sym.perm()) {
+                        (SymbolicCholeskyRaw::Supernodal(supernodes), Some(perm)) => {
+                            let (forward, inverse) = perm.arrays();
+                            supernodal_llt_solve(supernodes, l, (forward, inverse), block, n, &mut self.solve_work);
+                        }
+                        _ => {
+                            let (_, mem) = self.scratch.as_mut().ok_or(SolverError::Usage(SolverUsage::NoWorkspace))?;
+                            LltRef::new(sym, l).solve_in_place_with_conj(Conj::No, view, Par::Seq, MemStack::new(mem));
+                        }
+                    }
                 }
                 Some(Factor::Lu(f)) => f.solve_in_place(view),
                 None => return Err(SolverError::Usage(SolverUsage::NoFactorization)),
@@ -354,6 +443,69 @@ mod tests {
                 assert!(d <= 1e-13 * single.iter().map(|v| v.abs()).fold(0.0, f64::max), "skew {skew}, column {col}: {d:e}");
             }
             assert!(solver.solve_columns_in_place(&mut vec![0.0; n + 1], n).is_err(), "a partial column is refused");
+        }
+    }
+
+    /// The supernodal solve ([`supernodal_llt_solve`]) against faer's own solve with the same
+    /// factor, on a 2D mesh big enough for hundreds of supernodes of several columns (a 24×24
+    /// grid of triangles, 1 250 DOFs, with element matrices `2·I` plus couplings, diagonally
+    /// dominant per element so SPD) and three columns at once. Expected: equal to 1e-12
+    /// relative (the same arithmetic in another summation order on a well-conditioned matrix),
+    /// and ‖K x − b‖ ≤ 1e-11 ‖b‖ (round-off).
+    #[test]
+    fn the_supernodal_solve_matches_faers() {
+        let m = 25;
+        let nodes = (0..m * m).map(|i| [(i % m) as f64, (i / m) as f64]).collect::<Vec<_>>();
+        let mut cells = Vec::new();
+        for j in 0..m - 1 {
+            for i in 0..m - 1 {
+                let a = j * m + i;
+                cells.push(Cell::Tri3([a, a + 1, a + m + 1]));
+                cells.push(Cell::Tri3([a, a + m + 1, a + m]));
+            }
+        }
+        let mesh = Mesh { node_labels: (1..=nodes.len() as u64).collect(), cell_labels: (1..=cells.len() as u64).collect(), nodes, cells, ..Default::default() };
+        let pattern = Arc::new(Pattern::new(&mesh));
+        let mut values = vec![0.0; pattern.nnz()];
+        for c in 0..mesh.cells.len() {
+            let k: Vec<f64> = (0..36)
+                .map(|e| {
+                    if e / 6 == e % 6 {
+                        2.0
+                    } else if (e / 6) % 2 == (e % 6) % 2 {
+                        -0.35
+                    } else {
+                        0.05
+                    }
+                })
+                .collect();
+            scatter_matrix(&mut values, pattern.cell_slots(c), &k);
+        }
+        let n = pattern.num_dofs();
+        let mut solver = LinearSolver::new(pattern.clone());
+        solver.factorize(&values).unwrap();
+        assert!(!solver.uses_lu(), "the test matrix is SPD");
+        let sym = pattern.symbolic_llt().unwrap();
+        let SymbolicCholeskyRaw::Supernodal(supernodes) = sym.raw() else { panic!("supernodal is forced") };
+        let width = |s: usize| supernodes.supernode_end()[s] - supernodes.supernode_begin()[s];
+        let widest = (0..supernodes.n_supernodes()).map(width).max().unwrap();
+        assert!(supernodes.n_supernodes() > 50 && widest >= 4, "{} supernodes, widest {widest}", supernodes.n_supernodes());
+        let b: Vec<f64> = (0..3 * n).map(|i| ((i * 7 + 3) % 11) as f64 - 5.0).collect();
+        let mut ours = b.clone();
+        solver.solve_columns_in_place(&mut ours, n).unwrap();
+        let Some(Factor::Llt(l)) = &solver.factor else { panic!("a Cholesky factor") };
+        let mut faers = b.clone();
+        let (_, mem) = solver.scratch.as_mut().unwrap();
+        LltRef::new(sym, l).solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(&mut faers, n, 3), Par::Seq, MemStack::new(mem));
+        let scale = faers.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let d = ours.iter().zip(&faers).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(d <= 1e-12 * scale, "largest difference {d:e} of {scale:e}");
+        for (x, rhs) in ours.chunks(n).zip(b.chunks(n)) {
+            let mut kx = vec![0.0; n];
+            pattern.multiply(&values, x, &mut kx);
+            let r: f64 = kx.iter().zip(rhs).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+            let bn: f64 = rhs.iter().map(|v| v * v).sum::<f64>().sqrt();
+            assert!(r <= 1e-11 * bn, "residual {r:e}");
         }
     }
 }
