@@ -176,20 +176,6 @@ enum Factor {
     Lu(Box<Lu<usize, f64>>),
 }
 
-/// `Σ a_i b_i` in four interleaved partial sums, so that the products pipeline instead of
-/// waiting on one running sum.
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut lanes = [0.0; 4];
-    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = a4.remainder().iter().zip(b4.remainder()).map(|(x, y)| x * y).sum();
-    for (x, y) in a4.zip(b4) {
-        for l in 0..4 {
-            lanes[l] += x[l] * y[l];
-        }
-    }
-    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) + tail
-}
-
 /// Solves `K X = B` in place of the columns of `columns` (each of length `n`) with the
 /// supernodal Cholesky factor `l` of `P K Pᵀ` in faer's layout (per supernode, column-major:
 /// its diagonal block's lower triangle over the rows of its pattern), `(forward, inverse)` the
@@ -198,10 +184,10 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// Why not faer's own solve: it calls faer's general dense triangular solve and matrix product
 /// once per supernode, and on the small supernodes of an RVE's 2D mesh (a few columns each,
 /// hundreds of them) their set-up is most of the work: measured with perf on `bench_rve`'s
-/// periodic cell, one back-substitution took a quarter of a numeric factorization, with these
-/// loops an eighth (the whole bench: 5 % less CPU time). Here each supernode is a dense
-/// triangular solve and a product with its pattern rows in plain loops over contiguous slices,
-/// gathering and scattering the pattern once per column.
+/// periodic cell, one back-substitution took a quarter of a numeric factorization. Here each
+/// supernode is a dense triangular solve and a product with its pattern rows in plain loops,
+/// gathering and scattering the pattern once, for [`SOLVE_COLUMNS`] columns at a time so that
+/// every factor value loaded serves all of them.
 fn supernodal_llt_solve(supernodes: &SymbolicSupernodalCholesky<usize>, l: &[f64], (forward, inverse): (&[usize], &[usize]), columns: &mut [f64], n: usize, work: &mut Vec<f64>) {
     let (begin, end) = (supernodes.supernode_begin(), supernodes.supernode_end());
     let (row_ptr, val_ptr, rows) = (supernodes.col_ptr_for_row_idx(), supernodes.col_ptr_for_val(), supernodes.row_idx());
@@ -210,47 +196,103 @@ fn supernodal_llt_solve(supernodes: &SymbolicSupernodalCholesky<usize>, l: &[f64
     let supernode = |s: usize| {
         let (start, size) = (begin[s], end[s] - begin[s]);
         let height = (val_ptr[s + 1] - val_ptr[s]) / size;
-        (start, size, height, &rows[row_ptr[s]..row_ptr[s] + height - size], &l[val_ptr[s]..val_ptr[s + 1]])
+        Supernode { start, size, height, pattern: &rows[row_ptr[s]..row_ptr[s] + height - size], values: &l[val_ptr[s]..val_ptr[s + 1]] }
     };
-    let widest_pattern = (0..begin.len()).map(|s| supernode(s).3.len()).max().unwrap_or(0);
-    work.resize(columns.len() + widest_pattern, 0.0);
-    let (x, rest) = work.split_at_mut(columns.len());
-    for (b, y) in columns.chunks(n).zip(x.chunks_mut(n)) {
-        y.iter_mut().zip(forward).for_each(|(yi, &f)| *yi = b[f]);
-    }
-    // L y = b, supernode by supernode, every column while the supernode's values are in cache.
-    for s in 0..begin.len() {
-        let (start, size, height, pattern, values) = supernode(s);
-        for y in x.chunks_mut(n) {
-            let tmp = &mut rest[..pattern.len()];
-            tmp.fill(0.0);
-            let top = &mut y[start..start + size];
-            for j in 0..size {
-                let col = &values[j * height..(j + 1) * height];
-                let yj = top[j] / col[j];
-                top[j] = yj;
-                top[j + 1..].iter_mut().zip(&col[j + 1..size]).for_each(|(t, c)| *t -= c * yj);
-                tmp.iter_mut().zip(&col[size..]).for_each(|(t, c)| *t += c * yj);
+    let supernodes: Vec<Supernode> = (0..begin.len()).map(supernode).collect();
+    let widest_pattern = supernodes.iter().map(|s| s.pattern.len()).max().unwrap_or(0);
+    for block in columns.chunks_mut(SOLVE_COLUMNS * n) {
+        let k = block.len() / n;
+        work.resize(block.len() + SOLVE_COLUMNS * widest_pattern, 0.0);
+        let (x, tmp) = work.split_at_mut(block.len());
+        // Interleaved: x[i·k + c] is row i of column c, so that one factor value meets every
+        // column in adjacent memory.
+        for (c, b) in block.chunks(n).enumerate() {
+            for (i, &f) in forward.iter().enumerate() {
+                x[i * k + c] = b[f];
             }
-            pattern.iter().zip(tmp.iter()).for_each(|(&r, t)| y[r] -= t);
         }
-    }
-    // Lᵀ x = y, backwards.
-    for s in (0..begin.len()).rev() {
-        let (start, size, height, pattern, values) = supernode(s);
-        for y in x.chunks_mut(n) {
-            let tmp = &mut rest[..pattern.len()];
-            tmp.iter_mut().zip(pattern).for_each(|(t, &r)| *t = y[r]);
-            let top = &mut y[start..start + size];
-            for j in (0..size).rev() {
-                let col = &values[j * height..(j + 1) * height];
-                let sum = top[j] - dot(&col[j + 1..size], &top[j + 1..]) - dot(&col[size..], tmp);
-                top[j] = sum / col[j];
+        match k {
+            1 => solve_interleaved::<1>(&supernodes, x, tmp),
+            2 => solve_interleaved::<2>(&supernodes, x, tmp),
+            _ => solve_interleaved::<3>(&supernodes, x, tmp),
+        }
+        for (c, b) in block.chunks_mut(n).enumerate() {
+            for (bi, &v) in b.iter_mut().zip(inverse) {
+                *bi = x[v * k + c];
             }
         }
     }
-    for (b, y) in columns.chunks_mut(n).zip(x.chunks(n)) {
-        b.iter_mut().zip(inverse).for_each(|(bi, &v)| *bi = y[v]);
+}
+
+/// One supernode of a factor ([`supernodal_llt_solve`]).
+struct Supernode<'a> {
+    start: usize,
+    size: usize,
+    height: usize,
+    pattern: &'a [usize],
+    values: &'a [f64],
+}
+
+/// `L Lᵀ x = b` for `K` interleaved columns `x` (row-major, `K` per row) with the supernodes of
+/// `L`; `tmp` holds `K` values per pattern row of the widest supernode.
+fn solve_interleaved<const K: usize>(supernodes: &[Supernode], x: &mut [f64], tmp: &mut [f64]) {
+    const { assert!(K <= SOLVE_COLUMNS) };
+    let row = |x: &[f64], i: usize| -> [f64; K] { std::array::from_fn(|c| x[i * K + c]) };
+    // L y = b.
+    for s in supernodes {
+        let (top, p) = (s.start, s.pattern.len());
+        let tmp = &mut tmp[..p * K];
+        tmp.fill(0.0);
+        for j in 0..s.size {
+            let col = &s.values[j * s.height..(j + 1) * s.height];
+            let yj: [f64; K] = std::array::from_fn(|c| x[(top + j) * K + c] / col[j]);
+            x[(top + j) * K..(top + j + 1) * K].copy_from_slice(&yj);
+            for (i, &lv) in col[j + 1..s.size].iter().enumerate() {
+                let xi = &mut x[(top + j + 1 + i) * K..(top + j + 2 + i) * K];
+                xi.iter_mut().zip(&yj).for_each(|(v, y)| *v -= lv * y);
+            }
+            for (t, &lv) in tmp.chunks_exact_mut(K).zip(&col[s.size..]) {
+                t.iter_mut().zip(&yj).for_each(|(v, y)| *v += lv * y);
+            }
+        }
+        for (t, &r) in tmp.chunks_exact(K).zip(s.pattern) {
+            x[r * K..(r + 1) * K].iter_mut().zip(t).for_each(|(v, d)| *v -= d);
+        }
+    }
+    // Lᵀ x = y, backwards; the pattern sum in two interleaved halves (even and odd rows) so
+    // that the products pipeline instead of waiting on one running sum per column.
+    for s in supernodes.iter().rev() {
+        let (top, p) = (s.start, s.pattern.len());
+        let tmp = &mut tmp[..p * K];
+        for (t, &r) in tmp.chunks_exact_mut(K).zip(s.pattern) {
+            t.copy_from_slice(&x[r * K..(r + 1) * K]);
+        }
+        for j in (0..s.size).rev() {
+            let col = &s.values[j * s.height..(j + 1) * s.height];
+            let (mut even, mut odd) = ([0.0; K], [0.0; K]);
+            let pairs = col[s.size..].chunks_exact(2).zip(tmp.chunks_exact(2 * K));
+            for (lv, t) in pairs {
+                for c in 0..K {
+                    even[c] += lv[0] * t[c];
+                    odd[c] += lv[1] * t[K + c];
+                }
+            }
+            if p % 2 == 1 {
+                for c in 0..K {
+                    even[c] += col[s.height - 1] * tmp[(p - 1) * K + c];
+                }
+            }
+            let mut sum = row(x, top + j);
+            for (i, &lv) in col[j + 1..s.size].iter().enumerate() {
+                let xi = row(x, top + j + 1 + i);
+                for c in 0..K {
+                    sum[c] -= lv * xi[c];
+                }
+            }
+            for c in 0..K {
+                x[(top + j) * K + c] = (sum[c] - (even[c] + odd[c])) / col[j];
+            }
+        }
     }
 }
 
