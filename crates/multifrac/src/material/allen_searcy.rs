@@ -41,7 +41,7 @@
 //!   carries only the contact penalty, even when σ^f ≠ 0), and the tangent is the λ → 0 limit
 //!   without σ^f, `(1 − α)·E′/δ_i` on the diagonal (zero when the memory r is negative, where the
 //!   floored traction is flat), so that Newton can start from a closed crack.
-use super::{check_param, CohesiveResponse, MaterialError, Prony};
+use super::{check_param, CohesiveResponse, CohesiveStep, MaterialError, Prony};
 
 /// Allen–Searcy law. History layout (length 3 + P): `[λ, α, g, h_1 … h_P]` with g = 1 when the
 /// step that produced it increased λ (the lagged growth switch, see the module doc) and h_p the
@@ -101,9 +101,16 @@ impl AllenSearcy {
     /// Traction and consistent tangent (including ∂α/∂λ) at opening `[δ_n, δ_t]`, `dt` (≥ 0)
     /// after the committed state, λ linear in time over the step. Writes the full trial history.
     pub fn update(&self, opening: [f64; 2], dt: f64, committed: &[f64], trial: &mut [f64]) -> CohesiveResponse {
+        self.update_step(opening, &CohesiveStep { dt, prony: self.prony.step_coefficients(dt).collect() }, committed, trial)
+    }
+
+    /// [`AllenSearcy::update`] with the step's Prony coefficients computed once for all points
+    /// ([`super::CohesiveLaw::step`]).
+    pub(super) fn update_step(&self, opening: [f64; 2], step: &CohesiveStep, committed: &[f64], trial: &mut [f64]) -> CohesiveResponse {
         debug_assert_eq!(committed.len(), self.history_len());
         debug_assert_eq!(trial.len(), self.history_len());
-        let dt = dt.max(0.0);
+        debug_assert_eq!(step.prony.len(), self.prony.terms().len());
+        let dt = step.dt.max(0.0);
         let (lam0, alpha0) = (committed[0], committed[1]);
         let v = [opening[0].max(0.0) / self.delta[0], opening[1] / self.delta[1]];
         // Not `hypot`: its overflow-safe scaling cost ≈ 0.1 of a factorization + solve per RVE
@@ -114,7 +121,7 @@ impl AllenSearcy {
         // Hereditary integral H₁ = E_inf·λ₁ + Σ h_p = E′·λ₁ + r, with r independent of the opening.
         let mut r = 0.0;
         let mut e_inc = self.prony.e_inf();
-        for (p, (decay, k)) in self.prony.step_coefficients(dt).enumerate() {
+        for (p, &(decay, k)) in step.prony.iter().enumerate() {
             e_inc += k;
             let h0 = committed[HEREDITARY + p];
             trial[HEREDITARY + p] = decay * h0 + k * (lam1 - lam0);

@@ -181,6 +181,15 @@ pub struct CohesiveResponse {
     pub damage: f64,
 }
 
+/// The time step of a cohesive update and the coefficients that depend on it alone
+/// ([`CohesiveLaw::step`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CohesiveStep {
+    dt: f64,
+    /// [`Prony::step_coefficients`] of the law's relaxation modulus (empty without one).
+    prony: Vec<(f64, f64)>,
+}
+
 /// Cohesive (traction–separation) laws.
 #[derive(Debug, Clone, PartialEq)]
 pub enum CohesiveLaw {
@@ -201,9 +210,25 @@ impl CohesiveLaw {
 
     /// Traction and tangent at opening `[δ_n, δ_t]`, `dt` after the committed state.
     pub fn update(&self, opening: [f64; 2], dt: f64, committed: &[f64], trial: &mut [f64]) -> CohesiveResponse {
+        self.update_step(opening, &self.step(dt), committed, trial)
+    }
+
+    /// What an update over a step of length `dt` needs that depends on `dt` alone (the Prony
+    /// step coefficients, two exponentials per term): an assembly computes it once per law
+    /// instead of at every integration point.
+    pub fn step(&self, dt: f64) -> CohesiveStep {
+        let prony = match self {
+            CohesiveLaw::AllenSearcy(l) => l.prony().step_coefficients(dt).collect(),
+            CohesiveLaw::RateIndependent(_) => Vec::new(),
+        };
+        CohesiveStep { dt, prony }
+    }
+
+    /// [`CohesiveLaw::update`] with the step's coefficients from [`CohesiveLaw::step`] of this law.
+    pub fn update_step(&self, opening: [f64; 2], step: &CohesiveStep, committed: &[f64], trial: &mut [f64]) -> CohesiveResponse {
         match self {
-            CohesiveLaw::AllenSearcy(l) => l.update(opening, dt, committed, trial),
-            CohesiveLaw::RateIndependent(l) => l.update(opening, dt, committed, trial),
+            CohesiveLaw::AllenSearcy(l) => l.update_step(opening, step, committed, trial),
+            CohesiveLaw::RateIndependent(l) => l.update(opening, step.dt, committed, trial),
         }
     }
 

@@ -4,7 +4,7 @@ use super::{CellOutput, CellRole, Geometry, Model, PointPool};
 use crate::assembly::{scatter_matrix, scatter_vector};
 use crate::dof::dof;
 use crate::element::{CohesiveGeometry, CohesiveIntegration};
-use crate::material::{BulkLaw, BulkResponse, CohesiveLaw};
+use crate::material::{BulkLaw, BulkResponse, CohesiveLaw, CohesiveStep};
 use crate::mesh::Mesh;
 use crate::solver::{PoolError, SolverError};
 use crate::voigt::{Plane, Strain, Stress, Tangent};
@@ -30,6 +30,8 @@ pub(super) struct KernelContext<'a> {
     thickness: f64,
     bulk: &'a [BulkLaw],
     cohesive: &'a [CohesiveLaw],
+    /// Each cohesive law's coefficients for this step ([`CohesiveLaw::step`]), computed once.
+    cohesive_steps: Vec<CohesiveStep>,
     integration: CohesiveIntegration,
     regularization: &'a [f64],
     external: &'a [BulkResponse],
@@ -75,7 +77,7 @@ impl KernelContext<'_> {
                 let mut o = CellOutput::default();
                 for (p, w) in self.integration.points().into_iter().enumerate() {
                     let opening = g.opening(&ue, w);
-                    let r = law.update(opening, self.dt, &committed[p * hl..(p + 1) * hl], &mut trial[p * hl..(p + 1) * hl]);
+                    let r = law.update_step(opening, &self.cohesive_steps[l], &committed[p * hl..(p + 1) * hl], &mut trial[p * hl..(p + 1) * hl]);
                     let mut tangent = r.tangent;
                     let reg = self.regularization[l];
                     for (i, row) in tangent.iter_mut().enumerate() {
@@ -164,6 +166,7 @@ impl Model {
             thickness: self.thickness,
             bulk: &self.bulk_laws,
             cohesive: &self.cohesive_laws,
+            cohesive_steps: self.cohesive_laws.iter().map(|law| law.step(dt)).collect(),
             integration: self.integration,
             regularization: &self.cohesive_regularization,
             external: &external,
