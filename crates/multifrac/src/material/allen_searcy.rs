@@ -275,4 +275,33 @@ mod tests {
             assert!((dq - 0.5 * m * l0.powf(m - 1.0)).abs() <= 1e-15 * l0.powf(m - 1.0), "m = {m}: slope limit {dq}");
         }
     }
+
+    /// The closed-form branch (|r| ≥ 0.1, and from λ₀ = 0) against an independent evaluation:
+    /// the mean of λ^m over λ linear from λ₀ to λ₁ by composite Simpson quadrature of
+    /// `∫ λ^m dλ / (λ₁ − λ₀)` (4 000 intervals away from λ = 0, where λ^m is smooth: error
+    /// ≲ 1e-13 relative), and its derivative in λ₁ by a central difference of the branch itself
+    /// (h = 1e-6 λ₁: truncation ~1e-12, round-off ~1e-10 relative; bound 1e-8).
+    #[test]
+    fn the_closed_form_matches_quadrature_and_its_derivative() {
+        let simpson = |m: f64, a: f64, b: f64| {
+            let n = 4000;
+            let h = (b - a) / n as f64;
+            let f = |x: f64| x.powf(m);
+            let inner: f64 = (1..n).map(|i| f(a + i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 }).sum();
+            (f(a) + f(b) + inner) * h / 3.0 / (b - a)
+        };
+        for m in [0.2, 1.0, 2.5] {
+            let law = PowerMean::new(m);
+            for (l0, l1) in [(0.37, 0.5), (0.37, 0.2), (1.3, 2.9), (2.0, 0.4)] {
+                let (q, dq) = law.mean(l0, l1);
+                let quad = simpson(m, l0, l1);
+                assert!((q - quad).abs() <= 1e-12 * quad, "m = {m}, {l0} → {l1}: {q} vs {quad}");
+                let h = 1e-6 * l1;
+                let fd = (law.mean(l0, l1 + h).0 - law.mean(l0, l1 - h).0) / (2.0 * h);
+                assert!((dq - fd).abs() <= 1e-8 * fd.abs().max(1e-3), "m = {m}, {l0} → {l1}: {dq} vs {fd}");
+            }
+            let (q, _) = law.mean(0.0, 0.8);
+            assert!((q - 0.8f64.powf(m) / (m + 1.0)).abs() <= 1e-15, "m = {m}: from λ₀ = 0");
+        }
+    }
 }
