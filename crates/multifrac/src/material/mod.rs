@@ -184,7 +184,7 @@ pub struct CohesiveResponse {
 /// The time step of a cohesive update and the coefficients that depend on it alone
 /// ([`CohesiveLaw::step`]).
 #[derive(Debug, Clone, PartialEq)]
-pub struct CohesiveStep {
+pub(crate) struct CohesiveStep {
     dt: f64,
     /// [`Prony::step_coefficients`] of the law's relaxation modulus (empty without one).
     prony: Vec<(f64, f64)>,
@@ -216,7 +216,7 @@ impl CohesiveLaw {
     /// What an update over a step of length `dt` needs that depends on `dt` alone (the Prony
     /// step coefficients, two exponentials per term): an assembly computes it once per law
     /// instead of at every integration point.
-    pub fn step(&self, dt: f64) -> CohesiveStep {
+    pub(crate) fn step(&self, dt: f64) -> CohesiveStep {
         let prony = match self {
             CohesiveLaw::AllenSearcy(l) => l.prony().step_coefficients(dt).collect(),
             CohesiveLaw::RateIndependent(_) => Vec::new(),
@@ -225,7 +225,7 @@ impl CohesiveLaw {
     }
 
     /// [`CohesiveLaw::update`] with the step's coefficients from [`CohesiveLaw::step`] of this law.
-    pub fn update_step(&self, opening: [f64; 2], step: &CohesiveStep, committed: &[f64], trial: &mut [f64]) -> CohesiveResponse {
+    pub(crate) fn update_step(&self, opening: [f64; 2], step: &CohesiveStep, committed: &[f64], trial: &mut [f64]) -> CohesiveResponse {
         match self {
             CohesiveLaw::AllenSearcy(l) => l.update_step(opening, step, committed, trial),
             CohesiveLaw::RateIndependent(l) => l.update(opening, step.dt, committed, trial),

@@ -19,9 +19,10 @@ pub struct Condensation {
 /// assembly from the cells the modes touch (the boundary layer). A tied model needs them: its
 /// assembled matrix is the reduced `PᵀKP`, which cannot give them. An untied one saves with
 /// them building the converged state's matrix and two products with all of it (the converged
-/// state's factors are the last Newton iteration's): measured on the affine RVE cell, ≈ 0.15 of
-/// a factorization + solve per step (BENCHMARKS.md). The sums run in another order than the
-/// matrix products', so the tangent differs from those in its last bits.
+/// state's factors are the last Newton iteration's; measured on the affine RVE cell together
+/// with a cheaper cohesive law: 2.96–3.05 → 2.68–2.77 factorizations + solves per step,
+/// BENCHMARKS.md). The sums run in another order than the matrix products', so the tangent
+/// differs from those in its last bits.
 pub(super) struct ModeProducts {
     pub(super) modes: Vec<Vec<f64>>,
     pub(super) k_g: Vec<Vec<f64>>,
