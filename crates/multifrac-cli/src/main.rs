@@ -20,7 +20,7 @@ enum Command {
     /// Run an analysis (single-scale or FE²) and write results.
     Run {
         config: PathBuf,
-        /// Results directory (default: results/<config stem>/).
+        /// Results directory (default: results/CONFIG_FOLDER/CONFIG_STEM/, e.g. results/beam_fe2/beam/ for examples/beam_fe2/beam.toml).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Worker threads for the RVE pool and element kernels (default: all cores).

@@ -3,7 +3,7 @@
 //!
 //! A weak discontinuity with normal n = (cos θ, sin θ) can form when the acoustic (localization)
 //! tensor Q_jk = n_i C_ijkl n_l is singular. C is the Voigt tangent `[xx, yy, xy]` with
-//! engineering shear and only minor symmetry, so C_ijkl = C[I(ij)][I(kl)] with I(11)=0, I(22)=1,
+//! engineering shear and only minor symmetry, so `C_ijkl = C[I(ij)][I(kl)]` with I(11)=0, I(22)=1,
 //! I(12)=I(21)=2 and no extra factors; both off-diagonal Voigt terms enter Q.
 //!
 //! Every entry of Q is a quadratic form in (cos θ, sin θ), i.e. `p0 + pc cos 2θ + ps sin 2θ`, so

@@ -145,7 +145,7 @@ pub struct RveDefinition {
 /// The cohesive seams across the border of a periodic RVE (see [`crate::seams`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct BorderCohesive {
-    /// Index of the seams' law in [`RveDefinition::cohesive_laws`] (role `CellRole::Cohesive(law)`).
+    /// Index of the seams' law in the spec's `cohesive_laws` ([`ModelSpec::cohesive_laws`], role `CellRole::Cohesive(law)`).
     pub law: usize,
     /// The seam cells (also the element set [`SEAM_SET`]).
     pub cells: Vec<usize>,
@@ -509,7 +509,7 @@ pub struct Rve {
 }
 
 /// A converged RVE state with its linearized response to the macro strain, from which the
-/// next solve starts (see [`Rve::initial_guess`]). Part of a checkpoint, so that a restarted
+/// next solve starts (see `Rve::initial_guess`). Part of a checkpoint, so that a restarted
 /// run takes the same Newton iterations as the uninterrupted one.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Linearization {

@@ -359,7 +359,7 @@ impl LinearSolver {
     }
 
     /// Solves `K X = B` in place for the right-hand sides stored one after the other in
-    /// `columns` (each of length `n`). One call per [`SOLVE_COLUMNS`] columns: the blocked
+    /// `columns` (each of length `n`). One call per `SOLVE_COLUMNS` columns: the blocked
     /// triangular solves cost little more than one column (the RVE condensation's three).
     pub fn solve_columns_in_place(&mut self, columns: &mut [f64], n: usize) -> Result<(), SolverError> {
         if n == 0 || !columns.len().is_multiple_of(n) {

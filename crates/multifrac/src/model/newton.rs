@@ -334,7 +334,7 @@ impl Model {
     /// and the one full iteration after it to 1e-10, so a step costs one factorization instead
     /// of two (BENCHMARKS.md, `bench_rve`).
     /// Any iteration matrix leaves the converged state what it is (the residual decides), and
-    /// where the old factors do not lower the residual tenfold ([`REUSE_CONTRACTION`]) the
+    /// where the old factors do not lower the residual tenfold (`REUSE_CONTRACTION`) the
     /// iteration is undone. The matrix
     /// that was factored is kept ([`Model::factored_tangent`]) so that a saved state can carry
     /// it: without it a restarted or moved RVE would take another first iteration and its
@@ -372,12 +372,12 @@ impl Model {
         self.counts
     }
 
-    /// True once the linear solver has switched to LU for good ([`LinearSolver::uses_lu`]).
+    /// True once the linear solver has switched to LU for good ([`crate::solver::LinearSolver::uses_lu`]).
     pub fn solver_uses_lu(&self) -> bool {
         self.solver.uses_lu()
     }
 
-    /// Restores the LU/Cholesky choice of a saved state ([`LinearSolver::set_use_lu`]).
+    /// Restores the LU/Cholesky choice of a saved state ([`crate::solver::LinearSolver::set_use_lu`]).
     pub fn set_solver_lu(&mut self, lu: bool) {
         self.solver.set_use_lu(lu);
     }
