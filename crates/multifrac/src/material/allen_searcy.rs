@@ -192,8 +192,8 @@ const SERIES_TERMS: usize = 25;
 
 /// The mean of λ^m over λ linear within a step, for one exponent m, with the coefficients of its
 /// short-interval series computed once: an RVE assembly evaluates it at every cohesive point,
-/// and building the binomial coefficients there took two divisions per term (measured ≈ 0.1 of
-/// a factorization + solve per assembly of the main job's cell, BENCHMARKS.md).
+/// and building the binomial coefficients there took two divisions per term (computing them
+/// once made an RVE step 0.05–0.07 of a factorization + solve cheaper, `bench_rve`).
 #[derive(Debug, Clone, PartialEq)]
 struct PowerMean {
     m: f64,
