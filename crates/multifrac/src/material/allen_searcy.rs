@@ -113,9 +113,9 @@ impl AllenSearcy {
         let dt = step.dt.max(0.0);
         let (lam0, alpha0) = (committed[0], committed[1]);
         let v = [opening[0].max(0.0) / self.delta[0], opening[1] / self.delta[1]];
-        // Not `hypot`: its overflow-safe scaling cost ≈ 0.1 of a factorization + solve per RVE
-        // step (perf, `bench_rve`), and v is an opening over δ, far from overflow. A huge or
-        // non-finite iterate gives a non-finite λ either way, which Newton rejects.
+        // Not `hypot`: its overflow-safe scaling took 2.4 % of `bench_rve`'s samples (perf), and
+        // v is an opening over δ, far from overflow. A huge or non-finite iterate gives a
+        // non-finite λ either way, which Newton rejects.
         let lam1 = (v[0] * v[0] + v[1] * v[1]).sqrt();
 
         // Hereditary integral H₁ = E_inf·λ₁ + Σ h_p = E′·λ₁ + r, with r independent of the opening.
