@@ -173,14 +173,6 @@ impl Pattern {
         }
     }
 
-    /// `y = Kᵀ x` (all DOFs).
-    pub fn multiply_transpose(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
-        let (col_ptr, row_idx) = (self.symbolic.col_ptr(), self.symbolic.row_idx());
-        for col in 0..self.num_dofs() {
-            y[col] = (col_ptr[col]..col_ptr[col + 1]).map(|k| values[k] * x[row_idx[k]]).sum();
-        }
-    }
-
     /// Mean |K_ii| over the free DOFs (1 when there is none or it is 0): the stiffness scale.
     pub fn diagonal_scale(&self, values: &[f64], constraints: &Constraints) -> f64 {
         let fixed = constraints.mask();

@@ -211,7 +211,8 @@ pub struct Model {
     ties: Vec<(usize, usize)>,
     /// Slave − master offsets of the current sub-step, per tie and component.
     tie_offsets: Vec<[f64; 2]>,
-    /// With ties, the modes to condense on and their products with the unreduced tangent.
+    /// The modes to condense on (affine and periodic RVEs) and their products with the
+    /// unreduced tangent, accumulated from the boundary cells.
     mode_products: Option<ModeProducts>,
     /// Relative residual at each iteration of the last Newton solve (convergence checks).
     newton_residuals: Vec<f64>,

@@ -90,8 +90,8 @@ pub enum SolverUsage {
     StaleCondensation,
     #[error("a model condenses only on the modes given to set_condensation_modes")]
     OtherModes,
-    #[error("a tied model needs set_condensation_modes before condensing")]
-    TiedNoModes,
+    #[error("condensation needs set_condensation_modes first")]
+    NoModes,
     #[error("the average-strain constraint condenses untied models onto the three strain modes")]
     MeanStrainModes,
     #[error("no average-strain constraint")]
@@ -365,25 +365,26 @@ impl LinearSolver {
         if n == 0 || !columns.len().is_multiple_of(n) {
             return Err(SolverError::Usage(SolverUsage::PartialColumns { len: columns.len(), n }));
         }
-        for block in columns.chunks_mut(SOLVE_COLUMNS * n) {
-            let view = MatMut::from_column_major_slice_mut(block, n, block.len() / n);
-            match &self.factor {
-                Some(Factor::Llt(l)) => {
-                    let sym = self.pattern.symbolic_llt().ok_or(SolverError::Usage(SolverUsage::NoSymbolic))?;
-                    match (sym.raw(), sym.perm()) {
-                        (SymbolicCholeskyRaw::Supernodal(supernodes), Some(perm)) => {
-                            let (forward, inverse) = perm.arrays();
-                            supernodal_llt_solve(supernodes, l, (forward, inverse), block, n, &mut self.solve_work);
-                        }
-                        _ => {
-                            let (_, mem) = self.scratch.as_mut().ok_or(SolverError::Usage(SolverUsage::NoWorkspace))?;
+        match &self.factor {
+            Some(Factor::Llt(l)) => {
+                let sym = self.pattern.symbolic_llt().ok_or(SolverError::Usage(SolverUsage::NoSymbolic))?;
+                match (sym.raw(), sym.perm()) {
+                    (SymbolicCholeskyRaw::Supernodal(supernodes), Some(perm)) => supernodal_llt_solve(supernodes, l, perm.arrays(), columns, n, &mut self.solve_work),
+                    _ => {
+                        let (_, mem) = self.scratch.as_mut().ok_or(SolverError::Usage(SolverUsage::NoWorkspace))?;
+                        for block in columns.chunks_mut(SOLVE_COLUMNS * n) {
+                            let view = MatMut::from_column_major_slice_mut(block, n, block.len() / n);
                             LltRef::new(sym, l).solve_in_place_with_conj(Conj::No, view, Par::Seq, MemStack::new(mem));
                         }
                     }
                 }
-                Some(Factor::Lu(f)) => f.solve_in_place(view),
-                None => return Err(SolverError::Usage(SolverUsage::NoFactorization)),
             }
+            Some(Factor::Lu(f)) => {
+                for block in columns.chunks_mut(SOLVE_COLUMNS * n) {
+                    f.solve_in_place(MatMut::from_column_major_slice_mut(block, n, block.len() / n));
+                }
+            }
+            None => return Err(SolverError::Usage(SolverUsage::NoFactorization)),
         }
         if columns.iter().any(|v| !v.is_finite()) {
             return Err(SolverError::NonFinite("solution"));

@@ -101,7 +101,12 @@ impl AllenSearcy {
     /// Traction and consistent tangent (including ∂α/∂λ) at opening `[δ_n, δ_t]`, `dt` (≥ 0)
     /// after the committed state, λ linear in time over the step. Writes the full trial history.
     pub fn update(&self, opening: [f64; 2], dt: f64, committed: &[f64], trial: &mut [f64]) -> CohesiveResponse {
-        self.update_step(opening, &CohesiveStep { dt, prony: self.prony.step_coefficients(dt).collect() }, committed, trial)
+        self.update_step(opening, &self.step(dt), committed, trial)
+    }
+
+    /// What [`AllenSearcy::update_step`] needs of a step of length `dt`.
+    pub(super) fn step(&self, dt: f64) -> CohesiveStep {
+        CohesiveStep { dt, prony: self.prony.step_coefficients(dt).collect() }
     }
 
     /// [`AllenSearcy::update`] with the step's Prony coefficients computed once for all points

@@ -217,11 +217,10 @@ impl CohesiveLaw {
     /// step coefficients, two exponentials per term): an assembly computes it once per law
     /// instead of at every integration point.
     pub(crate) fn step(&self, dt: f64) -> CohesiveStep {
-        let prony = match self {
-            CohesiveLaw::AllenSearcy(l) => l.prony().step_coefficients(dt).collect(),
-            CohesiveLaw::RateIndependent(_) => Vec::new(),
-        };
-        CohesiveStep { dt, prony }
+        match self {
+            CohesiveLaw::AllenSearcy(l) => l.step(dt),
+            CohesiveLaw::RateIndependent(_) => CohesiveStep { dt, prony: Vec::new() },
+        }
     }
 
     /// [`CohesiveLaw::update`] with the step's coefficients from [`CohesiveLaw::step`] of this law.

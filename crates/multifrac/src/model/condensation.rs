@@ -72,7 +72,8 @@ impl Model {
     /// non-zero only on prescribed DOFs): returns `M_jk = g_jᵀ K v_k` with `v_k = g_k + x_k`,
     /// `K_ff x_k = −K_fp g_k`: the derivative of the reactions projected on the modes, and the
     /// free-DOF responses `x_k` themselves (an RVE's predictor for its next solve).
-    /// The couplings `K g` use the tangent of the converged state; the solves reuse the factors
+    /// The modes are those of [`Model::set_condensation_modes`] (or the average-strain
+    /// constraint's). The couplings `K g` use the tangent of the converged state; the solves reuse the factors
     /// of the last Newton iterate when the step did iterate (docs/method.md §6: their difference is of
     /// the order of the last, quadratically small, Newton correction), and factorize the
     /// converged tangent otherwise.
@@ -85,28 +86,11 @@ impl Model {
         if self.mean.is_some() {
             return self.condense_mean_strain(modes);
         }
-        if self.mode_products.is_some() {
-            self.build_mode_products();
-        } else {
-            self.scatter_tangent();
-        }
+        self.build_mode_products();
         let (y, z) = match &self.mode_products {
-            Some(t) => {
-                if t.modes.as_slice() != modes {
-                    return Err(SolverError::Usage(SolverUsage::OtherModes));
-                }
-                (t.k_g.clone(), t.kt_g.clone())
-            }
-            None if !self.ties.is_empty() => return Err(SolverError::Usage(SolverUsage::TiedNoModes)),
-            None => {
-                let mut y = vec![vec![0.0; n]; m];
-                let mut z = vec![vec![0.0; n]; m];
-                for k in 0..m {
-                    self.pattern.multiply(&self.values, &modes[k], &mut y[k]);
-                    self.pattern.multiply_transpose(&self.values, &modes[k], &mut z[k]);
-                }
-                (y, z)
-            }
+            Some(t) if t.modes.as_slice() == modes => (t.k_g.clone(), t.kt_g.clone()),
+            Some(_) => return Err(SolverError::Usage(SolverUsage::OtherModes)),
+            None => return Err(SolverError::Usage(SolverUsage::NoModes)),
         };
         // Onto the reduced DOFs: a slave's rows act on its master.
         let reduce = |v: &[f64]| -> Vec<f64> {
@@ -168,5 +152,89 @@ impl Model {
         self.mode_products = Some(ModeProducts { modes, k_g: zeros.clone(), kt_g: zeros, cells });
         // Products of the new modes start with the next assembly, not the held matrices.
         self.products_pending = false;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The condensation from the modes' products of the boundary cells against its definition
+    //! evaluated with the whole matrix.
+    use super::*;
+    use crate::material::BulkLaw;
+    use crate::mesh::{Cell, Mesh};
+    use crate::model::{CellRole, ModelSpec};
+    use crate::voigt::Plane;
+    use nalgebra::{DMatrix, DVector};
+
+    /// A 3 × 3 grid of nodes (8 elastic triangles, two materials) with every boundary node
+    /// prescribed, and the three affine strain modes on them.
+    fn grid() -> (Model, Vec<Vec<f64>>) {
+        let nodes: Vec<[f64; 2]> = (0..9).map(|i| [(i % 3) as f64 * 0.5 + 0.05 * (i / 3) as f64, (i / 3) as f64 * 0.5]).collect();
+        let mut cells = Vec::new();
+        for j in 0..2 {
+            for i in 0..2 {
+                let a = 3 * j + i;
+                cells.push(Cell::Tri3([a, a + 1, a + 4]));
+                cells.push(Cell::Tri3([a, a + 4, a + 3]));
+            }
+        }
+        let roles = (0..cells.len()).map(|c| CellRole::Bulk(c % 2)).collect();
+        let mesh = Mesh { node_labels: (1..=9).collect(), cell_labels: (1..=cells.len() as u64).collect(), nodes, cells, ..Default::default() };
+        let bulk = vec![BulkLaw::elastic(3.0e3, 0.3).unwrap(), BulkLaw::elastic(0.7e3, 0.1).unwrap()];
+        let mut model = Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 0.4, bulk_laws: bulk, cohesive_laws: vec![], roles }, None).unwrap();
+        let n = model.num_dofs();
+        let mut modes = vec![vec![0.0; n]; 3];
+        for node in (0..9).filter(|&k| k != 4) {
+            let [x, y] = model.mesh().nodes[node];
+            let (ux, uy) = (dof(node, 0), dof(node, 1));
+            (modes[0][ux], modes[1][uy], modes[2][ux], modes[2][uy]) = (x, y, 0.5 * y, 0.5 * x);
+            model.prescribe(ux, 0.0);
+            model.prescribe(uy, 0.0);
+        }
+        (model, modes)
+    }
+
+    /// Source: the definition M_jk = g_jᵀ K (g_k + x_k) with K_ff x_k = −K_fp g_k, evaluated
+    /// with the whole assembled matrix (dense, columns by `Pattern::multiply` of unit vectors) and
+    /// a dense solve over the free DOFs. Expected: the condensation built from the boundary
+    /// cells' products equals it to 1e-12 relative (the same sums in other orders on a 18-DOF
+    /// system of condition ~10²), and so do the responses x_k. Condensing before the modes are
+    /// set, or on other modes, is refused.
+    #[test]
+    fn the_condensation_from_boundary_products_is_the_definition() {
+        let (mut model, modes) = grid();
+        model.assemble(1.0, &mut None).unwrap();
+        assert!(matches!(model.condense(&modes), Err(SolverError::Usage(SolverUsage::NoModes))));
+        model.set_condensation_modes(modes.clone());
+        model.assemble(1.0, &mut None).unwrap();
+        let n = model.num_dofs();
+        let values = model.tangent().unwrap().to_vec();
+        let k = DMatrix::from_fn(n, n, |i, j| {
+            let mut e = vec![0.0; n];
+            e[j] = 1.0;
+            let mut col = vec![0.0; n];
+            model.pattern().multiply(&values, &e, &mut col);
+            col[i]
+        });
+        let free: Vec<usize> = (0..n).filter(|&d| !model.constraints().is_fixed(d)).collect();
+        let k_ff = DMatrix::from_fn(free.len(), free.len(), |a, b| k[(free[a], free[b])]);
+        let mut other = modes.clone();
+        other[0][0] += 1.0;
+        assert!(matches!(model.condense(&other), Err(SolverError::Usage(SolverUsage::OtherModes))));
+        let c = model.condense(&modes).unwrap();
+        for kk in 0..3 {
+            let g = DVector::from_column_slice(&modes[kk]);
+            let kg = &k * &g;
+            let x_f = k_ff.clone().lu().solve(&DVector::from_fn(free.len(), |a, _| -kg[free[a]])).unwrap();
+            let mut v = g.clone();
+            for (a, &d) in free.iter().enumerate() {
+                v[d] += x_f[a];
+                assert!((c.response[kk][d] - x_f[a]).abs() <= 1e-12 * x_f.amax(), "response {kk} at DOF {d}");
+            }
+            for (j, g_j) in modes.iter().enumerate() {
+                let expected = DVector::from_column_slice(g_j).dot(&(&k * &v));
+                assert!((c.matrix[j][kk] - expected).abs() <= 1e-12 * expected.abs().max(1.0), "M[{j}][{kk}] = {} vs {expected}", c.matrix[j][kk]);
+            }
+        }
     }
 }

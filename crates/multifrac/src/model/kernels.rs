@@ -118,8 +118,8 @@ impl Model {
 
     /// [`Model::assemble`] for Newton, which needs the matrix of only some of its assemblies:
     /// the start of an iteration on held factors needs only the forces, and so does a
-    /// converged state whose condensation reuses the last factors, but for the tie products of
-    /// its boundary cells (a periodic RVE). When one block holds every cell (every RVE), the
+    /// converged state whose condensation reuses the last factors, but for the condensation
+    /// modes' products of its boundary cells (an affine or periodic RVE). When one block holds every cell (every RVE), the
     /// kernels keep only the material tangents each element matrix is made of, and the
     /// matrices are built and scattered on first use ([`Model::scatter_tangent`],
     /// [`Model::build_mode_products`]); the next evaluation overwrites them unused otherwise.
