@@ -262,6 +262,7 @@ struct RawSolver {
     rve_residual_tol: Option<f64>,
     rve_max_cutbacks: Option<usize>,
     rve_max_iterations: Option<usize>,
+    extrapolate: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -599,8 +600,9 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
         }
     }
     let config_hash = multifrac::checkpoint::inputs_hash(inputs.iter().map(|v| v.as_slice()));
-    let model = Model::new(ModelSpec { mesh, plane, thickness: a.thickness, bulk_laws: assignment.bulk, cohesive_laws: assignment.cohesive, roles }, None)
+    let mut model = Model::new(ModelSpec { mesh, plane, thickness: a.thickness, bulk_laws: assignment.bulk, cohesive_laws: assignment.cohesive, roles }, None)
         .map_err(|e| BadInput::in_file(&src.path, e))?;
+    model.set_step_extrapolation(raw.solver.as_ref().and_then(|s| s.extrapolate).unwrap_or(true));
     let pool = (!pool_links.is_empty()).then(|| PoolPlan { links: pool_links, realizations: realized, coupling, method, form, newton: rve_newton, dt0 });
     let settings = RunSettings {
         checkpoint_every: raw.checkpoint.as_ref().map(|c| c.every_steps),

@@ -10,7 +10,7 @@ use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"MFRACCKP";
 /// Format version; bump when the layout changes (old files are then refused, not misread).
-pub const VERSION: u32 = 5;
+pub const VERSION: u32 = 6;
 /// Magic and version.
 const HEADER: usize = MAGIC.len() + 4;
 
@@ -98,6 +98,8 @@ struct ModelStateDef {
     target: Vec<f64>,
     f_ext: Vec<f64>,
     time: f64,
+    previous_du: Vec<f64>,
+    previous_dt: f64,
 }
 
 impl Checkpoint {

@@ -227,6 +227,19 @@ pub struct Model {
     reuse_factors: bool,
     /// The Newton solve under way was asked to reuse the held factors ([`Model::solve_trial`]).
     reuse_next: bool,
+    /// [`Model::advance`] starts each step from the last one's increment ([`Model::set_step_extrapolation`]).
+    step_extrapolation: bool,
+    /// With step extrapolation on: the displacement change of the last committed (sub-)step and
+    /// its length.
+    previous_step: Option<PreviousStep>,
+}
+
+/// Displacement change of the last committed step of [`Model::advance`] and the step's length:
+/// the direction in which the next step starts ([`Model::set_step_extrapolation`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PreviousStep {
+    pub du: Vec<f64>,
+    pub dt: f64,
 }
 
 impl Model {
@@ -327,6 +340,8 @@ impl Model {
             factored: None,
             reuse_factors: false,
             reuse_next: false,
+            step_extrapolation: false,
+            previous_step: None,
             ties,
             mode_products: None,
             newton_residuals: Vec::new(),

@@ -60,7 +60,17 @@ fn checkpoint() -> Checkpoint {
     Checkpoint {
         config_hash: 0x0123_4567_89ab_cdef,
         step: 17,
-        model: ModelState { u: s.clone(), history: s.clone(), active: vec![true, false, true], fixed: vec![false, true], target: s.clone(), f_ext: s.clone(), time: s[1] },
+        model: ModelState {
+            u: s.clone(),
+            history: s.clone(),
+            active: vec![true, false, true],
+            fixed: vec![false, true],
+            target: s.clone(),
+            f_ext: s.clone(),
+            time: s[1],
+            previous_du: s.clone(),
+            previous_dt: s[2],
+        },
         dirichlet_nodes: vec![vec![0, 5, usize::MAX], Vec::new()],
         points: Some(vec![point, plain]),
         peak_load: s[2],
@@ -78,10 +88,10 @@ fn checkpoint() -> Checkpoint {
 fn floats(c: &Checkpoint) -> Vec<u64> {
     let mut f: Vec<f64> = Vec::new();
     let m = &c.model;
-    for v in [&m.u, &m.history, &m.target, &m.f_ext] {
+    for v in [&m.u, &m.history, &m.target, &m.f_ext, &m.previous_du] {
         f.extend(v);
     }
-    f.extend([m.time, c.peak_load]);
+    f.extend([m.time, m.previous_dt, c.peak_load]);
     for p in c.points.iter().flatten() {
         f.extend(p.u.iter().chain(&p.history).chain(p.strain.iter()).chain(p.committed.stress.iter()).chain(p.committed.tangent.iter()));
         f.extend([p.time, p.committed.szz]);
@@ -104,7 +114,12 @@ fn assert_bit_identical(a: &Checkpoint, b: &Checkpoint) {
     let strip = |c: &Checkpoint| {
         format!(
             "{:?}",
-            Checkpoint { model: ModelState { u: vec![], history: vec![], target: vec![], f_ext: vec![], time: 0.0, ..c.model.clone() }, points: None, peak_load: 0.0, ..c.clone() }
+            Checkpoint {
+                model: ModelState { u: vec![], history: vec![], target: vec![], f_ext: vec![], time: 0.0, previous_du: vec![], previous_dt: 0.0, ..c.model.clone() },
+                points: None,
+                peak_load: 0.0,
+                ..c.clone()
+            }
         )
     };
     assert_eq!(strip(a), strip(b));
@@ -145,7 +160,7 @@ fn the_file_is_the_header_then_postcard() {
     let bytes = std::fs::read(&path).unwrap();
     assert_eq!(&bytes[..8], b"MFRACCKP");
     assert_eq!(bytes[8..12], VERSION.to_le_bytes());
-    assert_eq!(VERSION, 5);
+    assert_eq!(VERSION, 6);
     let mut expected = Vec::new();
     let mut h = c.config_hash;
     while h >= 0x80 {
@@ -199,10 +214,10 @@ fn damaged_or_foreign_files_are_typed_errors() {
     assert!(matches!(read("trailing.bin", &trailing), CheckpointError::Trailing { extra: 1, .. }));
 
     let mut old = bytes.clone();
-    old[8..12].copy_from_slice(&4u32.to_le_bytes());
+    old[8..12].copy_from_slice(&5u32.to_le_bytes());
     let err = read("old.bin", &old);
-    assert!(matches!(err, CheckpointError::Version { found: 4, .. }), "{err}");
-    assert!(err.to_string().contains("format 4") && err.to_string().contains("format 5"), "{err}");
+    assert!(matches!(err, CheckpointError::Version { found: 5, .. }), "{err}");
+    assert!(err.to_string().contains("format 5") && err.to_string().contains("format 6"), "{err}");
 
     let mut magic = bytes.clone();
     magic[0] = b'X';

@@ -35,7 +35,7 @@ fn saved(states: Vec<PointState>) -> Checkpoint {
     Checkpoint {
         config_hash: 1,
         step: 4,
-        model: ModelState { u: vec![], history: vec![], active: vec![], fixed: vec![], target: vec![], f_ext: vec![], time: 0.4 },
+        model: ModelState { u: vec![], history: vec![], active: vec![], fixed: vec![], target: vec![], f_ext: vec![], time: 0.4, previous_du: vec![], previous_dt: 0.0 },
         dirichlet_nodes: vec![],
         points: Some(states),
         peak_load: 0.0,

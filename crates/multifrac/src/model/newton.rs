@@ -1,6 +1,6 @@
 //! Newton solution of a step: the driver with cut-back, the line search, the
 //! residual and its force floor, factorization and the reuse of held factors.
-use super::{Model, PointPool, SolveCounts};
+use super::{Model, PointPool, PreviousStep, SolveCounts};
 use crate::dof::dof;
 use crate::solver::{NewtonSettings, SolverError, SolverUsage};
 
@@ -49,18 +49,23 @@ pub(super) fn norm(v: &[f64]) -> f64 {
 impl Model {
     /// Advances the model by `dt`: prescribed DOFs and external forces move linearly from their
     /// committed values to the targets. On non-convergence the step is halved (sub-steps are
-    /// committed as they converge) up to `settings.max_cutbacks` times.
+    /// committed as they converge) up to `settings.max_cutbacks` times. With step extrapolation
+    /// on ([`Model::set_step_extrapolation`]) Newton starts from the last step's increment, until
+    /// the first failed attempt of this call; the cut-back sub-steps start from committed states.
     pub fn advance(&mut self, dt: f64, settings: &NewtonSettings, mut pool: Option<&mut dyn PointPool>) -> Result<StepInfo, SolverError> {
         let start_u: Vec<f64> = self.u_committed.clone();
         let start_f = self.f_ext_committed.clone();
         let end_f = self.f_ext_target.clone();
         let mut info = StepInfo::default();
-        let (mut done, mut h) = (0.0f64, 1.0f64);
+        let (mut done, mut h, mut extrapolate) = (0.0f64, 1.0f64, true);
         while done < 1.0 - 1e-12 {
             let s = (done + h).min(1.0);
+            let sub_dt = (s - done) * dt;
+            if extrapolate {
+                self.extrapolate_free_dofs(sub_dt);
+            }
             self.move_prescribed_to(&start_u, s);
             let f_s = forces_at(&start_f, &end_f, s);
-            let sub_dt = (s - done) * dt;
             // A pool that fails while committing (the staggered scheme solves its RVEs there) is
             // a failed attempt like a Newton failure: reverted and cut back, never half-committed.
             let attempt = self.newton(sub_dt, &f_s, settings, &mut pool).and_then(|it| {
@@ -75,6 +80,11 @@ impl Model {
                 }
                 Err(e) => {
                     self.revert_step(&mut pool);
+                    // The shorter sub-steps start as they did before extrapolation existed. Not
+                    // retried at full length from the committed state: measured on the fibre
+                    // beam's localization step, such a retry failed too (the RVEs hold the factors
+                    // of the failed attempt, so it is not the old path) and cost a third more.
+                    extrapolate = false;
                     if info.cutbacks >= settings.max_cutbacks {
                         self.f_ext_target.copy_from_slice(&end_f);
                         return Err(e);
@@ -88,12 +98,58 @@ impl Model {
         Ok(info)
     }
 
+    /// Whether [`Model::advance`] starts each step's Newton iterations from the committed state
+    /// moved by the last committed step's displacement change, scaled to the new step length
+    /// (linear extrapolation in time, as Abaqus does by default), instead of from the committed
+    /// state itself. Off by default; the CLI turns it on (`[solver] extrapolate`).
+    ///
+    /// Why: from the committed state the first iteration of a step evaluates every point at its
+    /// committed strain wherever no prescribed DOF moves, so an FE² run solves each RVE there,
+    /// a time step later, before the first correction; in the fibre beam's softening steps
+    /// that solve was the most expensive of the step (8–20 RVE iterations). Measured on the main
+    /// job: 20 % fewer RVE evaluations and 26 % fewer RVE iterations, same results within the
+    /// tolerance (BENCHMARKS.md). For a linear response under proportional loading the
+    /// extrapolated start is the solution. Like any start it does not enter the converged
+    /// state (the residual decides); the sub-steps of a step that failed from it start from
+    /// committed states, as before ([`Model::advance`]).
+    pub fn set_step_extrapolation(&mut self, on: bool) {
+        self.step_extrapolation = on;
+        if !on {
+            self.previous_step = None;
+        }
+    }
+
+    /// The increment of the last committed step, when step extrapolation is on (checkpoints).
+    pub fn previous_step(&self) -> Option<&PreviousStep> {
+        self.previous_step.as_ref()
+    }
+
+    /// Moves the free DOFs to the committed state plus the last step's increment scaled to a
+    /// step of length `dt` (step extrapolation); tied slaves follow. Nothing without a previous
+    /// step or with extrapolation off.
+    fn extrapolate_free_dofs(&mut self, dt: f64) {
+        let Some(prev) = self.previous_step.as_ref().filter(|p| self.step_extrapolation && p.dt > 0.0) else { return };
+        let r = dt / prev.dt;
+        for (d, (u, (uc, du))) in self.u.iter_mut().zip(self.u_committed.iter().zip(&prev.du)).enumerate() {
+            if !self.constraints.is_fixed(d) {
+                *u = uc + r * du;
+            }
+        }
+        self.apply_ties();
+    }
+
     /// Accepts the trial state of a converged step of length `dt`.
     pub(super) fn commit_step(&mut self, dt: f64, pool: &mut Option<&mut dyn PointPool>) -> Result<(), SolverError> {
         if let Some(p) = pool.as_deref_mut() {
             p.commit()?;
         }
         self.history.commit();
+        if self.step_extrapolation && dt > 0.0 {
+            let prev = self.previous_step.get_or_insert_with(|| PreviousStep { du: Vec::new(), dt });
+            prev.du.clear();
+            prev.du.extend(self.u.iter().zip(&self.u_committed).map(|(u, uc)| u - uc));
+            prev.dt = dt;
+        }
         self.u_committed.copy_from_slice(&self.u);
         self.f_ext_committed.copy_from_slice(&self.f_ext_target);
         self.time += dt;

@@ -1,5 +1,5 @@
 //! The committed state: save and restore (checkpoints, RVE snapshots, probe loadings).
-use super::{CellOutput, Model};
+use super::{CellOutput, Model, PreviousStep};
 use crate::state::HistoryStore;
 
 /// Committed state of a model (checkpoints), see [`Model::save_state`].
@@ -12,6 +12,10 @@ pub struct ModelState {
     pub target: Vec<f64>,
     pub f_ext: Vec<f64>,
     pub time: f64,
+    /// The last step's displacement change and length ([`Model::previous_step`]); empty and 0
+    /// when there is none (step extrapolation off, or no step taken yet).
+    pub previous_du: Vec<f64>,
+    pub previous_dt: f64,
 }
 
 impl Model {
@@ -54,6 +58,8 @@ impl Model {
             target: self.target.clone(),
             f_ext: self.f_ext_committed.clone(),
             time: self.time,
+            previous_du: self.previous_step.as_ref().map(|p| p.du.clone()).unwrap_or_default(),
+            previous_dt: self.previous_step.as_ref().map_or(0.0, |p| p.dt),
         }
     }
 
@@ -66,6 +72,7 @@ impl Model {
             || s.fixed.len() != n
             || s.active.len() != self.active.len()
             || s.history.len() != self.history.committed_values().len()
+            || !(s.previous_du.is_empty() || s.previous_du.len() == n)
         {
             return false;
         }
@@ -84,6 +91,7 @@ impl Model {
         self.target.copy_from_slice(&s.target);
         self.f_ext_committed.copy_from_slice(&s.f_ext);
         self.f_ext_target.copy_from_slice(&s.f_ext);
+        self.previous_step = (s.previous_dt > 0.0 && !s.previous_du.is_empty()).then(|| PreviousStep { du: s.previous_du.clone(), dt: s.previous_dt });
         true
     }
 
