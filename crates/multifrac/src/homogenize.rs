@@ -754,24 +754,21 @@ impl Rve {
     fn continue_to(&mut self, predicted: &[f64], dt: f64) -> Result<(), SolverError> {
         let mut u_done = self.model.committed_u().to_vec();
         let change: Vec<f64> = predicted.iter().zip(&u_done).map(|(p, c)| p - c).collect();
-        let (mut done, mut h, mut halvings) = (0.0f64, 0.5f64, 0);
-        while done < 1.0 {
-            let s = (done + h).min(1.0);
-            let start: Vec<f64> = u_done.iter().zip(&change).map(|(u, d)| u + (s - done) * d).collect();
+        let mut fractions = Fractions::new(self.settings.max_cutbacks);
+        while let Some(s) = fractions.next_fraction() {
+            let step = s - fractions.done();
+            let start: Vec<f64> = u_done.iter().zip(&change).map(|(u, d)| u + step * d).collect();
             self.model.set_initial_guess(&start);
             self.continuation_solves += 1;
             match self.model.solve_trial(s, s * dt, &self.settings, false) {
                 Ok(_) => {
-                    done = s;
+                    fractions.converged(s);
                     u_done.copy_from_slice(self.model.u());
-                    h *= 2.0;
                 }
                 Err(e) => {
-                    halvings += 1;
-                    if halvings > self.settings.max_cutbacks {
+                    if !fractions.failed(s) {
                         return Err(e);
                     }
-                    h *= 0.5;
                 }
             }
         }
@@ -904,6 +901,59 @@ impl Rve {
     }
 }
 
+/// The fractions of an RVE's continuation ([`Rve::continue_to`]): from 0 to 1, the first try
+/// half the way, a converged fraction doubles the next step, a failed one halves it, at most
+/// `max_halvings` halvings in all.
+///
+/// A failed fraction is halved until the next one differs from it: after a success doubled the
+/// step, the fraction is clamped at 1, and one halving can leave it there. Solving the same
+/// fraction again repeats the same failure (same start, same committed history), which cost
+/// 50 RVE iterations each time in the fibre beam's localization step. Every halving still
+/// counts, so the fractions tried are those of plain halving with the repeats left out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Fractions {
+    done: f64,
+    step: f64,
+    halvings: usize,
+    max_halvings: usize,
+}
+
+impl Fractions {
+    fn new(max_halvings: usize) -> Fractions {
+        Fractions { done: 0.0, step: 0.5, halvings: 0, max_halvings }
+    }
+
+    /// The fraction reached so far.
+    fn done(&self) -> f64 {
+        self.done
+    }
+
+    /// The next fraction to solve; `None` once 1 is reached.
+    fn next_fraction(&self) -> Option<f64> {
+        (self.done < 1.0).then(|| (self.done + self.step).min(1.0))
+    }
+
+    /// Fraction `s` converged.
+    fn converged(&mut self, s: f64) {
+        self.done = s;
+        self.step *= 2.0;
+    }
+
+    /// Fraction `s` failed; `false` when the halvings are used up.
+    fn failed(&mut self, s: f64) -> bool {
+        loop {
+            self.halvings += 1;
+            if self.halvings > self.max_halvings {
+                return false;
+            }
+            self.step *= 0.5;
+            if (self.done + self.step).min(1.0) < s {
+                return true;
+            }
+        }
+    }
+}
+
 /// The RVE under the uniform boundary traction t = σ_t·n of eq. 3.1, driven by a macro stress:
 /// the stress-driven counterpart of the minimal BC (`multifrac homogenize --bc traction`). The
 /// boundary forces are `F σ_t` (F of [`crate::model::mean_strain`]) with σ_t chosen so that the
@@ -1001,4 +1051,78 @@ pub fn isotropic_projection(c: &Tangent, plane: Plane) -> (Tangent, f64, f64) {
         Plane::Stress => (4.0 * k * mu / (k + mu), (k - mu) / (k + mu)),
     };
     (isotropic_tangent(plane, e, nu), e, nu)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Fractions;
+
+    /// The schedule before repeats were left out (the reference): halve the nominal step once
+    /// per failure, whatever the next fraction. Returns the fractions tried and whether 1 was
+    /// reached.
+    fn plain_halving(max_halvings: usize, fails: &mut dyn FnMut(f64, f64) -> bool) -> (Vec<(f64, f64)>, bool) {
+        let (mut done, mut h, mut halvings, mut tried) = (0.0f64, 0.5f64, 0, Vec::new());
+        while done < 1.0 {
+            let s = (done + h).min(1.0);
+            tried.push((done, s));
+            if fails(done, s) {
+                halvings += 1;
+                if halvings > max_halvings {
+                    return (tried, false);
+                }
+                h *= 0.5;
+            } else {
+                done = s;
+                h *= 2.0;
+            }
+        }
+        (tried, true)
+    }
+
+    fn schedule(max_halvings: usize, fails: &mut dyn FnMut(f64, f64) -> bool) -> (Vec<(f64, f64)>, bool) {
+        let (mut f, mut tried) = (Fractions::new(max_halvings), Vec::new());
+        while let Some(s) = f.next_fraction() {
+            tried.push((f.done(), s));
+            if fails(f.done(), s) {
+                if !f.failed(s) {
+                    return (tried, false);
+                }
+            } else {
+                f.converged(s);
+            }
+        }
+        (tried, true)
+    }
+
+    /// Source: the rule of `Fractions` (docs there). Setup: 4 000 deterministic failure patterns,
+    /// each fraction (from, to) failing or not by a hash of its bits with a pattern-dependent
+    /// failure rate, with 6 and with 40 halvings allowed. Expected, exactly: the fractions tried
+    /// are the reference's with its immediate repeats removed (a repeat has the same start and
+    /// history, so the same outcome), the same end (1 reached or halvings used up), and no
+    /// fraction is tried twice in a row.
+    #[test]
+    fn the_schedule_is_plain_halving_without_its_repeats() {
+        let mut repeats_seen = 0;
+        for pattern in 0u64..4000 {
+            let rate = (pattern % 97) as f64 / 97.0;
+            let mut fails = |from: f64, to: f64| {
+                let mut x = from.to_bits() ^ to.to_bits().rotate_left(17) ^ pattern.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+                x ^= x >> 33;
+                x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
+                x ^= x >> 33;
+                ((x >> 11) as f64) / ((1u64 << 53) as f64) < rate
+            };
+            for max in [6, 40] {
+                let (reference, reached) = plain_halving(max, &mut fails);
+                let mut without_repeats = reference.clone();
+                without_repeats.dedup();
+                repeats_seen += reference.len() - without_repeats.len();
+                let (tried, ok) = schedule(max, &mut fails);
+                assert_eq!(tried, without_repeats, "pattern {pattern}, {max} halvings");
+                assert_eq!(ok, reached, "pattern {pattern}, {max} halvings");
+                assert!(tried.windows(2).all(|w| w[0] != w[1]));
+            }
+        }
+        assert!(repeats_seen > 1000, "the patterns must exercise the repeats ({repeats_seen})");
+    }
 }
