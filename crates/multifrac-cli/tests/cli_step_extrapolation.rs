@@ -40,7 +40,7 @@ fn timing(out: &Path, key: &str) -> f64 {
 }
 
 #[test]
-fn extrapolated_steps_give_the_same_curve_with_fewer_rve_evaluations() {
+fn extrapolated_steps_give_the_same_curve_with_fewer_rve_iterations() {
     let dir = tmpdir("extrapolate");
     write_linked_beam_and_damaging_rve(&dir);
     let (on, off) = (dir.join("on"), dir.join("off"));
