@@ -88,7 +88,7 @@ impl Model {
         }
         self.build_mode_products();
         let (y, z) = match &self.mode_products {
-            Some(t) if t.modes.as_slice() == modes => (t.k_g.clone(), t.kt_g.clone()),
+            Some(t) if t.modes.as_slice() == modes => (&t.k_g, &t.kt_g),
             Some(_) => return Err(SolverError::Usage(SolverUsage::OtherModes)),
             None => return Err(SolverError::Usage(SolverUsage::NoModes)),
         };
@@ -103,6 +103,8 @@ impl Model {
             r
         };
         let (y_red, z_red): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (y.iter().map(|v| reduce(v)).collect(), z.iter().map(|v| reduce(v)).collect());
+        // g_jᵀ K g_k over the unreduced DOFs, taken now so that the products need no copy.
+        let direct: Vec<Vec<f64>> = (0..m).map(|j| y.iter().map(|yk| modes[j].iter().zip(yk).map(|(a, b)| a * b).sum()).collect()).collect();
         if !self.factor_fresh {
             self.factorize_tangent()?;
         }
@@ -111,9 +113,8 @@ impl Model {
         self.solver.solve_all_in_place(&mut response)?;
         for (k, x) in response.iter_mut().enumerate() {
             for j in 0..m {
-                let direct: f64 = modes[j].iter().zip(&y[k]).map(|(a, b)| a * b).sum();
                 let coupled: f64 = (0..n).filter(|&d| !self.constraints.is_fixed(d)).map(|d| x[d] * z_red[j][d]).sum();
-                matrix[j][k] = direct + coupled;
+                matrix[j][k] = direct[j][k] + coupled;
             }
             for &(slave, _) in &self.ties {
                 x[dof(slave, 0)] = 0.0;
