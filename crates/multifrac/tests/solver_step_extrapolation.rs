@@ -88,6 +88,11 @@ fn a_restored_state_starts_its_next_step_from_the_saved_increment() {
     assert_eq!(run(&mut restored, &STEPS[2..]), vec![0, 0]);
     assert_eq!(uninterrupted.u(), restored.u(), "restored run differs from the uninterrupted one");
 
+    // A model with extrapolation off keeps no increment, even from a state that has one.
+    let mut plain = strip(false);
+    assert!(plain.restore_saved_state(&saved));
+    assert!(plain.previous_step().is_none());
+
     // Without the saved increment the restored model starts from its committed state.
     let mut forgotten = strip(true);
     assert!(forgotten.restore_saved_state(&multifrac::model::ModelState { previous_du: Vec::new(), previous_dt: 0.0, ..saved }));

@@ -91,7 +91,7 @@ impl Model {
         self.target.copy_from_slice(&s.target);
         self.f_ext_committed.copy_from_slice(&s.f_ext);
         self.f_ext_target.copy_from_slice(&s.f_ext);
-        self.previous_step = (s.previous_dt > 0.0 && !s.previous_du.is_empty()).then(|| PreviousStep { du: s.previous_du.clone(), dt: s.previous_dt });
+        self.previous_step = (self.step_extrapolation && s.previous_dt > 0.0 && !s.previous_du.is_empty()).then(|| PreviousStep { du: s.previous_du.clone(), dt: s.previous_dt });
         true
     }
 
