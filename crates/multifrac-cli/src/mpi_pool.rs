@@ -336,6 +336,7 @@ struct RveCostDef {
 struct SolveCountsDef {
     newton_iterations: usize,
     factorizations: usize,
+    rank_updates: usize,
 }
 
 /// The bytes of a message. postcard fails only on a sequence of unknown length or a
@@ -1068,7 +1069,7 @@ mod tests {
             tangent: Duration::from_nanos(1),
             evaluations: 7,
             failed: Duration::new(u64::MAX, 0),
-            counts: SolveCounts { newton_iterations: 11, factorizations: 5 },
+            counts: SolveCounts { newton_iterations: 11, factorizations: 5, rank_updates: 2 },
         };
         let bytes = encode(&Reply::Committed { responses: vec![response; 2], cost, factorizations: vec![5, 0] });
         let Reply::Committed { responses, cost: back, factorizations } = decode(&bytes, 1, Kind::Commit).unwrap() else { panic!("not a commit reply") };

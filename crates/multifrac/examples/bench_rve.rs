@@ -4,13 +4,15 @@
 //! points on 1 and 2 threads, plus memory per point.
 //!
 //! Run: `cargo run --release -p multifrac --example bench_rve -- [RVE.inp] [--periodic | --minimal]
-//! [--points 8,32] [--threads 1,2] [--pool-only] [--no-reuse] [--eager-tangent]` (default mesh:
+//! [--points 8,32] [--threads 1,2] [--pool-only] [--no-reuse] [--no-rank-update] [--eager-tangent]` (default mesh:
 //! examples/meshes/rve_circle.inp with the Table 5.2 materials, affine BC; `--periodic`: periodic
 //! BC with cohesive elements across the border, as in the main job, for a periodic mesh;
 //! `--minimal`: the minimal kinematic BC; `--pool-only` skips the single-RVE part; `--no-reuse`:
 //! every Newton iteration factorizes, the first one included — the solver before
-//! `Model::set_reuse_factors`; `--eager-tangent`: every assembly builds its matrix — the solver
-//! before `Model::set_lazy_tangent`; both for before/after rows).
+//! `Model::set_reuse_factors`; `--no-rank-update`: no iteration on held factors corrected for
+//! jumped interface points — the solver before `Model::set_rank_updates`; `--eager-tangent`:
+//! every assembly builds its matrix — the solver before `Model::set_lazy_tangent`; all three
+//! for before/after rows).
 use multifrac::homogenize::{BoundaryCondition, RveDefinition, TangentMethod};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw};
 use multifrac::mesh::Cell;
@@ -59,7 +61,7 @@ fn definition(path: &str, periodic: bool, minimal: bool) -> RveDefinition {
 /// factorization + solve of the same RVE at the same state, measured right after the step —
 /// a ratio of two times taken side by side, so the machine's load cancels. The difference of
 /// the two tangents and the damage reached are printed too.
-fn step_costs(def: &RveDefinition, strain: &dyn Fn(usize) -> Strain, reuse: bool, lazy: bool) {
+fn step_costs(def: &RveDefinition, strain: &dyn Fn(usize) -> Strain, reuse: bool, rank_updates: bool, lazy: bool) {
     let n = 20;
     let methods = [("condensation", TangentMethod::Condensation), ("probing (h = 1e-7)", TangentMethod::Probing { size: TangentMethod::DEFAULT_PROBE })];
     let mut tangents = vec![vec![Tangent::zeros(); n]; 2];
@@ -71,6 +73,7 @@ fn step_costs(def: &RveDefinition, strain: &dyn Fn(usize) -> Strain, reuse: bool
         let mut rve = def.instantiate();
         rve.set_tangent_method(*method);
         rve.set_reuse_factors(reuse);
+        rve.set_rank_updates(rank_updates);
         rve.set_lazy_tangent(lazy);
         // As the FE² pool does (`RvePool::new`): the initial tangent at zero strain, not a step.
         rve.evaluate(&Strain::zeros(), 0.1).unwrap();
@@ -116,10 +119,11 @@ fn step_costs(def: &RveDefinition, strain: &dyn Fn(usize) -> Strain, reuse: bool
         let pre = &units[..=peak];
         let mean = |f: &dyn Fn(&(f64, SolveCounts, Duration)) -> f64| pre.iter().map(f).sum::<f64>() / pre.len() as f64;
         println!(
-            "{name}, steps 1–{} (up to the peak of |σ̄|): {:.2} Newton its, {:.2} factorizations, cost {:.2} factorization + solve per step (mean unit {:.3} ms)",
+            "{name}, steps 1–{} (up to the peak of |σ̄|): {:.2} Newton its, {:.2} factorizations, {:.2} rank updates, cost {:.2} factorization + solve per step (mean unit {:.3} ms)",
             peak + 1,
             mean(&|u| u.1.newton_iterations as f64),
             mean(&|u| u.1.factorizations as f64),
+            mean(&|u| u.1.rank_updates as f64),
             mean(&|u| u.0),
             mean(&|u| u.2.as_secs_f64() * 1e3)
         );
@@ -159,9 +163,10 @@ fn main() {
     println!("RVE {path}: {} DOFs, {} cells; definition (pattern) {:.1} ms", 2 * def.mesh().num_nodes(), def.mesh().num_cells(), t.elapsed().as_secs_f64() * 1e3);
     let strain = |k: usize| Strain::new(2e-4 * k as f64, -0.5e-4 * k as f64, 1e-4 * k as f64);
     let reuse = !args.iter().any(|a| a == "--no-reuse");
+    let rank_updates = !args.iter().any(|a| a == "--no-rank-update");
     let lazy = !args.iter().any(|a| a == "--eager-tangent");
     if !args.iter().any(|a| a == "--pool-only") {
-        step_costs(&def, &strain, reuse, lazy);
+        step_costs(&def, &strain, reuse, rank_updates, lazy);
     }
     let before = vm_hwm_kb();
     for &np in &points {
@@ -171,6 +176,7 @@ fn main() {
                 .map(|_| {
                     let mut r = def.instantiate();
                     r.set_reuse_factors(reuse);
+                    r.set_rank_updates(rank_updates);
                     r.set_lazy_tangent(lazy);
                     r
                 })

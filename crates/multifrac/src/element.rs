@@ -196,6 +196,23 @@ impl CohesiveGeometry {
         }
     }
 
+    /// The opening at an integration point with pair weights `w` as a linear map of the element
+    /// displacements: `opening(u)[i] = Σ_k G[i][k]·u[k]`, so that [`CohesiveGeometry::add_point_matrix`]
+    /// adds `weight·Gᵀ·D·G` (a low-rank change of one point's tangent, `model::rank_update`).
+    pub fn point_operator(&self, w: [f64; 2]) -> [[f64; 8]; 2] {
+        let r = [self.normal, self.tangent]; // δ = R·jump
+        let coef = pair_signs(w);
+        let mut g = [[0.0; 8]; 2];
+        for (i, row) in g.iter_mut().enumerate() {
+            for a in 0..4 {
+                for j in 0..2 {
+                    row[2 * a + j] = coef[a] * r[i][j];
+                }
+            }
+        }
+        g
+    }
+
     /// A bound on what [`CohesiveGeometry::add_point_matrix`] adds to any |entry|:
     /// `weight·Σ|D_ab|` (its terms are `coef·coef·weight·R_ai·D_ab·R_bj`, with |coef| ≤ 1 for pair
     /// weights in [0, 1] and |R| ≤ 1 for a rotation).

@@ -559,6 +559,12 @@ impl Rve {
         self.model.set_reuse_factors(on);
     }
 
+    /// Whether the solves may iterate on held factors corrected for the interface points whose
+    /// tangent jumped (on by default, see [`Model::set_rank_updates`]; off for comparisons).
+    pub fn set_rank_updates(&mut self, on: bool) {
+        self.model.set_rank_updates(on);
+    }
+
     /// Whether the solves assemble the tangent matrix only where it is used (on by default, see
     /// [`Model::set_lazy_tangent`]; off for comparisons).
     pub fn set_lazy_tangent(&mut self, on: bool) {

@@ -22,6 +22,7 @@ mod elimination;
 mod kernels;
 pub mod mean_strain;
 mod newton;
+mod rank_update;
 mod state;
 
 pub use condensation::Condensation;
@@ -130,19 +131,30 @@ pub struct SolveCounts {
     pub newton_iterations: usize,
     /// Numeric factorizations of the tangent (Newton iterations and condensations).
     pub factorizations: usize,
+    /// Newton iterations on held factors corrected for the points whose tangent jumped, in
+    /// place of a factorization (`model::rank_update`).
+    pub rank_updates: usize,
 }
 
 impl std::ops::Add for SolveCounts {
     type Output = SolveCounts;
     fn add(self, other: SolveCounts) -> SolveCounts {
-        SolveCounts { newton_iterations: self.newton_iterations + other.newton_iterations, factorizations: self.factorizations + other.factorizations }
+        SolveCounts {
+            newton_iterations: self.newton_iterations + other.newton_iterations,
+            factorizations: self.factorizations + other.factorizations,
+            rank_updates: self.rank_updates + other.rank_updates,
+        }
     }
 }
 
 impl std::ops::Sub for SolveCounts {
     type Output = SolveCounts;
     fn sub(self, earlier: SolveCounts) -> SolveCounts {
-        SolveCounts { newton_iterations: self.newton_iterations - earlier.newton_iterations, factorizations: self.factorizations - earlier.factorizations }
+        SolveCounts {
+            newton_iterations: self.newton_iterations - earlier.newton_iterations,
+            factorizations: self.factorizations - earlier.factorizations,
+            rank_updates: self.rank_updates - earlier.rank_updates,
+        }
     }
 }
 
@@ -180,8 +192,10 @@ pub struct Model {
     /// Internal forces of the last evaluation (reactions at prescribed DOFs).
     f_int: Vec<f64>,
     outputs: Vec<CellOutput>,
-    /// Element matrices and forces of one block of cells, reused by every assembly.
+    /// Element matrices, material tangents ([`kernels::TANGENT_SLOTS`] per cell) and forces of
+    /// one block of cells, reused by every assembly.
     kernel_matrices: Vec<f64>,
+    kernel_tangents: Vec<f64>,
     kernel_forces: Vec<f64>,
     pattern: Arc<Pattern>,
     solver: LinearSolver,
@@ -190,7 +204,7 @@ pub struct Model {
     /// `matrix_pending` is scattered).
     tangent_fresh: bool,
     /// The last assembly kept only the material tangents of its element matrices in
-    /// `kernel_matrices` ([`Model::scatter_tangent`] builds and scatters them on first use);
+    /// `kernel_tangents` ([`Model::scatter_tangent`] builds and scatters them on first use);
     /// `values` are logically that scatter. Only when one block holds every cell, see
     /// `Model::evaluate_cells`.
     matrix_pending: bool,
@@ -198,6 +212,16 @@ pub struct Model {
     products_pending: bool,
     /// Newton may leave element matrices unbuilt ([`Model::set_lazy_tangent`]).
     lazy_tangent: bool,
+    /// The last evaluation kept every cell's material tangents in `kernel_tangents` (one block
+    /// holds every cell).
+    tangents_held: bool,
+    /// Those tangents (9 values per cell) at the last factorization, when they were held: which
+    /// points' tangents jumped since is what [`rank_update`] corrects the factors for.
+    factored_tangents: Option<Vec<f64>>,
+    /// The correction of the held factors for the Newton iteration under way, if any.
+    rank_update: Option<rank_update::RankUpdate>,
+    /// With factor reuse on, Newton may iterate on updated factors ([`Model::set_rank_updates`]).
+    rank_updates: bool,
     /// Σ over cells of (entries on a diagonal slot × the cell's entry bound) while
     /// `matrix_pending` ([`Model::held_scale_bound`]).
     held_bound: f64,
@@ -325,6 +349,7 @@ impl Model {
             f_int: vec![0.0; n],
             outputs: vec![CellOutput::default(); cells],
             kernel_matrices: vec![0.0; BLOCK.min(cells.max(1)) * 64],
+            kernel_tangents: vec![0.0; BLOCK.min(cells.max(1)) * kernels::TANGENT_SLOTS],
             kernel_forces: vec![0.0; BLOCK.min(cells.max(1)) * 8],
             solver: LinearSolver::new(pattern.clone()),
             values: vec![0.0; pattern.nnz()],
@@ -333,6 +358,10 @@ impl Model {
             matrix_pending: false,
             products_pending: false,
             lazy_tangent: true,
+            tangents_held: false,
+            factored_tangents: None,
+            rank_update: None,
+            rank_updates: true,
             held_bound: 0.0,
             factor_fresh: false,
             time: 0.0,

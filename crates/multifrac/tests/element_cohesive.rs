@@ -150,3 +150,35 @@ fn floating_block_behind_separated_interface_still_solves() {
     let reaction: f64 = [0, 3].iter().map(|&n| m.f_int()[dof(n, 0)]).sum();
     assert!(reaction.abs() < 1e-9, "separated interface transmits {reaction}");
 }
+
+/// Source: the definitions of [`CohesiveGeometry::opening`] and
+/// [`CohesiveGeometry::add_point_matrix`] (δ = R·Σ±w_p(u_top − u_bot), K_e += weight·Rᵀ-rotated
+/// D on the pair couplings). Setup: a slanted element, both integration rules, a non-symmetric D.
+/// Expected: the point operator G reproduces the opening (G·u = opening(u)) and the point matrix
+/// (weight·Gᵀ·D·G = add_point_matrix) to round-off (1e-14 of the entries' scale: a handful of
+/// products of O(1) numbers). The rank update of held factors builds its columns from G.
+#[test]
+fn point_operator_gives_the_opening_and_the_point_matrix() {
+    use multifrac::element::{CohesiveGeometry, CohesiveIntegration};
+    let g = CohesiveGeometry::new([[0.1, 0.2], [0.9, 0.7], [0.9, 0.7], [0.1, 0.2]]).unwrap();
+    let u: [f64; 8] = std::array::from_fn(|k| 0.3 * (k as f64 - 3.5) + 0.05 * (k * k) as f64);
+    let d = [[2.0, -0.7], [0.4, 1.3]];
+    for rule in [CohesiveIntegration::Lobatto, CohesiveIntegration::Gauss] {
+        for w in rule.points() {
+            let op = g.point_operator(w);
+            let opening = g.opening(&u, w);
+            for i in 0..2 {
+                let by_op: f64 = (0..8).map(|k| op[i][k] * u[k]).sum();
+                assert!((by_op - opening[i]).abs() <= 1e-14, "{rule:?} opening {i}: {by_op} vs {}", opening[i]);
+            }
+            let mut k_e = [0.0; 64];
+            g.add_point_matrix(w, 0.37, &d, &mut k_e);
+            for r in 0..8 {
+                for c in 0..8 {
+                    let by_op: f64 = 0.37 * (0..2).map(|a| (0..2).map(|b| op[a][r] * d[a][b] * op[b][c]).sum::<f64>()).sum::<f64>();
+                    assert!((by_op - k_e[8 * r + c]).abs() <= 1e-14, "{rule:?} K[{r}][{c}]: {by_op} vs {}", k_e[8 * r + c]);
+                }
+            }
+        }
+    }
+}

@@ -22,10 +22,11 @@ fn path(k: usize) -> Strain {
 // residual leads to the same converged state of the step), and the algorithm of
 // Model::newton with reuse: the first iteration of every solve after the first factorizes
 // nothing when its start residual exceeds 1e-3 (model::newton::REUSE_ABOVE), each later
-// iteration factorizes once, and the condensation factorizes the converged tangent when the last
-// iteration was the reused one. So such a solve of n ≥ 1 iterations costs max(n − 1, 1)
-// factorizations; a solve from a smaller start iterates in full, n (n = 0: one, the
-// condensation's).
+// iteration factorizes once unless it runs on those factors corrected by a rank update
+// (model::rank_update, counted in `rank_updates`), and the condensation factorizes the converged
+// tangent when no iteration of the solve factorized. So such a solve of n ≥ 1 iterations, u of
+// them updated, costs max(n − 1 − u, 1) factorizations; a solve from a smaller start iterates
+// in full, max(n − u, 1) (n = 0: one, the condensation's).
 // Setup: two copies of the damaging cell along the same 10-step path, reuse on and off,
 // tolerance 1e-12 (tight, so both converged states are within round-off of the step's
 // solution); interface damage reaches 0.2–0.95.
@@ -49,7 +50,8 @@ fn reused_factors_change_the_cost_not_the_solution() {
         let c = with.last_cost().counts;
         if k > 1 && with.last_continuation_solves() == 0 {
             let start = with.model().newton_residuals()[0];
-            let expected = if start > 1e-3 { c.newton_iterations.saturating_sub(1).max(1) } else { c.newton_iterations.max(1) };
+            let full = c.newton_iterations - c.rank_updates - usize::from(start > 1e-3);
+            let expected = full.max(1);
             assert_eq!(c.factorizations, expected, "step {k}: start residual {start:e}, {c:?}");
             reused_steps += usize::from(start > 1e-3);
         }

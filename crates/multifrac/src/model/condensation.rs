@@ -110,7 +110,7 @@ impl Model {
         }
         let mut matrix = vec![vec![0.0; m]; m];
         let mut response: Vec<Vec<f64>> = y_red.iter().map(|y| (0..n).map(|d| if self.constraints.is_fixed(d) { 0.0 } else { -y[d] }).collect()).collect();
-        self.solver.solve_all_in_place(&mut response)?;
+        self.solve_all_held(&mut response)?;
         for (k, x) in response.iter_mut().enumerate() {
             for j in 0..m {
                 let coupled: f64 = (0..n).filter(|&d| !self.constraints.is_fixed(d)).map(|d| x[d] * z_red[j][d]).sum();

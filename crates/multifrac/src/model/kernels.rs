@@ -13,8 +13,12 @@ use rayon::prelude::*;
 /// Cells per parallel block of element kernels (bounds the kernel buffer to a few MB).
 pub(super) const BLOCK: usize = 8192;
 
-/// Slot of a cell's kernel buffer that holds, while its element matrix is not built, a bound on
-/// the matrix's entries (after the material tangents it is built from, which take at most 9).
+/// Values per cell of the material-tangent buffer (`Model::kernel_tangents`): the material
+/// tangents its element matrix is made of (at most 9: a triangle's 3×3, a cohesive element's
+/// two 2×2), then a bound on the matrix's entries.
+pub(super) const TANGENT_SLOTS: usize = 10;
+
+/// Slot of a cell's tangent buffer that holds the bound on its element matrix's entries.
 const HELD_BOUND: usize = 9;
 
 /// Fewest cells per parallel task of element kernels. An RVE (about a thousand cells) then
@@ -39,10 +43,23 @@ pub(super) struct KernelContext<'a> {
 }
 
 impl KernelContext<'_> {
-    /// Evaluates cell `c`: its forces into `f`, its outputs, and into `k` its element matrix
-    /// (`full`) or the material tangents it is made from ([`Model::expand_element`]).
+    /// Evaluates cell `c`: its forces into `f`, its outputs, into `t` the material tangents its
+    /// element matrix is made from ([`Model::expand_element`]), and into `k` that matrix
+    /// (`full`) or else into `t` a bound on its entries.
     #[allow(clippy::too_many_arguments)]
-    fn kernel(&self, c: usize, role: CellRole, geom: &Geometry, committed: &[f64], trial: &mut [f64], k: &mut [f64], f: &mut [f64], out: &mut CellOutput, full: bool) {
+    fn kernel(
+        &self,
+        c: usize,
+        role: CellRole,
+        geom: &Geometry,
+        committed: &[f64],
+        trial: &mut [f64],
+        k: &mut [f64],
+        t: &mut [f64],
+        f: &mut [f64],
+        out: &mut CellOutput,
+        full: bool,
+    ) {
         let nodes = self.mesh.cells[c].nodes();
         match (geom, role) {
             (Geometry::Tri(g), CellRole::Bulk(_) | CellRole::External(_)) => {
@@ -54,11 +71,11 @@ impl KernelContext<'_> {
                     CellRole::Cohesive(_) => unreachable!("checked at construction"),
                 };
                 g.force(self.thickness, &resp.stress, (&mut f[..6]).try_into().unwrap());
+                t[..9].copy_from_slice(resp.tangent.as_slice());
                 if full {
                     g.matrix(self.thickness, &resp.tangent, (&mut k[..36]).try_into().unwrap());
                 } else {
-                    k[..9].copy_from_slice(resp.tangent.as_slice());
-                    k[HELD_BOUND] = g.matrix_bound(self.thickness, &resp.tangent);
+                    t[HELD_BOUND] = g.matrix_bound(self.thickness, &resp.tangent);
                 }
                 *out = CellOutput { strain, stress: resp.stress, szz: resp.szz, ..Default::default() };
             }
@@ -69,7 +86,7 @@ impl KernelContext<'_> {
                 if full {
                     k64.fill(0.0);
                 } else {
-                    k64[HELD_BOUND] = 0.0;
+                    t[HELD_BOUND] = 0.0;
                 }
                 f8.fill(0.0);
                 let hl = law.history_len();
@@ -86,11 +103,11 @@ impl KernelContext<'_> {
                         }
                     }
                     g.add_point_force(w, weight, r.traction, f8);
+                    t[4 * p..4 * p + 4].copy_from_slice(&[tangent[0][0], tangent[0][1], tangent[1][0], tangent[1][1]]);
                     if full {
                         g.add_point_matrix(w, weight, &tangent, k64);
                     } else {
-                        k64[4 * p..4 * p + 4].copy_from_slice(&[tangent[0][0], tangent[0][1], tangent[1][0], tangent[1][1]]);
-                        k64[HELD_BOUND] += CohesiveGeometry::point_matrix_bound(weight, &tangent);
+                        t[HELD_BOUND] += CohesiveGeometry::point_matrix_bound(weight, &tangent);
                     }
                     o.damage = o.damage.max(r.damage);
                     for (i, (o_open, o_trac)) in o.opening.iter_mut().zip(o.traction.iter_mut()).enumerate() {
@@ -157,7 +174,7 @@ impl Model {
                 t.clear();
             }
         }
-        let (kbuf, fbuf) = (&mut self.kernel_matrices, &mut self.kernel_forces);
+        let (kbuf, tbuf, fbuf) = (&mut self.kernel_matrices, &mut self.kernel_tangents, &mut self.kernel_forces);
         let (committed, mut trial, hist_offsets) = self.history.trial_chunks();
         let ctx = KernelContext {
             mesh: &self.mesh,
@@ -176,16 +193,17 @@ impl Model {
             let end = (start + BLOCK).min(ncells);
             let block_trial = &mut trial[start..end];
             kbuf.par_chunks_mut(64)
+                .zip(tbuf.par_chunks_mut(TANGENT_SLOTS))
                 .zip(fbuf.par_chunks_mut(8))
                 .zip(block_trial.par_iter_mut())
                 .zip(self.outputs[start..end].par_iter_mut())
                 .enumerate()
                 .with_min_len(KERNEL_MIN_CELLS)
-                .for_each(|(i, (((k, f), tr), out))| {
+                .for_each(|(i, ((((k, t), f), tr), out))| {
                     let c = start + i;
                     if self.active[c] {
                         let comm = &committed[hist_offsets[c]..hist_offsets[c + 1]];
-                        ctx.kernel(c, self.roles[c], &self.geometry[c], comm, tr, k, f, out, !deferred);
+                        ctx.kernel(c, self.roles[c], &self.geometry[c], comm, tr, k, t, f, out, !deferred);
                     }
                 });
             for c in start..end {
@@ -197,7 +215,7 @@ impl Model {
                 let nd = 2 * nodes.len();
                 scatter_vector(&mut self.f_int, nodes, &fbuf[8 * i..8 * i + nd]);
                 if deferred {
-                    self.held_bound += self.pattern.cell_diagonal_entries(c) as f64 * kbuf[64 * i + HELD_BOUND];
+                    self.held_bound += self.pattern.cell_diagonal_entries(c) as f64 * tbuf[TANGENT_SLOTS * i + HELD_BOUND];
                 } else {
                     let k_e = &kbuf[64 * i..64 * i + nd * nd];
                     scatter_matrix(&mut self.values, self.pattern.cell_slots(c), k_e);
@@ -208,6 +226,7 @@ impl Model {
             }
         }
         self.matrix_pending = deferred;
+        self.tangents_held = ncells <= BLOCK;
         self.products_pending = deferred && self.mode_products.is_some();
         self.tangent_fresh = true;
         Ok(())
@@ -244,7 +263,7 @@ impl Model {
     /// [`CstGeometry::matrix`]: crate::element::CstGeometry::matrix
     /// [`CohesiveGeometry::add_point_matrix`]: crate::element::CohesiveGeometry::add_point_matrix
     fn expand_element(&self, c: usize, k_e: &mut [f64; 64]) -> usize {
-        let held = &self.kernel_matrices[64 * c..64 * c + 9];
+        let held = &self.kernel_tangents[TANGENT_SLOTS * c..TANGENT_SLOTS * c + 9];
         match &self.geometry[c] {
             Geometry::Tri(g) => {
                 g.matrix(self.thickness, &Tangent::from_column_slice(held), (&mut k_e[..36]).try_into().unwrap());
@@ -376,7 +395,7 @@ mod tests {
                     for c in 0..m.mesh.num_cells() {
                         let nd = m.expand_element(c, &mut k_e);
                         let largest = k_e[..nd * nd].iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                        assert!(largest <= m.kernel_matrices[64 * c + HELD_BOUND], "cell {c}: entry {largest} above its bound (fold {fold}, opening {opening})");
+                        assert!(largest <= m.kernel_tangents[TANGENT_SLOTS * c + HELD_BOUND], "cell {c}: entry {largest} above its bound (fold {fold}, opening {opening})");
                     }
                     m.scatter_tangent();
                     let scale = m.pattern.diagonal_scale(&m.values, &m.constraints);

@@ -1,5 +1,6 @@
 //! Newton solution of a step: the driver with cut-back, the line search, the
 //! residual and its force floor, factorization and the reuse of held factors.
+use super::rank_update::update_below;
 use super::{Model, PointPool, PreviousStep, SolveCounts};
 use crate::dof::dof;
 use crate::solver::{NewtonSettings, SolverError, SolverUsage};
@@ -250,6 +251,9 @@ impl Model {
         self.evaluate_cells(dt, pool)?;
         let mut rel = self.residual(f_ext, &mut rhs);
         let reuse = self.reuse_next && self.reuse_factors && self.solver.has_factors() && pool.is_none() && rel > REUSE_ABOVE;
+        self.rank_update = None;
+        // The relative residual of the iterate whose tangent this solve factorized last.
+        let mut factored_at: Option<f64> = None;
         self.newton_residuals.clear();
         for it in 0..=settings.max_iterations {
             self.newton_residuals.push(rel);
@@ -264,23 +268,36 @@ impl Model {
             }
             self.counts.newton_iterations += 1;
             let reused = it == 0 && reuse;
-            if !reused {
+            // After a full iteration from near the solution, its factors corrected for the points
+            // whose tangent jumped (`rank_update`) instead of a new factorization.
+            let updated = !reused
+                && self.reuse_factors
+                && self.rank_updates
+                && pool.is_none()
+                && factored_at.is_some_and(|r| r <= update_below(settings.residual_tol))
+                && self.update_held_factors()?;
+            if updated {
+                self.counts.rank_updates += 1;
+            } else if !reused {
                 self.factorize_tangent()?;
+                factored_at = Some(rel);
             }
             let (u0, r0, rel0) = (self.u.clone(), rhs.clone(), rel);
-            self.solver.solve_in_place(&mut rhs)?;
+            self.solve_held(&mut rhs)?;
             if let Some(m) = &self.mean {
                 m.project_step(&self.u, &mut rhs, &self.constraints)?;
             }
             let du = rhs.clone();
             rel = if pool.is_none() { self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)? } else { self.try_step(&u0, &du, 1.0, dt, f_ext, &mut rhs, pool)?.0 };
             let kept = rel <= REUSE_CONTRACTION * rel0;
-            if reused && !kept {
+            if (reused || updated) && !kept {
                 // The previous factors did not gain an order of magnitude: the tangent changed
                 // too much over the step (softening, separation). Back to the start, on with
                 // full Newton: a softening step can have several equilibria, and the iterates'
                 // path picks one, so such a step takes the full-Newton path it always took.
                 rel = self.try_step(&u0, &du, 0.0, dt, f_ext, &mut rhs, pool)?.0;
+                self.rank_update = None;
+                factored_at = None;
             }
         }
         Err(SolverError::NotConverged { iterations: settings.max_iterations, residual: rel })
@@ -367,6 +384,7 @@ impl Model {
         self.pattern.apply_dirichlet(&mut self.values, &self.constraints);
         self.tangent_fresh = false;
         self.counts.factorizations += 1;
+        self.keep_factored_tangents();
         // The copy's buffer is taken (so a failed factorization leaves none) and reused, not
         // reallocated at every factorization.
         let mut copy = self.factored.take();
@@ -402,6 +420,14 @@ impl Model {
         }
     }
 
+    /// Whether, with factor reuse on ([`Model::set_reuse_factors`]), a Newton iteration after a
+    /// full one from near the solution may run on its factors corrected by the low-rank change
+    /// of the cohesive points whose tangent jumped, instead of a new factorization (on by
+    /// default; `model::rank_update` says when and why; off for comparisons).
+    pub fn set_rank_updates(&mut self, on: bool) {
+        self.rank_updates = on;
+    }
+
     /// The matrix (Dirichlet rows applied) of the factorization held, when factor reuse is on.
     pub fn factored_tangent(&self) -> Option<&[f64]> {
         self.factored.as_deref()
@@ -415,6 +441,8 @@ impl Model {
             return Ok(false);
         }
         self.solver.factorize(values)?;
+        self.rank_update = None;
+        self.factored_tangents = None;
         if let Some(m) = self.mean.as_mut() {
             m.factorized(&mut self.solver, &self.constraints)?;
         }
@@ -493,7 +521,7 @@ impl Model {
                     *v = 0.0;
                 }
             }
-            self.solver.solve_in_place(r)?;
+            self.solve_held(r)?;
             if r.iter().any(|v| !v.is_finite()) {
                 return Err(SolverError::NonFinite("solution"));
             }
