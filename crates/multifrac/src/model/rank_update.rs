@@ -75,7 +75,7 @@ impl RankUpdate {
     }
 }
 
-/// Frobenius norm of a 2×2 tangent held as `[a00, a01, a10, a11]`.
+/// Frobenius norm of held tangent values (a 2×2 as `[a00, a01, a10, a11]`, or a 3×3).
 fn frobenius(t: &[f64]) -> f64 {
     t.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
@@ -110,8 +110,8 @@ impl Model {
             let (before, now) = (&old[9 * cell..9 * cell + 9], &self.kernel_tangents[TANGENT_SLOTS * cell..TANGENT_SLOTS * cell + 9]);
             match &self.geometry[cell] {
                 Geometry::Tri(_) => {
-                    let change: Vec<f64> = now.iter().zip(before).map(|(a, b)| a - b).collect();
-                    if frobenius(&change) > JUMP * frobenius(before).max(frobenius(now)) {
+                    let change = now.iter().zip(before).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+                    if change > JUMP * frobenius(before).max(frobenius(now)) {
                         return Ok(false);
                     }
                 }
