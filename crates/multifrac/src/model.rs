@@ -19,6 +19,8 @@ use std::sync::Arc;
 mod condensation;
 mod constraints;
 mod elimination;
+#[cfg(test)]
+mod fixtures;
 mod kernels;
 pub mod mean_strain;
 mod newton;

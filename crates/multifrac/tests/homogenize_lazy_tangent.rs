@@ -4,10 +4,10 @@
 //! assembly, bit for bit — and that the residual's force floor, which needs the matrix's
 //! diagonal, is the assembled one where it decides convergence.
 mod common_rve;
-use common_rve::{damaging_definition, max_damage};
+use common_rve::{damaging_definition, max_damage, periodic_damaging_definition};
 use multifrac::dof::dof;
-use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition};
-use multifrac::material::{AllenSearcy, CohesiveLaw, RateIndependent, Softening};
+use multifrac::homogenize::{BoundaryCondition, Rve};
+use multifrac::material::{CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::{CellRole, Model, ModelSpec};
 use multifrac::solver::NewtonSettings;
@@ -31,14 +31,6 @@ fn fingerprint(rve: &Rve, response: &multifrac::material::BulkResponse) -> Vec<V
     vec![bits(&r), bits(m.u()), bits(m.history().trial_values()), bits(m.newton_residuals()), vec![c.newton_iterations as u64, c.factorizations as u64]]
 }
 
-/// The damaging cell with periodic BC and Allen–Searcy seams across the border (the main job's
-/// kind of cell: tied DOFs, condensation through the tie modes).
-fn periodic_definition() -> RveDefinition {
-    let prony = vec![(0.5, 1.0)];
-    let law = AllenSearcy::new(0.01, 0.01, [0.0, 0.0], 0.5, prony.clone(), 2.0, 0.2, AllenSearcy::initial_normal_stiffness(0.01, 0.5, &prony)).unwrap();
-    damaging_definition().with_boundary_condition(BoundaryCondition::Periodic).and_then(|d| d.with_border_cohesive(CohesiveLaw::AllenSearcy(law))).unwrap()
-}
-
 // Source: the lazy assembly only moves when the element matrices are built and added into the
 // global matrix (at first use instead of at every assembly), from the same material tangents by
 // the same operations and in the same order, and builds the matrix for the force floor wherever
@@ -57,9 +49,11 @@ fn periodic_definition() -> RveDefinition {
 // run always has it; otherwise the equality would say nothing.
 #[test]
 fn the_lazy_tangent_changes_the_work_not_a_bit_of_the_results() {
-    for (name, def) in
-        [("affine", damaging_definition()), ("periodic", periodic_definition()), ("minimal", damaging_definition().with_boundary_condition(BoundaryCondition::Minimal).unwrap())]
-    {
+    for (name, def) in [
+        ("affine", damaging_definition()),
+        ("periodic", periodic_damaging_definition()),
+        ("minimal", damaging_definition().with_boundary_condition(BoundaryCondition::Minimal).unwrap()),
+    ] {
         let (mut lazy, mut eager) = (def.instantiate(), def.instantiate());
         eager.set_lazy_tangent(false);
         let mut deferred = 0;

@@ -3,22 +3,13 @@
 //! factorizations and changes the converged states only within the Newton tolerance, and the
 //! condensed tangent only by about as much as condensing on the last iterate's factors does.
 mod common_rve;
-use common_rve::{damaging_definition, max_damage, rel_diff};
-use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition};
-use multifrac::material::{AllenSearcy, CohesiveLaw};
+use common_rve::{damaging_definition, max_damage, periodic_damaging_definition, rel_diff};
+use multifrac::homogenize::Rve;
 use multifrac::voigt::Strain;
 
 /// A mixed, damaging strain path, step k (with the y compression that closes interfaces).
 fn path(k: usize) -> Strain {
     Strain::new(0.3e-3 * k as f64, -0.09e-3 * k as f64, 0.15e-3 * k as f64)
-}
-
-/// The damaging cell with periodic BC and Allen–Searcy seams across the border (tied DOFs: the
-/// correction's columns go through the node map).
-fn periodic_definition() -> RveDefinition {
-    let prony = vec![(0.5, 1.0)];
-    let law = AllenSearcy::new(0.01, 0.01, [0.0, 0.0], 0.5, prony.clone(), 2.0, 0.2, AllenSearcy::initial_normal_stiffness(0.01, 0.5, &prony)).unwrap();
-    damaging_definition().with_boundary_condition(BoundaryCondition::Periodic).and_then(|d| d.with_border_cohesive(CohesiveLaw::AllenSearcy(law))).unwrap()
 }
 
 // Source: the residual decides convergence, not the iteration matrix: with and without the
@@ -36,7 +27,7 @@ fn periodic_definition() -> RveDefinition {
 // factors, and the run with them factorizes less.
 #[test]
 fn corrected_factors_save_factorizations_not_accuracy() {
-    for (label, def) in [("affine", damaging_definition()), ("periodic", periodic_definition())] {
+    for (label, def) in [("affine", damaging_definition()), ("periodic", periodic_damaging_definition())] {
         let (mut with, mut without): (Rve, Rve) = (def.instantiate(), def.instantiate());
         without.set_rank_updates(false);
         let (mut facts_with, mut facts_without, mut updates, mut worst) = (0, 0, 0, 0.0f64);

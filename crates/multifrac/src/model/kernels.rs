@@ -332,28 +332,13 @@ mod tests {
     //! scale of the matrix the held tangents build, and each cell's entry bound at least every
     //! |entry| of its element matrix, wherever those entries land.
     use super::*;
-    use crate::assembly::Pattern;
     use crate::material::{AllenSearcy, RateIndependent, Softening};
-    use crate::mesh::Cell;
-    use crate::model::ModelSpec;
-    use std::sync::Arc;
 
-    /// Two sheared quadrilaterals (two CSTs each) joined by one cohesive element; `fold` maps the
-    /// cohesive element's top nodes onto its bottom ones, as periodic ties do at a border seam,
-    /// so that off-diagonal element entries land on diagonal slots too.
+    /// The two-block model in a small cell (0.05 across, so that the shape function gradients
+    /// are ≫ 1); `fold` maps the cohesive element's top nodes onto its bottom ones, as periodic
+    /// ties do at a border seam, so that off-diagonal element entries land on diagonal slots too.
     fn model(law: CohesiveLaw, fold: bool) -> Model {
-        let mesh = Mesh {
-            // A small cell (0.05 across), so that the shape function gradients are ≫ 1.
-            nodes: [[0.0, 0.0], [1.0, 0.1], [1.2, 1.0], [0.0, 0.9], [1.0, 0.1], [2.1, 0.0], [2.0, 1.1], [1.2, 1.0]].map(|[x, y]| [0.05 * x, 0.05 * y]).to_vec(),
-            node_labels: (1..=8).collect(),
-            cells: vec![Cell::Tri3([0, 1, 2]), Cell::Tri3([0, 2, 3]), Cell::Tri3([4, 5, 6]), Cell::Tri3([4, 6, 7]), Cell::Cohesive4([2, 1, 4, 7])],
-            cell_labels: (1..=5).collect(),
-            ..Default::default()
-        };
-        let pattern = fold.then(|| Arc::new(Pattern::with_node_map(&mesh, vec![0, 1, 2, 3, 1, 5, 6, 2])));
-        let roles = vec![CellRole::Bulk(0), CellRole::Bulk(1), CellRole::Bulk(0), CellRole::Bulk(1), CellRole::Cohesive(0)];
-        let bulk = vec![BulkLaw::elastic(3.0e3, 0.3).unwrap(), BulkLaw::elastic(0.7e3, 0.1).unwrap()];
-        Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 0.4, bulk_laws: bulk, cohesive_laws: vec![law], roles }, pattern).unwrap()
+        crate::model::fixtures::two_blocks(0.05, law, fold.then(|| vec![0, 1, 2, 3, 1, 5, 6, 2]))
     }
 
     // Source: the definitions of Pattern::diagonal_scale (mean |K_ii| over the free DOFs, 1

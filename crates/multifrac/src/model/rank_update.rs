@@ -217,32 +217,17 @@ mod tests {
     //! The corrected solve against a dense solve with the tangent of the new state, where that
     //! tangent differs from the factorized one only at the point that jumped.
     use super::*;
-    use crate::assembly::Pattern;
     use crate::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
-    use crate::mesh::{Cell, Mesh};
-    use crate::model::{CellRole, ModelSpec};
-    use crate::voigt::Plane;
     use nalgebra::DMatrix;
-    use std::sync::Arc;
 
-    /// Two sheared quadrilaterals (two elastic CSTs each) joined by one cohesive element with a
-    /// bilinear law (linear, so drift-free, below its strength); `tie` makes node 7 (a top node
-    /// of the cohesive element) a slave of node 6, as a periodic cell's border seam ties its
-    /// nodes, so that the correction's columns go through the node map. Nodes 0 and 3 are fixed (the left
-    /// block), so the right block hangs on the interface.
+    /// The two-block model with a bilinear interface (linear, so drift-free, below its
+    /// strength); `tie` makes node 7 (a top node of the cohesive element) a slave of node 6, as
+    /// a periodic cell's border seam ties its nodes, so that the correction's columns go through
+    /// the node map. Nodes 0 and 3 are fixed (the left block), so the right block hangs on the
+    /// interface.
     fn model(tie: bool) -> Model {
-        let mesh = Mesh {
-            nodes: vec![[0.0, 0.0], [1.0, 0.1], [1.2, 1.0], [0.0, 0.9], [1.0, 0.1], [2.1, 0.0], [2.0, 1.1], [1.2, 1.0]],
-            node_labels: (1..=8).collect(),
-            cells: vec![Cell::Tri3([0, 1, 2]), Cell::Tri3([0, 2, 3]), Cell::Tri3([4, 5, 6]), Cell::Tri3([4, 6, 7]), Cell::Cohesive4([2, 1, 4, 7])],
-            cell_labels: (1..=5).collect(),
-            ..Default::default()
-        };
-        let pattern = tie.then(|| Arc::new(Pattern::with_node_map(&mesh, vec![0, 1, 2, 3, 4, 5, 6, 6])));
-        let roles = vec![CellRole::Bulk(0), CellRole::Bulk(1), CellRole::Bulk(0), CellRole::Bulk(1), CellRole::Cohesive(0)];
-        let bulk = vec![BulkLaw::elastic(3.0e3, 0.3).unwrap(), BulkLaw::elastic(0.7e3, 0.1).unwrap()];
         let law = CohesiveLaw::RateIndependent(RateIndependent::new(Softening::Bilinear, 2.0, 0.05, 500.0, 1.3, 800.0).unwrap());
-        let mut m = Model::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 0.4, bulk_laws: bulk, cohesive_laws: vec![law], roles }, pattern).unwrap();
+        let mut m = crate::model::fixtures::two_blocks(1.0, law, tie.then(|| vec![0, 1, 2, 3, 4, 5, 6, 6]));
         for node in [0, 3] {
             m.prescribe(dof(node, 0), 0.0);
             m.prescribe(dof(node, 1), 0.0);

@@ -3,7 +3,7 @@
 //! classical bounds of two-phase composites, and small matrix helpers.
 #![allow(dead_code)]
 use multifrac::element::{CohesiveGeometry, CohesiveIntegration};
-use multifrac::homogenize::{Rve, RveDefinition};
+use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::{CellRole, ModelSpec};
@@ -237,6 +237,15 @@ pub fn damaging_definition() -> RveDefinition {
     let penalty = AllenSearcy::initial_normal_stiffness(0.01, 0.5, &prony);
     let law = AllenSearcy::new(0.01, 0.01, [0.0, 0.0], 0.5, prony, 2.0, 0.2, penalty).unwrap();
     RveDefinition::new(ModelSpec { mesh, plane: Plane::Strain, thickness: 1.0, bulk_laws: bulk, cohesive_laws: vec![CohesiveLaw::AllenSearcy(law)], roles }).unwrap()
+}
+
+/// [`damaging_definition`] with periodic BC and Allen–Searcy seams across the border, the same
+/// law as the interface (the main job's kind of cell: tied DOFs, condensation through the tie
+/// modes).
+pub fn periodic_damaging_definition() -> RveDefinition {
+    let prony = vec![(0.5, 1.0)];
+    let law = AllenSearcy::new(0.01, 0.01, [0.0, 0.0], 0.5, prony.clone(), 2.0, 0.2, AllenSearcy::initial_normal_stiffness(0.01, 0.5, &prony)).unwrap();
+    damaging_definition().with_boundary_condition(BoundaryCondition::Periodic).and_then(|d| d.with_border_cohesive(CohesiveLaw::AllenSearcy(law))).unwrap()
 }
 
 /// Tight Newton settings: the tangent comparisons divide stress errors by small strain
