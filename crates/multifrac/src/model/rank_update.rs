@@ -238,18 +238,18 @@ mod tests {
 
     /// Small displacements of the free nodes with both pairs of the cohesive element open by 5e-4
     /// along its normal (below the strength opening σ_c/K0 = 4e-3); node 6 moves with node 7,
-    /// as the tie makes it. `close` moves nodes 6 and 7 by 1.5e-3 against the normal, so that
-    /// the pair at nodes 2 and 7 goes into contact.
-    fn state(m: &mut Model, close: bool) {
+    /// as the tie makes it. `closed[0]` moves node 4 and `closed[1]` nodes 6 and 7 by 1.5e-3
+    /// against the normal, so that the pair at nodes 1 and 4, or at 2 and 7, goes into contact.
+    fn state(m: &mut Model, closed: [bool; 2]) {
         let normal = match &m.geometry[4] {
             Geometry::Coh(g) => g.normal,
             Geometry::Tri(_) => unreachable!("cell 4 is cohesive"),
         };
         let mut u: Vec<f64> = (0..16).map(|d| if m.constraints.is_fixed(d) && d / 2 != 7 { 0.0 } else { 1e-4 * ((d * 7 % 5) as f64 - 2.0) }).collect();
-        let shift = if close { 5e-4 - 1.5e-3 } else { 5e-4 };
+        let shift = closed.map(|c| if c { 5e-4 - 1.5e-3 } else { 5e-4 });
         for comp in 0..2 {
-            u[dof(4, comp)] = u[dof(1, comp)] + 5e-4 * normal[comp];
-            u[dof(7, comp)] = u[dof(2, comp)] + shift * normal[comp];
+            u[dof(4, comp)] = u[dof(1, comp)] + shift[0] * normal[comp];
+            u[dof(7, comp)] = u[dof(2, comp)] + shift[1] * normal[comp];
             u[dof(6, comp)] = u[dof(7, comp)];
         }
         m.set_trial_displacement(&u);
@@ -275,42 +275,50 @@ mod tests {
     // Source: Woodbury's identity, (K₀ + UCVᵀ)⁻¹ = K₀⁻¹ − K₀⁻¹U(I + CVᵀK₀⁻¹U)⁻¹CVᵀK₀⁻¹, and
     // the element matrix as Σ weight·Gᵀ D G (CohesiveGeometry::point_operator).
     // Setup: factorize at a state where both pairs of the cohesive element are open, then move
-    // the pair with the tied node into contact (its normal stiffness jumps from K0 = 500 to the penalty 800, both
-    // branches linear, the rest of the model elastic): the new tangent differs from the
-    // factorized one exactly at that point. Unfolded and with a tie through the element.
-    // Expected: the update holds one or two columns, and its solve equals the dense solve with the
-    // new state's tangent to 1e-10 relative (round-off of a 16-DOF system of condition ~10³).
-    // Without the jump the update is a plain chord (no columns); a jump of a bulk tangent, which
-    // the update does not correct, refuses it.
+    // the pair with the tied node, or both pairs, into contact (the normal stiffness jumps from
+    // K0 = 500 to the penalty 800, both branches linear, the rest of the model elastic): the new
+    // tangent differs from the factorized one exactly at those points. Unfolded and with a tie
+    // through the element.
+    // Expected: the update holds one or two columns per jumped point, and its solves (one
+    // right-hand side, and two at once as the condensation's) equal the dense solve with the new
+    // state's tangent to 1e-10 relative (round-off of a 16-DOF system of condition ~10³), while
+    // the plain factors are off by more than 1e-3. Without the jump the update is a plain chord
+    // (no columns); a jump of a bulk tangent, which the update does not correct, refuses it.
     #[test]
     fn the_updated_factors_solve_with_the_tangent_of_the_jumped_state() {
-        for tie in [false, true] {
+        for (tie, closed) in [(false, [false, true]), (true, [false, true]), (false, [true, true]), (true, [true, true])] {
+            let label = format!("tie {tie}, closed {closed:?}");
             let mut m = model(tie);
-            state(&mut m, false);
+            state(&mut m, [false, false]);
             m.evaluate_cells(0.1, &mut None).unwrap();
             m.factorize_tangent().unwrap();
-            assert!(m.update_held_factors().unwrap(), "tie {tie}: same state");
-            assert!(m.rank_update.is_none(), "tie {tie}: no jump, no columns");
-            state(&mut m, true);
+            assert!(m.update_held_factors().unwrap(), "{label}: same state");
+            assert!(m.rank_update.is_none(), "{label}: no jump, no columns");
+            state(&mut m, closed);
             m.evaluate_cells(0.1, &mut None).unwrap();
-            assert!(m.update_held_factors().unwrap(), "tie {tie}: one cohesive point jumped");
+            assert!(m.update_held_factors().unwrap(), "{label}: cohesive points jumped");
+            let jumped = closed.iter().filter(|&&c| c).count();
             let columns = m.rank_update.as_ref().map_or(0, |u| u.c.len());
-            assert!((1..=2).contains(&columns), "tie {tie}: {columns} columns");
+            assert!((jumped..=2 * jumped).contains(&columns), "{label}: {columns} columns");
             let n = m.num_dofs();
-            let rhs: Vec<f64> = (0..n).map(|d| if m.constraints.is_fixed(d) { 0.0 } else { (d as f64 * 0.37).sin() }).collect();
-            let mut x = rhs.clone();
-            m.solve_held(&mut x).unwrap();
+            let rhs: Vec<Vec<f64>> = (0..2).map(|k| (0..n).map(|d| if m.constraints.is_fixed(d) { 0.0 } else { (d as f64 * 0.37 + k as f64).sin() }).collect()).collect();
             let k = dense_tangent(&mut m);
-            let expected = k.lu().solve(&DVector::from_column_slice(&rhs)).unwrap();
-            let err = (DVector::from_column_slice(&x) - &expected).amax() / expected.amax();
-            assert!(err <= 1e-10, "tie {tie}: corrected solve off by {err:e}");
-            let mut plain = rhs.clone();
+            let expected: Vec<DVector<f64>> = rhs.iter().map(|b| k.clone().lu().solve(&DVector::from_column_slice(b)).unwrap()).collect();
+            let off = |x: &[f64], e: &DVector<f64>| (DVector::from_column_slice(x) - e).amax() / e.amax();
+            let mut x = rhs[0].clone();
+            m.solve_held(&mut x).unwrap();
+            assert!(off(&x, &expected[0]) <= 1e-10, "{label}: corrected solve off by {:e}", off(&x, &expected[0]));
+            let mut both = rhs.clone();
+            m.solve_all_held(&mut both).unwrap();
+            for (x, e) in both.iter().zip(&expected) {
+                assert!(off(x, e) <= 1e-10, "{label}: corrected block solve off by {:e}", off(x, e));
+            }
+            let mut plain = rhs[0].clone();
             m.solver.solve_in_place(&mut plain).unwrap();
-            let plain_err = (DVector::from_column_slice(&plain) - &expected).amax() / expected.amax();
-            assert!(plain_err > 1e-3, "tie {tie}: the jump should matter ({plain_err:e})");
+            assert!(off(&plain, &expected[0]) > 1e-3, "{label}: the jump should matter ({:e})", off(&plain, &expected[0]));
         }
         let mut m = model(false);
-        state(&mut m, false);
+        state(&mut m, [false, false]);
         m.evaluate_cells(0.1, &mut None).unwrap();
         m.factorize_tangent().unwrap();
         m.bulk_laws[1] = BulkLaw::elastic(1.4e3, 0.1).unwrap();
