@@ -953,7 +953,7 @@ impl Fractions {
                 return false;
             }
             self.step *= 0.5;
-            if (self.done + self.step).min(1.0) < s {
+            if self.next_fraction().is_some_and(|next| next < s) {
                 return true;
             }
         }

@@ -104,14 +104,13 @@ impl Model {
     pub(super) fn update_held_factors(&mut self) -> Result<bool, SolverError> {
         self.rank_update = None;
         let Some(old) = self.factored_tangents.as_ref().filter(|_| self.tangents_held && self.mean.is_none()) else { return Ok(false) };
-        let map = self.pattern.node_map();
         let (mut u_cols, mut v_cols, mut c) = (Vec::new(), Vec::new(), Vec::new());
         for cell in (0..self.mesh.num_cells()).filter(|&c| self.active[c]) {
             let (before, now) = (&old[9 * cell..9 * cell + 9], &self.kernel_tangents[TANGENT_SLOTS * cell..TANGENT_SLOTS * cell + 9]);
             match &self.geometry[cell] {
                 Geometry::Tri(_) => {
-                    let change = now.iter().zip(before).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
-                    if change > JUMP * frobenius(before).max(frobenius(now)) {
+                    let change: [f64; 9] = std::array::from_fn(|i| now[i] - before[i]);
+                    if frobenius(&change) > JUMP * frobenius(before).max(frobenius(now)) {
                         return Ok(false);
                     }
                 }
@@ -133,25 +132,9 @@ impl Model {
                             if sigma <= JUMP * size {
                                 continue;
                             }
-                            // ΔK = Σ σ·weight·(Gᵀa)(Gᵀb)ᵀ with ΔD = Σ σ a bᵀ, onto the reduced free DOFs.
-                            let column = |dir: [f64; 2]| -> Vec<(usize, f64)> {
-                                let mut col: Vec<(usize, f64)> = Vec::with_capacity(8);
-                                for (e, (g0, g1)) in op[0].iter().zip(&op[1]).enumerate() {
-                                    let node = map.map_or(nodes[e / 2], |m| m[nodes[e / 2]]);
-                                    let d = dof(node, e % 2);
-                                    let value = g0 * dir[0] + g1 * dir[1];
-                                    if value == 0.0 || self.constraints.is_fixed(d) {
-                                        continue;
-                                    }
-                                    match col.iter_mut().find(|(dd, _)| *dd == d) {
-                                        Some(entry) => entry.1 += value,
-                                        None => col.push((d, value)),
-                                    }
-                                }
-                                col
-                            };
-                            u_cols.push(column([left[(0, k)], left[(1, k)]]));
-                            v_cols.push(column([right_t[(k, 0)], right_t[(k, 1)]]));
+                            // ΔK = Σ σ·weight·(Gᵀa)(Gᵀb)ᵀ with ΔD = Σ σ a bᵀ.
+                            u_cols.push(self.correction_column(nodes, &op, [left[(0, k)], left[(1, k)]]));
+                            v_cols.push(self.correction_column(nodes, &op, [right_t[(k, 0)], right_t[(k, 1)]]));
                             c.push(sigma * weight);
                             if c.len() > MAX_COLUMNS {
                                 return Ok(false);
@@ -186,6 +169,25 @@ impl Model {
         }
         self.rank_update = Some(RankUpdate { z, v: v_cols, c, inner });
         Ok(true)
+    }
+
+    /// `Gᵀ·dir` of a cohesive cell with nodes `nodes` and point operator `op`, onto the reduced
+    /// free DOFs (tied nodes on their masters, prescribed DOFs dropped), sparse.
+    fn correction_column(&self, nodes: &[usize], op: &[[f64; 8]; 2], dir: [f64; 2]) -> Vec<(usize, f64)> {
+        let map = self.pattern.node_map();
+        let mut col: Vec<(usize, f64)> = Vec::with_capacity(8);
+        for (e, (g0, g1)) in op[0].iter().zip(&op[1]).enumerate() {
+            let d = dof(map.map_or(nodes[e / 2], |m| m[nodes[e / 2]]), e % 2);
+            let value = g0 * dir[0] + g1 * dir[1];
+            if value == 0.0 || self.constraints.is_fixed(d) {
+                continue;
+            }
+            match col.iter_mut().find(|(known, _)| *known == d) {
+                Some(entry) => entry.1 += value,
+                None => col.push((d, value)),
+            }
+        }
+        col
     }
 
     /// Solves with the held factors, corrected by the rank update when one is held.
