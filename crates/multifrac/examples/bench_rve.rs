@@ -76,8 +76,7 @@ fn step_costs(def: &RveDefinition, strain: &dyn Fn(usize) -> Strain, reuse: bool
         rve.set_rank_updates(rank_updates);
         rve.set_lazy_tangent(lazy);
         // As the FE² pool does (`RvePool::new`): the initial tangent at zero strain, not a step.
-        rve.evaluate(&Strain::zeros(), 0.1).unwrap();
-        rve.revert();
+        rve.linearize_at_rest(0.1).unwrap();
         let (mut solve, mut tangent, mut units) = (Duration::ZERO, Duration::ZERO, Vec::new());
         let (t, cpu) = (Instant::now(), cpu_seconds());
         for k in 0..n {

@@ -10,7 +10,7 @@ use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"MFRACCKP";
 /// Format version; bump when the layout changes (old files are then refused, not misread).
-pub const VERSION: u32 = 6;
+pub const VERSION: u32 = 7;
 /// Magic and version.
 const HEADER: usize = MAGIC.len() + 4;
 

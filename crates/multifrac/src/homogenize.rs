@@ -524,13 +524,97 @@ pub struct Linearization {
     pub step: Option<StepIncrement>,
 }
 
-/// Change of displacements and macro strain over one committed step of length `dt`.
+/// What one committed step tells of the next beyond the strain response of its end state: the
+/// second-order terms of the predictor ([`StepIncrement::add_second_order`]).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepIncrement {
-    pub du: Vec<f64>,
+    /// Macro strain change of the step.
     pub de: Strain,
+    /// Length of the step (> 0).
     pub dt: f64,
+    /// `(Δu − S̄·Δε̄)/dt` with `S̄` the mean of the strain responses at the step's start and end
+    /// (trapezoidal rule, exact for a response quadratic in the strain; the end's alone where
+    /// the start has none): how fast the displacements moved at fixed strain as the history
+    /// relaxed and damaged.
+    pub drift_rate: Vec<f64>,
+    /// Change of `drift_rate` per unit time since the step before (between their midpoints);
+    /// `None` after a first step.
+    pub drift_acceleration: Option<Vec<f64>>,
+    /// `(S_end − S_start)·Δε̄`, how the strain response changed along the step; `None` where
+    /// either state has no responses (probed tangents).
+    pub response_change: Option<Vec<f64>>,
 }
+
+impl StepIncrement {
+    /// The step from a committed state with displacements `u_start` to `end` (macro strain
+    /// change `de`), with `start_response`/`end_response` the strain responses to `de` of the
+    /// two states (`start_response` only where both are the condensation's) and `before` the
+    /// step that led to the start state. `None` for a step of no length.
+    fn between(
+        u_start: &[f64],
+        end: &Linearization,
+        de: Strain,
+        (start_response, end_response): (Option<&[f64]>, &[f64]),
+        before: Option<&StepIncrement>,
+    ) -> Option<StepIncrement> {
+        if end.dt <= 0.0 {
+            return None;
+        }
+        let mean = |d: usize| start_response.map_or(end_response[d], |s| 0.5 * (s[d] + end_response[d]));
+        let drift_rate: Vec<f64> = (0..u_start.len()).map(|d| (end.u[d] - u_start[d] - mean(d)) / end.dt).collect();
+        let drift_acceleration = before.map(|b| drift_rate.iter().zip(&b.drift_rate).map(|(now, then)| (now - then) / (0.5 * (end.dt + b.dt))).collect());
+        let response_change = start_response.map(|s| end_response.iter().zip(s).map(|(a, b)| a - b).collect());
+        Some(StepIncrement { de, dt: end.dt, drift_rate, drift_acceleration, response_change })
+    }
+
+    /// Adds to `u`, a prediction from this step's end state `base` moved by its strain
+    /// response to the next step's strain change `de` (length `dt`), what this step says
+    /// beyond that response:
+    /// - first order, the drift at the last step's rate — with the response at the step's end
+    ///   in place of the trapezoidal mean, `(dt/Δt)·(Δu − S_end·Δε̄)`;
+    /// - second order, the drift rate extrapolated to the next step's midpoint and the response
+    ///   change continued along the strain path, `½ s²·(S_end − S_start)·Δε̄` with `s` the
+    ///   projection of `de` on this step's `Δε̄` (`∫ S dε` over `de` with `S` linear along
+    ///   the path; with the first-order part, the terms exact for a response quadratic in
+    ///   strain and time), where they are under [`SECOND_ORDER_TRUST`] of the first-order
+    ///   increment.
+    ///
+    /// Why second order: the first-order start left relative residuals of 1.2e-3–1.5e-3 on
+    /// `bench_rve`'s 5 000-DOF and affine cells once damage grows, where one full Newton
+    /// iteration lands just above the 1e-8 tolerance; with them 8e-5–3e-4, from which one
+    /// iteration converges (RVE Newton iterations per step 2.05 → 1.45 and 2.50 → 1.75,
+    /// BENCHMARKS.md).
+    pub fn add_second_order(&self, u: &mut [f64], base: &[f64], de: &Strain, dt: f64) {
+        let r = dt / self.dt;
+        let along = self.de.norm_squared();
+        let s = if along > 0.0 { de.dot(&self.de) / along } else { 0.0 };
+        let ahead = 0.5 * (dt + self.dt);
+        let half_change = |d: usize| self.response_change.as_ref().map_or(0.0, |c| 0.5 * c[d]);
+        let first = |d: usize| dt * self.drift_rate[d] - r * half_change(d);
+        let second = |d: usize| self.drift_acceleration.as_ref().map_or(0.0, |a| dt * ahead * a[d]) + (r + s * s) * half_change(d);
+        let (mut first_norm, mut second_norm) = (0.0, 0.0);
+        for (d, (ui, b)) in u.iter().zip(base).enumerate() {
+            first_norm += (ui - b + first(d)).powi(2);
+            second_norm += second(d).powi(2);
+        }
+        let trusted = second_norm.sqrt() <= SECOND_ORDER_TRUST * first_norm.sqrt();
+        for (d, ui) in u.iter_mut().enumerate() {
+            *ui += first(d) + if trusted { second(d) } else { 0.0 };
+        }
+    }
+}
+
+/// Largest size of the predictor's second-order terms, relative to its first-order increment,
+/// at which they are added ([`StepIncrement::add_second_order`]).
+///
+/// Why: a Taylor correction that is not small says the last step crossed an event — the
+/// onset of softening, a separating interface — beyond which its extrapolation misleads, and a
+/// softening step can have several equilibria, the start choosing among them. Measured: 0.4–1.3 %
+/// in the damaging pre-peak steps of `bench_rve`'s three cells; 7 % and 1 000 % at the softening
+/// and the separation of the debonding cell in `homogenize_bc_minimal.rs`, where with the terms
+/// the strain-driven minimal solve found an equilibrium 0.13 % off the stress-driven one at
+/// the same strain.
+pub const SECOND_ORDER_TRUST: f64 = 0.05;
 
 /// What the last [`Rve::evaluate`] cost (benchmarks and `summary.json` → `timing`): wall time
 /// of the nonlinear solve at the macro strain and of the tangent (a failed evaluation books
@@ -664,12 +748,12 @@ impl Rve {
     /// condensation's responses; the affine field `Δε̄·x` before the first condensation or with
     /// probed tangents).
     /// - Within a step (the next global iteration): from the last trial, same `dt`.
-    /// - First evaluation of a step: from the committed state, plus the previous step's
-    ///   increment scaled to `dt` with its strain part exchanged for this step's, i.e.
-    ///   `u_c + r·Δu_prev + S·(Δε̄ − r·Δε̄_prev)` with `r = dt/dt_prev`. The strain response
-    ///   alone misses what the history does over the step at fixed strain (the viscoelastic
-    ///   tractions relax by e^(−dt/τ), damage grows with time): relative residuals of 0.1–0.3 at
-    ///   the start measured on the main job's cell; the previous step's drift carries that part.
+    /// - First evaluation of a step: from the committed state, plus the second-order terms of
+    ///   the step that led to it ([`StepIncrement::add_second_order`]): the drift at fixed
+    ///   strain — the strain response alone misses what the history does over the step (the
+    ///   viscoelastic tractions relax by e^(−dt/τ), damage grows with time): relative residuals
+    ///   of 0.1–0.3 at the start measured on the main job's cell — and the change of the
+    ///   response along the strain path.
     ///
     /// Why any start is consistent with the history update of the laws: every assembly
     /// integrates each law from the *committed* history to the current iterate, so the start
@@ -685,19 +769,18 @@ impl Rve {
             return u;
         };
         let mut u = from.u.clone();
-        let mut de = strain - from.strain;
-        if let Some(step) = from.step.as_ref().filter(|p| p.dt > 0.0) {
-            let r = dt / step.dt;
-            u.iter_mut().zip(&step.du).for_each(|(ui, d)| *ui += r * d);
-            de -= step.de * r;
+        let de = strain - from.strain;
+        self.add_strain_response(&mut u, from.response.as_deref(), &de);
+        if let Some(step) = &from.step {
+            step.add_second_order(&mut u, &from.u, &de, dt);
         }
-        self.add_strain_response(&mut u, from, &de);
         u
     }
 
-    /// Adds `from`'s linearized response to the strain change `de` to `u`.
-    fn add_strain_response(&self, u: &mut [f64], from: &Linearization, de: &Strain) {
-        match &from.response {
+    /// Adds the linearized response to the strain change `de` to `u`: `response` (the
+    /// condensation's), or the affine field where there is none.
+    fn add_strain_response(&self, u: &mut [f64], response: Option<&[Vec<f64>]>, de: &Strain) {
+        match response {
             Some(response) => {
                 for (k, r) in response.iter().enumerate() {
                     u.iter_mut().zip(r).for_each(|(ui, ri)| *ui += de[k] * ri);
@@ -832,15 +915,44 @@ impl Rve {
 
     /// Accepts the last trial state.
     pub fn commit(&mut self, strain: &Strain) {
-        self.committed_linearization = self.last_trial.take().map(|mut l| {
+        let start = self.committed_linearization.take();
+        self.committed_linearization = self.last_trial.take().map(|mut end| {
             if let Some(old) = &self.snapshot {
-                let du = l.u.iter().zip(&old.u).map(|(a, b)| a - b).collect();
-                l.step = Some(StepIncrement { du, de: l.strain - self.strain_committed, dt: l.dt });
+                let de = end.strain - self.strain_committed;
+                let response = |r: Option<&[Vec<f64>]>| {
+                    let mut v = vec![0.0; old.u.len()];
+                    self.add_strain_response(&mut v, r, &de);
+                    v
+                };
+                let end_response = response(end.response.as_deref());
+                let start_response = start.as_ref().and_then(|s| s.response.as_deref()).filter(|_| end.response.is_some()).map(|r| response(Some(r)));
+                let before = start.as_ref().and_then(|s| s.step.as_ref());
+                end.step = StepIncrement::between(&old.u, &end, de, (start_response.as_deref(), &end_response), before);
             }
-            l
+            end
         });
         self.strain_committed = *strain;
         self.save_committed();
+    }
+
+    /// Solves the RVE at its committed macro strain `dt` later (the initial tangent of a linked
+    /// point, before its first step) and discards that trial state; when the committed state
+    /// was in equilibrium there (Newton took no iteration, so the trial *is* the committed state
+    /// a time step on), its linearization is kept as the predictor of the first step.
+    ///
+    /// Why: without it the first step starts from the affine field `Δε̄·x`, far from the
+    /// heterogeneous cell's fluctuations (relative residual 0.9 measured on `bench_rve`'s affine
+    /// cell, against 0.006 from the condensation's responses), and takes a second
+    /// factorization.
+    pub fn linearize_at_rest(&mut self, dt: f64) -> Result<BulkResponse, SolverError> {
+        let response = self.evaluate(&self.strain_committed.clone(), dt)?;
+        let at_rest = self.cost.counts.newton_iterations == 0 && self.continuation_solves == 0;
+        let linearization = self.last_trial.take().filter(|_| at_rest);
+        self.revert();
+        if linearization.is_some() {
+            self.committed_linearization = linearization;
+        }
+        Ok(response)
     }
 
     /// Discards the trial state.
@@ -885,7 +997,9 @@ impl Rve {
     pub fn restore_committed_linearization(&mut self, l: Option<Linearization>) -> bool {
         let n = self.model.num_dofs();
         let fits = l.as_ref().is_none_or(|l| {
-            l.u.len() == n && l.response.as_ref().is_none_or(|r| r.len() == self.modes.len() && r.iter().all(|v| v.len() == n)) && l.step.as_ref().is_none_or(|s| s.du.len() == n)
+            l.u.len() == n
+                && l.response.as_ref().is_none_or(|r| r.len() == self.modes.len() && r.iter().all(|v| v.len() == n))
+                && l.step.as_ref().is_none_or(|s| [Some(&s.drift_rate), s.drift_acceleration.as_ref(), s.response_change.as_ref()].into_iter().flatten().all(|v| v.len() == n))
         });
         if fits {
             self.committed_linearization = l;
@@ -1061,7 +1175,8 @@ pub fn isotropic_projection(c: &Tangent, plane: Plane) -> (Tangent, f64, f64) {
 
 #[cfg(test)]
 mod tests {
-    use super::Fractions;
+    use super::{Fractions, Linearization, StepIncrement, SECOND_ORDER_TRUST};
+    use crate::voigt::Strain;
 
     /// The schedule before repeats were left out (the reference): halve the nominal step once
     /// per failure, whatever the next fraction. Returns the fractions tried and whether 1 was
@@ -1130,5 +1245,124 @@ mod tests {
             }
         }
         assert!(repeats_seen > 1000, "the patterns must exercise the repeats ({repeats_seen})");
+    }
+
+    /// A field quadratic in macro strain and time, `u_d(ε, t) = a_d·ε + ½ εᵀB_d ε + c_d t +
+    /// ½ q_d t² + t·e_d·ε` (4 DOFs, coefficients of mixed signs), with its exact strain
+    /// response `∂u/∂ε`, sampled along a proportional path ε = ε̇·t.
+    struct Quadratic {
+        scale: f64,
+    }
+
+    impl Quadratic {
+        fn u(&self, e: &Strain, t: f64) -> Vec<f64> {
+            (0..4)
+                .map(|d| {
+                    let (a, b, c, q, m) = Self::coefficients(d);
+                    let quad: f64 = (0..3).map(|i| (0..3).map(|j| e[i] * b[i][j] * e[j]).sum::<f64>()).sum();
+                    a.dot(e) + self.scale * 0.5 * quad + c * t + self.scale * (0.5 * q * t * t + t * m.dot(e))
+                })
+                .collect()
+        }
+
+        /// `response[k][d] = ∂u_d/∂ε_k`.
+        fn response(&self, e: &Strain, t: f64) -> Vec<Vec<f64>> {
+            (0..3)
+                .map(|k| {
+                    (0..4)
+                        .map(|d| {
+                            let (a, b, _, _, m) = Self::coefficients(d);
+                            a[k] + self.scale * ((0..3).map(|j| 0.5 * (b[k][j] + b[j][k]) * e[j]).sum::<f64>() + t * m[k])
+                        })
+                        .collect()
+                })
+                .collect()
+        }
+
+        fn coefficients(d: usize) -> (Strain, [[f64; 3]; 3], f64, f64, Strain) {
+            let f = d as f64 + 1.0;
+            let a = Strain::new(2.0 * f, -1.0 + f, 0.5 * f);
+            let b = [[30.0 * f, -7.0, 3.0], [5.0, -20.0 + f, 11.0], [-4.0, 9.0 * f, 16.0]];
+            (a, b, 1e-3 * f, -2e-3 * f, Strain::new(0.4 * f, -0.3, 0.2 * f))
+        }
+
+        fn linearization(&self, e: Strain, t: f64, dt: f64) -> Linearization {
+            Linearization { strain: e, u: self.u(&e, t), dt, response: Some(self.response(&e, t)), step: None }
+        }
+    }
+
+    fn apply(response: &[Vec<f64>], de: &Strain) -> Vec<f64> {
+        (0..response[0].len()).map(|d| (0..3).map(|k| response[k][d] * de[k]).sum()).collect()
+    }
+
+    /// Source: Taylor's theorem — along a path with ε̄ proportional to t, a field quadratic in
+    /// (ε̄, t) is reproduced exactly by the trapezoidal drift, its rate extrapolated linearly
+    /// in time and the response change continued along the path (the second-order predictor).
+    /// Setup: `Quadratic` at t = 0, 0.7, 1.6 (unequal steps), predicting t = 2.1 (a shorter
+    /// step); small quadratic terms (scale 1e-2, strain 1e-3: far under the trust bound).
+    /// Expected: the prediction equals u(ε̄(2.1), 2.1) to 1e-12 relative (round-off of sums of
+    /// terms of size ~1); the first-order start alone misses by more than 1e-7 (the quadratic
+    /// terms' size), so the test sees the second-order terms.
+    #[test]
+    fn the_second_order_predictor_is_exact_for_a_quadratic_field() {
+        let field = Quadratic { scale: 1e-2 };
+        let rate = Strain::new(1e-3, -0.4e-3, 0.7e-3);
+        let times = [0.0, 0.7, 1.6, 2.1];
+        let lin: Vec<Linearization> = (0..3).map(|i| field.linearization(rate * times[i], times[i], if i == 0 { 0.0 } else { times[i] - times[i - 1] })).collect();
+        let step = |i: usize, before: Option<&StepIncrement>| {
+            let de = lin[i].strain - lin[i - 1].strain;
+            let (start, end) = (apply(lin[i - 1].response.as_ref().unwrap(), &de), apply(lin[i].response.as_ref().unwrap(), &de));
+            StepIncrement::between(&lin[i - 1].u, &lin[i], de, (Some(&start), &end), before).unwrap()
+        };
+        let first = step(1, None);
+        let second = step(2, Some(&first));
+        let (e3, dt) = (rate * times[3], times[3] - times[2]);
+        let de = e3 - lin[2].strain;
+        let base: Vec<f64> = lin[2].u.iter().zip(apply(lin[2].response.as_ref().unwrap(), &de)).map(|(u, s)| u + s).collect();
+        let mut predicted = base.clone();
+        second.add_second_order(&mut predicted, &base, &de, dt);
+        let exact = field.u(&e3, times[3]);
+        let size = exact.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        for (p, x) in predicted.iter().zip(&exact) {
+            assert!((p - x).abs() <= 1e-12 * size, "predicted {p} vs exact {x}");
+        }
+        let first_order: Vec<f64> =
+            base.iter().enumerate().map(|(d, b)| b + dt * second.drift_rate[d] - dt / second.dt * 0.5 * second.response_change.as_ref().unwrap()[d]).collect();
+        assert!(first_order.iter().zip(&exact).any(|(p, x)| (p - x).abs() > 1e-7 * size), "the quadratic terms must matter");
+    }
+
+    /// Source: the predictor's trust bound (`SECOND_ORDER_TRUST`) and its first-order part,
+    /// `u_end + S_end·Δε̄ + (dt/Δt)·(Δu − S_end·Δε̄_step)`, the start before the second-order
+    /// terms. Setup: `Quadratic` with quadratic terms 10⁶ times larger (scale 1e4, an event
+    /// such as a separating interface), where the second-order terms exceed the bound.
+    /// Expected: the prediction is that first-order start, built here from the states directly,
+    /// to 1e-12 relative.
+    #[test]
+    fn large_second_order_terms_leave_the_first_order_start() {
+        let field = Quadratic { scale: 1e4 };
+        let rate = Strain::new(1e-3, -0.4e-3, 0.7e-3);
+        let lin: Vec<Linearization> = [0.0, 1.0, 2.0].iter().map(|&t| field.linearization(rate * t, t, 1.0)).collect();
+        let steps: Vec<StepIncrement> = (1..3)
+            .scan(None, |before: &mut Option<StepIncrement>, i| {
+                let de = lin[i].strain - lin[i - 1].strain;
+                let (start, end) = (apply(lin[i - 1].response.as_ref().unwrap(), &de), apply(lin[i].response.as_ref().unwrap(), &de));
+                *before = StepIncrement::between(&lin[i - 1].u, &lin[i], de, (Some(&start), &end), before.as_ref());
+                before.clone()
+            })
+            .collect();
+        let (de, dt) = (rate * 1.5, 1.5);
+        let base: Vec<f64> = lin[2].u.iter().zip(apply(lin[2].response.as_ref().unwrap(), &de)).map(|(u, s)| u + s).collect();
+        let mut predicted = base.clone();
+        steps[1].add_second_order(&mut predicted, &base, &de, dt);
+        let step_de = lin[2].strain - lin[1].strain;
+        let end_response = apply(lin[2].response.as_ref().unwrap(), &step_de);
+        let expected: Vec<f64> = (0..4).map(|d| base[d] + 1.5 * (lin[2].u[d] - lin[1].u[d] - end_response[d])).collect();
+        let size = expected.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let first_norm = expected.iter().zip(&base).map(|(e, b)| (e - b).powi(2)).sum::<f64>().sqrt();
+        let full_norm = field.u(&(rate * 3.5), 3.5).iter().zip(&expected).map(|(x, e)| (x - e).powi(2)).sum::<f64>().sqrt();
+        assert!(full_norm > SECOND_ORDER_TRUST * first_norm, "the setup must exceed the trust bound: {full_norm} vs {first_norm}");
+        for (p, x) in predicted.iter().zip(&expected) {
+            assert!((p - x).abs() <= 1e-12 * size, "predicted {p} vs first order {x}");
+        }
     }
 }

@@ -297,8 +297,7 @@ impl RvePool {
                 let mut rve = def.instantiate();
                 rve.set_tangent_method(method);
                 rve.set_newton(settings);
-                let r = rve.evaluate(&Strain::zeros(), dt0).map_err(|source| PoolError::Rve { element: label, source })?;
-                rve.revert();
+                let r = rve.linearize_at_rest(dt0).map_err(|source| PoolError::Rve { element: label, source })?;
                 Ok(LinkedPoint {
                     cell,
                     label,

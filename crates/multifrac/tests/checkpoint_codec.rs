@@ -51,7 +51,7 @@ fn checkpoint() -> Checkpoint {
             u: s.clone(),
             dt: s[5],
             response: Some(vec![s.clone(), Vec::new(), s[..3].to_vec()]),
-            step: Some(StepIncrement { du: s.clone(), de: v3(6), dt: s[7] }),
+            step: Some(StepIncrement { de: v3(6), dt: s[7], drift_rate: s.clone(), drift_acceleration: Some(s[2..].to_vec()), response_change: None }),
         }),
         lu: true,
         factored: Some(s.clone()),
@@ -99,7 +99,7 @@ fn floats(c: &Checkpoint) -> Vec<u64> {
             f.extend(l.strain.iter().chain(&l.u).chain(l.response.iter().flatten().flatten()));
             f.push(l.dt);
             if let Some(st) = &l.step {
-                f.extend(st.du.iter().chain(st.de.iter()));
+                f.extend(st.drift_rate.iter().chain(st.drift_acceleration.iter().flatten()).chain(st.response_change.iter().flatten()).chain(st.de.iter()));
                 f.push(st.dt);
             }
         }
@@ -160,7 +160,7 @@ fn the_file_is_the_header_then_postcard() {
     let bytes = std::fs::read(&path).unwrap();
     assert_eq!(&bytes[..8], b"MFRACCKP");
     assert_eq!(bytes[8..12], VERSION.to_le_bytes());
-    assert_eq!(VERSION, 6);
+    assert_eq!(VERSION, 7);
     let mut expected = Vec::new();
     let mut h = c.config_hash;
     while h >= 0x80 {
@@ -195,10 +195,10 @@ fn every_truncation_is_refused_naming_the_file() {
 }
 
 /// Source: the checkpoint contract. Setup: a valid file with (a) one byte appended, (b) the
-/// version word set to 4 (the hand-written layout before serde), (c) a wrong magic, (d) the
+/// version word set to 6 (the layout before the second-order RVE predictor), (c) a wrong magic, (d) the
 /// length of `model.u` replaced by a varint of 2^63 (a corrupt length must not make the
 /// reader allocate 2^66 bytes: postcard reads only what the input holds), (e) a bool byte 2.
-/// Expected: (a) trailing-bytes error, (b) a version error naming format 4 and 5, (c) not a
+/// Expected: (a) trailing-bytes error, (b) a version error naming format 6 and 7, (c) not a
 /// checkpoint, (d) and (e) damaged.
 #[test]
 fn damaged_or_foreign_files_are_typed_errors() {
@@ -214,10 +214,10 @@ fn damaged_or_foreign_files_are_typed_errors() {
     assert!(matches!(read("trailing.bin", &trailing), CheckpointError::Trailing { extra: 1, .. }));
 
     let mut old = bytes.clone();
-    old[8..12].copy_from_slice(&5u32.to_le_bytes());
+    old[8..12].copy_from_slice(&6u32.to_le_bytes());
     let err = read("old.bin", &old);
-    assert!(matches!(err, CheckpointError::Version { found: 5, .. }), "{err}");
-    assert!(err.to_string().contains("format 5") && err.to_string().contains("format 6"), "{err}");
+    assert!(matches!(err, CheckpointError::Version { found: 6, .. }), "{err}");
+    assert!(err.to_string().contains("format 6") && err.to_string().contains("format 7"), "{err}");
 
     let mut magic = bytes.clone();
     magic[0] = b'X';

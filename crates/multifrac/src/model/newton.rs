@@ -38,6 +38,20 @@ pub(super) const REUSE_CONTRACTION: f64 = 0.1;
 /// start cost 10 % more RVE iterations than it saved in factorizations.
 pub(super) const REUSE_ABOVE: f64 = 1e-3;
 
+/// Whether an iteration on reused factors that gained less than [`REUSE_CONTRACTION`] is kept
+/// all the same: it halved the residual and took it below [`REUSE_ABOVE`], into the range where
+/// the next, full, iteration converges on its own — the job the reused factors were for.
+///
+/// Why: with the second-order RVE predictor (`homogenize::StepIncrement`) a step can start
+/// just above `REUSE_ABOVE` (1.2e-3–2e-3 on `bench_rve`'s periodic cell), where the old
+/// factors gain 4–9× (to 2e-4–3.5e-4). Undone, that iteration cost an evaluation and left the
+/// full one to start from the predictor, land at 1e-8–3e-8 and, having factorized above the
+/// bound of `rank_update::update_below`, factorize a second time. The separated interface
+/// that `REUSE_CONTRACTION` guards against contracts by 0.8 at best, far from halving.
+fn reached_full_newton_range(rel0: f64, rel: f64) -> bool {
+    rel <= 0.5 * rel0 && rel <= REUSE_ABOVE
+}
+
 /// External forces at fraction `s` of the way from `start` to `end`.
 pub(super) fn forces_at(start: &[f64], end: &[f64], s: f64) -> Vec<f64> {
     start.iter().zip(end).map(|(a, b)| a + s * (b - a)).collect()
@@ -289,7 +303,7 @@ impl Model {
             }
             let du = rhs.clone();
             rel = if pool.is_none() { self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)? } else { self.try_step(&u0, &du, 1.0, dt, f_ext, &mut rhs, pool)?.0 };
-            let kept = rel <= REUSE_CONTRACTION * rel0;
+            let kept = rel <= REUSE_CONTRACTION * rel0 || (reused && reached_full_newton_range(rel0, rel));
             if (reused || updated) && !kept {
                 // The previous factors did not gain an order of magnitude: the tangent changed
                 // too much over the step (softening, separation). Back to the start, on with
@@ -408,8 +422,8 @@ impl Model {
     /// and the one full iteration after it to 1e-10, so a step costs one factorization instead
     /// of two (BENCHMARKS.md, `bench_rve`).
     /// Any iteration matrix leaves the converged state what it is (the residual decides), and
-    /// where the old factors do not lower the residual tenfold (`REUSE_CONTRACTION`) the
-    /// iteration is undone. The matrix
+    /// where the old factors do not lower the residual tenfold (`REUSE_CONTRACTION`) — nor halve
+    /// it into the range of full Newton (`reached_full_newton_range`) — the iteration is undone. The matrix
     /// that was factored is kept ([`Model::factored_tangent`]) so that a saved state can carry
     /// it: without it a restarted or moved RVE would take another first iteration and its
     /// results would differ in the last bits.
