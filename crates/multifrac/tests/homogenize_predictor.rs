@@ -1,6 +1,7 @@
 //! The RVE solve's predictor (homogenize::Rve::initial_guess) and its cost counters
 //! (Rve::last_cost): the start of Newton is the last converged state moved by its condensed
-//! response ∂u/∂ε̄ (plus the previous step's drift at the first evaluation of a step).
+//! response ∂u/∂ε̄ (plus, at the first evaluation of a step, the second-order terms of the step
+//! before: `homogenize::StepIncrement`), and the first step's start from the state at rest.
 mod common_rve;
 use common_rve::{damaging_definition, inclusion_cell, inclusion_roles, max_damage};
 use multifrac::homogenize::{Rve, RveDefinition};
@@ -121,4 +122,46 @@ fn a_global_iteration_costs_at_most_one_rve_iteration() {
     let again = rve.last_cost().counts;
     assert!(again.newton_iterations <= 1, "{again:?}");
     assert_eq!(again.factorizations, again.newton_iterations.max(1), "{again:?}");
+}
+
+// Source: linearity, as above — and `Rve::linearize_at_rest`: a cell at rest (zero strain, no
+// load) is in equilibrium, so its solve there takes no iteration and its condensed responses are
+// ∂u/∂ε̄ of the committed state itself.
+// Setup: the elastic inclusion cell solved at rest for its initial tangent, then the first step
+// of the mixed path.
+// Expected: the initial tangent equals a plain evaluation's at zero strain to 1e-12 relative (the
+// same solve); the first step then needs no Newton iteration (where the plain evaluation at zero
+// strain, reverted, leaves the affine start, which iterates: the test above).
+#[test]
+fn the_rest_state_predicts_the_first_step() {
+    let def = elastic_definition();
+    let mut rve = def.instantiate();
+    let at_rest = rve.linearize_at_rest(0.1).unwrap().tangent;
+    let plain = def.instantiate().evaluate(&Strain::zeros(), 0.1).unwrap().tangent;
+    assert!((at_rest - plain).norm() <= 1e-12 * plain.norm(), "{at_rest} vs {plain}");
+    assert!(rve.committed_linearization().is_some());
+    rve.evaluate(&path(1), 0.1).unwrap();
+    assert_eq!(rve.last_cost().counts.newton_iterations, 0, "{:?}", rve.last_cost().counts);
+}
+
+// Source: `Rve::linearize_at_rest` keeps a linearization only of a state in equilibrium at its
+// committed strain a time step on; a damaged viscoelastic cell is not (its tractions relax over
+// the step at fixed strain, so Newton iterates) and must keep its committed predictor and state.
+// Setup: the damaging cell after 4 committed steps, then solved "at rest" at its committed strain.
+// Expected: that solve iterates; the committed linearization and the committed state are the
+// ones from before, bit for bit.
+#[test]
+fn a_state_not_at_rest_keeps_its_predictor() {
+    let mut rve = damaging_definition().instantiate();
+    for k in 1..=4 {
+        rve.evaluate(&path(k), 0.1).unwrap();
+        rve.commit(&path(k));
+    }
+    let (predictor, state) = (rve.committed_linearization().cloned(), rve.committed_state());
+    assert!(predictor.as_ref().is_some_and(|l| l.step.is_some()));
+    rve.linearize_at_rest(0.1).unwrap();
+    assert!(rve.last_cost().counts.newton_iterations >= 1, "the relaxing cell iterates: {:?}", rve.last_cost().counts);
+    assert_eq!(rve.committed_linearization().cloned(), predictor);
+    let after = rve.committed_state();
+    assert!(after.0 == state.0 && after.1 == state.1 && after.2 == state.2 && after.3 == state.3);
 }
