@@ -582,8 +582,8 @@ impl StepIncrement {
     /// Why second order: the first-order start left relative residuals of 1.2e-3–1.5e-3 on
     /// `bench_rve`'s 5 000-DOF and affine cells once damage grows, where one full Newton
     /// iteration lands just above the 1e-8 tolerance; with them 8e-5–3e-4, from which one
-    /// iteration converges (RVE Newton iterations per step 2.05 → 1.45 and 2.50 → 1.75,
-    /// BENCHMARKS.md).
+    /// iteration converges (RVE Newton iterations per step, both from the at-rest start:
+    /// 2.05 → 1.45 and 2.50 → 1.75, BENCHMARKS.md).
     pub fn add_second_order(&self, u: &mut [f64], base: &[f64], de: &Strain, dt: f64) {
         let r = dt / self.dt;
         let along = self.de.norm_squared();
@@ -945,7 +945,8 @@ impl Rve {
     /// cell, against 0.006 from the condensation's responses), and takes a second
     /// factorization.
     pub fn linearize_at_rest(&mut self, dt: f64) -> Result<BulkResponse, SolverError> {
-        let response = self.evaluate(&self.strain_committed.clone(), dt)?;
+        let strain = self.strain_committed;
+        let response = self.evaluate(&strain, dt)?;
         let at_rest = self.cost.counts.newton_iterations == 0 && self.continuation_solves == 0;
         let linearization = self.last_trial.take().filter(|_| at_rest);
         self.revert();

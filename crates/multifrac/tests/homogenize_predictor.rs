@@ -29,6 +29,16 @@ fn path(k: usize) -> Strain {
     Strain::new(1e-3 * k as f64, -0.3e-3 * k as f64, 0.5e-3 * k as f64)
 }
 
+/// The damaging cell after `steps` committed steps of the mixed path.
+fn damaging_after(steps: usize) -> Rve {
+    let mut rve = damaging_definition().instantiate();
+    for k in 1..=steps {
+        rve.evaluate(&path(k), 0.1).unwrap();
+        rve.commit(&path(k));
+    }
+    rve
+}
+
 /// Forgets the linearized states by restoring the committed state: the next start is the
 /// committed displacement plus the affine field (what the solver did before the predictor).
 fn forget_linearization(rve: &mut Rve) {
@@ -108,11 +118,7 @@ fn predictor_changes_the_iterations_not_the_solution() {
 // the step, none for the re-evaluation.
 #[test]
 fn a_global_iteration_costs_at_most_one_rve_iteration() {
-    let mut rve = damaging_definition().instantiate();
-    for k in 1..=8 {
-        rve.evaluate(&path(k), 0.1).unwrap();
-        rve.commit(&path(k));
-    }
+    let mut rve = damaging_after(8);
     rve.evaluate(&path(9), 0.1).unwrap();
     let first = rve.last_cost().counts;
     assert!(first.newton_iterations >= 1, "a damaging step iterates: {first:?}");
@@ -152,11 +158,7 @@ fn the_rest_state_predicts_the_first_step() {
 // ones from before, bit for bit.
 #[test]
 fn a_state_not_at_rest_keeps_its_predictor() {
-    let mut rve = damaging_definition().instantiate();
-    for k in 1..=4 {
-        rve.evaluate(&path(k), 0.1).unwrap();
-        rve.commit(&path(k));
-    }
+    let mut rve = damaging_after(4);
     let (predictor, state) = (rve.committed_linearization().cloned(), rve.committed_state());
     assert!(predictor.as_ref().is_some_and(|l| l.step.is_some()));
     rve.linearize_at_rest(0.1).unwrap();
