@@ -1,8 +1,10 @@
 //! Checkpoint files: the whole state of a run (global model, every RVE, eliminated set, BCs,
-//! summary so far, output cursor) as an 8-byte magic, a little-endian u32 format version and
-//! the state in postcard's wire format (f64 as its 8 little-endian bytes, so a restart is
-//! bit-identical), written to a temporary file and renamed so that a crash never leaves a
-//! half-written checkpoint.
+//! summary so far, output cursor) as an 8-byte magic, a little-endian u32 format version, the
+//! state in postcard's wire format (f64 as its 8 little-endian bytes, so a restart is
+//! bit-identical) and a CRC-32 (IEEE, little-endian u32) of everything before it, written to a
+//! temporary file and renamed so that a crash never leaves a half-written checkpoint. The
+//! checksum catches bytes changed in place (a bad disk, a stray write), which the decoder alone
+//! may accept as other numbers.
 use crate::model::ModelState;
 use crate::multiscale::PointState;
 use serde::{Deserialize, Serialize};
@@ -10,9 +12,12 @@ use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"MFRACCKP";
 /// Format version; bump when the layout changes (old files are then refused, not misread).
-pub const VERSION: u32 = 7;
+/// 8: the CRC-32 trailer.
+pub const VERSION: u32 = 8;
 /// Magic and version.
 const HEADER: usize = MAGIC.len() + 4;
+/// The CRC-32 after the state.
+const TRAILER: usize = 4;
 
 /// Why a checkpoint could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -23,6 +28,9 @@ pub enum CheckpointError {
     NotACheckpoint { path: String },
     #[error("{path}: checkpoint format {found}, this multifrac reads format {VERSION}: start the run again without --resume")]
     Version { path: String, found: u32 },
+    /// The CRC-32 of the file does not match its contents: bytes were changed or cut off.
+    #[error("{path}: damaged checkpoint ({len} bytes): its CRC-32 is {stored:08x}, its contents give {computed:08x}; start the run again without --resume, or restore the file")]
+    Checksum { path: String, len: usize, stored: u32, computed: u32 },
     /// Truncated or damaged after the header (the decoder reads only what the file holds).
     #[error("{path}: damaged or truncated checkpoint ({len} bytes): {source}")]
     Corrupt { path: String, len: usize, source: postcard::Error },
@@ -103,11 +111,14 @@ struct ModelStateDef {
 }
 
 impl Checkpoint {
-    /// The file's bytes: header, then the state.
+    /// The file's bytes: header, the state, the CRC-32 of both.
     fn encode(&self) -> Result<Vec<u8>, postcard::Error> {
         let mut out = MAGIC.to_vec();
         out.extend_from_slice(&VERSION.to_le_bytes());
-        postcard::to_extend(self, out)
+        let mut out = postcard::to_extend(self, out)?;
+        let crc = crc32fast::hash(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
+        Ok(out)
     }
 
     /// Reads what [`Checkpoint::encode`] wrote; `path` names the file in the errors.
@@ -123,7 +134,16 @@ impl Checkpoint {
         if found != VERSION {
             return Err(CheckpointError::Version { path: path(), found });
         }
-        let (c, rest) = postcard::take_from_bytes(&data[HEADER..]).map_err(|source| CheckpointError::Corrupt { path: path(), len: data.len(), source })?;
+        if data.len() < HEADER + TRAILER {
+            return Err(CheckpointError::Corrupt { path: path(), len: data.len(), source: postcard::Error::DeserializeUnexpectedEnd });
+        }
+        let (body, trailer) = data.split_at(data.len() - TRAILER);
+        let stored = u32::from_le_bytes(trailer.try_into().expect("4 bytes"));
+        let computed = crc32fast::hash(body);
+        if stored != computed {
+            return Err(CheckpointError::Checksum { path: path(), len: data.len(), stored, computed });
+        }
+        let (c, rest) = postcard::take_from_bytes(&body[HEADER..]).map_err(|source| CheckpointError::Corrupt { path: path(), len: data.len(), source })?;
         match rest.len() {
             0 => Ok(c),
             extra => Err(CheckpointError::Trailing { path: path(), len: data.len(), extra }),

@@ -370,7 +370,13 @@ impl Simulation {
     /// each converged step.
     pub fn run(&mut self, progress: &mut dyn FnMut(&Progress)) -> Result<Summary, RunError> {
         let mut out = ResultsDir::new(&self.settings.out_dir);
-        self.run_with(&mut out, progress)
+        let result = self.run_with(&mut out, progress);
+        if let Err(e) = &result {
+            // A run that ends on an error (a full disk, a failed bifurcation check) says so in
+            // summary.json instead of leaving "running" there.
+            out.failed(e);
+        }
+        result
     }
 
     /// Runs all steps, reporting every record to `out` and calling `progress` after each

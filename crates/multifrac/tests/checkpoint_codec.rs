@@ -1,4 +1,5 @@
-//! The checkpoint file format (serde + postcard behind the `MFRACCKP` magic and a u32 version):
+//! The checkpoint file format (serde + postcard behind the `MFRACCKP` magic and a u32 version,
+//! a CRC-32 after it):
 //! f64 values come back bit for bit, the bytes are the documented wire format, and a truncated,
 //! damaged or foreign file is a typed error naming it, never a panic or a huge allocation.
 use multifrac::checkpoint::{Checkpoint, CheckpointError, VERSION};
@@ -160,7 +161,10 @@ fn the_file_is_the_header_then_postcard() {
     let bytes = std::fs::read(&path).unwrap();
     assert_eq!(&bytes[..8], b"MFRACCKP");
     assert_eq!(bytes[8..12], VERSION.to_le_bytes());
-    assert_eq!(VERSION, 7);
+    assert_eq!(VERSION, 8);
+    // The last four bytes: the CRC-32 (IEEE) of everything before them.
+    let (body, crc) = bytes.split_at(bytes.len() - 4);
+    assert_eq!(crc, crc32fast::hash(body).to_le_bytes());
     let mut expected = Vec::new();
     let mut h = c.config_hash;
     while h >= 0x80 {
@@ -176,7 +180,8 @@ fn the_file_is_the_header_then_postcard() {
 /// Source: the checkpoint contract (a damaged file is a clear error naming it, never a panic).
 /// Setup: the valid file cut at every length from 0 to one byte short. Expected: every cut is
 /// refused with the file's path in the message: no magic → not a checkpoint, a whole magic and
-/// a short rest → damaged or truncated.
+/// no room for a version and a checksum → damaged or truncated, longer → a checksum mismatch
+/// (the last four bytes are no longer the CRC-32 of the rest).
 #[test]
 fn every_truncation_is_refused_naming_the_file() {
     let dir = scratch("truncated");
@@ -189,17 +194,28 @@ fn every_truncation_is_refused_naming_the_file() {
         assert!(err.to_string().starts_with(&p.display().to_string()), "cut {cut}: {err}");
         match cut {
             0..8 => assert!(matches!(err, CheckpointError::NotACheckpoint { .. }), "cut {cut}: {err}"),
-            _ => assert!(matches!(err, CheckpointError::Corrupt { len, .. } if len == cut), "cut {cut}: {err}"),
+            8..16 => assert!(matches!(err, CheckpointError::Corrupt { len, .. } if len == cut), "cut {cut}: {err}"),
+            _ => assert!(matches!(err, CheckpointError::Checksum { len, .. } if len == cut), "cut {cut}: {err}"),
         }
     }
 }
 
-/// Source: the checkpoint contract. Setup: a valid file with (a) one byte appended, (b) the
-/// version word set to 6 (the layout before the second-order RVE predictor), (c) a wrong magic, (d) the
-/// length of `model.u` replaced by a varint of 2^63 (a corrupt length must not make the
-/// reader allocate 2^66 bytes: postcard reads only what the input holds), (e) a bool byte 2.
-/// Expected: (a) trailing-bytes error, (b) a version error naming format 6 and 7, (c) not a
-/// checkpoint, (d) and (e) damaged.
+/// The file `bytes` with its CRC-32 trailer replaced by `body`'s (what a damage that also
+/// rewrote the checksum would leave), to reach the decoder's own checks.
+fn sealed(body: &[u8]) -> Vec<u8> {
+    let mut out = body.to_vec();
+    out.extend(crc32fast::hash(body).to_le_bytes());
+    out
+}
+
+/// Source: the checkpoint contract. Setup: a valid file with (a) one byte appended before the
+/// checksum, (b) the version word set to 7 (the layout before the checksum), (c) a wrong magic,
+/// (d) the length of `model.u` replaced by a varint of 2^63 (a corrupt length must not make the
+/// reader allocate 2^66 bytes: postcard reads only what the input holds), (e) a bool byte 2,
+/// (f) eight bytes in the middle of the state overwritten (the issue-34 case: a damage the
+/// decoder alone accepts as other numbers). (a), (d), (e) carry a CRC-32 recomputed over the
+/// damaged bytes. Expected: (a) trailing-bytes error, (b) a version error naming format 7 and
+/// 8, (c) not a checkpoint, (d) and (e) damaged, (f) a checksum mismatch naming the file.
 #[test]
 fn damaged_or_foreign_files_are_typed_errors() {
     let dir = scratch("damaged");
@@ -209,15 +225,25 @@ fn damaged_or_foreign_files_are_typed_errors() {
     let bytes = std::fs::read(&full).unwrap();
     let read = |name: &str, b: &[u8]| Checkpoint::read(&write(&dir, name, b), c.config_hash).unwrap_err();
 
-    let mut trailing = bytes.clone();
+    let body = &bytes[..bytes.len() - 4];
+    let mut trailing = body.to_vec();
     trailing.push(0);
-    assert!(matches!(read("trailing.bin", &trailing), CheckpointError::Trailing { extra: 1, .. }));
+    assert!(matches!(read("trailing.bin", &sealed(&trailing)), CheckpointError::Trailing { extra: 1, .. }));
 
     let mut old = bytes.clone();
-    old[8..12].copy_from_slice(&6u32.to_le_bytes());
+    old[8..12].copy_from_slice(&7u32.to_le_bytes());
     let err = read("old.bin", &old);
-    assert!(matches!(err, CheckpointError::Version { found: 6, .. }), "{err}");
-    assert!(err.to_string().contains("format 6") && err.to_string().contains("format 7"), "{err}");
+    assert!(matches!(err, CheckpointError::Version { found: 7, .. }), "{err}");
+    assert!(err.to_string().contains("format 7") && err.to_string().contains("format 8"), "{err}");
+
+    let mut overwritten = bytes.clone();
+    let mid = bytes.len() / 2;
+    overwritten[mid..mid + 8].copy_from_slice(&1.5f64.to_le_bytes());
+    assert_ne!(overwritten, bytes);
+    let p = write(&dir, "overwritten.bin", &overwritten);
+    let err = Checkpoint::read(&p, c.config_hash).unwrap_err();
+    assert!(matches!(err, CheckpointError::Checksum { .. }), "{err}");
+    assert!(err.to_string().starts_with(&p.display().to_string()) && err.to_string().contains("CRC-32"), "{err}");
 
     let mut magic = bytes.clone();
     magic[0] = b'X';
@@ -228,15 +254,15 @@ fn damaged_or_foreign_files_are_typed_errors() {
     assert_eq!(bytes[at], 10, "model.u's length is where the wire format puts it");
     let mut huge = bytes[..at].to_vec();
     huge.extend([0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x01]);
-    huge.extend(&bytes[at + 1..]);
-    assert!(matches!(read("huge.bin", &huge), CheckpointError::Corrupt { .. }));
+    huge.extend(&body[at + 1..]);
+    assert!(matches!(read("huge.bin", &sealed(&huge)), CheckpointError::Corrupt { .. }));
 
     // model.active follows model.u and model.history (10 values each, 1 length byte each).
     let active = at + 1 + 80 + 1 + 80 + 1;
     assert_eq!(bytes[active - 1..active + 3], [3, 1, 0, 1], "model.active is where the wire format puts it");
-    let mut bad_bool = bytes.clone();
+    let mut bad_bool = body.to_vec();
     bad_bool[active] = 2;
-    assert!(matches!(read("bool.bin", &bad_bool), CheckpointError::Corrupt { .. }));
+    assert!(matches!(read("bool.bin", &sealed(&bad_bool)), CheckpointError::Corrupt { .. }));
 }
 
 /// Source: the checkpoint contract (a checkpoint of other inputs is refused). Expected: the

@@ -85,18 +85,55 @@ impl Format {
 }
 
 fn read_text(path: &Path) -> Result<String, MeshError> {
-    std::fs::read_to_string(path).map_err(io_error(path))
+    let bytes = std::fs::read(path).map_err(io_error(path))?;
+    String::from_utf8(bytes).map_err(|e| {
+        let (line, column, byte) = utf8_error_position(e.as_bytes(), &e.utf8_error());
+        MeshError::Invalid {
+            at: Location::at(&path.display().to_string(), line),
+            found: format!("a byte 0x{byte:02x} that is not UTF-8 at byte offset {} (column {column})", e.utf8_error().valid_up_to()),
+            expected: "UTF-8 text (an ASCII or UTF-8 heading or comment; re-save a Latin-1 file as UTF-8)".into(),
+        }
+    })
+}
+
+/// The 1-based line and byte column of the first invalid byte of `bytes`, and that byte.
+pub fn utf8_error_position(bytes: &[u8], e: &std::str::Utf8Error) -> (usize, usize, u8) {
+    let at = e.valid_up_to();
+    let before = &bytes[..at];
+    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+    let column = at - before.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1) + 1;
+    (line, column, bytes.get(at).copied().unwrap_or(0))
 }
 
 fn io_error(path: &Path) -> impl Fn(std::io::Error) -> MeshError + '_ {
     move |source| MeshError::Io { path: path.display().to_string(), source }
 }
 
-/// Creates `path`, lets `body` write it buffered, and flushes; errors name the path.
+/// Writes `path` with `body` (buffered, then flushed); errors name the path. A regular file (or
+/// a new one) is written to `path.tmp` and renamed over `path`, so a reader never sees it half
+/// written, and a failed write (a full disk) leaves no partial file; anything else (a device
+/// such as `/dev/stdout`, a pipe) is written in place.
 fn write_file(path: &Path, body: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>) -> Result<(), MeshError> {
-    let file = File::create(path).map_err(io_error(path))?;
+    let in_place = std::fs::metadata(path).is_ok_and(|m| !m.is_file());
+    let target = if in_place {
+        path.to_path_buf()
+    } else {
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".tmp");
+        std::path::PathBuf::from(tmp)
+    };
+    let file = File::create(&target).map_err(io_error(path))?;
     let mut w = BufWriter::new(file);
-    body(&mut w).and_then(|()| w.flush()).map_err(io_error(path))
+    let written = body(&mut w).and_then(|()| w.flush());
+    drop(w);
+    if in_place {
+        return written.map_err(io_error(path));
+    }
+    if let Err(e) = written.and_then(|()| std::fs::rename(&target, path)) {
+        let _ = std::fs::remove_file(&target);
+        return Err(io_error(path)(e));
+    }
+    Ok(())
 }
 
 /// The error for a failed write to a caller's writer (no path known).

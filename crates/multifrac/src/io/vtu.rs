@@ -11,7 +11,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use super::xml::{self, escape, Element};
-use super::{check_for_writing, io_error, read_text, write_file, MeshFile, SourceMap};
+use super::{check_for_writing, read_text, write_file, MeshFile, SourceMap};
 use crate::mesh::{Cell, Location, Mesh, MeshError};
 
 /// A named field of f64 values, `components` per point or per written cell, stored
@@ -386,17 +386,14 @@ fn indices(array: &Element, n: Option<usize>, map: &SourceMap) -> Result<Vec<u64
 /// file + rename) so a run killed mid-write leaves the previous collection intact. `file` is
 /// written as given (relative to the `.pvd` for ParaView).
 pub fn write_pvd(path: &Path, steps: &[(f64, String)]) -> Result<(), MeshError> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    write_file(&tmp, |w| {
+    // write_file replaces the file atomically (temporary file + rename).
+    write_file(path, |w| {
         writeln!(w, "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n<Collection>")?;
         for (time, file) in steps {
             writeln!(w, "<DataSet timestep=\"{time:?}\" group=\"\" part=\"0\" file=\"{}\"/>", escape(file))?;
         }
         writeln!(w, "</Collection>\n</VTKFile>")
-    })?;
-    std::fs::rename(&tmp, path).map_err(io_error(path))
+    })
 }
 
 /// Reads the `(time, file)` steps of a `.pvd` collection.

@@ -2,8 +2,12 @@
 //! hands every record to a [`RunOutput`] as it produces it and knows no file names;
 //! [`ResultsDir`] is the results directory of the README ("Outputs of a run"): the CSV files of
 //! [`layout`], the global and RVE VTU series with their `.pvd` indexes, `checkpoint.bin` and
-//! `summary.json`. Its CSV rows are buffered and flushed at the end of every step, so a run that
-//! fails late keeps what it wrote.
+//! `summary.json`. Its CSV rows are held in memory during a step and written at
+//! [`RunOutput::end_step`], each file in one write; a write that fails (a full disk) truncates
+//! every file back to the end of the previous step, so a reader never sees a partial row or a
+//! half-written step, and a run that fails late keeps every complete step. `summary.json` says
+//! `"running"` from the start and is replaced atomically; a run that ends on an error
+//! ([`ResultsDir::failed`]) leaves `"failed"` with the error, if the disk still takes it.
 use super::{RunError, Summary};
 use crate::checkpoint::Checkpoint;
 use crate::io::{layout, write_model_vtu, PvdSeries};
@@ -12,7 +16,7 @@ use crate::multiscale::LinkedPool;
 use crate::voigt::Tangent;
 use std::fmt;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 
 /// A point of the load–displacement curve.
@@ -141,14 +145,48 @@ pub trait RunOutput {
 pub struct ResultsDir {
     dir: PathBuf,
     open: Option<Open>,
+    /// The last step whose records are complete on disk.
+    last_step: Option<usize>,
 }
 
 /// The files of a started or resumed run.
 struct Open {
-    /// One writer per CSV file, in [`layout::CSV_FILES`] order.
-    csv: Vec<BufWriter<File>>,
+    /// One per CSV file, in [`layout::CSV_FILES`] order.
+    csv: Vec<CsvFile>,
     global_pvd: PvdSeries,
     rve_pvd: Vec<(u64, PvdSeries)>,
+}
+
+/// A CSV file of the run: the rows of the current step wait in `pending` until
+/// [`RunOutput::end_step`]; `committed` is the file's length after the last complete step.
+struct CsvFile {
+    file: File,
+    path: PathBuf,
+    committed: u64,
+    pending: Vec<u8>,
+}
+
+impl CsvFile {
+    /// Writes the pending rows in one write and moves `committed` past them.
+    fn commit(&mut self) -> std::io::Result<()> {
+        if !self.pending.is_empty() {
+            self.file.write_all(&self.pending)?;
+            self.file.flush()?;
+            self.committed += self.pending.len() as u64;
+            self.pending.clear();
+        }
+        Ok(())
+    }
+
+    /// Drops what a failed write left after `committed` (a write on a full disk may have
+    /// written part of its rows) and the pending rows.
+    fn roll_back(&mut self) {
+        self.pending.clear();
+        // Best effort: truncating frees space, so it works on a full disk; the next write
+        // goes at the new end (the file is not opened for appending when it is created).
+        let _ = self.file.set_len(self.committed);
+        let _ = self.file.seek(std::io::SeekFrom::Start(self.committed));
+    }
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
@@ -156,27 +194,47 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
 }
 
 /// Creates the CSV file of `layout` in `dir` with its header line.
-fn create_csv(dir: &Path, layout: &layout::CsvLayout) -> Result<BufWriter<File>, RunError> {
+fn create_csv(dir: &Path, layout: &layout::CsvLayout) -> Result<CsvFile, RunError> {
     let path = dir.join(layout.file);
-    let mut w = BufWriter::new(File::create(&path).map_err(io_err(&path))?);
-    writeln!(w, "{}", layout.header()).map_err(io_err(&path))?;
-    Ok(w)
+    let mut file = File::create(&path).map_err(io_err(&path))?;
+    let header = format!("{}\n", layout.header());
+    file.write_all(header.as_bytes()).map_err(io_err(&path))?;
+    Ok(CsvFile { file, path, committed: header.len() as u64, pending: Vec::new() })
 }
 
 /// Truncates `name` to `len` bytes (dropping rows written after the checkpoint) and appends.
-fn reopen_csv(dir: &Path, name: &str, len: u64) -> Result<BufWriter<File>, RunError> {
+fn reopen_csv(dir: &Path, name: &str, len: u64) -> Result<CsvFile, RunError> {
     let path = dir.join(name);
     let f = std::fs::OpenOptions::new().write(true).open(&path).map_err(io_err(&path))?;
     f.set_len(len).map_err(io_err(&path))?;
     drop(f);
-    Ok(BufWriter::new(std::fs::OpenOptions::new().append(true).open(&path).map_err(io_err(&path))?))
+    let file = std::fs::OpenOptions::new().append(true).open(&path).map_err(io_err(&path))?;
+    Ok(CsvFile { file, path, committed: len, pending: Vec::new() })
 }
 
 impl ResultsDir {
     /// The results directory `dir`; nothing is written before [`RunOutput::start`] or
     /// [`RunOutput::resume`].
     pub fn new(dir: &Path) -> ResultsDir {
-        ResultsDir { dir: dir.to_path_buf(), open: None }
+        ResultsDir { dir: dir.to_path_buf(), open: None, last_step: None }
+    }
+
+    /// The run ended on `error`: `summary.json` says `"failed"`, with the error and the last
+    /// complete step. Best effort: on a full disk it may not be written, and the error that
+    /// ended the run is what the caller reports either way.
+    pub fn failed(&mut self, error: &dyn fmt::Display) {
+        let json = serde_json::json!({
+            "status": "failed",
+            "steps_completed": self.last_step.unwrap_or(0),
+            "error": error.to_string(),
+        });
+        let _ = write_json_atomically(&self.dir.join(layout::SUMMARY), &json);
+    }
+
+    /// `summary.json` of a run under way (replaced by the final one).
+    fn running(&self) -> Result<(), RunError> {
+        let json = serde_json::json!({ "status": "running", "steps_completed": self.last_step.unwrap_or(0), "pid": std::process::id() });
+        write_json_atomically(&self.dir.join(layout::SUMMARY), &json)
     }
 
     /// The open files; an error before [`RunOutput::start`] or [`RunOutput::resume`].
@@ -187,8 +245,10 @@ impl ResultsDir {
     /// Appends one line to the CSV file of `layout`.
     fn row(&mut self, layout: &layout::CsvLayout, line: fmt::Arguments) -> Result<(), RunError> {
         let k = layout::CSV_FILES.iter().position(|c| c.file == layout.file).expect("a CSV file of the layout");
-        let path = self.dir.join(layout.file);
-        writeln!(self.open()?.csv[k], "{line}").map_err(io_err(&path))
+        let pending = &mut self.open()?.csv[k].pending;
+        // Writing to a Vec cannot fail.
+        let _ = writeln!(pending, "{line}");
+        Ok(())
     }
 
     fn checkpoint_path(&self) -> PathBuf {
@@ -202,7 +262,7 @@ impl RunOutput for ResultsDir {
         std::fs::create_dir_all(&vtk).map_err(io_err(&vtk))?;
         let csv = layout::CSV_FILES.iter().map(|c| create_csv(&self.dir, c)).collect::<Result<_, _>>()?;
         self.open = Some(Open { csv, global_pvd: PvdSeries::new(&self.dir.join(layout::GLOBAL_PVD)), rve_pvd: Vec::new() });
-        Ok(())
+        self.running()
     }
 
     fn load_checkpoint(&mut self, config_hash: u64) -> Result<StoredCheckpoint, RunError> {
@@ -222,7 +282,7 @@ impl RunOutput for ResultsDir {
             rve_pvd.push((label, PvdSeries::resume(&self.dir.join(layout::rve_pvd(label)), until)?));
         }
         self.open = Some(Open { csv, global_pvd: PvdSeries::resume(&self.dir.join(layout::GLOBAL_PVD), until)?, rve_pvd });
-        Ok(())
+        self.running()
     }
 
     fn curve_point(&mut self, p: &CurvePoint) -> Result<(), RunError> {
@@ -294,19 +354,28 @@ impl RunOutput for ResultsDir {
         Ok(())
     }
 
-    fn end_step(&mut self, _step: usize) -> Result<(), RunError> {
-        let dir = self.dir.clone();
-        for (w, c) in self.open()?.csv.iter_mut().zip(layout::CSV_FILES) {
-            w.flush().map_err(io_err(&dir.join(c.file)))?;
+    fn end_step(&mut self, step: usize) -> Result<(), RunError> {
+        let csv = &mut self.open()?.csv;
+        let before: Vec<u64> = csv.iter().map(|f| f.committed).collect();
+        for k in 0..csv.len() {
+            if let Err(source) = csv[k].commit() {
+                // The step is either in every file or in none: the files already written take
+                // it back too.
+                let path = csv[k].path.display().to_string();
+                for (f, len) in csv.iter_mut().zip(&before) {
+                    f.committed = *len;
+                    f.roll_back();
+                }
+                return Err(RunError::Io { path, source });
+            }
         }
+        self.last_step = Some(step);
         Ok(())
     }
 
     fn cursor(&self) -> Result<OutputCursor, RunError> {
         let open = self.open.as_ref().ok_or(RunError::OutputNotOpen)?;
-        let csv_lengths =
-            open.csv.iter().zip(layout::CSV_FILES).map(|(w, c)| w.get_ref().metadata().map(|m| m.len()).map_err(io_err(&self.dir.join(c.file)))).collect::<Result<_, _>>()?;
-        Ok(OutputCursor { csv_lengths, rve_series: open.rve_pvd.iter().map(|(l, _)| *l).collect() })
+        Ok(OutputCursor { csv_lengths: open.csv.iter().map(|f| f.committed).collect(), rve_series: open.rve_pvd.iter().map(|(l, _)| *l).collect() })
     }
 
     fn save_checkpoint(&mut self, checkpoint: &Checkpoint) -> Result<(), RunError> {
@@ -359,8 +428,19 @@ fn write_summary(path: &Path, s: &Summary) -> Result<(), RunError> {
             "rounds_busiest_over_mean": { "factorizations": d.rounds_busiest_over_mean[0], "thread_seconds": d.rounds_busiest_over_mean[1] },
         });
     }
+    write_json_atomically(path, &json)
+}
+
+/// Writes `json` to `path` through a temporary file and a rename, so a reader sees the old file
+/// or the new one, never a part; a failed write removes the temporary file.
+fn write_json_atomically(path: &Path, json: &serde_json::Value) -> Result<(), RunError> {
     let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_string_pretty(&json).unwrap_or_default()).map_err(io_err(&tmp))?;
+    let text = serde_json::to_string_pretty(json).unwrap_or_default();
+    let written = File::create(&tmp).and_then(|mut f| f.write_all(text.as_bytes()).and_then(|()| f.flush()));
+    if let Err(source) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(RunError::Io { path: tmp.display().to_string(), source });
+    }
     std::fs::rename(&tmp, path).map_err(io_err(path))?;
     Ok(())
 }
