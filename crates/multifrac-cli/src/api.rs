@@ -69,9 +69,20 @@ pub enum Error {
     /// The RVE pool of `config` could not be built: a linked RVE did not solve in its virgin
     /// state, or (MPI) a rank failed.
     Pool { config: String, source: Box<PoolError> },
+    /// Standard output could not take the command's output (a full device; a reader that
+    /// closed the pipe is `BrokenPipe`, which the binary ends quietly with exit code 0).
+    Output(std::io::Error),
     /// A worker rank of an MPI run failed.
     #[cfg(feature = "mpi")]
     Worker(anyhow::Error),
+}
+
+impl Error {
+    /// The reader of standard output has gone (`… | head -1`): the binary stops quietly with
+    /// exit code 0, as Unix tools do.
+    pub fn is_closed_pipe(&self) -> bool {
+        matches!(self, Error::Output(e) if e.kind() == std::io::ErrorKind::BrokenPipe)
+    }
 }
 
 /// The exit code of a failed command: 2 for bad input, 1 for a run or command that could not
@@ -86,10 +97,26 @@ pub fn exit_code(e: &Error) -> u8 {
         // failed MPI rank is not.
         Error::Pool { source, .. } if matches!(**source, PoolError::Distributed(_)) => 1,
         Error::Pool { .. } => 2,
+        // An output path the user named that cannot be used is theirs to fix (README: exit 2).
+        Error::Io { source, .. } | Error::Mesh(multifrac::mesh::MeshError::Io { source, .. }) if unusable_path(source) => 2,
+        // An output file of no mesh format (`convert in.inp out.txt`).
+        Error::Mesh(multifrac::mesh::MeshError::UnsupportedFormat { .. }) => 2,
         Error::NotConverged { .. } | Error::Solve { .. } | Error::Io { .. } | Error::Mesh(_) | Error::Prep(_) | Error::Plot(_) => 1,
+        // Output that could not be written is never a success (a closed pipe is ended before
+        // the exit code is asked for: see `Error::is_closed_pipe`).
+        Error::Output(_) => 1,
         #[cfg(feature = "mpi")]
         Error::Worker(_) => 1,
     }
+}
+
+/// An I/O error that says the path cannot be used as given (its directory does not exist, it is
+/// a directory, it may not be written), as opposed to a write that failed on the way (a full
+/// disk, an I/O error of the device): the first is bad input, the second a command that could
+/// not finish.
+pub fn unusable_path(e: &std::io::Error) -> bool {
+    use std::io::ErrorKind::*;
+    matches!(e.kind(), NotFound | PermissionDenied | IsADirectory | NotADirectory | ReadOnlyFilesystem | InvalidFilename)
 }
 
 impl fmt::Display for Error {
@@ -106,6 +133,7 @@ impl fmt::Display for Error {
             Error::Mesh(e) => e.fmt(f),
             Error::Prep(e) => e.fmt(f),
             Error::Plot(e) => e.fmt(f),
+            Error::Output(e) => write!(f, "cannot write to standard output: {e}"),
             #[cfg(feature = "mpi")]
             Error::Worker(e) => write!(f, "{e:#}"),
         }
@@ -123,6 +151,7 @@ impl std::error::Error for Error {
             Error::Mesh(e) => Some(e),
             Error::Prep(e) => Some(e),
             Error::Plot(e) => Some(e),
+            Error::Output(e) => Some(e),
             #[cfg(feature = "mpi")]
             Error::Worker(e) => Some(e.as_ref()),
         }
@@ -172,7 +201,13 @@ pub struct RunSpec {
     pub boundary_conditions: usize,
     /// The most steps the run takes.
     pub steps: usize,
+    /// The VTU files the run writes at most (global frames every `vtk_every` steps and the
+    /// last, with the watched RVEs' frames), elimination frames not counted.
+    pub vtu_files: u64,
 }
+
+/// `multifrac check` (and `run`) warn about a run that would write more VTU files than this.
+pub const MAX_VTU_FILES: u64 = 10_000;
 
 /// Where and how [`Run::execute`] writes.
 #[derive(Debug, Clone, PartialEq)]
@@ -222,6 +257,10 @@ impl Run {
             linked_points: v.pool.as_ref().map_or(0, |p| p.len()),
             boundary_conditions: sim.dirichlet.len(),
             steps: sim.settings.steps,
+            vtu_files: {
+                let frames = (sim.settings.steps / sim.settings.vtk_every.max(1)) as u64;
+                frames + 2 + frames * sim.settings.watch.len() as u64
+            },
         }
     }
 
@@ -244,10 +283,12 @@ impl Run {
         if options.resume && options.force {
             return Err(BadInput::arguments("--resume continues the run in the directory, --force clears it: give one of them").into());
         }
+        std::fs::create_dir_all(out).map_err(|e| BadInput::in_file(out.display(), format!("cannot create the results directory ({e}): expected a writable directory")))?;
+        // One run per results directory: held until this function returns (the lock file stays).
+        let _lock = lock_out_dir(out)?;
         if !options.resume {
             prepare_out_dir(out, &self.text, options.force)?;
         }
-        std::fs::create_dir_all(out).map_err(|e| BadInput::in_file(out.display(), format!("cannot create the results directory ({e}): expected a writable directory")))?;
         if options.resume && !out.join(layout::CHECKPOINT).exists() {
             return Err(BadInput::flag("--resume", format!("{} has no checkpoint.bin (add [checkpoint] every_steps = N to the config)", out.display())).into());
         }
@@ -264,6 +305,42 @@ impl Run {
         }
         Ok(summary)
     }
+}
+
+/// The lock file of a results directory (not a run output: `--force` leaves it).
+pub const LOCK_FILE: &str = ".multifrac.lock";
+
+/// Takes the advisory lock of the results directory `out` (`flock` on [`LOCK_FILE`], released
+/// by the system when the process ends, however it ends) and writes this process's id into the
+/// file. A directory whose lock another process holds is bad input naming that process: a
+/// second run would overwrite the first one's results under it, and `--force` does not change
+/// that.
+fn lock_out_dir(out: &Path) -> Result<std::fs::File> {
+    use fs2::FileExt;
+    use std::io::{Read, Seek, Write};
+    let path = out.join(LOCK_FILE);
+    let unusable = |e: std::io::Error| BadInput::in_file(path.display(), format!("cannot open the lock file of the results directory ({e}): expected a writable directory"));
+    let mut file = std::fs::OpenOptions::new().read(true).write(true).create(true).truncate(false).open(&path).map_err(unusable)?;
+    if let Err(e) = file.try_lock_exclusive() {
+        if e.kind() != fs2::lock_contended_error().kind() {
+            return Err(unusable(e).into());
+        }
+        let mut holder = String::new();
+        let _ = file.read_to_string(&mut holder);
+        let holder = match holder.trim() {
+            "" => "another process".to_string(),
+            pid => format!("process {pid}"),
+        };
+        return Err(BadInput::in_file(
+            out.display(),
+            format!("another multifrac run ({holder}) is writing into this results directory: wait for it to end, or use --out for another directory (--force does not stop a live run)"),
+        )
+        .into());
+    }
+    let pid = std::process::id().to_string();
+    let written = file.set_len(0).and_then(|()| file.rewind()).and_then(|()| file.write_all(pid.as_bytes())).and_then(|()| file.flush());
+    written.map_err(|source| Error::Io { path: path.clone(), source })?;
+    Ok(file)
 }
 
 /// Makes `out` ready for a fresh run of the config `text`: a directory without results is used
@@ -491,11 +568,28 @@ pub fn mesh(prep: &Path, out: Option<&Path>) -> Result<()> {
     Ok(())
 }
 
-/// The directory of an output file must exist before the work starts.
+/// The directory of an output file must exist, and the file must not be a directory, before
+/// the work starts.
 fn check_out_parent(out: Option<&Path>) -> Result<(), BadInput> {
-    let Some(parent) = out.and_then(Path::parent).filter(|p| !p.as_os_str().is_empty()) else { return Ok(()) };
-    if !parent.is_dir() {
-        return Err(BadInput::flag(format!("--out {}", out.map_or(String::new(), |o| o.display().to_string())), format!("the directory {} does not exist", parent.display())));
+    match out {
+        Some(out) => check_output_file("--out", out),
+        None => Ok(()),
+    }
+}
+
+/// An output file the user named (`what`: the flag or argument, e.g. `--out`, `OUT`) must be
+/// writable where it is: its directory exists and it is not itself a directory. Checked before
+/// the work starts (exit 2); a read-only directory shows at the write, also as exit 2
+/// ([`unusable_path`]).
+pub fn check_output_file(what: &str, out: &Path) -> Result<(), BadInput> {
+    let flag = || format!("{what} {}", out.display());
+    if out.is_dir() {
+        return Err(BadInput::flag(flag(), "is a directory: expected a file path"));
+    }
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if !parent.is_dir() {
+            return Err(BadInput::flag(flag(), format!("the directory {} does not exist", parent.display())));
+        }
     }
     Ok(())
 }

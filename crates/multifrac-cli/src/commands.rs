@@ -45,6 +45,9 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
     eprintln!("multifrac: reading {}", config.display());
     let run = Run::from_path(config)?;
     let spec = run.spec();
+    if let Some(w) = too_many_files(config, &spec) {
+        eprintln!("{w}");
+    }
     eprintln!("multifrac: {} analysis, {} DOFs, {} linked RVE points, {} steps → {}", spec.kind, spec.dofs, spec.linked_points, spec.steps, options.out.display());
     let bar = indicatif::ProgressBar::new(spec.steps as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}").expect("valid template").progress_chars("=> "));
@@ -92,9 +95,25 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
     failed.map_or(Ok(()), Err)
 }
 
+/// The warning for a run that writes more than [`api::MAX_VTU_FILES`] VTU files.
+fn too_many_files(config: &Path, spec: &api::RunSpec) -> Option<String> {
+    (spec.vtu_files > api::MAX_VTU_FILES).then(|| {
+        format!(
+            "warning: {}: `analysis.steps` = {} with `output.vtk_every` writes up to {} VTU files (more than {}): raise [output] vtk_every, or lower steps",
+            config.display(),
+            spec.steps,
+            spec.vtu_files,
+            api::MAX_VTU_FILES
+        )
+    })
+}
+
 /// `multifrac check`: validates a run config and its meshes, solving nothing.
 pub fn check(config: &Path) -> Result<()> {
     let spec = Run::from_path(config)?.spec();
+    if let Some(w) = too_many_files(config, &spec) {
+        eprintln!("{w}");
+    }
     out!(
         "{}: OK ({} analysis, {} nodes, {} elements, {} DOFs, {} linked RVE points, {} boundary conditions)",
         config.display(),
@@ -104,23 +123,26 @@ pub fn check(config: &Path) -> Result<()> {
         spec.dofs,
         spec.linked_points,
         spec.boundary_conditions
-    );
+    )?;
     Ok(())
 }
 
 /// `multifrac homogenize`: prints the virgin C* as JSON.
 pub fn homogenize(rve: &Path, tangent: TangentChoice, bc: Option<BcChoice>, dt: f64) -> Result<()> {
     let h = api::homogenize(rve, &HomogenizeOptions { tangent, bc: bc.map(Into::into), dt })?;
-    out!("{:#}", h.to_json());
+    out!("{:#}", h.to_json())?;
     Ok(())
 }
 
 /// `multifrac drive`: the CSV to `out` or to standard output.
 pub fn drive(config: &Path, out: Option<PathBuf>) -> Result<()> {
+    if let Some(p) = &out {
+        api::check_output_file("--out", p)?;
+    }
     let csv = api::drive(config)?;
     match out {
         Some(p) => std::fs::write(&p, csv).map_err(|source| Error::Io { path: p, source })?,
-        None => print!("{csv}"),
+        None => crate::output::write_str(&csv)?,
     }
     Ok(())
 }
@@ -149,6 +171,19 @@ pub fn bifurcation(path: &Path, step_deg: f64) -> Result<()> {
     }
     let min = det_q_minimum(&c).map_err(|e| BadInput::in_file(&src.path, e))?;
     let curve = det_q_curve(&c, step_deg).map_err(|e| BadInput::flag("--step-deg", e))?;
+    // det Q is quartic in C: entries beyond ~1e77 overflow it, and a null det_min with exit 0
+    // would read as an answer.
+    if !min.det_min.is_finite() || curve.iter().any(|(_, d)| !d.is_finite()) {
+        let largest = c.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        return Err(BadInput::in_file(
+            &src.path,
+            format!(
+                "\"C\": det Q(θ) overflows (its largest entry is {largest:e}; det Q is a product of four entries): expected entries of magnitude at most {:e}",
+                crate::schema::MAX_MAGNITUDE
+            ),
+        )
+        .into());
+    }
     let json = serde_json::json!({
         "det_min": min.det_min,
         "theta_min_deg": min.theta_min_deg(),
@@ -156,12 +191,13 @@ pub fn bifurcation(path: &Path, step_deg: f64) -> Result<()> {
         "band_angle_deg": min.band_angle_deg(),
         "curve": curve.iter().map(|(t, d)| [*t, *d]).collect::<Vec<_>>(),
     });
-    out!("{json:#}");
+    out!("{json:#}")?;
     Ok(())
 }
 
 /// `multifrac convert`: a mesh in another format (by extension).
 pub fn convert(input: &Path, output: &Path, plane: PlaneChoice) -> Result<()> {
+    api::check_output_file("OUT", output)?;
     let mf = multifrac::io::read_mesh(input).map_err(BadInput::from)?;
     for w in &mf.warnings {
         eprintln!("warning: {w}");
@@ -172,11 +208,28 @@ pub fn convert(input: &Path, output: &Path, plane: PlaneChoice) -> Result<()> {
     Ok(())
 }
 
-/// `multifrac tile`: the `nx × ny` tiling of a periodic cell (multifrac::tiling).
-pub fn tile(cell: &Path, nx: usize, ny: usize, output: &Path, plane: PlaneChoice) -> Result<()> {
+/// The most nodes of a `tile` output without `--max-nodes`: about 1 GB of memory while tiling
+/// and writing, and a `.inp` of about 100 MB.
+pub const DEFAULT_MAX_NODES: u64 = 2_000_000;
+
+/// `multifrac tile`: the `nx × ny` tiling of a periodic cell (multifrac::tiling). Its size (the
+/// cell's nodes × nx × ny, at least) is estimated first and refused above `max_nodes`
+/// (default [`DEFAULT_MAX_NODES`]), before anything is allocated.
+pub fn tile(cell: &Path, nx: usize, ny: usize, output: &Path, plane: PlaneChoice, max_nodes: Option<u64>) -> Result<()> {
+    api::check_output_file("--out", output)?;
     let mf = multifrac::io::read_mesh(cell).map_err(BadInput::from)?;
     for w in &mf.warnings {
         eprintln!("warning: {w}");
+    }
+    let limit = max_nodes.unwrap_or(DEFAULT_MAX_NODES);
+    let estimate = (mf.mesh.num_nodes() as u128) * (nx as u128) * (ny as u128);
+    if estimate > limit as u128 {
+        let how = if max_nodes.is_some() { "the --max-nodes given" } else { "the default limit; pass --max-nodes N to allow more" };
+        return Err(BadInput::flag(
+            format!("--nx {nx} --ny {ny}"),
+            format!("the tiling of {} ({} nodes) would have about {estimate} nodes, more than {limit} ({how})", cell.display(), mf.mesh.num_nodes()),
+        )
+        .into());
     }
     let block = multifrac::tiling::tile_periodic_cell(&mf.mesh, nx, ny).map_err(|e| BadInput::in_file(cell.display(), e))?;
     multifrac::io::write_mesh(output, &block, mf.plane.unwrap_or(plane.into())).map_err(Error::Mesh)?;
@@ -198,10 +251,15 @@ pub fn plot(dir: &Path) -> Result<()> {
     if !dir.is_dir() {
         return Err(BadInput::in_file(dir.display(), "not a results directory").into());
     }
+    // As `compare`: a directory without a run's results is not drawn as an empty report.
+    let layout = multifrac::io::layout::LOAD_DISPLACEMENT.file;
+    if !dir.join(multifrac::io::layout::SUMMARY).is_file() && !dir.join(layout).is_file() {
+        return Err(BadInput::in_file(dir.display(), format!("holds no results of a run (no summary.json, no {layout}): expected the results directory of `multifrac run`")).into());
+    }
     let r = multifrac_plot::plot_results_dir(dir).map_err(Error::Plot)?;
     for n in &r.notes {
         eprintln!("note: {n}");
     }
-    out!("{}", r.report.display());
+    out!("{}", r.report.display())?;
     Ok(())
 }

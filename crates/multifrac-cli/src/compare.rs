@@ -189,7 +189,7 @@ pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<()>
     });
     let path = out.join("compare.json");
     std::fs::write(&path, format!("{doc:#}")).map_err(|source| Error::Io { path: path.clone(), source })?;
-    out!("{:<12} {:>12} {:>10} {:>12} {:>10} {:>10} {:>22}", "run", "peak load", "at disp.", "init. stiff.", "wall s", "DOFs", "status");
+    out!("{:<12} {:>12} {:>10} {:>12} {:>10} {:>10} {:>22}", "run", "peak load", "at disp.", "init. stiff.", "wall s", "DOFs", "status")?;
     for f in &facts {
         let dofs = match f.dofs_total() {
             Some(d) if f.linked_points > 0 => format!("{d} ({}+{}×{})", f.dofs_global, f.linked_points, f.rve_dofs.unwrap_or(0)),
@@ -197,7 +197,7 @@ pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<()>
             None => format!("{}+{}×?", f.dofs_global, f.linked_points),
         };
         let peak = format!("{:.5}{}", f.peak_load, if f.peak_reached { "" } else { "*" });
-        out!("{:<12} {:>12} {:>10.4} {:>12.5} {:>10.1} {:>10} {:>22}", f.label, peak, f.displacement_at_peak, f.initial_stiffness, f.wall_seconds, dofs, f.status);
+        out!("{:<12} {:>12} {:>10.4} {:>12.5} {:>10.1} {:>10} {:>22}", f.label, peak, f.displacement_at_peak, f.initial_stiffness, f.wall_seconds, dofs, f.status)?;
     }
     for f in &facts[1..] {
         out!(
@@ -208,10 +208,10 @@ pub fn compare(runs: &[PathBuf], labels: Option<&str>, out: &Path) -> Result<()>
             100.0 * rel(reference.initial_stiffness, f.initial_stiffness),
             100.0 * pre_peak_gap(reference, f),
             reference.label
-        );
+        )?;
     }
     if facts.iter().any(|f| !f.peak_reached) {
-        out!("* the load had not fallen after its largest value: the run ended before (or at) its peak");
+        out!("* the load had not fallen after its largest value: the run ended before (or at) its peak")?;
     }
     if facts.iter().any(|f| f.linked_points > 0 && f.rve_dofs.is_none()) {
         eprintln!("note: RVE DOFs unknown for runs without a watched RVE (add [output] watch = [ELEMENT]); dofs_total is null there");

@@ -119,8 +119,16 @@ fn unit() -> f64 {
     1.0
 }
 
-/// Reads a mesh file relative to `base`, printing reader warnings to stderr.
-pub fn load_mesh(src: &Source, table: &str, key: &str, base: &Path, file: &str) -> Result<Mesh, BadInput> {
+/// Reads a mesh file relative to `base` for an analysis under `plane`, printing reader warnings
+/// to stderr.
+///
+/// A mesh whose triangles are all CPS3 (plane stress) under `plane = "strain"`, or all CPE3
+/// under `"stress"`, is a warning naming both, not an error: the config's `plane` is what the
+/// run uses (documented as such), and the letter in the Abaqus element type is often the
+/// mesher's default rather than a choice (Gmsh writes CPS3 for every triangle, whatever the
+/// analysis), so refusing it would refuse every such mesh for plane-strain work. The warning
+/// says which one is used, so a forgotten `plane` key does not pass unseen.
+pub fn load_mesh(src: &Source, table: &str, key: &str, base: &Path, file: &str, plane: Plane) -> Result<Mesh, BadInput> {
     let path = base.join(file);
     if !path.exists() {
         return Err(src.error(table, key, format!("mesh file {} does not exist", path.display())));
@@ -134,7 +142,23 @@ pub fn load_mesh(src: &Source, table: &str, key: &str, base: &Path, file: &str) 
     for w in &mf.warnings {
         eprintln!("warning: {w}");
     }
+    if let Some(w) = plane_mismatch(&src.error(table, key, "").at.to_string(), file, mf.plane, plane) {
+        eprintln!("warning: {w}");
+    }
     Ok(mf.mesh)
+}
+
+/// The warning for a mesh whose element types say `mesh_plane` under an analysis of `plane`
+/// (see [`load_mesh`]), if they differ; `at` is the config key naming the mesh.
+pub fn plane_mismatch(at: &str, file: &str, mesh_plane: Option<Plane>, plane: Plane) -> Option<String> {
+    let name = |p: Plane| if p == Plane::Strain { ("strain", "CPE3") } else { ("stress", "CPS3") };
+    let mesh_plane = mesh_plane.filter(|m| *m != plane)?;
+    let ((used, _), (_, element)) = (name(plane), name(mesh_plane));
+    Some(format!(
+        "{at}: mesh {file} has only {element} triangles (plane {}), the analysis is plane = \"{used}\": the run uses plane {used} (set plane = \"{}\" if the mesh is right)",
+        name(mesh_plane).0,
+        name(mesh_plane).0
+    ))
 }
 
 /// Cell roles from `[assign]` (set → material name). Every cell must be assigned exactly once;
@@ -201,7 +225,7 @@ pub fn check_all_assigned(src: &Source, mesh: &Mesh, roles: &[Option<CellRole>])
 pub fn build_rve(src: &Source, base: &Path, prefix: &str, raw: &RawRve) -> Result<RveDefinition, BadInput> {
     let table = prefix.trim_end_matches('.');
     let file = raw.mesh.as_deref().ok_or_else(|| src.error(table, "", "missing key `mesh`: expected the RVE mesh file (.inp, .msh or .vtu)"))?;
-    let mesh = load_mesh(src, table, "mesh", base, file)?;
+    let mesh = load_mesh(src, table, "mesh", base, file, Plane::from(raw.plane))?;
     build_rve_on(src, prefix, raw, mesh, &format!("mesh {file}"))
 }
 
@@ -249,6 +273,7 @@ fn border_law(src: &Source, table: &str, materials: &BTreeMap<String, Material>,
 /// Reads an RVE file (`multifrac homogenize RVE.toml`, or `file = …` in `[rve.NAME]`).
 pub fn read_rve_file(path: &Path) -> Result<RveDefinition, BadInput> {
     let src = Source::read(path)?;
+    crate::schema::check_rve(&src)?;
     let raw: RawRve = src.parse()?;
     build_rve(&src, &base_dir(path), "", &raw)
 }
@@ -258,6 +283,7 @@ pub fn read_rve_file(path: &Path) -> Result<RveDefinition, BadInput> {
 /// has one, is not used (`warn`: say so).
 pub fn read_rve_file_on(path: &Path, meshes: Vec<(Mesh, String)>, warn: bool) -> Result<Vec<RveDefinition>, BadInput> {
     let src = Source::read(path)?;
+    crate::schema::check_rve(&src)?;
     let raw: RawRve = src.parse()?;
     if let (Some(m), true) = (&raw.mesh, warn) {
         eprintln!("warning: {}: mesh = \"{m}\" is not used: every linked point gets its own generated realization", src.path);

@@ -22,6 +22,7 @@ struct RawDrive {
 /// The CSV of the history of the drive config `path` (the API's [`crate::api::drive`]).
 pub(crate) fn drive_csv(path: &Path) -> Result<String, BadInput> {
     let src = Source::read(path)?;
+    crate::schema::check_drive(&src)?;
     let raw: RawDrive = src.parse()?;
     let plane = Plane::from(raw.plane);
     let material = raw.material.build(&src, "material")?;

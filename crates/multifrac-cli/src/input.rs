@@ -144,7 +144,15 @@ impl Source {
 
     /// Reads a file; a missing file is bad input.
     pub fn read(path: &Path) -> Result<Source, BadInput> {
-        let text = std::fs::read_to_string(path).map_err(|e| BadInput::in_file(path.display(), format!("cannot read the file ({e})")))?;
+        let bytes = std::fs::read(path).map_err(|e| BadInput::in_file(path.display(), format!("cannot read the file ({e})")))?;
+        let text = String::from_utf8(bytes).map_err(|e| {
+            let (line, column, byte) = multifrac::io::utf8_error_position(e.as_bytes(), &e.utf8_error());
+            BadInput::at_line(
+                path.display(),
+                line,
+                format!("byte 0x{byte:02x} at byte offset {} (column {column}) is not UTF-8: expected UTF-8 text (re-save a Latin-1 file as UTF-8)", e.utf8_error().valid_up_to()),
+            )
+        })?;
         Ok(Source::new(path.display().to_string(), text))
     }
 
@@ -152,7 +160,10 @@ impl Source {
     /// (serde enums) carry toml's line, column and snippet, prefixed `file:line: `table.key`:`
     /// like every other message when the error points at a key.
     pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, BadInput> {
-        toml::from_str(&self.text).map_err(|e| self.toml_error(e))
+        let parsed = toml::from_str(&self.text).map_err(|e| self.toml_error(e));
+        // `inf` and `nan` are valid TOML floats but no value of ours: refused at their key.
+        crate::schema::check_finite(self)?;
+        parsed
     }
 
     /// A toml error on this document (its input set, for the snippet) as [`Source::parse`]

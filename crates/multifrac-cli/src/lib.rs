@@ -13,5 +13,6 @@ mod mpi_pool;
 mod output;
 mod prep;
 mod run_config;
+mod schema;
 
 pub use input::{BadInput, InputLocation};

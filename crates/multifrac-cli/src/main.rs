@@ -99,6 +99,10 @@ enum Command {
         /// Element type for .inp output: strain (CPE3) or stress (CPS3).
         #[arg(long, value_enum, default_value_t = PlaneChoice::Strain)]
         plane: PlaneChoice,
+        /// The most nodes the tiling may have (default 2000000: about 1 GB while tiling);
+        /// a larger estimate (cell nodes × NX × NY) is refused before any work.
+        #[arg(long)]
+        max_nodes: Option<u64>,
     },
     /// Convert meshes between .inp, .msh and .vtu (by extension).
     Convert {
@@ -122,10 +126,12 @@ fn main() -> ExitCode {
         Command::Mesh { config, out } => commands::mesh(&config, out),
         Command::Compare { runs, labels, out } => commands::compare(&runs, labels.as_deref(), &out),
         Command::Convert { input, output, plane } => commands::convert(&input, &output, plane),
-        Command::Tile { cell, nx, ny, out, plane } => commands::tile(&cell, nx, ny, &out, plane),
+        Command::Tile { cell, nx, ny, out, plane, max_nodes } => commands::tile(&cell, nx, ny, &out, plane, max_nodes),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader closed the pipe: nothing more is wanted, as `… | head` means.
+        Err(e) if e.is_closed_pipe() => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(api::exit_code(&e))

@@ -399,8 +399,10 @@ pub fn build_run_with(
 /// materials, RVE definitions (homogenizing the hierarchical ones), model, loads and settings,
 /// and checks that every body is supported; solves no linked RVE.
 pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
+    crate::schema::check_run(src)?;
     let raw: RawRun = src.parse()?;
     check_rve_file_keys(src)?;
+    check_ranges(src, &raw)?;
     let base = base.to_path_buf();
     let a = &raw.analysis;
     let plane = Plane::from(a.plane);
@@ -455,7 +457,7 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
     if let Some(t) = raw.solver.as_ref().and_then(|s| s.rve_residual_tol) {
         rve_newton.residual_tol = t;
     }
-    let mesh = load_mesh(src, "mesh", "file", &base, &raw.mesh.file)?;
+    let mesh = load_mesh(src, "mesh", "file", &base, &raw.mesh.file, plane)?;
     let materials = build_materials(src, "", &raw.materials)?;
 
     // Split [assign] into plain materials and RVE links.
@@ -623,6 +625,38 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
     let simulation = Simulation { model, pool: None, dirichlet, forces_end, load_measure, settings };
     check_supported(src, &simulation)?;
     Ok(Validated { simulation, pool, kind: a.kind.name(), source: src.path.clone() })
+}
+
+/// The most steps of a run (`[analysis] steps`, `[time_step] max_steps`): a million steps of
+/// even a one-element model take hours and write a million CSV rows per file.
+pub const MAX_STEPS: usize = 1_000_000;
+/// The most step cut-backs (`[solver] max_cutbacks`, `rve_max_cutbacks`): 2⁻³⁰ ≈ 1e-9 of a
+/// step is below what the load ramp resolves, and each halving repeats the failed solve.
+pub const MAX_CUTBACKS: usize = 30;
+
+/// Keys with a meaningful range, checked before anything is built (each message names the key
+/// and its line). Other engineers' new keys get their range here too.
+fn check_ranges(src: &Source, raw: &RawRun) -> Result<(), BadInput> {
+    let cap = |table: &str, key: &str, v: Option<usize>, max: usize| match v {
+        Some(v) if v > max => Err(src.error(table, key, format!("{v}: expected at most {max}"))),
+        _ => Ok(()),
+    };
+    cap("analysis", "steps", Some(raw.analysis.steps), MAX_STEPS)?;
+    cap("time_step", "max_steps", raw.time_step.as_ref().and_then(|t| t.max_steps), MAX_STEPS)?;
+    let solver = raw.solver.as_ref();
+    cap("solver", "max_cutbacks", solver.and_then(|s| s.max_cutbacks), MAX_CUTBACKS)?;
+    cap("solver", "rve_max_cutbacks", solver.and_then(|s| s.rve_max_cutbacks), MAX_CUTBACKS)?;
+    if let Some(l) = &raw.localization {
+        // A ratio det Q / det Q₀ ≥ 1 holds for every point from the start (all eliminated at
+        // step 1), and one ≤ 0 for none.
+        if !(l.tolerance > 0.0 && l.tolerance < 1.0) {
+            return Err(src.error("localization", "tolerance", format!("{}: expected a det Q ratio in (0, 1)", l.tolerance)));
+        }
+    }
+    if raw.elimination.as_ref().and_then(|e| e.stop_after_simultaneous) == Some(0) {
+        return Err(src.error("elimination", "stop_after_simultaneous", "0: expected at least 1 (the number of eliminations in one step that ends the run)"));
+    }
+    Ok(())
 }
 
 /// Every body of the (global) model must be held against rigid motion by the `[[bc]]` entries

@@ -122,3 +122,91 @@ fn pool_errors_map_by_their_cause() {
     assert_eq!(exit_code(&pool(PoolError::Distributed(rank))), 1);
     assert_eq!(pool(PoolError::StateCount { saved: 3, linked: 4 }).to_string(), "c.toml: 3 saved points for 4 linked points");
 }
+
+/// A path nobody can write to, whoever runs the test: a directory without write permission
+/// for an ordinary user; for root (who writes through permissions) a file in /sys, which the
+/// kernel refuses to create (EACCES).
+fn read_only_file(dir: &Path) -> PathBuf {
+    if unsafe { libc::geteuid() } == 0 {
+        return PathBuf::from("/sys/multifrac-exit-code-test.inp");
+    }
+    use std::os::unix::fs::PermissionsExt;
+    let ro = dir.join("read_only");
+    std::fs::create_dir_all(&ro).unwrap();
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+    ro.join("x.inp")
+}
+
+/// Source: README, "Exit codes": a path the user gave that cannot be used is bad input (2),
+/// before or at the write; output that could not be written for another reason (a full
+/// device) is 1. Issue 34 found exit 1 for `convert` to /nonexistent/x and for `--out` a
+/// directory or read-only. Setup: one table of commands with an unusable output path, each
+/// run through the binary. Expected: the code of each row, the path named on stderr, no panic,
+/// and no output file left behind.
+#[test]
+fn every_unusable_output_path_has_the_readme_exit_code() {
+    let dir = tmpdir("paths");
+    let mesh = dir.join("square.inp");
+    std::fs::write(&mesh, "*Node\n1, 0, 0\n2, 1, 0\n3, 1, 1\n*Element, type=CPE3, elset=All\n1, 1, 2, 3\n").unwrap();
+    let drive = dir.join("drive.toml");
+    std::fs::write(&drive, "dt = 0.5\n[material]\nmodel = \"elastic\"\nE = 100.0\nnu = 0.25\n[history]\ntime = [0.0, 1.0]\neps_xx = [0.0, 0.01]\n").unwrap();
+    let a_file = dir.join("a_file");
+    std::fs::write(&a_file, "not a directory").unwrap();
+    let read_only = read_only_file(&dir);
+    let config = example("fe2_vs_dns/fe2_small.toml");
+    let (m, d, c) = (mesh.to_str().unwrap(), drive.to_str().unwrap(), config.to_str().unwrap());
+    let dir_s = dir.to_str().unwrap().to_string();
+    let ro = read_only.to_str().unwrap().to_string();
+    let under_file = a_file.join("results");
+    let rows: Vec<(&str, Vec<String>, i32, String)> = vec![
+        ("convert to a missing directory", vec!["convert".into(), m.into(), "/nonexistent/x.inp".into()], 2, "/nonexistent".into()),
+        ("convert to a directory", vec!["convert".into(), m.into(), dir_s.clone()], 2, "is a directory".into()),
+        ("convert to a read-only place", vec!["convert".into(), m.into(), ro.clone()], 2, ro.clone()),
+        ("convert to no mesh format", vec!["convert".into(), m.into(), dir.join("x.txt").to_str().unwrap().into()], 2, "unsupported mesh format".into()),
+        (
+            "tile --out a missing directory",
+            vec!["tile".into(), m.into(), "--nx".into(), "1".into(), "--ny".into(), "1".into(), "--out".into(), "/nonexistent/b.inp".into()],
+            2,
+            "/nonexistent".into(),
+        ),
+        ("tile --out a directory", vec!["tile".into(), m.into(), "--nx".into(), "1".into(), "--ny".into(), "1".into(), "--out".into(), dir_s.clone()], 2, "is a directory".into()),
+        ("drive --out a directory", vec!["drive".into(), d.into(), "--out".into(), dir_s.clone()], 2, "is a directory".into()),
+        ("drive --out a missing directory", vec!["drive".into(), d.into(), "--out".into(), "/nonexistent/d.csv".into()], 2, "/nonexistent".into()),
+        ("drive --out read-only", vec!["drive".into(), d.into(), "--out".into(), ro.clone()], 2, ro.clone()),
+        (
+            "run --out under a file",
+            vec!["run".into(), c.into(), "--out".into(), under_file.to_str().unwrap().into(), "--no-plots".into()],
+            2,
+            "cannot create the results directory".into(),
+        ),
+        ("run --out a file", vec!["run".into(), c.into(), "--out".into(), a_file.to_str().unwrap().into(), "--no-plots".into()], 2, "expected a writable directory".into()),
+        ("plot of a missing directory", vec!["plot".into(), "/nonexistent/results".into()], 2, "not a results directory".into()),
+        ("check of a missing config", vec!["check".into(), "/nonexistent/c.toml".into()], 2, "cannot read".into()),
+    ];
+    for (name, args, code, needle) in rows {
+        let o = bin().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(code), "{name}: {err}");
+        assert!(err.contains(&needle) && !err.contains("panicked"), "{name}: {needle:?} missing from {err}");
+    }
+    assert!(!read_only.exists() && !dir.join("x.txt").exists(), "no output left behind");
+}
+
+/// The policy over I/O error kinds, for the failures a test cannot provoke as root: a path
+/// that may not be written is 2, a disk that fills is 1; a closed pipe is the binary's quiet
+/// exit 0, a full standard output 1.
+#[test]
+fn io_errors_map_by_what_the_user_can_fix() {
+    use std::io::{Error as IoError, ErrorKind};
+    let io = |kind: ErrorKind| Error::Io { path: "x".into(), source: IoError::from(kind) };
+    assert_eq!(exit_code(&io(ErrorKind::PermissionDenied)), 2);
+    assert_eq!(exit_code(&io(ErrorKind::ReadOnlyFilesystem)), 2);
+    assert_eq!(exit_code(&io(ErrorKind::NotFound)), 2);
+    assert_eq!(exit_code(&io(ErrorKind::StorageFull)), 1);
+    let mesh = Error::Mesh(multifrac::mesh::MeshError::Io { path: "x.inp".into(), source: IoError::from(ErrorKind::IsADirectory) });
+    assert_eq!(exit_code(&mesh), 2);
+    assert!(Error::Output(IoError::from(ErrorKind::BrokenPipe)).is_closed_pipe());
+    let full = Error::Output(IoError::from(ErrorKind::StorageFull));
+    assert!(!full.is_closed_pipe());
+    assert_eq!(exit_code(&full), 1);
+}
