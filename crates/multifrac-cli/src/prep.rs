@@ -647,6 +647,13 @@ fn generator_config(src: &Source, g: &GenerateGeometry) -> Result<GeneratorConfi
     if g.image.is_none() && g.image_pixel_size.is_some() {
         return Err(src.error("geometry", "image_pixel_size", "only used together with `image`"));
     }
+    if g.count > MAX_PARTICLES {
+        return Err(src.error(
+            "geometry",
+            "count",
+            format!("{}: expected at most {MAX_PARTICLES} particles (each is meshed with tens of triangles: more exceed the {MAX_ELEMENTS:.0e}-triangle budget)", g.count),
+        ));
+    }
     let min_gap = g.min_gap.unwrap_or(0.0);
     let cfg = GeneratorConfig {
         width: g.width,
@@ -662,6 +669,11 @@ fn generator_config(src: &Source, g: &GenerateGeometry) -> Result<GeneratorConfi
     cfg.validate().map_err(|e| pre_error(src, e))?;
     Ok(cfg)
 }
+
+/// Most particles of a generated microstructure (`[geometry] count`): a particle's polygon and
+/// the triangles around it take at least ~50 triangles, so 100 000 particles already reach
+/// [`MAX_ELEMENTS`]; before this cap, `count = 1000000000` ran on without end.
+const MAX_PARTICLES: usize = 100_000;
 
 /// Most triangles a PREP file may ask for: the mesher allocates per element, so a tiny
 /// `max_size` would otherwise exhaust the memory instead of being reported.

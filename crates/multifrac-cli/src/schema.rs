@@ -281,7 +281,9 @@ pub fn check_drive(src: &Source) -> Result<(), BadInput> {
 }
 
 /// Every float of the document must be finite (`inf`, `nan` are valid TOML but no value of
-/// ours); the message names the key and its line.
+/// ours) and of magnitude at most [`MAX_MAGNITUDE`] (a prescribed displacement of 1e200 on a
+/// finite modulus overflows the first residual as surely as the modulus does); the message
+/// names the key and its line.
 pub fn check_finite(src: &Source) -> Result<(), BadInput> {
     fn walk(src: &Source, table: &DeTable<'_>, prefix: &str) -> Result<(), BadInput> {
         for (k, v) in table.iter() {
@@ -293,8 +295,15 @@ pub fn check_finite(src: &Source) -> Result<(), BadInput> {
     fn value(src: &Source, v: &Spanned<DeValue<'_>>, path: &str) -> Result<(), BadInput> {
         match v.get_ref() {
             DeValue::Float(f) if float(f.as_str()).is_some_and(|x| !x.is_finite()) => Err(src.at_offset(v.span().start, path, format!("{}: expected a finite number", f.as_str()))),
+            DeValue::Float(f) if float(f.as_str()).is_some_and(|x| x.abs() > MAX_MAGNITUDE) => {
+                Err(src.at_offset(v.span().start, path, format!("{}: expected a magnitude of at most {MAX_MAGNITUDE:e} (products of it overflow in the solver)", f.as_str())))
+            }
             DeValue::Table(t) => walk(src, t, path),
-            DeValue::Array(items) => items.iter().try_for_each(|item| value(src, item, path)),
+            // `bc.2.ux` in the third `[[bc]]`; the items of a plain array go under its key.
+            DeValue::Array(items) => items.iter().enumerate().try_for_each(|(i, item)| match item.get_ref() {
+                DeValue::Table(_) => value(src, item, &format!("{path}.{i}")),
+                _ => value(src, item, path),
+            }),
             _ => Ok(()),
         }
     }

@@ -293,6 +293,41 @@ fn a_modulus_that_overflows_is_refused_naming_the_material_and_key() {
     let o = bin().args(["homogenize", rve.to_str().unwrap()]).output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("rve.toml:4: `materials.m.E_inf`"), "{}", stderr(&o));
+    // A finite modulus under a prescribed displacement that overflows the residual as surely.
+    let text = run_text(5, "").replace("ux = 0.1", "ux = 1e200");
+    refused_at("overflow-bc", &text, "ux = 1e200", "bc.2.ux", &["1e200", "at most 1e60"]);
+}
+
+/// Case 8 (generators): a particle count no mesh can hold. Before: `mesh` with count = 10⁹ ran
+/// on without end (killed after 20 s). Expected: exit 2 at once at `geometry.count` with the
+/// limit.
+#[test]
+fn a_generator_beyond_its_particle_limit_is_refused_before_any_work() {
+    let dir = tmpdir("faults-generate");
+    let prep = dir.join("g.toml");
+    std::fs::write(&prep, "[geometry]\nkind = \"generate\"\nwidth = 1.0\ncount = 1000000000\ntarget_fraction = 0.1\nshape = \"circle\"\nseed = 1\n[mesh]\nmax_size = 0.2\n")
+        .unwrap();
+    let started = std::time::Instant::now();
+    let o = limited(bin().args(["mesh", prep.to_str().unwrap(), "--out", dir.join("g.inp").to_str().unwrap()])).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("g.toml:4: `geometry.count`") && stderr(&o).contains("at most 100000"), "{}", stderr(&o));
+    assert!(started.elapsed().as_secs() < 10);
+}
+
+/// `cmd` with its address space limited to 4 GB, so that a regression that allocates without
+/// bound fails quickly instead of exhausting the machine.
+fn limited(cmd: &mut Command) -> &mut Command {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: only setrlimit (async-signal-safe) between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            let limit = libc::rlimit { rlim_cur: 4 << 30, rlim_max: 4 << 30 };
+            if libc::setrlimit(libc::RLIMIT_AS, &limit) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        })
+    }
 }
 
 /// Case 7: `steps` that would write a VTU per step by the hundred thousand. Expected: `check`
@@ -319,7 +354,7 @@ fn a_tiling_beyond_the_size_limit_is_refused_before_any_work() {
     std::fs::write(&cell, square_inp("CPE3")).unwrap();
     let out = dir.join("block.inp");
     let started = std::time::Instant::now();
-    let o = bin().args(["tile", cell.to_str().unwrap(), "--nx", "100000", "--ny", "100000", "--out", out.to_str().unwrap()]).output().unwrap();
+    let o = limited(bin().args(["tile", cell.to_str().unwrap(), "--nx", "100000", "--ny", "100000", "--out", out.to_str().unwrap()])).output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("40000000000 nodes") && stderr(&o).contains("--max-nodes"), "{}", stderr(&o));
     assert!(started.elapsed().as_secs() < 10 && !out.exists());
