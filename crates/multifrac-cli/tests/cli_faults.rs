@@ -106,51 +106,60 @@ fn homogenize_bifurcation_and_check_fail_on_a_full_device() {
     assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("det_min"), "{}", stderr(&o));
 }
 
-/// Case 3: a run whose disk fills. Setup: a 5000-step run with its files limited to 20 000
+/// Case 3: a run whose disk fills. Setup: 5000-step runs with their files limited to 20 000
 /// bytes each (RLIMIT_FSIZE, with SIGXFSZ ignored so that the write fails with EFBIG as a
-/// full disk fails with ENOSPC); load_displacement.csv (about 40 bytes a row) reaches the limit
-/// after a few hundred steps, in the middle of a row. Before: files ending mid-row, a half
-/// written step, no summary.json. Expected: exit 1 naming the file; every CSV ends with a
-/// complete line; load_displacement.csv and solver_steps.csv end at the same step (a step is
-/// in every file or in none); summary.json says "failed", with the error and that step.
+/// full disk fails with ENOSPC). (a) In tension, load_displacement.csv (about 60 bytes a row,
+/// the first file written at a step's end) reaches the limit after a few hundred steps, in the
+/// middle of a row. (b) Unloaded, with time = step number: solver_steps.csv (a 93-byte header,
+/// 15–17 bytes a row; the last file written) reaches it first, after load_displacement.csv
+/// already took that step's row. Before: files ending mid-row, a half written step, no
+/// summary.json. Expected in both: exit 1 naming the file; every CSV ends with a complete
+/// line; load_displacement.csv and solver_steps.csv end at the same step (a step is in every
+/// file or in none); summary.json says "failed", with the error and that step.
 #[test]
 fn a_run_whose_disk_fills_keeps_whole_rows_and_steps_and_says_so() {
+    let tension = run_text(5000, "[output]\nvtk_every = 1000000\n");
+    let unloaded = tension.replace("time = 1.0", "time = 5000.0").replace("ux = 0.1", "ux = 0.0");
+    for (name, text, full) in [("tension", tension, "load_displacement.csv"), ("unloaded", unloaded, "solver_steps.csv")] {
+        let dir = tmpdir(&format!("faults-disk-{name}"));
+        let cfg = write_run(&dir, "run.toml", &text);
+        let out = dir.join("out");
+        let o = file_size_limited(bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]), 20_000).output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+        assert!(err.contains(full) && !err.contains("panicked"), "{name}: {err}");
+        let last_step = |file: &str| -> usize {
+            let text = std::fs::read_to_string(out.join(file)).unwrap();
+            assert!(text.ends_with('\n'), "{name}: {file} ends mid-row: {:?}", &text[text.len().saturating_sub(60)..]);
+            for line in text.lines().skip(1) {
+                assert_eq!(line.split(',').count(), text.lines().next().unwrap().split(',').count(), "{name}: {file}: partial row {line:?}");
+            }
+            text.lines().last().unwrap().split(',').next().unwrap().parse().unwrap()
+        };
+        let steps = last_step("load_displacement.csv");
+        assert!((100..5000).contains(&steps), "{name}: the limit is reached mid-run: {steps}");
+        assert_eq!(last_step("solver_steps.csv"), steps, "{name}: a step is in every file or in none");
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["status"], "failed", "{name}: {summary}");
+        assert_eq!(summary["steps_completed"], steps, "{name}: {summary}");
+        assert!(summary["error"].as_str().unwrap().contains(full), "{name}: {summary}");
+    }
+}
+
+/// `cmd` with every file it writes limited to `bytes` (a write past it fails with EFBIG).
+fn file_size_limited(cmd: &mut Command, bytes: u64) -> &mut Command {
     use std::os::unix::process::CommandExt;
-    let dir = tmpdir("faults-disk");
-    let cfg = write_run(&dir, "run.toml", &run_text(5000, "[output]\nvtk_every = 1000000\n"));
-    let out = dir.join("out");
-    let mut cmd = bin();
-    cmd.args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]);
     // SAFETY: only async-signal-safe calls (signal, setrlimit) between fork and exec.
     unsafe {
-        cmd.pre_exec(|| {
+        cmd.pre_exec(move || {
             libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
-            let limit = libc::rlimit { rlim_cur: 20_000, rlim_max: 20_000 };
+            let limit = libc::rlimit { rlim_cur: bytes, rlim_max: bytes };
             if libc::setrlimit(libc::RLIMIT_FSIZE, &limit) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
             Ok(())
-        });
+        })
     }
-    let o = cmd.output().unwrap();
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("load_displacement.csv") && !err.contains("panicked"), "{err}");
-    let last_step = |name: &str| -> usize {
-        let text = std::fs::read_to_string(out.join(name)).unwrap();
-        assert!(text.ends_with('\n'), "{name} ends mid-row: {:?}", &text[text.len().saturating_sub(60)..]);
-        for line in text.lines().skip(1) {
-            assert_eq!(line.split(',').count(), text.lines().next().unwrap().split(',').count(), "{name}: partial row {line:?}");
-        }
-        text.lines().last().unwrap().split(',').next().unwrap().parse().unwrap()
-    };
-    let steps = last_step("load_displacement.csv");
-    assert!((100..5000).contains(&steps), "the limit is reached mid-run: {steps}");
-    assert_eq!(last_step("solver_steps.csv"), steps, "a step is in every file or in none");
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["status"], "failed", "{summary}");
-    assert_eq!(summary["steps_completed"], steps, "{summary}");
-    assert!(summary["error"].as_str().unwrap().contains("load_displacement.csv"), "{summary}");
 }
 
 /// Case 3 (start): summary.json says "running" while a run is under way. Setup: a long run

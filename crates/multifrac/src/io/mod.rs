@@ -112,9 +112,10 @@ fn io_error(path: &Path) -> impl Fn(std::io::Error) -> MeshError + '_ {
 /// Writes `path` with `body` (buffered, then flushed); errors name the path. A regular file (or
 /// a new one) is written to `path.tmp` and renamed over `path`, so a reader never sees it half
 /// written, and a failed write (a full disk) leaves no partial file; anything else (a device
-/// such as `/dev/stdout`, a pipe) is written in place.
+/// such as `/dev/stdout`, a pipe, a symbolic link, which a rename would replace) is written in
+/// place.
 fn write_file(path: &Path, body: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>) -> Result<(), MeshError> {
-    let in_place = std::fs::metadata(path).is_ok_and(|m| !m.is_file());
+    let in_place = std::fs::symlink_metadata(path).is_ok_and(|m| !m.is_file());
     let target = if in_place {
         path.to_path_buf()
     } else {

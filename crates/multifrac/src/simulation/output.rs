@@ -223,9 +223,11 @@ impl ResultsDir {
     /// complete step. Best effort: on a full disk it may not be written, and the error that
     /// ended the run is what the caller reports either way.
     pub fn failed(&mut self, error: &dyn fmt::Display) {
+        // `null` when no step ended in this process (a resumed run that failed at once: its
+        // checkpoint's step is in the CSVs).
         let json = serde_json::json!({
             "status": "failed",
-            "steps_completed": self.last_step.unwrap_or(0),
+            "steps_completed": self.last_step,
             "error": error.to_string(),
         });
         let _ = write_json_atomically(&self.dir.join(layout::SUMMARY), &json);
@@ -233,7 +235,7 @@ impl ResultsDir {
 
     /// `summary.json` of a run under way (replaced by the final one).
     fn running(&self) -> Result<(), RunError> {
-        let json = serde_json::json!({ "status": "running", "steps_completed": self.last_step.unwrap_or(0), "pid": std::process::id() });
+        let json = serde_json::json!({ "status": "running", "pid": std::process::id() });
         write_json_atomically(&self.dir.join(layout::SUMMARY), &json)
     }
 
