@@ -178,11 +178,54 @@ struct RawLink {
     hierarchical: bool,
 }
 
+/// `[rve.NAME]`: an RVE file (`file = …`) or the RVE's keys inline. Read through
+/// [`RawRveTable`], one struct with the keys of both forms, so that a wrong value or an unknown
+/// key is reported at its own line (an untagged enum said only "data did not match any variant
+/// of untagged enum RawRveRef" at the table's header).
 #[derive(Debug, Deserialize)]
-#[serde(untagged)]
+#[serde(try_from = "RawRveTable")]
 enum RawRveRef {
     File(RawRveFile),
     Inline(RawRve),
+}
+
+/// The keys of both forms of `[rve.NAME]`; keys of the inline form beside `file` are refused
+/// by [`check_rve_file_keys`], with their line.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRveTable {
+    file: Option<String>,
+    generate: Option<String>,
+    seed: Option<u64>,
+    mesh: Option<String>,
+    #[serde(default)]
+    plane: PlaneChoice,
+    #[serde(default = "one")]
+    thickness: f64,
+    #[serde(default)]
+    bc: crate::choices::BcChoice,
+    border_cohesive: Option<String>,
+    materials: Option<BTreeMap<String, RawMaterial>>,
+    assign: Option<BTreeMap<String, String>>,
+}
+
+impl TryFrom<RawRveTable> for RawRveRef {
+    type Error = String;
+
+    fn try_from(t: RawRveTable) -> Result<RawRveRef, String> {
+        if let Some(file) = t.file {
+            return Ok(RawRveRef::File(RawRveFile { file, generate: t.generate, seed: t.seed }));
+        }
+        if t.generate.is_some() || t.seed.is_some() {
+            return Err("`generate` and `seed` need `file = \"rve.toml\"` (the RVE file whose materials each realization gets)".into());
+        }
+        match (t.materials, t.assign) {
+            (Some(materials), Some(assign)) => {
+                Ok(RawRveRef::Inline(RawRve { mesh: t.mesh, plane: t.plane, thickness: t.thickness, bc: t.bc, border_cohesive: t.border_cohesive, materials, assign }))
+            }
+            _ => Err("expected `file = \"rve.toml\"` (an RVE file) or the RVE's keys inline: mesh, [materials.*] and [assign] (missing)".into()),
+        }
+    }
 }
 
 /// `[rve.NAME]` naming an RVE file; other keys are rejected by [`check_rve_file_keys`] (an
@@ -400,8 +443,9 @@ pub fn build_run_with(
 /// and checks that every body is supported; solves no linked RVE.
 pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
     crate::schema::check_run(src)?;
-    let raw: RawRun = src.parse()?;
+    // Before the typed parse: a key beside `file` gets the message of the file form.
     check_rve_file_keys(src)?;
+    let raw: RawRun = src.parse()?;
     check_ranges(src, &raw)?;
     let base = base.to_path_buf();
     let a = &raw.analysis;

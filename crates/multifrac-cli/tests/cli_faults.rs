@@ -399,6 +399,24 @@ fn types_lengths_and_choices_are_reported_at_the_keys_line() {
     let linked = base.replace("Square = \"m\"", "Square = { rve = \"r\", hierarchical = \"yes\" }");
     refused_at("hierarchical", &linked, "Square = ", "assign.Square.hierarchical", &["the string \"yes\"", "true", "false"]);
     refused_at("assign-number", &base.replace("Square = \"m\"", "Square = 3"), "Square = ", "assign.Square", &["the integer 3", "material name"]);
+    // An inline [rve.NAME] (before: "data did not match any variant of untagged enum RawRveRef").
+    let fe2 = base.replace("kind = \"single\"", "kind = \"fe2\"").replace("Square = \"m\"", "Square = { rve = \"c\" }")
+        + "[rve.c]\nmesh = \"square.inp\"\nthickness = 1.0\n[rve.c.materials.m]\nmodel = \"elastic\"\nE = 100.0\nnu = 0.25\n[rve.c.assign]\nSquare = \"m\"\n";
+    refused_at("rve-thickness", &fe2.replace("thickness = 1.0", "thickness = \"x\""), "thickness = \"x\"", "rve.c.thickness", &["invalid type: string \"x\", expected f64"]);
+    refused_at("rve-unknown", &fe2.replace("thickness = 1.0", "thicknes = 1.0"), "thicknes ", "rve.c.thicknes", &["unknown field `thicknes`", "`thickness`"]);
+    refused_at(
+        "rve-material",
+        &fe2.replace("nu = 0.25\n[rve.c.assign]", "nu = [0.25]\n[rve.c.assign]"),
+        "nu = [0.25]",
+        "rve.c.materials.m.nu",
+        &["an array of 1 item", "expected a number"],
+    );
+    let file_form = format!("{}[rve.c]\nfile = 3\n", &fe2[..fe2.find("[rve.c]").unwrap()]);
+    refused_at("rve-file", &file_form, "file = 3", "rve.c.file", &["expected a string"]);
+    let dir = tmpdir("faults-rve-inline-ok");
+    let cfg = write_run(&dir, "run.toml", &fe2);
+    let o = bin().args(["check", cfg.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "the inline RVE itself is valid: {}", stderr(&o));
 }
 
 /// Case 11: one Latin-1 byte (0xE9, "é") in a TOML comment and in an `.inp` heading. Before:
