@@ -78,6 +78,18 @@ fn read_run(label: String, dir: &Path) -> Result<RunFacts, BadInput> {
     let path = dir.join(multifrac::io::layout::SUMMARY);
     let text = std::fs::read_to_string(&path).map_err(|e| BadInput::in_file(path.display(), format!("cannot read ({e}); is the run finished?")))?;
     let s: Value = serde_json::from_str(&text).map_err(|e| BadInput::at_line(path.display(), e.line(), e))?;
+    // summary.json of a run under way, or of one that ended on an error, has no results to compare.
+    match s.get("status").and_then(Value::as_str) {
+        Some("running") => {
+            let pid = s.get("pid").map_or(String::from("?"), |p| p.to_string());
+            return Err(BadInput::in_file(path.display(), format!("the run is still under way (status \"running\", process {pid}): expected a finished run")));
+        }
+        Some("failed") => {
+            let error = s.get("error").and_then(Value::as_str).unwrap_or("unknown error");
+            return Err(BadInput::in_file(path.display(), format!("the run ended on an error ({error}): expected a finished run")));
+        }
+        _ => {}
+    }
     let curve = multifrac_plot::read_load_curve(dir).map_err(|e| match e {
         PlotError::Io { path, source } => BadInput::in_file(path.display(), source),
         PlotError::Csv { path, line, message } => BadInput::at_line(path.display(), line, message),

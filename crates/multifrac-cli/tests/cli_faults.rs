@@ -515,3 +515,26 @@ fn a_mesh_of_the_other_plane_is_a_warning_naming_both() {
     let o = bin().args(["check", cfg.to_str().unwrap()]).output().unwrap();
     assert!(o.status.success() && !stderr(&o).contains("warning"), "{}", stderr(&o));
 }
+
+/// Case 3 (readers): `compare` of a run under way or of one that ended on an error. Expected:
+/// exit 2 saying so (before: "key `peak_load` missing"), naming the summary.
+#[test]
+fn compare_refuses_a_running_or_failed_run() {
+    let dir = tmpdir("faults-compare");
+    let done = write_run(&dir.join("done"), "run.toml", &run_text(3, ""));
+    let finished = dir.join("finished");
+    assert!(bin().args(["run", done.to_str().unwrap(), "--out", finished.to_str().unwrap(), "--no-plots"]).output().unwrap().status.success());
+    for (name, summary, needle) in
+        [("running", r#"{"status": "running", "pid": 4242}"#, "still under way"), ("failed", r#"{"status": "failed", "steps_completed": 2, "error": "disk full"}"#, "disk full")]
+    {
+        let other = dir.join(name);
+        std::fs::create_dir_all(&other).unwrap();
+        for f in ["load_displacement.csv", "config.toml"] {
+            std::fs::copy(finished.join(f), other.join(f)).unwrap();
+        }
+        std::fs::write(other.join("summary.json"), summary).unwrap();
+        let o = bin().args(["compare", finished.to_str().unwrap(), other.to_str().unwrap(), "--out", dir.join("cmp").to_str().unwrap()]).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        assert!(stderr(&o).contains(&format!("{name}/summary.json")) && stderr(&o).contains(needle), "{name}: {}", stderr(&o));
+    }
+}

@@ -4,8 +4,9 @@
 //! Source of the expectation: the localization ratio min det Q / det Q₀ needs a strongly
 //! elliptic initial tangent (bifurcation.rs, `InitialNotElliptic`); a zero initial tangent has
 //! det Q₀ = 0 for every direction, so the first check (step 1) must fail, naming the element.
-//! The step itself converges (the points are linear elastic), so its row is in
-//! load_displacement.csv before the error: results written so far are kept.
+//! The step itself converges (the points are linear elastic), but its records end at the failed
+//! check: the complete steps written so far (step 0) are kept, step 1 is in no file (a reader
+//! never sees half a step, issue 34), and summary.json says "failed" with the error.
 mod common;
 use multifrac::bifurcation::{BifurcationError, LocalizationCheck};
 use multifrac::dof::dof;
@@ -93,5 +94,9 @@ fn a_bifurcation_check_that_fails_ends_the_run_and_keeps_its_results() {
     assert!(matches!(err, RunError::Bifurcation { step: 1, element: 100, source: BifurcationError::InitialNotElliptic { .. } }), "{err}");
     assert!(err.to_string().contains("element 100"), "{err}");
     let rows = std::fs::read_to_string(dir.join("load_displacement.csv")).unwrap();
-    assert_eq!(rows.lines().count(), 3, "header, step 0 and step 1 expected:\n{rows}");
+    assert_eq!(rows.lines().count(), 2, "header and step 0 expected:\n{rows}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "failed", "{summary}");
+    assert_eq!(summary["steps_completed"], 0, "{summary}");
+    assert!(summary["error"].as_str().unwrap().contains("element 100"), "{summary}");
 }
