@@ -691,10 +691,12 @@ fn check_ranges(src: &Source, raw: &RawRun) -> Result<(), BadInput> {
     cap("solver", "max_cutbacks", solver.and_then(|s| s.max_cutbacks), MAX_CUTBACKS)?;
     cap("solver", "rve_max_cutbacks", solver.and_then(|s| s.rve_max_cutbacks), MAX_CUTBACKS)?;
     if let Some(l) = &raw.localization {
-        // A ratio det Q / det Q₀ ≥ 1 holds for every point from the start (all eliminated at
-        // step 1), and one ≤ 0 for none.
-        if !(l.tolerance > 0.0 && l.tolerance < 1.0) {
-            return Err(src.error("localization", "tolerance", format!("{}: expected a det Q ratio in (0, 1)", l.tolerance)));
+        // The ratio min det Q / det Q₀ of a point is 1 until it softens: a tolerance above 1
+        // localizes every point at its first check (5.0 eliminated every element at step 1 and
+        // reported "completed"), one ≤ 0 none. 1 itself is kept: it localizes exactly the points
+        // that are not stiffer than their virgin state, which tests use to force eliminations.
+        if !(l.tolerance > 0.0 && l.tolerance <= 1.0) {
+            return Err(src.error("localization", "tolerance", format!("{}: expected a det Q ratio in (0, 1]", l.tolerance)));
         }
     }
     if raw.elimination.as_ref().and_then(|e| e.stop_after_simultaneous) == Some(0) {

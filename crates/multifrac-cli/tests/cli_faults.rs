@@ -262,8 +262,10 @@ fn refused_at(name: &str, text: &str, at: &str, key: &str, parts: &[&str]) {
 #[test]
 fn values_out_of_range_are_refused_at_their_key() {
     let cases: &[(&str, &str, &str, &str, &[&str])] = &[
-        ("tol-high", "[localization]\ntolerance = 5.0\n", "tolerance", "localization.tolerance", &["5", "(0, 1)"]),
-        ("tol-neg", "[localization]\ntolerance = -0.1\n", "tolerance", "localization.tolerance", &["-0.1", "(0, 1)"]),
+        ("tol-high", "[localization]\ntolerance = 5.0\n", "tolerance", "localization.tolerance", &["5", "(0, 1]"]),
+        ("tol-above-1", "[localization]\ntolerance = 1.000001\n", "tolerance", "localization.tolerance", &["1.000001", "(0, 1]"]),
+        ("tol-neg", "[localization]\ntolerance = -0.1\n", "tolerance", "localization.tolerance", &["-0.1", "(0, 1]"]),
+        ("tol-zero", "[localization]\ntolerance = 0.0\n", "tolerance", "localization.tolerance", &["(0, 1]"]),
         ("simultaneous", "[elimination]\nstop_after_simultaneous = 0\n", "stop_after", "elimination.stop_after_simultaneous", &["at least 1"]),
         ("cutbacks", "[solver]\nmax_cutbacks = 1000\n", "max_cutbacks", "solver.max_cutbacks", &["1000", "at most 30"]),
         ("rve-cutbacks", "[solver]\nrve_max_cutbacks = 31\n", "rve_max_cutbacks", "solver.rve_max_cutbacks", &["at most 30"]),
@@ -278,7 +280,7 @@ fn values_out_of_range_are_refused_at_their_key() {
     let cfg = write_run(
         &dir,
         "run.toml",
-        &run_text(1_000_000, "[solver]\nmax_cutbacks = 30\n[localization]\ntolerance = 0.999\n[elimination]\nstop_after_simultaneous = 1\n[output]\nvtk_every = 1000\n"),
+        &run_text(1_000_000, "[solver]\nmax_cutbacks = 30\n[localization]\ntolerance = 1.0\n[elimination]\nstop_after_simultaneous = 1\n[output]\nvtk_every = 1000\n"),
     );
     let o = bin().args(["check", cfg.to_str().unwrap()]).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));

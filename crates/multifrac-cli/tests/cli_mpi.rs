@@ -106,6 +106,10 @@ fn compare_dirs(single: &Path, mpi: &Path, tol: f64) -> (usize, f64) {
                 stack.push(r);
                 continue;
             }
+            // The results directory's lock holds the id of the process that ran into it.
+            if r == Path::new(".multifrac.lock") {
+                continue;
+            }
             let (a, b) = (single.join(&r), mpi.join(&r));
             assert!(b.exists(), "{} missing from the MPI run", r.display());
             if r == Path::new("summary.json") {
