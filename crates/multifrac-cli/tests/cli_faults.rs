@@ -115,12 +115,16 @@ fn homogenize_bifurcation_and_check_fail_on_a_full_device() {
 /// already took that step's row. Before: files ending mid-row, a half written step, no
 /// summary.json. Expected in both: exit 1 naming the file; every CSV ends with a complete
 /// line; load_displacement.csv and solver_steps.csv end at the same step (a step is in every
-/// file or in none); summary.json says "failed", with the error and that step.
+/// file or in none); global.pvd lists exactly the VTU files on disk (with a VTU every step: up
+/// to that step); summary.json says "failed", with the error and that step.
 #[test]
 fn a_run_whose_disk_fills_keeps_whole_rows_and_steps_and_says_so() {
     let tension = run_text(5000, "[output]\nvtk_every = 1000000\n");
     let unloaded = tension.replace("time = 1.0", "time = 5000.0").replace("ux = 0.1", "ux = 0.0");
-    for (name, text, full) in [("tension", tension, "load_displacement.csv"), ("unloaded", unloaded, "solver_steps.csv")] {
+    // (c) A VTU every step: global.pvd (about 75 bytes an entry) reaches the limit first, at the
+    // step's end after its CSV rows and its VTU file were written.
+    let frames = tension.replace("vtk_every = 1000000", "vtk_every = 1");
+    for (name, text, full) in [("tension", tension, "load_displacement.csv"), ("unloaded", unloaded, "solver_steps.csv"), ("frames", frames, "global.pvd")] {
         let dir = tmpdir(&format!("faults-disk-{name}"));
         let cfg = write_run(&dir, "run.toml", &text);
         let out = dir.join("out");
@@ -143,6 +147,15 @@ fn a_run_whose_disk_fills_keeps_whole_rows_and_steps_and_says_so() {
         assert_eq!(summary["status"], "failed", "{name}: {summary}");
         assert_eq!(summary["steps_completed"], steps, "{name}: {summary}");
         assert!(summary["error"].as_str().unwrap().contains(full), "{name}: {summary}");
+        // Every VTU file is listed in global.pvd, up to the last complete step, and no other.
+        let pvd = std::fs::read_to_string(out.join("global.pvd")).unwrap();
+        let listed: Vec<String> = pvd.lines().filter_map(|l| l.split("file=\"").nth(1)).map(|f| f.trim_end_matches("\"/>").to_string()).collect();
+        let mut on_disk: Vec<String> = std::fs::read_dir(out.join("vtk")).unwrap().map(|e| format!("vtk/{}", e.unwrap().file_name().to_string_lossy())).collect();
+        on_disk.sort();
+        assert_eq!(listed, on_disk, "{name}: VTU files and global.pvd");
+        if name == "frames" {
+            assert_eq!(listed.last().unwrap(), &format!("vtk/global_{steps:05}.vtu"), "{name}");
+        }
     }
 }
 

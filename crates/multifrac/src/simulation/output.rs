@@ -155,6 +155,38 @@ struct Open {
     csv: Vec<CsvFile>,
     global_pvd: PvdSeries,
     rve_pvd: Vec<(u64, PvdSeries)>,
+    /// VTU files of the current step, listed in their `.pvd` at [`RunOutput::end_step`] (and
+    /// removed if the step cannot be completed): `(RVE label or None for global, time, name)`.
+    frames: Vec<(Option<u64>, f64, String)>,
+}
+
+impl Open {
+    /// Lists the current step's frames in their `.pvd` series.
+    fn list_frames(&mut self, dir: &Path) -> Result<(), RunError> {
+        // On a failure the frames stay, for drop_frames to remove.
+        for (rve, time, name) in self.frames.clone() {
+            let series = match rve {
+                None => &mut self.global_pvd,
+                Some(label) => match self.rve_pvd.iter().position(|(l, _)| *l == label) {
+                    Some(k) => &mut self.rve_pvd[k].1,
+                    None => {
+                        self.rve_pvd.push((label, PvdSeries::new(&dir.join(layout::rve_pvd(label)))));
+                        &mut self.rve_pvd.last_mut().expect("just pushed").1
+                    }
+                },
+            };
+            series.push(time, &name)?;
+        }
+        self.frames.clear();
+        Ok(())
+    }
+
+    /// Removes the current step's VTU files (a step that could not be completed).
+    fn drop_frames(&mut self, dir: &Path) {
+        for (_, _, name) in self.frames.drain(..) {
+            let _ = std::fs::remove_file(dir.join(name));
+        }
+    }
 }
 
 /// A CSV file of the run: the rows of the current step wait in `pending` until
@@ -223,6 +255,11 @@ impl ResultsDir {
     /// complete step. Best effort: on a full disk it may not be written, and the error that
     /// ended the run is what the caller reports either way.
     pub fn failed(&mut self, error: &dyn fmt::Display) {
+        // The VTU files of the step that did not complete are listed nowhere: removed.
+        let dir = self.dir.clone();
+        if let Some(open) = self.open.as_mut() {
+            open.drop_frames(&dir);
+        }
         // `null` when no step ended in this process (a resumed run that failed at once: its
         // checkpoint's step is in the CSVs).
         let json = serde_json::json!({
@@ -263,7 +300,7 @@ impl RunOutput for ResultsDir {
         let vtk = self.dir.join(layout::VTK_DIR);
         std::fs::create_dir_all(&vtk).map_err(io_err(&vtk))?;
         let csv = layout::CSV_FILES.iter().map(|c| create_csv(&self.dir, c)).collect::<Result<_, _>>()?;
-        self.open = Some(Open { csv, global_pvd: PvdSeries::new(&self.dir.join(layout::GLOBAL_PVD)), rve_pvd: Vec::new() });
+        self.open = Some(Open { csv, global_pvd: PvdSeries::new(&self.dir.join(layout::GLOBAL_PVD)), rve_pvd: Vec::new(), frames: Vec::new() });
         self.running()
     }
 
@@ -283,7 +320,7 @@ impl RunOutput for ResultsDir {
         for &label in &cursor.rve_series {
             rve_pvd.push((label, PvdSeries::resume(&self.dir.join(layout::rve_pvd(label)), until)?));
         }
-        self.open = Some(Open { csv, global_pvd: PvdSeries::resume(&self.dir.join(layout::GLOBAL_PVD), until)?, rve_pvd });
+        self.open = Some(Open { csv, global_pvd: PvdSeries::resume(&self.dir.join(layout::GLOBAL_PVD), until)?, rve_pvd, frames: Vec::new() });
         self.running()
     }
 
@@ -335,41 +372,42 @@ impl RunOutput for ResultsDir {
 
     fn global_frame(&mut self, step: usize, time: f64, model: &Model) -> Result<(), RunError> {
         let name = format!("{}/global_{step:05}.vtu", layout::VTK_DIR);
+        self.open()?.frames.push((None, time, name.clone()));
         write_model_vtu(&self.dir.join(&name), model, true)?;
-        self.open()?.global_pvd.push(time, &name)?;
         Ok(())
     }
 
     fn rve_frame(&mut self, step: usize, time: f64, element: u64, pool: &mut dyn LinkedPool, index: usize) -> Result<(), RunError> {
         let name = format!("{}/rve_{element}_{step:05}.vtu", layout::VTK_DIR);
+        self.open()?.frames.push((Some(element), time, name.clone()));
         pool.write_rve_vtu(index, &self.dir.join(&name))?;
-        let pvd = self.dir.join(layout::rve_pvd(element));
-        let open = self.open()?;
-        let k = match open.rve_pvd.iter().position(|(l, _)| *l == element) {
-            Some(k) => k,
-            None => {
-                open.rve_pvd.push((element, PvdSeries::new(&pvd)));
-                open.rve_pvd.len() - 1
-            }
-        };
-        open.rve_pvd[k].1.push(time, &name)?;
         Ok(())
     }
 
     fn end_step(&mut self, step: usize) -> Result<(), RunError> {
-        let csv = &mut self.open()?.csv;
-        let before: Vec<u64> = csv.iter().map(|f| f.committed).collect();
-        for k in 0..csv.len() {
-            if let Err(source) = csv[k].commit() {
-                // The step is either in every file or in none: the files already written take
-                // it back too.
-                let path = csv[k].path.display().to_string();
-                for (f, len) in csv.iter_mut().zip(&before) {
-                    f.committed = *len;
-                    f.roll_back();
-                }
-                return Err(RunError::Io { path, source });
+        let dir = self.dir.clone();
+        let open = self.open()?;
+        let before: Vec<u64> = open.csv.iter().map(|f| f.committed).collect();
+        // The step is either in every file or in none: on a failed write the CSV files already
+        // written take it back, and its VTU files are removed before they are listed.
+        let mut failed = None;
+        for k in 0..open.csv.len() {
+            if let Err(source) = open.csv[k].commit() {
+                failed = Some(RunError::Io { path: open.csv[k].path.display().to_string(), source });
+                break;
             }
+        }
+        let failed = match failed {
+            Some(e) => Some(e),
+            None => open.list_frames(&dir).err(),
+        };
+        if let Some(e) = failed {
+            for (f, len) in open.csv.iter_mut().zip(&before) {
+                f.committed = *len;
+                f.roll_back();
+            }
+            open.drop_frames(&dir);
+            return Err(e);
         }
         self.last_step = Some(step);
         Ok(())
@@ -385,6 +423,11 @@ impl RunOutput for ResultsDir {
     }
 
     fn summary(&mut self, summary: &Summary) -> Result<(), RunError> {
+        // Frames reported after the last end_step (a caller driving the sink itself).
+        let dir = self.dir.clone();
+        if let Some(open) = self.open.as_mut() {
+            open.list_frames(&dir)?;
+        }
         write_summary(&self.dir.join(layout::SUMMARY), summary)
     }
 }
