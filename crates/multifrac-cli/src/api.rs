@@ -557,14 +557,20 @@ pub fn drive(config: &Path) -> Result<String> {
 pub fn check_prep(prep: &Path, out: Option<&Path>) -> Result<()> {
     let out = out.map(Path::to_path_buf);
     check_out_parent(out.as_deref())?;
-    crate::prep::prepare(prep, out)?;
+    crate::prep::prepare(prep, out, crate::prep::Budget::default())?;
     Ok(())
 }
 
 /// `multifrac mesh`: meshes the PREP file `prep` into `out` (`.inp`; default next to it).
 pub fn mesh(prep: &Path, out: Option<&Path>) -> Result<()> {
+    mesh_with_limit(prep, out, None)
+}
+
+/// [`mesh`] with the size limit of `--max-nodes` (`None`: 5e6 triangles, and at most 100 000
+/// generated particles); a mesh estimated above it is refused before any work.
+pub fn mesh_with_limit(prep: &Path, out: Option<&Path>, max_nodes: Option<u64>) -> Result<()> {
     check_out_parent(out)?;
-    crate::prep::mesh(prep, out.map(Path::to_path_buf))?;
+    crate::prep::mesh(prep, out.map(Path::to_path_buf), crate::prep::Budget::from_max_nodes(max_nodes))?;
     Ok(())
 }
 

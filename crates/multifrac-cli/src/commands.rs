@@ -150,8 +150,8 @@ pub fn drive(config: &Path, out: Option<PathBuf>) -> Result<()> {
 pub use crate::compare::compare;
 
 /// `multifrac mesh`.
-pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<()> {
-    api::mesh(config, out.as_deref())
+pub fn mesh(config: &Path, out: Option<PathBuf>, max_nodes: Option<u64>) -> Result<()> {
+    api::mesh_with_limit(config, out.as_deref(), max_nodes)
 }
 
 /// `multifrac bifurcation`: the acoustic tensor analysis of a tangent given as JSON.

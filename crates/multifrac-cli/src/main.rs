@@ -73,6 +73,10 @@ enum Command {
         config: PathBuf,
         #[arg(long)]
         out: Option<PathBuf>,
+        /// The most nodes the mesh may have (default: 5e6 triangles, about 2.5e6 nodes, and at
+        /// most 100 000 generated particles); a larger estimate is refused before any work.
+        #[arg(long)]
+        max_nodes: Option<u64>,
     },
     /// Compare finished runs (e.g. FE² and DNS): load–displacement curves on one chart,
     /// compare.json with peak loads, differences, wall times and DOFs.
@@ -123,7 +127,7 @@ fn main() -> ExitCode {
         Command::Drive { config, out } => commands::drive(&config, out),
         Command::Check { config } => commands::check(&config),
         Command::Plot { dir } => commands::plot(&dir),
-        Command::Mesh { config, out } => commands::mesh(&config, out),
+        Command::Mesh { config, out, max_nodes } => commands::mesh(&config, out, max_nodes),
         Command::Compare { runs, labels, out } => commands::compare(&runs, labels.as_deref(), &out),
         Command::Convert { input, output, plane } => commands::convert(&input, &output, plane),
         Command::Tile { cell, nx, ny, out, plane, max_nodes } => commands::tile(&cell, nx, ny, &out, plane, max_nodes),

@@ -547,10 +547,10 @@ fn input_file(src: &Source, base: &Path, file: &str) -> Result<PathBuf, BadInput
 }
 
 /// Validates `[geometry]` (and `[mesh]`, `[cohesive]`) into a job.
-fn build_job(src: &Source, base: &Path, raw: &Prep, cohesive: Option<CohesiveConfig>) -> Result<Job, BadInput> {
+fn build_job(src: &Source, base: &Path, raw: &Prep, cohesive: Option<CohesiveConfig>, budget: Budget) -> Result<Job, BadInput> {
     let source = match &raw.geometry {
         Geometry::Single(g) => PrepSource::Single { width: g.width, fraction: g.fraction, kind: g.shape.cell(src, "geometry", g.aspect)? },
-        Geometry::Generate(g) => PrepSource::Generate(generator_config(src, g)?),
+        Geometry::Generate(g) => PrepSource::Generate(generator_config(src, g, budget)?),
         Geometry::Image(g) => {
             let path = input_file(src, base, &g.file)?;
             PrepSource::Image { path, segment: segment_config(src, g)? }
@@ -564,16 +564,16 @@ fn build_job(src: &Source, base: &Path, raw: &Prep, cohesive: Option<CohesiveCon
             return Ok(Job::Pipeline(PrepConfig { source: PrepSource::Import { path }, mesh: MeshConfig::new(1.0), cohesive, renumber: raw.output.rcm }));
         }
         Geometry::Specimen(g) => {
-            let template = specimen_job(src, g, raw.mesh.as_ref())?;
+            let template = specimen_job(src, g, raw.mesh.as_ref(), budget)?;
             return Ok(match &raw.band {
-                Some(b) => Job::Band(Box::new(band_job(src, template, b, cohesive)?)),
+                Some(b) => Job::Band(Box::new(band_job(src, template, b, cohesive, budget)?)),
                 None => Job::Specimen(template, cohesive),
             });
         }
     };
     let mesh = mesh_config(src, raw.mesh.as_ref())?;
     if let Some((width, height)) = raw.geometry.rve_size() {
-        check_element_budget(src, "mesh", width * height, mesh.max_size)?;
+        check_element_budget(src, "mesh", width * height, mesh.max_size, budget)?;
     }
     Ok(Job::Pipeline(PrepConfig { source, mesh, cohesive, renumber: raw.output.rcm }))
 }
@@ -623,7 +623,7 @@ fn segment_config(src: &Source, g: &ImageGeometry) -> Result<SegmentConfig, BadI
 }
 
 /// The particle generator settings of `[geometry] kind = "generate"`.
-fn generator_config(src: &Source, g: &GenerateGeometry) -> Result<GeneratorConfig, BadInput> {
+fn generator_config(src: &Source, g: &GenerateGeometry, budget: Budget) -> Result<GeneratorConfig, BadInput> {
     let shape = match g.shape {
         ParticleShape::Circle => {
             for (key, set) in [("aspect", g.aspect.is_some()), ("orientation_deg", g.orientation_deg.is_some()), ("random_orientation", g.random_orientation.is_some())] {
@@ -647,11 +647,17 @@ fn generator_config(src: &Source, g: &GenerateGeometry) -> Result<GeneratorConfi
     if g.image.is_none() && g.image_pixel_size.is_some() {
         return Err(src.error("geometry", "image_pixel_size", "only used together with `image`"));
     }
-    if g.count > MAX_PARTICLES {
+    let max_particles = budget.particles();
+    if g.count > max_particles {
         return Err(src.error(
             "geometry",
             "count",
-            format!("{}: expected at most {MAX_PARTICLES} particles (each is meshed with tens of triangles: more exceed the {MAX_ELEMENTS:.0e}-triangle budget)", g.count),
+            format!(
+                "{}: expected at most {max_particles} particles (each is meshed with at least {TRIANGLES_PER_PARTICLE} triangles: more exceed the {:.0e}-triangle budget{})",
+                g.count,
+                budget.elements,
+                budget.hint()
+            ),
         ));
     }
     let min_gap = g.min_gap.unwrap_or(0.0);
@@ -670,10 +676,47 @@ fn generator_config(src: &Source, g: &GenerateGeometry) -> Result<GeneratorConfi
     Ok(cfg)
 }
 
-/// Most particles of a generated microstructure (`[geometry] count`): a particle's polygon and
-/// the triangles around it take at least ~50 triangles, so 100 000 particles already reach
-/// [`MAX_ELEMENTS`]; before this cap, `count = 1000000000` ran on without end.
-const MAX_PARTICLES: usize = 100_000;
+/// Triangles a generated particle takes at least (its polygon and the triangles around it):
+/// `[geometry] count` may be at most the budget / this, 100 000 by default (before this cap,
+/// `count = 1000000000` ran on without end).
+const TRIANGLES_PER_PARTICLE: f64 = 50.0;
+
+/// The size limit of a PREP file's mesh: [`MAX_ELEMENTS`] triangles, or twice the nodes of
+/// `multifrac mesh --max-nodes N` (a triangle mesh has about two triangles per node).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Budget {
+    elements: f64,
+    /// Set by `--max-nodes`.
+    given: bool,
+}
+
+impl Budget {
+    /// The limit of `--max-nodes` (`None`: the default).
+    pub(crate) fn from_max_nodes(max_nodes: Option<u64>) -> Budget {
+        match max_nodes {
+            Some(n) => Budget { elements: 2.0 * n as f64, given: true },
+            None => Budget::default(),
+        }
+    }
+
+    fn particles(self) -> usize {
+        (self.elements / TRIANGLES_PER_PARTICLE) as usize
+    }
+
+    fn hint(self) -> &'static str {
+        if self.given {
+            " of --max-nodes"
+        } else {
+            "; multifrac mesh --max-nodes N allows more"
+        }
+    }
+}
+
+impl Default for Budget {
+    fn default() -> Budget {
+        Budget { elements: MAX_ELEMENTS, given: false }
+    }
+}
 
 /// Most triangles a PREP file may ask for: the mesher allocates per element, so a tiny
 /// `max_size` would otherwise exhaust the memory instead of being reported.
@@ -682,20 +725,20 @@ const MAX_ELEMENTS: f64 = 5e6;
 /// Rejects a `max_size` whose estimated triangle count (2 · area / max_size², the structured
 /// grid's count) exceeds [`MAX_ELEMENTS`]. Non-positive or non-finite inputs are left to the
 /// range checks that follow.
-fn check_element_budget(src: &Source, table: &str, area: f64, max_size: f64) -> Result<(), BadInput> {
+fn check_element_budget(src: &Source, table: &str, area: f64, max_size: f64, budget: Budget) -> Result<(), BadInput> {
     let estimate = 2.0 * area / (max_size * max_size);
-    if area > 0.0 && area.is_finite() && max_size > 0.0 && estimate > MAX_ELEMENTS {
+    if area > 0.0 && area.is_finite() && max_size > 0.0 && estimate > budget.elements {
         return Err(src.error(
             table,
             "max_size",
-            format!("{max_size} gives about {estimate:.1e} triangles on a domain of area {area}: expected at most {MAX_ELEMENTS:.0e} (a larger max_size)"),
+            format!("{max_size} gives about {estimate:.1e} triangles on a domain of area {area}: expected at most {:.0e} (a larger max_size{})", budget.elements, budget.hint()),
         ));
     }
     Ok(())
 }
 
 /// The specimen template of `[geometry]`; `[mesh] max_size` is the grid spacing.
-fn specimen_job(src: &Source, g: &SpecimenGeometry, mesh: Option<&RawMesh>) -> Result<TemplateConfig, BadInput> {
+fn specimen_job(src: &Source, g: &SpecimenGeometry, mesh: Option<&RawMesh>, budget: Budget) -> Result<TemplateConfig, BadInput> {
     let m = mesh.ok_or_else(|| src.error("mesh", "", "a [mesh] table with max_size (the grid spacing) is required for specimens"))?;
     for (key, set) in [
         ("growth_rate", m.growth_rate.is_some()),
@@ -726,7 +769,7 @@ fn specimen_job(src: &Source, g: &SpecimenGeometry, mesh: Option<&RawMesh>) -> R
         Specimen::ThreePointBending { span, height, overhang, .. } => (span + 2.0 * overhang) * height,
         Specimen::FourPointBending { w, h, .. } => w * h,
     };
-    check_element_budget(src, "mesh", area, m.max_size)?;
+    check_element_budget(src, "mesh", area, m.max_size, budget)?;
     let mut cfg = TemplateConfig::new(specimen, m.max_size);
     cfg.band_width = band_width;
     if let Some(s) = band_set {
@@ -737,7 +780,7 @@ fn specimen_job(src: &Source, g: &SpecimenGeometry, mesh: Option<&RawMesh>) -> R
 
 /// The `[band]` table of a specimen: cell, particle and band mesher settings (errors name
 /// `band.<key>`).
-fn band_job(src: &Source, template: TemplateConfig, b: &RawBand, cohesive: Option<CohesiveConfig>) -> Result<BandConfig, BadInput> {
+fn band_job(src: &Source, template: TemplateConfig, b: &RawBand, cohesive: Option<CohesiveConfig>, budget: Budget) -> Result<BandConfig, BadInput> {
     let Some(bw) = template.band_width else {
         return Err(src.error("band", "", "needs `band_width` in [geometry] (the band to fill with the microstructure)"));
     };
@@ -756,7 +799,7 @@ fn band_job(src: &Source, template: TemplateConfig, b: &RawBand, cohesive: Optio
         Specimen::Tension { height, .. } | Specimen::Shear { height, .. } | Specimen::ThreePointBending { height, .. } => height,
         Specimen::FourPointBending { h, .. } => h,
     };
-    check_element_budget(src, "band", bw * height, b.max_size)?;
+    check_element_budget(src, "band", bw * height, b.max_size, budget)?;
     let cfg = BandConfig { template, cell_size: b.cell_size, fraction: b.fraction, shape, mesh, cohesive };
     // The band mesher's settings live in [band]: report them there, not under [mesh].
     cfg.mesh.validate().map_err(|e| pre_error(src, e.rescoped(Scope::Mesh, Scope::Band)))?;
@@ -882,7 +925,7 @@ pub(crate) struct Prepared {
 
 /// Validates a PREP file and its output path (`multifrac check`, the fuzz target): every bad
 /// input that [`mesh`] can find without meshing.
-pub(crate) fn prepare(config: &Path, out: Option<PathBuf>) -> Result<Prepared, BadInput> {
+pub(crate) fn prepare(config: &Path, out: Option<PathBuf>, budget: Budget) -> Result<Prepared, BadInput> {
     let (src, raw) = read_prep(config)?;
     let plane = Plane::from(raw.output.plane);
     if raw.band.is_some() && !matches!(raw.geometry, Geometry::Specimen(_)) {
@@ -896,14 +939,14 @@ pub(crate) fn prepare(config: &Path, out: Option<PathBuf>) -> Result<Prepared, B
     if !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("inp")) {
         return Err(BadInput::flag(format!("--out {}", out.display()), "expected a .inp path (set vtu/msh under [output] for other formats)"));
     }
-    let job = build_job(&src, &base, &raw, cohesive)?;
+    let job = build_job(&src, &base, &raw, cohesive, budget)?;
     let micro_png = microstructure_png(&src, &base, &raw.geometry)?;
     Ok(Prepared { src, raw, job, micro_png, out, plane })
 }
 
 /// Runs the preprocessor for one PREP file.
-pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
-    let Prepared { src, raw, job, micro_png, out, plane } = prepare(config, out)?;
+pub fn mesh(config: &Path, out: Option<PathBuf>, budget: Budget) -> Result<ExitCode> {
+    let Prepared { src, raw, job, micro_png, out, plane } = prepare(config, out, budget)?;
     let mut band_report = None;
     let (result, target) = match &job {
         Job::Pipeline(cfg) => {
@@ -1000,9 +1043,9 @@ pub fn generate_realizations(config: &Path, seeds: &[u64]) -> Result<Vec<Mesh>, 
         return Err(src.error("band", "", "only used by kind = \"specimen\""));
     }
     let cohesive = cohesive_config(&src, &raw.cohesive, "generate")?;
-    let generator = generator_config(&src, g)?;
+    let generator = generator_config(&src, g, Budget::default())?;
     let mesh = mesh_config(&src, raw.mesh.as_ref())?;
-    check_element_budget(&src, "mesh", generator.width * generator.height, mesh.max_size)?;
+    check_element_budget(&src, "mesh", generator.width * generator.height, mesh.max_size, Budget::default())?;
     seeds
         .par_iter()
         .map(|&seed| {

@@ -324,7 +324,7 @@ fn a_modulus_that_overflows_is_refused_naming_the_material_and_key() {
 
 /// Case 8 (generators): a particle count no mesh can hold. Before: `mesh` with count = 10⁹ ran
 /// on without end (killed after 20 s). Expected: exit 2 at once at `geometry.count` with the
-/// limit.
+/// limit and the flag that raises it; `--max-nodes` lowers the particle and triangle limits.
 #[test]
 fn a_generator_beyond_its_particle_limit_is_refused_before_any_work() {
     let dir = tmpdir("faults-generate");
@@ -334,8 +334,20 @@ fn a_generator_beyond_its_particle_limit_is_refused_before_any_work() {
     let started = std::time::Instant::now();
     let o = limited(bin().args(["mesh", prep.to_str().unwrap(), "--out", dir.join("g.inp").to_str().unwrap()])).output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("g.toml:4: `geometry.count`") && stderr(&o).contains("at most 100000"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("g.toml:4: `geometry.count`") && stderr(&o).contains("at most 100000") && stderr(&o).contains("--max-nodes"), "{}", stderr(&o));
     assert!(started.elapsed().as_secs() < 10);
+    // `--max-nodes` sets the limit: 100 nodes → 200 triangles → 4 particles; and a mesh size
+    // that needs more triangles than 2 × 1000.
+    std::fs::write(&prep, "[geometry]\nkind = \"generate\"\nwidth = 1.0\ncount = 10\ntarget_fraction = 0.1\nshape = \"circle\"\nseed = 1\n[mesh]\nmax_size = 0.2\n").unwrap();
+    let out = dir.join("g.inp");
+    let o = bin().args(["mesh", prep.to_str().unwrap(), "--out", out.to_str().unwrap(), "--max-nodes", "100"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("at most 4 particles") && stderr(&o).contains("of --max-nodes"), "{}", stderr(&o));
+    std::fs::write(&prep, std::fs::read_to_string(&prep).unwrap().replace("count = 10", "count = 2").replace("max_size = 0.2", "max_size = 0.02")).unwrap();
+    let o = bin().args(["mesh", prep.to_str().unwrap(), "--out", out.to_str().unwrap(), "--max-nodes", "1000"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("`mesh.max_size`") && stderr(&o).contains("expected at most 2e3"), "{}", stderr(&o));
+    assert!(!out.exists());
 }
 
 /// `cmd` with its address space limited to 4 GB, so that a regression that allocates without
