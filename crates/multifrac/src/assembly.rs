@@ -190,6 +190,17 @@ impl Pattern {
         }
     }
 
+    /// Adds `shift` to the diagonal entries of the free DOFs (the Levenberg–Marquardt shift of
+    /// a Newton matrix, `model::newton`).
+    pub fn shift_free_diagonal(&self, values: &mut [f64], constraints: &Constraints, shift: f64) {
+        let fixed = constraints.mask();
+        for d in 0..self.num_dofs() {
+            if !fixed[d] {
+                values[self.diagonal[d]] += shift;
+            }
+        }
+    }
+
     /// How many entries of cell `c`'s element matrix land on a diagonal slot (its diagonal, and
     /// more where a node map folds two of its nodes onto one).
     #[inline]

@@ -326,30 +326,54 @@ impl LinearSolver {
         if values.iter().any(|v| !v.is_finite()) {
             return Err(SolverError::NonFinite("tangent matrix"));
         }
-        let mat = self.pattern.matrix(values);
-        if !self.use_lu && self.pattern.is_symmetric(values, 1e-12) {
-            if let Some(sym) = self.pattern.symbolic_llt() {
-                let mut l = match self.factor.take() {
-                    Some(Factor::Llt(v)) if v.len() == sym.len_val() => v,
-                    _ => vec![0.0; sym.len_val()],
-                };
-                let req = sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(sym.solve_in_place_scratch::<f64>(SOLVE_COLUMNS, Par::Seq));
-                let mem = match &mut self.scratch {
-                    Some((have, mem)) if *have == req => mem,
-                    slot => &mut slot.insert((req, MemBuffer::new(req))).1,
-                };
-                let ok = sym.factorize_numeric_llt(&mut l, mat, faer::Side::Lower, Default::default(), Par::Seq, MemStack::new(mem), Default::default()).is_ok();
-                if ok {
-                    self.factor = Some(Factor::Llt(l));
-                    return Ok(());
-                }
-            }
+        if !self.use_lu && self.try_cholesky(values) {
+            return Ok(());
         }
         self.use_lu = true;
+        let mat = self.pattern.matrix(values);
         let sym = self.pattern.symbolic_lu().ok_or(SolverError::Singular(Singularity::SymbolicLu))?;
         let lu = Lu::try_new_with_symbolic(sym.clone(), mat).map_err(|e| SolverError::Singular(Singularity::Lu(LuFailure::from(e))))?;
         self.factor = Some(Factor::Lu(Box::new(lu)));
         Ok(())
+    }
+
+    /// Cholesky factorization of `values` when the matrix is symmetric positive definite; `false`
+    /// otherwise, with no factors held. Unlike [`LinearSolver::factorize`] it never switches the
+    /// solver to LU: it is the positive-definiteness test of the shifted Newton matrix
+    /// (`model::newton`), which must work on a solver that already uses LU for the tangent.
+    pub fn factorize_if_positive_definite(&mut self, values: &[f64]) -> Result<bool, SolverError> {
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(SolverError::NonFinite("tangent matrix"));
+        }
+        let ok = self.try_cholesky(values);
+        if !ok {
+            self.factor = None;
+        }
+        Ok(ok)
+    }
+
+    /// Supernodal Cholesky of a symmetric `values` into `self.factor`; `false` when the matrix is
+    /// not symmetric or not positive definite (the factor held before is then dropped).
+    fn try_cholesky(&mut self, values: &[f64]) -> bool {
+        if !self.pattern.is_symmetric(values, 1e-12) {
+            return false;
+        }
+        let Some(sym) = self.pattern.symbolic_llt() else { return false };
+        let mut l = match self.factor.take() {
+            Some(Factor::Llt(v)) if v.len() == sym.len_val() => v,
+            _ => vec![0.0; sym.len_val()],
+        };
+        let req = sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(sym.solve_in_place_scratch::<f64>(SOLVE_COLUMNS, Par::Seq));
+        let mem = match &mut self.scratch {
+            Some((have, mem)) if *have == req => mem,
+            slot => &mut slot.insert((req, MemBuffer::new(req))).1,
+        };
+        let mat = self.pattern.matrix(values);
+        let ok = sym.factorize_numeric_llt(&mut l, mat, faer::Side::Lower, Default::default(), Par::Seq, MemStack::new(mem), Default::default()).is_ok();
+        if ok {
+            self.factor = Some(Factor::Llt(l));
+        }
+        ok
     }
 
     /// Solves `K x = rhs` in place with the last factorization.

@@ -16,6 +16,17 @@ pub struct StepInfo {
     pub substeps: usize,
 }
 
+/// First Levenberg–Marquardt shift tried, relative to the mean free diagonal of the tangent
+/// ([`Model::shifted_descent`]); each failed one is multiplied by [`SHIFT_GROWTH`].
+const FIRST_SHIFT: f64 = 1e-3;
+
+/// Growth of the shift between trials.
+const SHIFT_GROWTH: f64 = 10.0;
+
+/// Most shifts tried in one iteration, growing tenfold from a tenth of the last one used (the
+/// first from 1e-4 to 1e3 of the diagonal scale, where the direction is nearly steepest descent).
+const SHIFT_TRIALS: usize = 8;
+
 /// Most halvings of a Newton step in the backtracking line search.
 pub const LINE_SEARCH_HALVINGS: usize = 4;
 
@@ -55,6 +66,10 @@ fn reached_full_newton_range(rel0: f64, rel: f64) -> bool {
 /// External forces at fraction `s` of the way from `start` to `end`.
 pub(super) fn forces_at(start: &[f64], end: &[f64], s: f64) -> Vec<f64> {
     start.iter().zip(end).map(|(a, b)| a + s * (b - a)).collect()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 pub(super) fn norm(v: &[f64]) -> f64 {
@@ -268,6 +283,8 @@ impl Model {
         self.rank_update = None;
         // The relative residual of the iterate whose tangent this solve factorized last.
         let mut factored_at: Option<f64> = None;
+        // The relative Levenberg–Marquardt shift of the last shifted iteration of this solve.
+        let mut shift = FIRST_SHIFT;
         self.newton_residuals.clear();
         for it in 0..=settings.max_iterations {
             self.newton_residuals.push(rel);
@@ -301,7 +318,15 @@ impl Model {
             if let Some(m) = &self.mean {
                 m.project_step(&self.u, &mut rhs, &self.constraints)?;
             }
-            let du = rhs.clone();
+            let mut du = rhs.clone();
+            if pool.is_none() && self.mean.is_none() && !reused && !updated && !(dot(&r0, &du) > 0.0) {
+                if let Some(mu) = self.shifted_descent(&r0, &mut du, shift)? {
+                    shift = mu;
+                } else {
+                    du.copy_from_slice(&rhs);
+                }
+                factored_at = None;
+            }
             rel = if pool.is_none() { self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)? } else { self.try_step(&u0, &du, 1.0, dt, f_ext, &mut rhs, pool)?.0 };
             let kept = rel <= REUSE_CONTRACTION * rel0 || (reused && reached_full_newton_range(rel0, rel));
             if (reused || updated) && !kept {
@@ -352,8 +377,10 @@ impl Model {
     /// to 5e-6 over 16 iterations). So the step is chosen where the slope vanishes — Crisfield's
     /// line search (Non-linear Finite Element Analysis of Solids and Structures, vol. 1, §9.3):
     /// accept when |R(α)·du| ≤ [`LINE_SEARCH_SLOPE`]·R(0)·du, otherwise Illinois regula falsi on
-    /// the slope within [0, 1]. Where R(0)·du ≤ 0 (an indefinite, softening tangent) the slope
-    /// says nothing and the step is halved while |R| does not decrease.
+    /// the slope within [0, 1]. Where R(0)·du ≤ 0 — an indefinite tangent, which
+    /// [`Model::shifted_descent`] leaves only under the average-strain constraint, on reused or
+    /// corrected factors, or when no shift helped — the slope says nothing and the step is
+    /// halved while |R| does not decrease.
     pub(super) fn line_search(&mut self, du: &[f64], r0: &[f64], rel0: f64, dt: f64, f_ext: &[f64], rhs: &mut [f64]) -> Result<f64, SolverError> {
         let u0 = self.u.clone();
         let g0: f64 = r0.iter().zip(du).map(|(r, d)| r * d).sum();
@@ -390,6 +417,50 @@ impl Model {
             rel = self.try_step(&u0, du, alpha, dt, f_ext, rhs, &mut None)?.0;
         }
         Ok(rel)
+    }
+
+    /// A descent direction of the step's incremental energy where the Newton direction is none
+    /// (`r0·du ≤ 0`: the tangent is indefinite along it, as on a softening interface past its
+    /// peak): `du = (K + μ·k̄·I)⁻¹ r0`, with k̄ the mean free diagonal of K and the relative shift
+    /// μ the smallest of `start/10, start, 10·start, …` that makes the matrix positive definite
+    /// (Cholesky succeeds) and `r0·du > 0`. Returns μ.
+    ///
+    /// Why a shift (Levenberg–Marquardt, a trust region in the energy norm) and not the
+    /// halvings of the indefinite Newton step that this replaces: the Newton step of an
+    /// indefinite tangent heads for a saddle or a maximum of the incremental energy Π, whose
+    /// slope along it is `−r0·du ≥ 0`, so no step length lowers Π, and halving it on |R| found
+    /// residual minima that are not equilibria — measured: RVE Newton cycling between 1e-2 and
+    /// 0.8 on the fibre beam, stalling at 0.2 with a rate-independent law past the peak. A
+    /// positive definite matrix makes `du` a descent direction of Π, the slope line search then
+    /// minimizes Π along it, and the iterates go down to a stable equilibrium (a local minimum
+    /// of Π) — after a micro snap-back, the branch the cell jumps to. The shifted factors are
+    /// not the tangent: they are never reused, corrected or used for condensation.
+    /// A non-symmetric tangent (no Cholesky) takes the first shift with `r0·du > 0`. `None`
+    /// when none of the [`SHIFT_TRIALS`] shifts gives one (`du` is then undefined, and the caller goes on along
+    /// the Newton direction).
+    fn shifted_descent(&mut self, r0: &[f64], du: &mut [f64], start: f64) -> Result<Option<f64>, SolverError> {
+        let scale = self.pattern.diagonal_scale(&self.values, &self.constraints);
+        let symmetric = self.pattern.is_symmetric(&self.values, 1e-12);
+        let mut shifted = self.values.clone();
+        self.factor_fresh = false;
+        self.factored = None;
+        self.rank_update = None;
+        let mut mu = start / SHIFT_GROWTH;
+        for _ in 0..SHIFT_TRIALS {
+            shifted.copy_from_slice(&self.values);
+            self.pattern.shift_free_diagonal(&mut shifted, &self.constraints, mu * scale);
+            self.counts.factorizations += 1;
+            let factored = if symmetric { self.solver.factorize_if_positive_definite(&shifted)? } else { self.solver.factorize(&shifted).is_ok() };
+            if factored {
+                du.copy_from_slice(r0);
+                self.solver.solve_in_place(du)?;
+                if dot(r0, du) > 0.0 {
+                    return Ok(Some(mu));
+                }
+            }
+            mu *= SHIFT_GROWTH;
+        }
+        Ok(None)
     }
 
     /// Numeric factorization of the assembled tangent with its Dirichlet rows applied.
