@@ -68,6 +68,12 @@ pub(super) fn forces_at(start: &[f64], end: &[f64], s: f64) -> Vec<f64> {
     start.iter().zip(end).map(|(a, b)| a + s * (b - a)).collect()
 }
 
+/// Whether `du` descends the incremental energy at the iterate of residual `r0` (slope
+/// `−r0·du < 0`); false for a non-finite slope.
+fn descends(r0: &[f64], du: &[f64]) -> bool {
+    dot(r0, du) > 0.0
+}
+
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
@@ -319,7 +325,7 @@ impl Model {
                 m.project_step(&self.u, &mut rhs, &self.constraints)?;
             }
             let mut du = rhs.clone();
-            if pool.is_none() && self.mean.is_none() && !reused && !updated && !(dot(&r0, &du) > 0.0) {
+            if pool.is_none() && self.mean.is_none() && !reused && !updated && !descends(&r0, &du) {
                 if let Some(mu) = self.shifted_descent(&r0, &mut du, shift)? {
                     shift = mu;
                 } else {
@@ -454,7 +460,7 @@ impl Model {
             if factored {
                 du.copy_from_slice(r0);
                 self.solver.solve_in_place(du)?;
-                if dot(r0, du) > 0.0 {
+                if descends(r0, du) {
                     return Ok(Some(mu));
                 }
             }
