@@ -250,6 +250,7 @@ struct RawLocalization {
 #[serde(deny_unknown_fields)]
 struct RawElimination {
     stop_after_simultaneous: Option<usize>,
+    stop_after_simultaneous_fraction: Option<f64>,
     stop_below_peak_fraction: Option<f64>,
 }
 
@@ -571,7 +572,16 @@ pub fn validate(src: &Source, base: &Path) -> Result<Validated, BadInput> {
                     return Err(src.error("elimination", "stop_below_peak_fraction", format!("{f}: expected a fraction in [0, 1)")));
                 }
             }
-            StopCriteria { after_simultaneous: e.stop_after_simultaneous, below_peak_fraction: e.stop_below_peak_fraction }
+            if let Some(f) = e.stop_after_simultaneous_fraction {
+                if !(f > 0.0 && f <= 1.0) {
+                    return Err(src.error("elimination", "stop_after_simultaneous_fraction", format!("{f}: expected a fraction of the linked area in (0, 1]")));
+                }
+            }
+            StopCriteria {
+                after_simultaneous: e.stop_after_simultaneous,
+                after_simultaneous_fraction: e.stop_after_simultaneous_fraction,
+                below_peak_fraction: e.stop_below_peak_fraction,
+            }
         }
         None => StopCriteria::default(),
     };

@@ -1,6 +1,6 @@
 //! `multifrac run` under `control = "arc_length"` through the built binary: the snap-back example
 //! (`examples/snapback/strip.toml`) against its closed form, the same strip under displacement
-//! control ending at its peak, and the located errors of the new keys.
+//! control jumping from its peak to the separated state, and the located errors of the new keys.
 //!
 //! Source of the closed form: VERIFICATION.md "Path following", re-derived in
 //! `crates/multifrac/tests/arc_length_strip.rs`: u = σL/E + δ(σ), δ = σ/K0 before the peak and
@@ -14,8 +14,12 @@
 //!   Newton tolerance (1e-8 relative) is left; `time` = λ and `load` = 7500·λ to 1e-9; the
 //!   post-peak points have u decreasing (snap-back) down to the first load below 5 % of the peak.
 //! - displacement control (`strip_displacement.toml`, 0.3 mm in 100 steps) cannot follow a
-//!   snap-back: exit 1, `not_converged`, with the last kept load within 2 % below the peak
-//!   (steps of 0.003 mm against a peak displacement of 0.2003 mm).
+//!   snap-back: past the peak displacement u_p = σ_c·L/E + δ_0 = 0.2003 mm the closed form has
+//!   no loaded equilibrium (the softening branch needs u < u_p), and as u_p > δ_c the only one
+//!   left is the separated strip, load 0 and opening u. So the last step below u_p (0.198 mm) is
+//!   within 2 % below the peak (steps of 0.003 mm), the first above it (0.201 mm) and every later
+//!   one carry less than 1e-6 of the peak (the Newton tolerance of the separated state's forces),
+//!   and the run completes (exit 0).
 //! - the same rows and bounds for `strip_opening.toml`, where the crack opening (CrackRight −
 //!   CrackLeft) is the controlled quantity instead of an arc;
 //! - `beam_arc_length.toml` (Petersson's beam of examples/notched_beam under arc-length force
@@ -81,15 +85,20 @@ fn follows_closed_form(config: &str) {
 }
 
 #[test]
-fn the_same_strip_under_displacement_control_stops_at_its_peak() {
+fn the_same_strip_under_displacement_control_jumps_from_its_peak_to_separation() {
     let out = tmpdir("arc-snapback-disp").join("out");
     let o = bin().args(["run", example("strip_displacement.toml").to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
-    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["status"], "not_converged");
+    assert_eq!(summary["status"], "completed");
+    let peak = SIGMA_C * AREA;
+    let u_peak = 0.2003;
     let rows = csv(&out.join("load_displacement.csv"));
-    let last = rows.last().unwrap()[3];
-    assert!(last < SIGMA_C * AREA && last > 0.98 * SIGMA_C * AREA, "last converged load {last}, peak {}", SIGMA_C * AREA);
+    let last_loaded = rows.iter().rfind(|r| r[2] < u_peak).unwrap();
+    assert!(last_loaded[3] < peak && last_loaded[3] > 0.98 * peak, "last load before the peak displacement {}, peak {peak}", last_loaded[3]);
+    for r in rows.iter().filter(|r| r[2] > u_peak) {
+        assert!(r[3].abs() < 1e-6 * peak, "u = {}: load {}, expected the separated strip", r[2], r[3]);
+    }
 }
 
 /// The strip config with each `from` replaced by its `to` (must occur), in a scratch directory

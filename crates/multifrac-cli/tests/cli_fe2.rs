@@ -93,7 +93,8 @@ fn damaging_rve(dir: &Path) {
 /// every eliminated element), their
 /// elements are eliminated and the structure softens — the load increment of the elimination
 /// step is smaller than the elastic increments before it (the band element is gone). A second
-/// run with `stop_after_simultaneous = 1` stops by that criterion at the first elimination.
+/// run with `stop_after_simultaneous = 1` stops by that criterion at the first elimination, and
+/// so does `stop_after_simultaneous_fraction` at the area those elements cover, not above it.
 /// The same run on 1 and 2 threads writes identical files (RVEs are independent, reductions
 /// are in point order).
 #[test]
@@ -129,4 +130,19 @@ fn damaging_band_localizes_eliminates_and_stops_identically_on_1_and_2_threads()
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(stop.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "stopped_global_failure");
     assert_eq!(summary["steps_completed"].as_u64().unwrap() as usize, first);
+
+    // The same rule by area: the band is 16 triangles of equal area, so the n elements eliminated
+    // at the first localization step cover n/16 of the linked area. A limit of exactly that stops
+    // there; a limit half an element above it does not.
+    let n_first = elim.iter().filter(|e| e[0] as usize == first).count();
+    let by_area = |name: &str, fraction: f64| -> serde_json::Value {
+        let extra = format!("{extra}[elimination]\nstop_after_simultaneous_fraction = {fraction}\n");
+        let dir = run(&dir, name, &config("fe2", "{ rve = \"c\" }", &extra), &[]);
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+    };
+    let at = by_area("area_at", n_first as f64 / 16.0);
+    assert_eq!(at["status"], "stopped_global_failure");
+    assert_eq!(at["steps_completed"].as_u64().unwrap() as usize, first);
+    let above = by_area("area_above", (n_first as f64 + 0.5) / 16.0);
+    assert!(above["steps_completed"].as_u64().unwrap() as usize > first, "a limit above the first step's area stopped at it: {above}");
 }

@@ -10,7 +10,7 @@ use crate::checkpoint::{Checkpoint, CheckpointError, CheckpointPart};
 use crate::dof::dof;
 use crate::material::BulkResponse;
 use crate::model::{Model, PointPool, StepInfo};
-use crate::multiscale::{LinkedPool, RveCost};
+use crate::multiscale::{LinkedPool, PointInfo, RveCost};
 use crate::solver::{NewtonSettings, PoolError, SolverError};
 use crate::voigt::Strain;
 pub use arc_length::{arc_length_obstacle, ArcLengthError, ArcLengthSettings, ArcNorm, LoadMeasure, RelativeDisplacement};
@@ -37,6 +37,11 @@ pub struct Dirichlet {
 pub struct StopCriteria {
     /// Stop when at least this many elements are eliminated in one step.
     pub after_simultaneous: Option<usize>,
+    /// Stop when the elements eliminated in one step cover at least this fraction of the area
+    /// of the two-way linked elements. Unlike an element count it means the same on every mesh
+    /// of one specimen: the same crack advance removes four times as many elements on a mesh
+    /// twice as fine (measured: 2 elements on the main job's mesh, 12 on one twice as fine).
+    pub after_simultaneous_fraction: Option<f64>,
     /// Stop when, after the peak, |load| falls below this fraction of the peak.
     pub below_peak_fraction: Option<f64>,
 }
@@ -322,16 +327,32 @@ pub struct Simulation {
     pub settings: RunSettings,
 }
 
+/// The elements eliminated in one step: how many, and the fraction of the two-way linked area
+/// they cover.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Eliminated {
+    count: usize,
+    area_fraction: f64,
+}
+
 /// Whether a time-controlled run ends after `step` (at committed time `time`), setting the status
 /// and message: too many elements eliminated at once, the load below `[time_step]
 /// stop_load_fraction` of the peak, the end time reached (adaptive steps), the load below
 /// `stop.below_peak_fraction` of the peak after an elimination, or the step limit reached before
 /// the end time (adaptive steps).
-fn ends_after(s: &RunSettings, step: usize, load: f64, eliminated_now: usize, reached_end: bool, time: f64, summary: &mut Summary) -> bool {
+fn ends_after(s: &RunSettings, step: usize, load: f64, eliminated_now: &Eliminated, reached_end: bool, time: f64, summary: &mut Summary) -> bool {
+    let count = eliminated_now.count;
     if let Some(k) = s.stop.after_simultaneous {
-        if eliminated_now >= k {
+        if count >= k {
             summary.status = Status::StoppedGlobalFailure;
-            summary.messages.push(format!("step {step}: {eliminated_now} elements eliminated at once (limit {k})"));
+            summary.messages.push(format!("step {step}: {count} elements eliminated at once (limit {k})"));
+            return true;
+        }
+    }
+    if let Some(f) = s.stop.after_simultaneous_fraction {
+        if count > 0 && eliminated_now.area_fraction >= f {
+            summary.status = Status::StoppedGlobalFailure;
+            summary.messages.push(format!("step {step}: {count} elements eliminated at once, {:.4} of the linked area (limit {f})", eliminated_now.area_fraction));
             return true;
         }
     }
@@ -450,7 +471,8 @@ impl Simulation {
                 })?;
             }
             progress(&Progress { step, steps: s.steps, time: t, info, load, eliminated_total: summary.eliminated.len(), rves: summary.linked_points - summary.eliminated.len() });
-            if ends_after(&s, step, load, newly.len(), reached_end, self.model.time(), &mut summary) {
+            let eliminated_now = Eliminated { count: newly.len(), area_fraction: self.linked_area_fraction(&newly) };
+            if ends_after(&s, step, load, &eliminated_now, reached_end, self.model.time(), &mut summary) {
                 break;
             }
         }
@@ -460,6 +482,20 @@ impl Simulation {
         summary.distribution = self.pool.as_ref().and_then(|p| p.distribution());
         out.summary(&summary)?;
         Ok(summary)
+    }
+
+    /// The fraction of the two-way linked elements' area that the elements `labels` cover.
+    fn linked_area_fraction(&self, labels: &[u64]) -> f64 {
+        let Some(pool) = self.pool.as_ref() else { return 0.0 };
+        let infos = pool.infos();
+        let area = |p: &PointInfo| self.model.cell_area(p.cell).abs();
+        let total: f64 = infos.iter().map(area).sum();
+        let gone: f64 = infos.iter().filter(|p| labels.contains(&p.label)).map(area).sum();
+        if total > 0.0 {
+            gone / total
+        } else {
+            0.0
+        }
     }
 
     /// Ramps the prescribed displacements and external forces to fraction `frac` of their end values.
