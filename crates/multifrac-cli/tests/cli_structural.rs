@@ -42,7 +42,8 @@ fn read_csv(path: &Path) -> Vec<Vec<f64>> {
 /// partial results kept). Setup: the notched beam example with one Newton iteration per attempt
 /// and one cut-back: the elastic steps are linear and converge in that one iteration, the first
 /// step in which the ligament softens cannot. Expected: exit code 1; summary.json parseable with
-/// status not_converged, steps_completed k with 1 ≤ k < 50 and a message naming step k + 1;
+/// status not_converged, steps_completed k with 1 ≤ k < 50, a message naming step k + 1 and one
+/// with the keys that may help and the last attempt's two residuals;
 /// load_displacement.csv rows for steps 0..=k, nothing beyond; global.pvd lists exactly the VTU
 /// files of steps 0..=k, each readable with every triangle. Exact (counts and names).
 #[test]
@@ -62,6 +63,12 @@ fn forced_non_convergence_stops_cleanly_with_intact_outputs() {
     assert!((1..50).contains(&k), "stopped after {k} steps");
     let msg = summary["messages"][0].as_str().unwrap();
     assert!(msg.contains(&format!("step {}", k + 1)), "{msg}");
+    // The next message says what may help, with the last attempt's residual history: with one
+    // iteration per attempt, the start's residual and the one after it.
+    let hint = summary["messages"][1].as_str().unwrap();
+    assert!(hint.contains("[time_step] adaptive = true") && hint.contains("max_cutbacks"), "{hint}");
+    let history = hint.split_once("residuals [").and_then(|(_, rest)| rest.split_once(']')).map(|(h, _)| h).unwrap_or_else(|| panic!("no residual history: {hint}"));
+    assert_eq!(history.split(", ").count(), 2, "{hint}");
     assert_eq!(summary["iterations"].as_array().unwrap().len(), k);
 
     let rows = read_csv(&out.join("load_displacement.csv"));

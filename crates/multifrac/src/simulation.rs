@@ -327,6 +327,18 @@ pub struct Simulation {
     pub settings: RunSettings,
 }
 
+/// What a user can do about a step that failed after its cut-backs, with the relative residuals
+/// of its last global Newton attempt (the start included).
+fn not_converged_hint(residuals: &[f64], adaptive: bool) -> String {
+    let history: Vec<String> = residuals.iter().map(|r| format!("{r:.2e}")).collect();
+    let keys = if adaptive {
+        "[time_step] min_dt (smaller), [solver] rve_max_cutbacks or rve_max_iterations"
+    } else {
+        "[time_step] adaptive = true (retries the step with a shorter Δt), [solver] max_cutbacks, rve_max_cutbacks or rve_max_iterations"
+    };
+    format!("last global Newton residuals [{}]; keys that may help: {keys} (README: When a run stops early)", history.join(", "))
+}
+
 /// The elements eliminated in one step: how many, and the fraction of the two-way linked area
 /// they cover.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -437,6 +449,7 @@ impl Simulation {
                 Err((e, t)) => {
                     summary.status = Status::NotConverged;
                     summary.messages.push(format!("step {step} (t = {t:.6}): {e}"));
+                    summary.messages.push(not_converged_hint(self.model.newton_residuals(), s.adaptive.is_some()));
                     break;
                 }
             };
