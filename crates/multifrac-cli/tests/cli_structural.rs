@@ -112,3 +112,35 @@ fn notched_beam_example_reaches_the_published_peak() {
     assert!((last[2] + 0.5).abs() < 1e-12);
     assert!(last[3].abs() < 0.97 * peak, "post-peak softening at 0.5 mm: {} vs peak {peak}", last[3]);
 }
+
+/// A fixed step whose cut-backs fail is finished in shorter sub-steps instead of ending the run.
+/// Source: README, Control modes (fixed steps: the rest of a failed step in sub-steps of the
+/// shortest cut-back, Δt/2^(max_cutbacks + 1), each with its own cut-backs). Setup: the notched
+/// beam example with two Newton iterations per attempt and one cut-back — before the deeper retry
+/// this run ended `not_converged` at step 38 (measured), where the ligament starts to soften —
+/// against the example as it is. Expected: all 100 steps complete; at least one step reports more
+/// cut-backs than `max_cutbacks` (the deeper retry ran); every load within 1e-7 of the peak of the
+/// default run's: the law is rate independent and the damage grows monotonically, so the
+/// converged state of each step does not depend on the sub-steps that reached it, and both runs
+/// meet the 1e-8 relative tolerance (measured: 1.3e-10).
+#[test]
+fn a_failed_fixed_step_is_finished_in_shorter_substeps() {
+    let dir = tmpdir("deeper");
+    let retry = variant(&dir, "notched_beam/beam.toml", &[("[output]", "[solver]\nmax_iterations = 2\nmax_cutbacks = 1\n\n[output]")]);
+    let (out, reference) = (dir.join("retry"), dir.join("reference"));
+    for (cfg, out) in [(retry, &out), (example("notched_beam/beam.toml"), &reference)] {
+        let o = bin().args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-plots"]).output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "completed");
+    let steps = std::fs::read_to_string(out.join("solver_steps.csv")).unwrap();
+    let deeper = steps.lines().skip(1).filter(|l| l.split(',').nth(3).and_then(|c| c.parse::<usize>().ok()).is_some_and(|c| c > 1)).count();
+    assert!(deeper >= 1, "no step was retried beyond its cut-backs:\n{steps}");
+    let (a, b) = (read_csv(&out.join("load_displacement.csv")), read_csv(&reference.join("load_displacement.csv")));
+    assert_eq!(a.len(), 101);
+    let peak = b.iter().map(|r| r[3].abs()).fold(0.0, f64::max);
+    for (ra, rb) in a.iter().zip(&b) {
+        assert!((ra[3] - rb[3]).abs() <= 1e-7 * peak, "step {}: {} against {}", ra[0], ra[3], rb[3]);
+    }
+}

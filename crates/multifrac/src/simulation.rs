@@ -555,7 +555,14 @@ impl Simulation {
                         retries += 1;
                         *dt_next = (*dt_next * 0.5f64.powi(newton.max_cutbacks as i32) * a.shrink).max(a.min_dt);
                     }
-                    _ => return Err((e, t)),
+                    Some(_) => return Err((e, t)),
+                    // Fixed steps: the rest of the step in sub-steps of the shortest length its
+                    // cut-backs tried, each with cut-backs of its own, instead of ending a run that
+                    // shorter steps could finish.
+                    None => match self.finish_in_substeps(t, dt * 0.5f64.powi(newton.max_cutbacks as i32 + 1), clocks) {
+                        Ok(rest) => break (StepInfo { iterations: rest.iterations, cutbacks: rest.cutbacks + newton.max_cutbacks + 1, substeps: rest.substeps }, t, frac),
+                        Err(e) => return Err((e, t)),
+                    },
                 },
             }
         };
@@ -570,6 +577,26 @@ impl Simulation {
             };
         }
         Ok((info, t, frac))
+    }
+
+    /// Advances from the committed time to `t_end` in sub-steps of length `h` (the last one
+    /// shorter), each with the configured cut-backs; the loads follow the time. The deeper
+    /// retry of a fixed step whose own cut-backs failed: it reaches Δt/2^(2·max_cutbacks + 1).
+    fn finish_in_substeps(&mut self, t_end: f64, h: f64, clocks: &mut Clocks) -> Result<StepInfo, SolverError> {
+        let (end_time, newton) = (self.settings.end_time, self.settings.newton);
+        let mut info = StepInfo::default();
+        while self.model.time() < t_end * (1.0 - 1e-12) {
+            let t0 = self.model.time();
+            let t1 = if t0 + h >= t_end * (1.0 - 1e-12) { t_end } else { t0 + h };
+            self.apply_loads(t1 / end_time);
+            let mut timed_pool = self.pool.as_mut().map(|p| TimedPool { inner: p.as_mut() as &mut dyn PointPool, wall: &mut clocks.rve_pool });
+            let pool = timed_pool.as_mut().map(|p| p as &mut dyn PointPool);
+            let sub = timed(&mut clocks.advance, || self.model.advance(t1 - t0, &newton, pool))?;
+            info.iterations += sub.iterations;
+            info.cutbacks += sub.cutbacks;
+            info.substeps += sub.substeps;
+        }
+        Ok(info)
     }
 
     /// Reports the tangent and bifurcation check of every live linked point, eliminates the
