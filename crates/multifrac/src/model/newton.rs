@@ -27,6 +27,36 @@ const SHIFT_GROWTH: f64 = 10.0;
 /// first from 1e-4 to 1e3 of the diagonal scale, where the direction is nearly steepest descent).
 const SHIFT_TRIALS: usize = 8;
 
+/// A step the line search cuts below this fraction of its direction makes the next iteration
+/// shifted ([`next_shift`]).
+const SHIFT_BELOW_STEP: f64 = 0.1;
+
+/// A step at least this long lowers the shift tenfold.
+const UNSHIFT_FROM_STEP: f64 = 0.5;
+
+/// Below this relative shift the iterations are plain Newton again (quadratic convergence).
+const LEAST_SHIFT: f64 = 1e-7;
+
+/// The shift the next iteration starts from, after a step of length `alpha` along a direction
+/// of shift `used` (`None`: Newton's). A Levenberg–Marquardt trust region driven by the line
+/// search: a cut below [`SHIFT_BELOW_STEP`] means the direction was far too long (measured on
+/// the fibre RVE past its peak: the slope at the full Newton step was 10³–10⁷ times the start's
+/// and reversed, the regula falsi took 1e-8–0.3 of it, and 50 iterations crept from 1.0 to
+/// 0.3), typically along the nearly singular modes of a separating interface; the shift bounds
+/// those modes and leaves the stiff ones near Newton. Long steps lower it until plain Newton
+/// returns. A step that is neither keeps it.
+fn next_shift(used: Option<f64>, alpha: f64) -> Option<f64> {
+    if alpha < SHIFT_BELOW_STEP {
+        return Some(used.map_or(FIRST_SHIFT, |mu| mu * SHIFT_GROWTH));
+    }
+    let mu = used?;
+    if alpha < UNSHIFT_FROM_STEP {
+        Some(mu)
+    } else {
+        Some(mu / SHIFT_GROWTH).filter(|&m| m >= LEAST_SHIFT)
+    }
+}
+
 /// Most halvings of a Newton step in the backtracking line search.
 pub const LINE_SEARCH_HALVINGS: usize = 4;
 
@@ -289,8 +319,10 @@ impl Model {
         self.rank_update = None;
         // The relative residual of the iterate whose tangent this solve factorized last.
         let mut factored_at: Option<f64> = None;
-        // The relative Levenberg–Marquardt shift of the last shifted iteration of this solve.
+        // The relative Levenberg–Marquardt shift of the last shifted iteration of this solve, and
+        // the one the next iteration starts from when the last step was cut short (`next_shift`).
         let mut shift = FIRST_SHIFT;
+        let mut active_shift: Option<f64> = None;
         self.newton_residuals.clear();
         for it in 0..=settings.max_iterations {
             self.newton_residuals.push(rel);
@@ -313,27 +345,50 @@ impl Model {
                 && pool.is_none()
                 && factored_at.is_some_and(|r| r <= update_below(settings.residual_tol))
                 && self.update_held_factors()?;
+            let can_shift = pool.is_none() && self.mean.is_none() && !reused && !updated;
+            // The shift this iteration starts from, when the last step was cut short.
+            let shifting = active_shift.filter(|_| can_shift);
             if updated {
                 self.counts.rank_updates += 1;
+            } else if shifting.is_some() {
+                self.prepare_newton_matrix();
+                factored_at = None;
             } else if !reused {
                 self.factorize_tangent()?;
                 factored_at = Some(rel);
             }
             let (u0, r0, rel0) = (self.u.clone(), rhs.clone(), rel);
-            self.solve_held(&mut rhs)?;
-            if let Some(m) = &self.mean {
-                m.project_step(&self.u, &mut rhs, &self.constraints)?;
-            }
             let mut du = rhs.clone();
-            if pool.is_none() && self.mean.is_none() && !reused && !updated && !descends(&r0, &du) {
-                if let Some(mu) = self.shifted_descent(&r0, &mut du, shift)? {
-                    shift = mu;
-                } else {
-                    du.copy_from_slice(&rhs);
+            // The shift of this iteration's direction (`None`: the Newton direction).
+            let mut used_shift = None;
+            if let Some(mu) = shifting {
+                used_shift = self.shifted_descent(&r0, &mut du, mu * SHIFT_GROWTH)?;
+                if used_shift.is_none() {
+                    self.factorize_tangent()?;
                 }
-                factored_at = None;
             }
-            rel = if pool.is_none() { self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)? } else { self.try_step(&u0, &du, 1.0, dt, f_ext, &mut rhs, pool)?.0 };
+            if used_shift.is_none() {
+                self.solve_held(&mut rhs)?;
+                if let Some(m) = &self.mean {
+                    m.project_step(&self.u, &mut rhs, &self.constraints)?;
+                }
+                du.copy_from_slice(&rhs);
+                if can_shift && !descends(&r0, &du) {
+                    used_shift = self.shifted_descent(&r0, &mut du, shift)?;
+                    if used_shift.is_none() {
+                        du.copy_from_slice(&rhs);
+                    }
+                    factored_at = None;
+                }
+            }
+            if let Some(mu) = used_shift {
+                shift = mu;
+            }
+            let alpha;
+            (rel, alpha) = if pool.is_none() { self.line_search(&du, &r0, rel, dt, f_ext, &mut rhs)? } else { (self.try_step(&u0, &du, 1.0, dt, f_ext, &mut rhs, pool)?.0, 1.0) };
+            if can_shift {
+                active_shift = next_shift(used_shift, alpha);
+            }
             let kept = rel <= REUSE_CONTRACTION * rel0 || (reused && reached_full_newton_range(rel0, rel));
             if (reused || updated) && !kept {
                 // The previous factors did not gain an order of magnitude: the tangent changed
@@ -387,20 +442,20 @@ impl Model {
     /// [`Model::shifted_descent`] leaves only under the average-strain constraint, on reused or
     /// corrected factors, or when no shift helped — the slope says nothing and the step is
     /// halved while |R| does not decrease.
-    pub(super) fn line_search(&mut self, du: &[f64], r0: &[f64], rel0: f64, dt: f64, f_ext: &[f64], rhs: &mut [f64]) -> Result<f64, SolverError> {
+    pub(super) fn line_search(&mut self, du: &[f64], r0: &[f64], rel0: f64, dt: f64, f_ext: &[f64], rhs: &mut [f64]) -> Result<(f64, f64), SolverError> {
         let u0 = self.u.clone();
         let g0: f64 = r0.iter().zip(du).map(|(r, d)| r * d).sum();
         let (rel1, g1) = self.try_step(&u0, du, 1.0, dt, f_ext, rhs, &mut None)?;
         if g0 > 0.0 && g0.is_finite() && rel1.is_finite() {
             if g1 >= -LINE_SEARCH_SLOPE * g0 {
-                return Ok(rel1);
+                return Ok((rel1, 1.0));
             }
             let (mut lo, mut hi) = ((0.0, g0), (1.0, g1));
-            let mut rel = rel1;
+            let (mut rel, mut alpha) = (rel1, 1.0);
             for _ in 0..LINE_SEARCH_SECANTS {
                 let a = hi.0 - hi.1 * (hi.0 - lo.0) / (hi.1 - lo.1);
                 let (r, g) = self.try_step(&u0, du, a, dt, f_ext, rhs, &mut None)?;
-                rel = r;
+                (rel, alpha) = (r, a);
                 if g.abs() <= LINE_SEARCH_SLOPE * g0 || !r.is_finite() {
                     break;
                 }
@@ -412,7 +467,7 @@ impl Model {
                     hi.1 *= 0.5;
                 }
             }
-            return Ok(rel);
+            return Ok((rel, alpha));
         }
         let (mut alpha, mut rel) = (1.0, rel1);
         for _ in 0..LINE_SEARCH_HALVINGS {
@@ -422,7 +477,7 @@ impl Model {
             alpha *= 0.5;
             rel = self.try_step(&u0, du, alpha, dt, f_ext, rhs, &mut None)?.0;
         }
-        Ok(rel)
+        Ok((rel, alpha))
     }
 
     /// A descent direction of the step's incremental energy where the Newton direction is none
@@ -467,6 +522,14 @@ impl Model {
             mu *= SHIFT_GROWTH;
         }
         Ok(None)
+    }
+
+    /// The assembled tangent with its Dirichlet rows applied in `values`, not factorized: the
+    /// matrix [`Model::shifted_descent`] shifts.
+    fn prepare_newton_matrix(&mut self) {
+        self.scatter_tangent();
+        self.pattern.apply_dirichlet(&mut self.values, &self.constraints);
+        self.tangent_fresh = false;
     }
 
     /// Numeric factorization of the assembled tangent with its Dirichlet rows applied.
@@ -623,5 +686,25 @@ impl Model {
     /// Discards the trial state: history and displacements back to the committed ones.
     pub fn revert_trial(&mut self) {
         self.revert_step(&mut None);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // Source: the trust-region rule of `next_shift` (its doc). A cut step starts shifting at
+    // FIRST_SHIFT, or grows the shift in use tenfold; a full step lowers it tenfold until it is
+    // below LEAST_SHIFT, where plain Newton (None) returns; a step in between keeps it; a Newton
+    // step that was not cut stays Newton. Exact: the rule is a few comparisons and one product.
+    #[test]
+    fn the_shift_grows_on_cut_steps_and_fades_on_full_ones() {
+        assert_eq!(next_shift(None, 1.0), None);
+        assert_eq!(next_shift(None, 0.3), None);
+        assert_eq!(next_shift(None, 0.05), Some(FIRST_SHIFT));
+        assert_eq!(next_shift(Some(1e-2), 0.05), Some(1e-2 * SHIFT_GROWTH));
+        assert_eq!(next_shift(Some(1e-2), 0.3), Some(1e-2));
+        assert_eq!(next_shift(Some(1e-2), 1.0), Some(1e-2 / SHIFT_GROWTH));
+        assert_eq!(next_shift(Some(5e-7), 1.0), None);
     }
 }
