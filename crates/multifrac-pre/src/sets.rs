@@ -4,8 +4,10 @@ use crate::geometry::Rect;
 use multifrac::mesh::Mesh;
 
 /// Adds `Left`, `Right`, `Bottom`, `Top` and the corner sets `BottomLeft`, `BottomRight`,
-/// `TopRight`, `TopLeft` (all nodes within `tol` of the side or corner). Replaces sets of the
-/// same names.
+/// `TopRight`, `TopLeft` (all nodes within `tol` of the side or corner of `rect`, the bounding
+/// box), each only when it has members: a mesh of any shape (an L-panel has no node at one
+/// corner, a disk none at any) gets the sets it can have. A set the mesh already has (an
+/// imported mesh's Gmsh physical group or Abaqus `*Nset` of that name) is kept as it is.
 pub fn add_boundary_sets(mesh: &mut Mesh, rect: &Rect, tol: f64) {
     let near = |a: f64, b: f64| (a - b).abs() <= tol;
     let select = |f: &dyn Fn([f64; 2]) -> bool| -> Vec<usize> { mesh.nodes.iter().enumerate().filter(|(_, p)| f(**p)).map(|(i, _)| i).collect() };
@@ -20,7 +22,9 @@ pub fn add_boundary_sets(mesh: &mut Mesh, rect: &Rect, tol: f64) {
         ("TopLeft", select(&|p| near(p[0], rect.x0) && near(p[1], rect.y1))),
     ];
     for (name, s) in sets {
-        mesh.node_sets.insert(name.to_string(), s);
+        if !s.is_empty() && !mesh.node_sets.contains_key(name) {
+            mesh.node_sets.insert(name.to_string(), s);
+        }
     }
 }
 

@@ -1,5 +1,6 @@
 //! Gmsh `.msh` 4.1 ASCII reader and writer: a Gmsh-style fixture, round trips, errors with
-//! file:line and label, no panics on malformed input.
+//! file:line and label, no panics on malformed input. Gmsh 2.2 ASCII reader: the same mesh as
+//! the 4.1 twin.
 mod common_io;
 use std::path::Path;
 
@@ -106,7 +107,7 @@ fn errors_name_line_label_and_expectation() {
     assert_has(&error(&edited("\n8 6 1 5\n", "\n4 6 1 5\n")), &["t.msh:55", "element label 4", "first at t.msh:51", "expected unique"]);
     // A line element on the Left curve naming an undefined node.
     assert_has(&error(&edited("\n3 6 1\n", "\n3 6 99\n")), &["t.msh:49", "node set 'Left'", "node 99", "expected"]);
-    assert_has(&error(&edited("4.1 0 8", "2.2 0 8")), &["t.msh:2", "version 2.2", "expected version 4.1"]);
+    assert_has(&error(&edited("4.1 0 8", "3.0 0 8")), &["t.msh:2", "version 3.0", "expected version 4.1 or 2.2"]);
     assert_has(&error(&edited("4.1 0 8", "4.1 1 8")), &["t.msh:2", "file type 1", "ASCII"]);
     assert_has(&error(&edited("\n2 1 2 5\n", "\n2 1 4 5\n")), &["t.msh:50", "element type 4", "expected 1 (line), 2 (triangle)"]);
     assert_has(&error(&edited("\n0.5 0.5 0\n", "\n0.5 x 0\n")), &["t.msh:41", "'x' as y coordinate", "expected a finite number"]);
@@ -150,5 +151,133 @@ fn malformed_variants_never_panic() {
             garbled[k] = &g;
             let _ = parse_msh(&garbled.join("\n"), "p.msh");
         }
+    }
+}
+
+/// The Gmsh 2.2 ASCII text of `mesh`, written here independently of the library: nodes as
+/// `label x y 0`; every cell once (its label, physical tag = its first element set, or no tags),
+/// then — Gmsh's way of writing an element in several physical groups — one copy per further
+/// set, either right after it (`interleaved`, every element then renumbered 1, 2, … in file
+/// order, as Gmsh does) or at the end with tags after the largest label; each node-set member
+/// as a point element (type 15). Physical tags: element sets 1.., node sets after them.
+fn gmsh22(mesh: &Mesh, interleaved: bool) -> String {
+    let mut out = String::from("$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$PhysicalNames\n");
+    let e_names: Vec<&String> = mesh.element_sets.keys().collect();
+    let n_names: Vec<&String> = mesh.node_sets.keys().collect();
+    out += &format!("{}\n", e_names.len() + n_names.len());
+    for (k, n) in e_names.iter().enumerate() {
+        out += &format!("2 {} \"{n}\"\n", k + 1);
+    }
+    for (k, n) in n_names.iter().enumerate() {
+        out += &format!("0 {} \"{n}\"\n", e_names.len() + k + 1);
+    }
+    out += &format!("$EndPhysicalNames\n$Nodes\n{}\n", mesh.num_nodes());
+    for (l, p) in mesh.node_labels.iter().zip(&mesh.nodes) {
+        out += &format!("{l} {:?} {:?} 0\n", p[0], p[1]);
+    }
+    out += "$EndNodes\n";
+    // (tag, type, physical, node labels)
+    let mut rows: Vec<(u64, u8, usize, Vec<u64>)> = Vec::new();
+    let mut later = Vec::new();
+    for (i, cell) in mesh.cells.iter().enumerate() {
+        let ty = if matches!(cell, Cell::Tri3(_)) { 2 } else { 3 };
+        let nodes: Vec<u64> = cell.nodes().iter().map(|&n| mesh.node_labels[n]).collect();
+        let groups: Vec<usize> = e_names.iter().enumerate().filter(|(_, n)| mesh.element_sets[**n].contains(&i)).map(|(k, _)| k + 1).collect();
+        rows.push((mesh.cell_labels[i], ty, groups.first().copied().unwrap_or(0), nodes.clone()));
+        for &g in groups.iter().skip(1) {
+            if interleaved {
+                rows.push((0, ty, g, nodes.clone()));
+            } else {
+                later.push((0, ty, g, nodes.clone()));
+            }
+        }
+    }
+    rows.extend(later);
+    for (k, name) in n_names.iter().enumerate() {
+        for &n in &mesh.node_sets[*name] {
+            rows.push((0, 15, e_names.len() + k + 1, vec![mesh.node_labels[n]]));
+        }
+    }
+    let mut next = mesh.cell_labels.iter().max().copied().unwrap_or(0);
+    out += &format!("$Elements\n{}\n", rows.len());
+    for (k, (tag, ty, phys, nodes)) in rows.iter().enumerate() {
+        let tag = if interleaved {
+            k as u64 + 1
+        } else if *tag == 0 {
+            next += 1;
+            next
+        } else {
+            *tag
+        };
+        let tags = if *phys == 0 { "0".to_string() } else { format!("2 {phys} {}", phys + 100) };
+        let nodes: Vec<String> = nodes.iter().map(u64::to_string).collect();
+        out += &format!("{tag} {ty} {tags} {}\n", nodes.join(" "));
+    }
+    out + "$EndElements\n"
+}
+
+// Source: the Gmsh 2.2 format (elements `tag type ntags physical elementary nodes`, one copy of
+// an element per physical group it is in) and its 4.1 twin written by `write_msh`. Setup: the
+// sample mesh (non-contiguous labels, a cohesive quad, a cell in two element sets, overlapping
+// node sets, a cell in no set) written as 2.2 with the copies at the end. Expected: exactly
+// the mesh the 4.1 twin gives (and the original): nodes, labels, cells in order, every set.
+// With the copies interleaved and every element renumbered (Gmsh's numbering), the same mesh
+// except the cell labels, which are the 2.2 file's first copies (1, 4, 6, 7).
+#[test]
+fn gmsh22_reads_as_its_41_twin() {
+    let mut mesh = sample_mesh();
+    mesh.element_sets.insert("Band".into(), vec![0, 3]);
+    mesh.element_sets.get_mut("Phase1").unwrap().retain(|&c| c != 2);
+    let mut buf = Vec::new();
+    write_msh(&mesh, &mut buf).unwrap();
+    let twin = parse_msh(std::str::from_utf8(&buf).unwrap(), "t41.msh").unwrap().mesh;
+    let read = parse_msh(&gmsh22(&mesh, false), "t22.msh").unwrap();
+    assert_eq!(read.mesh, twin);
+    assert_eq!(read.mesh, mesh);
+    assert!(read.warnings.is_empty(), "{:?}", read.warnings);
+    let renumbered = parse_msh(&gmsh22(&mesh, true), "t22.msh").unwrap().mesh;
+    // Rows: cell 0 (sets All, Band, Phase1: tag 1, copies 2, 3), cell 1 (All, Cohesive: 4, 5),
+    // cell 2 (All: 6), cell 3 (All, Band, Phase1: 7, 8, 9).
+    assert_eq!(renumbered.cell_labels, vec![1, 4, 6, 7]);
+    assert_eq!(Mesh { cell_labels: twin.cell_labels.clone(), ..renumbered }, twin);
+    // Through the file reader, by extension, as every command reads meshes.
+    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join("io_msh_twin22.msh");
+    std::fs::write(&path, gmsh22(&mesh, false)).unwrap();
+    assert_eq!(read_mesh(&path).unwrap().mesh, twin);
+}
+
+// Errors of the 2.2 reader name file:line and what was expected; binary files are refused with
+// the way to save them as ASCII; malformed variants never panic.
+#[test]
+fn gmsh22_errors_and_binary() {
+    let text = gmsh22(&sample_mesh(), false);
+    let lines: Vec<&str> = text.lines().collect();
+    let at = |needle: &str| lines.iter().position(|l| l.starts_with(needle)).unwrap() + 1;
+    // Element 40 (a triangle) names node 9999.
+    let bad_node = text.replacen(" 3 77 900\n", " 3 77 9999\n", 1);
+    assert_has(&error(&bad_node), &[&format!("t.msh:{}", at("40 2")), "element 40", "undefined node 9999"]);
+    let bad_type = text.replacen("\n40 2 ", "\n40 9 ", 1);
+    assert_has(&error(&bad_type), &[&format!("t.msh:{}", at("40 2")), "element type 9", "expected 1 (line)"]);
+    // Element 2 (the cohesive one) relabelled 40: a duplicate label, not a copy.
+    let dup = text.replacen("\n2 3 2 1 101 ", "\n40 3 2 1 101 ", 1);
+    assert_has(&error(&dup), &["element label 40", "expected unique"]);
+    let bad_z = text.replacen("\n5 1.0 0.0 0\n", "\n5 1.0 0.0 2\n", 1);
+    assert_has(&error(&bad_z), &[&format!("t.msh:{}", at("5 1.0")), "node 5 has z = 2"]);
+    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join("io_msh_binary22.msh");
+    let mut bin = b"$MeshFormat\n2.2 1 8\n".to_vec();
+    bin.extend_from_slice(&1i32.to_le_bytes());
+    bin.extend_from_slice(b"\n$EndMeshFormat\n$Nodes\n1\n");
+    bin.extend_from_slice(&[0xff, 0xfe, 0x00, 0x80]);
+    std::fs::write(&path, &bin).unwrap();
+    let e = read_msh(&path).unwrap_err().to_string();
+    assert_has(&e, &["io_msh_binary22.msh:2", "file type 1", "ASCII", "Mesh.Binary = 0"]);
+    for cut in 0..text.len() {
+        let _ = parse_msh(&text[..cut], "p.msh");
+    }
+    for k in 0..lines.len() {
+        let mut garbled = lines.clone();
+        let g = format!("{} 99999999999999999999 -1 \"", lines[k]);
+        garbled[k] = &g;
+        let _ = parse_msh(&garbled.join("\n"), "p.msh");
     }
 }

@@ -1,4 +1,4 @@
-//! Gmsh `.msh` 4.1 ASCII.
+//! Gmsh `.msh` 4.1 ASCII (read and written) and 2.2 ASCII (read).
 //!
 //! Mapping (chosen so that every mesh round-trips):
 //! - node tags = node labels, element tags of triangles (type 2) and quads (type 3) = cell
@@ -11,19 +11,36 @@
 //! - On reading, dimension-1 physical groups (line elements, type 1, as Gmsh writes boundary
 //!   curves) also become node sets: the nodes of their lines. Groups without a name are called
 //!   `physical_<tag>`.
+//! - Gmsh 2.2 (also 2.0, 2.1) ASCII is read to the same mesh as the 4.1 file of the same model:
+//!   each element's first tag is its physical group; the copies Gmsh writes of an element in
+//!   several groups become one cell in each of them.
+//! - Binary files (file type 1) are refused with a message saying how to save them as ASCII.
 use std::collections::{BTreeMap, HashMap};
 use std::io::Write;
 use std::path::Path;
 
-use super::{check_for_writing, read_text, write_file, writer_error, MeshFile, SourceMap};
+use super::{check_for_writing, write_file, writer_error, MeshFile, SourceMap};
 use crate::mesh::{Cell, Mesh, MeshError};
 
-/// Reads a Gmsh 4.1 ASCII file.
+/// Reads a Gmsh 4.1 or 2.2 ASCII file.
 pub fn read_msh(path: &Path) -> Result<MeshFile, MeshError> {
-    parse_msh(&read_text(path)?, &path.display().to_string())
+    let bytes = std::fs::read(path).map_err(super::io_error(path))?;
+    let name = path.display().to_string();
+    match String::from_utf8(bytes) {
+        Ok(text) => parse_msh(&text, &name),
+        Err(e) => {
+            // A binary file: its ASCII header says so; parse that for the error it gives.
+            let bytes = e.into_bytes();
+            let head = bytes.iter().position(|&b| b == b'\n').and_then(|a| bytes[a + 1..].iter().position(|&b| b == b'\n').map(|b| a + 1 + b)).unwrap_or(0);
+            match std::str::from_utf8(&bytes[..head]) {
+                Ok(h) if h.trim_start().starts_with("$MeshFormat") => parse_msh(&format!("{h}\n$EndMeshFormat\n"), &name),
+                _ => Err(MeshError::Invalid { at: super::Location::whole(&name), found: "a file that is not UTF-8 text".into(), expected: "a Gmsh 4.1 or 2.2 ASCII file".into() }),
+            }
+        }
+    }
 }
 
-/// Parses Gmsh 4.1 ASCII text; `source_name` is used in messages.
+/// Parses Gmsh 4.1 or 2.2 ASCII text; `source_name` is used in messages.
 pub fn parse_msh(text: &str, source_name: &str) -> Result<MeshFile, MeshError> {
     let lines: Vec<(usize, &str)> = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).collect();
     let map = SourceMap::new(source_name);
@@ -55,13 +72,32 @@ pub fn parse_msh(text: &str, source_name: &str) -> Result<MeshFile, MeshError> {
     let mut t = format.tokens(&map);
     let version = t.word("version")?;
     let file_type = t.int("file type")?;
-    if version != "4.1" || file_type != 0 {
-        return Err(invalid(&map, format.start + 1, format!("format version {version}, file type {file_type}"), "version 4.1, file type 0 (ASCII)"));
+    let legacy = matches!(version, "2" | "2.0" | "2.1" | "2.2");
+    if (version != "4.1" && !legacy) || file_type != 0 {
+        return Err(invalid(
+            &map,
+            format.start + 1,
+            format!("format version {version}, file type {file_type}"),
+            "version 4.1 or 2.2, file type 0 (ASCII; binary files: save with Mesh.Binary = 0, e.g. `gmsh in.msh -save -format msh22 -o out.msh`)",
+        ));
     }
     let names = match sections.get("PhysicalNames") {
         Some(s) => physical_names(s, &map)?,
         None => HashMap::new(),
     };
+    if legacy {
+        let Some(nodes) = sections.get("Nodes") else {
+            return Err(invalid(&map, 1, "no $Nodes section".into(), "$Nodes"));
+        };
+        let Some(elements) = sections.get("Elements") else {
+            return Err(invalid(&map, 1, "no $Elements section".into(), "$Elements"));
+        };
+        let mut reader = Reader { map, mesh: Mesh::default(), node_index: HashMap::new(), cell_index: HashMap::new() };
+        reader.nodes_v2(nodes)?;
+        reader.elements_v2(elements, &names)?;
+        let Reader { map, mesh, .. } = reader;
+        return map.finish(mesh, Vec::new(), None);
+    }
     let entities = match sections.get("Entities") {
         Some(s) => read_entities(s, &map)?,
         None => HashMap::new(),
@@ -389,6 +425,11 @@ fn read_entities(section: &Section, map: &SourceMap) -> Result<HashMap<(i64, i64
     Ok(physicals)
 }
 
+/// Element sets being read: name → (line of first member, cell positions).
+type ElementSets = BTreeMap<String, (usize, Vec<usize>)>;
+/// Node sets being read: name → (line of first member, (node tag, line) of each member).
+type NodeSets = BTreeMap<String, (usize, Vec<(u64, usize)>)>;
+
 struct Reader {
     map: SourceMap,
     mesh: Mesh,
@@ -426,6 +467,11 @@ impl Reader {
                 new_nodes.push((tag, tag_line, [x, y]));
             }
         }
+        self.add_nodes(new_nodes)
+    }
+
+    /// Adds nodes (tag, line, position) in order; a tag seen before is an error.
+    fn add_nodes(&mut self, new_nodes: Vec<(u64, usize, [f64; 2])>) -> Result<(), MeshError> {
         for (tag, line, x) in new_nodes {
             if let Some(&first) = self.node_index.get(&tag) {
                 let first = self.map.at(self.map.nodes[first]);
@@ -451,8 +497,8 @@ impl Reader {
             let tag = tag.unsigned_abs();
             i64::try_from(tag).ok().and_then(|t| names.get(&(dim, t))).cloned().unwrap_or_else(|| format!("physical_{tag}"))
         };
-        let mut element_sets: BTreeMap<String, (usize, Vec<usize>)> = BTreeMap::new();
-        let mut node_sets: BTreeMap<String, (usize, Vec<(u64, usize)>)> = BTreeMap::new();
+        let mut element_sets = ElementSets::new();
+        let mut node_sets = NodeSets::new();
         let mut cells = Vec::new();
         for _ in 0..blocks {
             let dim = t.int("entity dimension")?;
@@ -489,6 +535,12 @@ impl Reader {
                 }
             }
         }
+        self.install(cells, element_sets, node_sets)
+    }
+
+    /// Adds the cells read (tag, line, type, nodes) and the sets: element sets by cell
+    /// position in `cells`, node sets by node tag with the line that named it.
+    fn install(&mut self, cells: Vec<(u64, usize, i64, [u64; 4])>, element_sets: ElementSets, node_sets: NodeSets) -> Result<(), MeshError> {
         for (tag, line, ty, nodes) in cells {
             if let Some(&first) = self.cell_index.get(&tag) {
                 let first = self.map.at(self.map.cells[first]);
@@ -523,5 +575,91 @@ impl Reader {
             self.mesh.node_sets.insert(name, members);
         }
         Ok(())
+    }
+
+    /// Gmsh 2.x `$Nodes`: the count, then `tag x y z` per node.
+    fn nodes_v2(&mut self, section: &Section) -> Result<(), MeshError> {
+        let mut t = section.tokens(&self.map);
+        let n = t.bounded_count("number of nodes", 4)?;
+        let mut new_nodes = Vec::with_capacity(n);
+        for _ in 0..n {
+            let tag = t.tag("node tag")?;
+            let line = t.line();
+            let x = t.number("x coordinate")?;
+            let y = t.number("y coordinate")?;
+            let z = t.number("z coordinate")?;
+            if z != 0.0 {
+                return Err(invalid(&self.map, t.line(), format!("node {tag} has z = {z}"), "a 2D mesh (z = 0)"));
+            }
+            new_nodes.push((tag, line, [x, y]));
+        }
+        self.add_nodes(new_nodes)
+    }
+
+    /// Gmsh 2.x `$Elements`: the count, then `tag type ntags tags… nodes…` per element, the
+    /// first tag the physical group (0: none). An element in several physical groups is
+    /// written once per group (Gmsh gives each copy a new tag): a triangle or quad with the
+    /// type and nodes of an earlier one is that cell, added to the copy's group, so the cells
+    /// and sets are those of the 4.1 file of the same model; the cell keeps its first tag.
+    fn elements_v2(&mut self, section: &Section, names: &HashMap<(i64, i64), String>) -> Result<(), MeshError> {
+        let map = &self.map;
+        let mut t = section.tokens(map);
+        let n = t.bounded_count("number of elements", 4)?;
+        let mut element_sets = ElementSets::new();
+        let mut node_sets = NodeSets::new();
+        let mut cells: Vec<(u64, usize, i64, [u64; 4])> = Vec::new();
+        let mut seen: HashMap<(i64, [u64; 4]), usize> = HashMap::new();
+        let mut tag_of: HashMap<u64, usize> = HashMap::new();
+        for _ in 0..n {
+            let tag = t.tag("element tag")?;
+            let line = t.line();
+            let ty = t.int("element type")?;
+            let (dim, nodes_per) = match ty {
+                15 => (0, 1),
+                1 => (1, 2),
+                2 => (2, 3),
+                3 => (2, 4),
+                _ => return Err(invalid(map, line, format!("element type {ty}"), "1 (line), 2 (triangle), 3 (quad = COH2D4) or 15 (point)")),
+            };
+            let ntags = t.bounded_count("number of tags", 1)?;
+            let mut physical = 0i64;
+            for k in 0..ntags {
+                let v = t.int("element tag value")?;
+                if k == 0 {
+                    physical = v;
+                }
+            }
+            let mut nodes = [0u64; 4];
+            for node in nodes.iter_mut().take(nodes_per) {
+                *node = t.tag("node tag")?;
+            }
+            let group = (physical != 0).then(|| {
+                let p = physical.unsigned_abs();
+                i64::try_from(p).ok().and_then(|p| names.get(&(dim, p))).cloned().unwrap_or_else(|| format!("physical_{p}"))
+            });
+            if dim == 2 {
+                let cell = match seen.get(&(ty, nodes)) {
+                    Some(&c) => c,
+                    None => {
+                        if let Some(&c) = tag_of.get(&tag) {
+                            let first = map.at(cells[c].1);
+                            return Err(MeshError::DuplicateLabel { at: map.at(line), kind: "element", label: tag, first });
+                        }
+                        cells.push((tag, line, ty, nodes));
+                        seen.insert((ty, nodes), cells.len() - 1);
+                        tag_of.insert(tag, cells.len() - 1);
+                        cells.len() - 1
+                    }
+                };
+                if let Some(g) = group {
+                    let set = element_sets.entry(g).or_insert((line, Vec::new()));
+                    set.1.push(cell);
+                }
+            } else if let Some(g) = group {
+                let set = node_sets.entry(g).or_insert((line, Vec::new()));
+                set.1.extend(nodes[..nodes_per].iter().map(|&n| (n, line)));
+            }
+        }
+        self.install(cells, element_sets, node_sets)
     }
 }
