@@ -17,7 +17,10 @@
 //!   snap-back: exit 1, `not_converged`, with the last kept load within 2 % below the peak
 //!   (steps of 0.003 mm against a peak displacement of 0.2003 mm).
 //! - the same rows and bounds for `strip_opening.toml`, where the crack opening (CrackRight −
-//!   CrackLeft) is the controlled quantity instead of an arc;
+//!   CrackLeft) is the controlled quantity instead of an arc; its `relative_displacement` column
+//!   is that opening, on the closed form δ(σ) within 1e-6 mm and growing at every row, and its
+//!   last global VTU shows the interface with its opening, traction and damage (see
+//!   `last_vtu_shows_the_crack`);
 //! - `beam_arc_length.toml` (Petersson's beam of examples/notched_beam under arc-length force
 //!   control): peak, P(0.365 mm) and P(0.607 mm) within 2.5 % of the code_aster SSNP166 /
 //!   Petersson values 778, 778 and 592 N (the tolerance of `structural_notched_beam.rs`, whose
@@ -61,7 +64,12 @@ fn follows_closed_form(config: &str) {
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "completed");
     let header = std::fs::read_to_string(out.join("load_displacement.csv")).unwrap();
-    assert!(header.starts_with("step,time,displacement,load\n"));
+    let relative = config == "strip_opening.toml";
+    if relative {
+        assert!(header.starts_with("step,time,displacement,load,relative_displacement\n"), "{}", header.lines().next().unwrap());
+    } else {
+        assert!(header.starts_with("step,time,displacement,load\n"));
+    }
     let rows = csv(&out.join("load_displacement.csv"));
     let peak = rows.iter().map(|r| r[3]).fold(0.0, f64::max);
     let k_peak = rows.iter().position(|r| r[3] == peak).unwrap();
@@ -72,12 +80,62 @@ fn follows_closed_form(config: &str) {
         let sigma = load / AREA;
         let err = (u - closed_form(sigma, k > k_peak)).abs();
         assert!(err <= 1e-6, "row {k}: u = {u}, σ = {sigma}: {err:.3e} mm from the closed form");
+        if relative {
+            // The controlled w is the interface opening δ(σ) of the closed form.
+            let w = r[4];
+            let delta = if k > k_peak { DELTA_C - (DELTA_C - DELTA_0) * sigma / SIGMA_C } else { sigma / K0 };
+            assert!((w - delta).abs() <= 1e-6, "row {k}: relative_displacement {w} vs δ(σ = {sigma}) = {delta}");
+            assert!(k == 0 || w > rows[k - 1][4], "row {k}: w does not grow");
+        }
+    }
+    if relative {
+        last_vtu_shows_the_crack(&out, rows.last().unwrap());
     }
     let post = &rows[k_peak..];
     assert!(post.windows(2).all(|w| w[1][2] < w[0][2] && w[1][3] < w[0][3]), "past the peak u and the load decrease");
     assert!(post.last().unwrap()[2] < 0.4 * rows[k_peak][2], "the branch goes back to less than 40 % of the peak displacement");
     let last = post.last().unwrap()[3];
     assert!(last < 0.05 * peak && post[post.len() - 2][3] >= 0.05 * peak, "stops at the first load below 5 % of the peak ({last})");
+}
+
+/// The last global VTU (written at the stop step, the last CSV row) holds the interface as a
+/// VTK_QUAD cell with the crack arrays: opening_n = the row's w (the same state), traction_n =
+/// its σ = load/A (uniform traction), damage near 1 (5 % of the peak load left: the bilinear
+/// law's stiffness loss 1 − T/(K0·δ) ≈ 0.9998, its opening ratio 0.95); the triangles carry 0 in
+/// those arrays. With meshio importable (required under MULTIFRAC_CROSSCHECK=1) meshio reads
+/// the file with 1 quad among its cells and the same cohesive arrays.
+fn last_vtu_shows_the_crack(out: &Path, last: &[f64]) {
+    let pvd = std::fs::read_to_string(out.join("global.pvd")).unwrap();
+    let file = pvd.rsplit("file=\"").next().unwrap().split('"').next().unwrap().to_string();
+    assert!(file.ends_with(&format!("global_{:05}.vtu", last[0] as usize)), "last frame {file} is not the last row's step {}", last[0]);
+    let vtu = multifrac::io::read_vtu_with_data(&out.join(&file)).unwrap();
+    let cohesive: Vec<usize> = (0..vtu.mesh.mesh.num_cells()).filter(|&c| matches!(vtu.mesh.mesh.cells[c], multifrac::mesh::Cell::Cohesive4(_))).collect();
+    assert_eq!(cohesive.len(), 1, "the strip has one interface element");
+    let array = |name: &str| vtu.cell_data.iter().find(|a| a.name == name).unwrap_or_else(|| panic!("no cell data {name}")).values.clone();
+    let (damage, opening_n, traction_n, opening_t, flag) = (array("damage"), array("opening_n"), array("traction_n"), array("opening_t"), array("cohesive"));
+    let c = cohesive[0];
+    let (w, sigma) = (last[4], last[3] / AREA);
+    assert!((opening_n[c] - w).abs() <= 1e-9 * w.abs().max(1e-3), "opening_n {} vs w {w}", opening_n[c]);
+    assert!((traction_n[c] - sigma).abs() <= 1e-6 * SIGMA_C, "traction_n {} vs σ {sigma}", traction_n[c]);
+    assert!(opening_t[c].abs() <= 1e-9, "pure mode I: opening_t {}", opening_t[c]);
+    assert!(damage[c] >= 0.9 && damage[c] <= 1.0, "damage {}", damage[c]);
+    assert_eq!(flag[c], 1.0);
+    for t in (0..vtu.mesh.mesh.num_cells()).filter(|k| !cohesive.contains(k)) {
+        assert_eq!([damage[t], opening_n[t], traction_n[t], flag[t]], [0.0; 4], "triangle {t}");
+    }
+    if !common::meshio_available() {
+        return;
+    }
+    let script = "import sys, meshio\nm = meshio.read(sys.argv[1])\nprint(' '.join(f'{b.type}:{len(b.data)}' for b in m.cells))\nfor k in ['damage', 'opening_n', 'traction_n', 'cohesive']:\n    print(k, max(float(v) for b in m.cell_data[k] for v in b.reshape(-1)))\n";
+    let o = std::process::Command::new("python3").args(["-c", script]).arg(out.join(&file)).output().unwrap();
+    assert!(o.status.success(), "meshio failed: {}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].split(' ').any(|b| b == "quad:1"), "meshio cells: {}", lines[0]);
+    let value = |k: &str| -> f64 { lines.iter().find_map(|l| l.strip_prefix(&format!("{k} "))).unwrap().parse().unwrap() };
+    assert!((value("damage") - damage[c]).abs() <= 1e-12, "meshio damage {}", value("damage"));
+    assert!((value("opening_n") - opening_n[c]).abs() <= 1e-12 * w.abs().max(1e-3));
+    assert_eq!(value("cohesive"), 1.0);
 }
 
 #[test]

@@ -117,4 +117,48 @@ fn petersson_beam_under_crack_mouth_opening_control_matches_published_curve() {
         "cmod",
     );
     check_against_petersson(&summary, &curve);
+    cmod_is_recorded_and_the_crack_is_in_the_vtu(&std::env::temp_dir().join(format!("multifrac-arc-petersson-cmod-{}", std::process::id())));
+}
+
+/// Issue 33: the controlled CMOD is a column of `load_displacement.csv`, and the last global VTU
+/// (written at the stop step, the last row) shows the ligament's cohesive elements.
+/// Expected: header `…,relative_displacement`; w strictly increasing from 0 (the control makes
+/// it grow by every step's increment); at the last row w equals ux(right lip) − ux(left lip)
+/// read from that VTU's displacement field to 1e-9 relative (the same state, written by another
+/// path); the VTU has one VTK_QUAD per cohesive element of the mesh, the lowest one (at the
+/// notch tip, y = 100 mm, where the crack starts) with damage ≥ 0.99 and none larger (the load is below 1 % of the peak: the exponential law's
+/// stiffness loss there is ≈ 1 − 0.01·σ_c/(K0·δ) > 0.999), and the triangles carry damage 0.
+fn cmod_is_recorded_and_the_crack_is_in_the_vtu(dir: &std::path::Path) {
+    let text = std::fs::read_to_string(dir.join("load_displacement.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("step,time,displacement,load,relative_displacement"));
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows[0][4], 0.0);
+    for w in rows.windows(2) {
+        assert!(w[1][4] > w[0][4], "CMOD does not grow between steps {} and {}", w[0][0], w[1][0]);
+    }
+    let g = common_struct::notched_beam(2000.0, 200.0, 100.0, 5.0, 100.0, 1.2, 50.0, 3);
+    let mouth = g.nodes_at([1000.0, 0.0], 1e-6);
+    let (to, from): (Vec<usize>, Vec<usize>) = mouth.iter().partition(|&&n| g.far_copy[n]);
+    let (to, from) = (g.mesh.node_labels[to[0]], g.mesh.node_labels[from[0]]);
+    let pvd = std::fs::read_to_string(dir.join("global.pvd")).unwrap();
+    let file = pvd.rsplit("file=\"").next().unwrap().split('"').next().unwrap().to_string();
+    let last = rows.last().unwrap();
+    assert!(file.ends_with(&format!("global_{:05}.vtu", last[0] as usize)), "{file}");
+    let vtu = multifrac::io::read_vtu_with_data(&dir.join(&file)).unwrap();
+    let m = &vtu.mesh.mesh;
+    let u = &vtu.point_data.iter().find(|a| a.name == "displacement").unwrap();
+    let ux = |label: u64| u.values[m.node_labels.iter().position(|&l| l == label).unwrap() * u.components];
+    let w = last[4];
+    assert!((ux(to) - ux(from) - w).abs() <= 1e-9 * w, "CMOD from the VTU {} vs the CSV {w}", ux(to) - ux(from));
+    let damage = &vtu.cell_data.iter().find(|a| a.name == "damage").unwrap().values;
+    let quads: Vec<usize> = (0..m.num_cells()).filter(|&c| matches!(m.cells[c], Cell::Cohesive4(_))).collect();
+    assert_eq!(quads.len(), g.mesh.cells.iter().filter(|c| matches!(c, Cell::Cohesive4(_))).count());
+    let largest = quads.iter().map(|&c| damage[c]).fold(0.0, f64::max);
+    // The ligament runs up from the notch tip (y = 100): its lowest interface is where the crack starts.
+    let low = |c: usize| m.cells[c].nodes().iter().map(|&n| m.nodes[n][1]).fold(f64::INFINITY, f64::min);
+    let tip = *quads.iter().min_by(|&&a, &&b| low(a).total_cmp(&low(b))).unwrap();
+    assert!((low(tip) - 100.0).abs() <= 1e-6, "lowest interface at y = {}", low(tip));
+    assert!(damage[tip] >= 0.99 && damage[tip] >= largest - 1e-12, "damage at the notch tip {} (largest {largest})", damage[tip]);
+    assert!((0..m.num_cells()).filter(|c| !quads.contains(c)).all(|c| damage[c] == 0.0));
 }

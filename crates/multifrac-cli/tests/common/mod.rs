@@ -119,3 +119,21 @@ pub fn run_on_two_ranks(cfg: &std::path::Path, out: &std::path::Path) -> std::pr
         .output()
         .expect("mpirun could not be started")
 }
+
+/// Whether `python3 -c "import <module>"` works. With MULTIFRAC_CROSSCHECK=1 (set by `.ci/run`,
+/// which installs meshio and gmsh) a missing module is a failure, not a skip.
+pub fn python_module_available(module: &str) -> bool {
+    let ok = Command::new("python3").args(["-c", &format!("import {module}")]).status().map(|s| s.success()).unwrap_or(false);
+    if !ok && std::env::var("MULTIFRAC_CROSSCHECK").as_deref() == Ok("1") {
+        panic!("MULTIFRAC_CROSSCHECK=1 but `python3 -c \"import {module}\"` fails; install it (pip install {module})");
+    }
+    if !ok {
+        eprintln!("{module} not importable: cross-check not run (set MULTIFRAC_CROSSCHECK=1 to require it)");
+    }
+    ok
+}
+
+/// [`python_module_available`] for meshio.
+pub fn meshio_available() -> bool {
+    python_module_available("meshio")
+}

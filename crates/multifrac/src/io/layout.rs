@@ -17,6 +17,11 @@ impl CsvLayout {
 }
 
 pub const LOAD_DISPLACEMENT: CsvLayout = CsvLayout { file: "load_displacement.csv", columns: &["step", "time", "displacement", "load"] };
+/// `load_displacement.csv` of a run under indirect displacement control (`[arc_length.relative]`):
+/// also the controlled relative displacement w.
+pub const LOAD_DISPLACEMENT_RELATIVE: CsvLayout = CsvLayout { file: "load_displacement.csv", columns: &["step", "time", "displacement", "load", "relative_displacement"] };
+/// The extra column of [`LOAD_DISPLACEMENT_RELATIVE`].
+pub const RELATIVE_DISPLACEMENT: &str = "relative_displacement";
 pub const TANGENTS: CsvLayout = CsvLayout { file: "tangents.csv", columns: &["step", "time", "element", "C11", "C12", "C13", "C21", "C22", "C23", "C31", "C32", "C33"] };
 pub const BIFURCATION: CsvLayout = CsvLayout { file: "bifurcation.csv", columns: &["step", "time", "element", "det_min", "theta_min_deg", "det_ratio"] };
 pub const BIFURCATION_CURVES: CsvLayout = CsvLayout { file: "bifurcation_curves.csv", columns: &["step", "time", "element", "theta_deg", "detQ"] };

@@ -187,6 +187,14 @@ enum Spec {
     Arc(f64),
 }
 
+/// Reports a curve point; under indirect control (`relative` = g) with the controlled w = g·u.
+fn curve_point(out: &mut dyn RunOutput, p: &CurvePoint, relative: Option<&[f64]>, u: &[f64]) -> Result<(), RunError> {
+    match relative {
+        Some(g) => out.relative_curve_point(p, dotv(g, u)),
+        None => out.curve_point(p),
+    }
+}
+
 /// The state of the path following between steps.
 struct Path {
     /// Reference load with the prescribed DOFs zeroed.
@@ -429,10 +437,14 @@ impl Simulation {
 
         let mut summary = Summary::starting(self.model.num_dofs(), 0);
         let mut clocks = Clocks::default();
+        // Under indirect control the curve also records the controlled w = g·u.
+        if path.relative.is_some() {
+            out.records_relative_displacement();
+        }
         out.start()?;
         // Under arc length λ may fall: the frame series is indexed by the step number.
         timed(&mut clocks.vtu, || out.global_frame(0, 0.0, &self.model))?;
-        out.curve_point(&CurvePoint { step: 0, time: 0.0, displacement: 0.0, load: 0.0 })?;
+        curve_point(out, &CurvePoint { step: 0, time: 0.0, displacement: 0.0, load: 0.0 }, path.relative.as_deref(), self.model.u())?;
         timed(&mut clocks.csv, || out.end_step(0))?;
         let mut arc_cap = f64::INFINITY;
         for step in 1..=s.steps {
@@ -511,7 +523,7 @@ impl Simulation {
                 summary.peak_load = load;
             }
             let lam = path.lambda;
-            out.curve_point(&CurvePoint { step, time: lam, displacement: displacement(&self.model), load })?;
+            curve_point(out, &CurvePoint { step, time: lam, displacement: displacement(&self.model), load }, path.relative.as_deref(), self.model.u())?;
             out.step_work(&StepWork { step, time: lam, iterations, cutbacks: info.cutbacks, rve: None })?;
             let below = load.abs() < arc.stop_load_fraction * summary.peak_load.abs();
             if step % s.vtk_every.max(1) == 0 || step == s.steps || below {

@@ -115,6 +115,16 @@ pub trait RunOutput {
     /// was reported after it.
     fn resume(&mut self, cursor: &OutputCursor, time: f64) -> Result<(), RunError>;
     fn curve_point(&mut self, p: &CurvePoint) -> Result<(), RunError>;
+    /// Said before [`RunOutput::start`] by a run under indirect displacement control, whose
+    /// curve points then come with the controlled relative displacement through
+    /// [`RunOutput::relative_curve_point`].
+    fn records_relative_displacement(&mut self) {}
+    /// A curve point with the relative displacement w that the control prescribes; by default
+    /// w is dropped.
+    fn relative_curve_point(&mut self, p: &CurvePoint, relative_displacement: f64) -> Result<(), RunError> {
+        let _ = relative_displacement;
+        self.curve_point(p)
+    }
     fn step_work(&mut self, w: &StepWork) -> Result<(), RunError>;
     fn tangent(&mut self, r: &TangentRecord) -> Result<(), RunError>;
     fn bifurcation(&mut self, r: &BifurcationRecord) -> Result<(), RunError>;
@@ -141,6 +151,8 @@ pub trait RunOutput {
 pub struct ResultsDir {
     dir: PathBuf,
     open: Option<Open>,
+    /// `load_displacement.csv` has the `relative_displacement` column.
+    relative: bool,
 }
 
 /// The files of a started or resumed run.
@@ -176,7 +188,7 @@ impl ResultsDir {
     /// The results directory `dir`; nothing is written before [`RunOutput::start`] or
     /// [`RunOutput::resume`].
     pub fn new(dir: &Path) -> ResultsDir {
-        ResultsDir { dir: dir.to_path_buf(), open: None }
+        ResultsDir { dir: dir.to_path_buf(), open: None, relative: false }
     }
 
     /// The open files; an error before [`RunOutput::start`] or [`RunOutput::resume`].
@@ -200,7 +212,11 @@ impl RunOutput for ResultsDir {
     fn start(&mut self) -> Result<(), RunError> {
         let vtk = self.dir.join(layout::VTK_DIR);
         std::fs::create_dir_all(&vtk).map_err(io_err(&vtk))?;
-        let csv = layout::CSV_FILES.iter().map(|c| create_csv(&self.dir, c)).collect::<Result<_, _>>()?;
+        let relative = self.relative;
+        let csv = layout::CSV_FILES
+            .iter()
+            .map(|c| create_csv(&self.dir, if relative && c.file == layout::LOAD_DISPLACEMENT.file { &layout::LOAD_DISPLACEMENT_RELATIVE } else { c }))
+            .collect::<Result<_, _>>()?;
         self.open = Some(Open { csv, global_pvd: PvdSeries::new(&self.dir.join(layout::GLOBAL_PVD)), rve_pvd: Vec::new() });
         Ok(())
     }
@@ -227,6 +243,17 @@ impl RunOutput for ResultsDir {
 
     fn curve_point(&mut self, p: &CurvePoint) -> Result<(), RunError> {
         self.row(&layout::LOAD_DISPLACEMENT, format_args!("{},{},{},{}", p.step, p.time, p.displacement, p.load))
+    }
+
+    fn records_relative_displacement(&mut self) {
+        self.relative = true;
+    }
+
+    fn relative_curve_point(&mut self, p: &CurvePoint, w: f64) -> Result<(), RunError> {
+        if !self.relative {
+            return self.curve_point(p);
+        }
+        self.row(&layout::LOAD_DISPLACEMENT, format_args!("{},{},{},{},{w}", p.step, p.time, p.displacement, p.load))
     }
 
     fn step_work(&mut self, w: &StepWork) -> Result<(), RunError> {
@@ -273,7 +300,8 @@ impl RunOutput for ResultsDir {
 
     fn global_frame(&mut self, step: usize, time: f64, model: &Model) -> Result<(), RunError> {
         let name = format!("{}/global_{step:05}.vtu", layout::VTK_DIR);
-        write_model_vtu(&self.dir.join(&name), model, true)?;
+        // Every cell: cohesive elements too, with their damage, opening and traction.
+        write_model_vtu(&self.dir.join(&name), model, false)?;
         self.open()?.global_pvd.push(time, &name)?;
         Ok(())
     }
