@@ -340,8 +340,11 @@ impl Default for HomogenizeOptions {
 /// The virgin RVE's homogenized response (`multifrac homogenize` prints it as JSON).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Homogenized {
-    /// C* in Voigt notation (rows and columns xx, yy, xy); the isotropic fit with `Isotropic`.
+    /// C* in Voigt notation (rows and columns xx, yy, xy), always the anisotropic one (so that
+    /// `multifrac bifurcation` of the output sees the directional softening).
     pub c: [[f64; 3]; 3],
+    /// With [`TangentChoice::Isotropic`]: the isotropic fit of C* (what a run's global model gets).
+    pub c_isotropic: Option<[[f64; 3]; 3]>,
     pub area: f64,
     /// Area fraction of each element set.
     pub volume_fractions: BTreeMap<String, f64>,
@@ -379,6 +382,7 @@ impl Homogenized {
     pub fn to_json(&self) -> serde_json::Value {
         serde_json::json!({
             "C": self.c,
+            "C_isotropic": self.c_isotropic,
             "area": self.area,
             "volume_fractions": self.volume_fractions,
             "plane": if self.plane == Plane::Strain { "strain" } else { "stress" },
@@ -457,9 +461,11 @@ pub fn homogenize(rve: &Path, options: &HomogenizeOptions) -> Result<Homogenized
         let (_, e, nu) = isotropic_projection(&c, def.plane());
         IsotropicFit { bulk, shear, e, nu }
     });
-    let c = form.deliver(&c);
+    let array = |c: &Tangent| -> [[f64; 3]; 3] { std::array::from_fn(|i| std::array::from_fn(|j| c[(i, j)])) };
+    let c_isotropic = (form == TangentForm::Isotropic).then(|| array(&form.deliver(&c)));
     Ok(Homogenized {
-        c: std::array::from_fn(|i| std::array::from_fn(|j| c[(i, j)])),
+        c: array(&c),
+        c_isotropic,
         area: def.area(),
         volume_fractions: def.volume_fractions().into_iter().collect(),
         plane: def.plane(),

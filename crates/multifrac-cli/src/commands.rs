@@ -47,12 +47,15 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
     let spec = run.spec();
     eprintln!("multifrac: {} analysis, {} DOFs, {} linked RVE points, {} steps → {}", spec.kind, spec.dofs, spec.linked_points, spec.steps, options.out.display());
     let bar = indicatif::ProgressBar::new(spec.steps as u64);
-    bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}").expect("valid template").progress_chars("=> "));
+    // The ETA assumes the remaining steps cost what the done ones did on average (under arc
+    // length or adaptive steps `steps` is the most the run may take: an upper bound).
+    bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] step {pos}/{len} ETA {eta} {msg}").expect("valid template").progress_chars("=> "));
+    let started = std::time::Instant::now();
     let mut progress = |p: &multifrac::simulation::Progress| {
         let msg = format!("t={:.4} it={} cut={} load={:.4e} RVEs={} eliminated={}", p.time, p.info.iterations, p.info.cutbacks, p.load, p.rves, p.eliminated_total);
         if bar.is_hidden() {
-            // Not a terminal (CI logs, batch jobs): one plain line per step.
-            eprintln!("step {}/{} {msg}", p.step, p.steps);
+            // Not a terminal (CI logs, batch jobs): one plain line per step, with the ETA.
+            eprintln!("step {}/{} {msg} {}", p.step, p.steps, eta(started.elapsed().as_secs_f64(), p.step, p.steps));
         }
         bar.set_position(p.step as u64);
         bar.set_message(msg);
@@ -90,6 +93,26 @@ pub fn run(config: &Path, out: Option<PathBuf>, threads: Option<usize>, no_plots
         draw(&options.out);
     }
     failed.map_or(Ok(()), Err)
+}
+
+/// `elapsed=12s ETA 1m30s`: the time left if the `steps − step` remaining steps take the mean
+/// time of the `step` done ones (empty before the first step).
+pub(crate) fn eta(elapsed: f64, step: usize, steps: usize) -> String {
+    if step == 0 || !elapsed.is_finite() {
+        return String::new();
+    }
+    let left = elapsed / step as f64 * steps.saturating_sub(step) as f64;
+    format!("elapsed={} ETA {}", duration(elapsed), duration(left))
+}
+
+/// Seconds as `45s`, `3m05s` or `2h07m`.
+fn duration(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    match s {
+        0..=59 => format!("{s}s"),
+        60..=3599 => format!("{}m{:02}s", s / 60, s % 60),
+        _ => format!("{}h{:02}m", s / 3600, s % 3600 / 60),
+    }
 }
 
 /// `multifrac check`: validates a run config and its meshes, solving nothing.
@@ -204,4 +227,19 @@ pub fn plot(dir: &Path) -> Result<()> {
     }
     out!("{}", r.report.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod eta_tests {
+    use super::eta;
+
+    // Expected by hand: 10 s for 5 of 20 steps → 15 steps × 2 s = 30 s left; 100 s for 1 of
+    // 100 → 9 900 s = 2 h 45 min; before any step nothing is shown.
+    #[test]
+    fn eta_is_the_mean_step_time_times_the_steps_left() {
+        assert_eq!(eta(10.0, 5, 20), "elapsed=10s ETA 30s");
+        assert_eq!(eta(100.0, 1, 100), "elapsed=1m40s ETA 2h45m");
+        assert_eq!(eta(3.0, 0, 10), "");
+        assert_eq!(eta(65.0, 10, 10), "elapsed=1m05s ETA 0s");
+    }
 }

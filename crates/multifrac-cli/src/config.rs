@@ -192,9 +192,25 @@ pub fn build_materials(src: &Source, prefix: &str, raw: &BTreeMap<String, RawMat
     raw.iter().map(|(name, m)| Ok((name.clone(), m.build(src, &format!("{prefix}materials.{name}"))?))).collect()
 }
 
-/// Error for the first unassigned cell, if any.
+/// Error for the first unassigned cell, if any, naming the sets it is in (which `[assign]`
+/// could name) or saying it is in none.
 pub fn check_all_assigned(src: &Source, mesh: &Mesh, roles: &[Option<CellRole>]) -> Result<Vec<CellRole>, BadInput> {
-    roles.iter().enumerate().map(|(c, r)| r.ok_or_else(|| src.error("assign", "", format!("element {} is in no assigned element set", mesh.cell_labels[c])))).collect()
+    roles
+        .iter()
+        .enumerate()
+        .map(|(c, r)| {
+            r.ok_or_else(|| {
+                let sets: Vec<&str> = mesh.element_sets.iter().filter(|(_, m)| m.binary_search(&c).is_ok()).map(|(n, _)| n.as_str()).collect();
+                let kind = if matches!(mesh.cells[c], Cell::Tri3(_)) { "triangle" } else { "cohesive element" };
+                let where_ = match sets.as_slice() {
+                    [] => "it is in no element set of the mesh".to_string(),
+                    [one] => format!("it is in element set `{one}`, which [assign] does not name"),
+                    many => format!("it is in element sets {}, which [assign] does not name", many.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")),
+                };
+                src.error("assign", "", format!("element {} ({kind}) is in no assigned element set: {where_}", mesh.cell_labels[c]))
+            })
+        })
+        .collect()
 }
 
 /// An RVE definition read from a raw table; `table` is the prefix for messages (e.g. `rve.circle.`).

@@ -72,7 +72,7 @@ use multifrac::voigt::Plane;
 use multifrac_pre::band::{build_band_specimen, BandConfig, BandReport};
 use multifrac_pre::cohesive::{insert_cohesive, CohesiveConfig, PARTICLE_COHESIVE_SET};
 use multifrac_pre::error::{Param, Scope};
-use multifrac_pre::generate::{GeneratorConfig, Orientation, Shape, SingleCell};
+use multifrac_pre::generate::{GeneratorConfig, Microstructure, Orientation, Shape, SingleCell};
 use multifrac_pre::geometry::Rect;
 use multifrac_pre::mesher::{mesh_stats, MeshConfig, PARTICLE_SET};
 use multifrac_pre::pipeline::{self, PrepConfig, PrepOutput, Source as PrepSource};
@@ -778,7 +778,7 @@ fn run_specimen(cfg: &TemplateConfig, cohesive: Option<&CohesiveConfig>, renumbe
 /// Particle count and area fraction from the mesh itself: Phase2 area over triangle area, and
 /// groups of Phase2 triangles connected through shared nodes or ParticleCohesive elements
 /// (which join the copies of split particle nodes).
-fn particle_stats(mesh: &Mesh) -> (usize, f64) {
+fn particle_stats(mesh: &Mesh) -> ParticleStats {
     let mut parent: Vec<usize> = (0..mesh.num_nodes()).collect();
     fn find(p: &mut [usize], mut i: usize) -> usize {
         while p[i] != i {
@@ -814,7 +814,54 @@ fn particle_stats(mesh: &Mesh) -> (usize, f64) {
     let mut roots: Vec<usize> = particle.iter().filter_map(|&e| if let Cell::Tri3(t) = mesh.cells[e] { Some(t[0]) } else { None }).map(|v| find(&mut parent, v)).collect();
     roots.sort_unstable();
     roots.dedup();
-    (roots.len(), if total > 0.0 { part / total } else { 0.0 })
+    // A piece with a node on the bounding box is clipped there (a particle cut by the border).
+    let (lo, hi) = mesh.nodes.iter().fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
+    let tol = 1e-9 * (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let on_border = |p: [f64; 2]| (0..2).any(|k| (p[k] - lo[k]).abs() <= tol || (p[k] - hi[k]).abs() <= tol);
+    let mut clipped: Vec<usize> = particle
+        .iter()
+        .filter_map(|&e| if let Cell::Tri3(t) = mesh.cells[e] { Some(t) } else { None })
+        .flat_map(|t| t.into_iter())
+        .filter(|&v| on_border(mesh.nodes[v]))
+        .map(|v| find(&mut parent, v))
+        .collect();
+    clipped.sort_unstable();
+    clipped.dedup();
+    ParticleStats { pieces: roots.len(), clipped: clipped.len(), fraction: if total > 0.0 { part / total } else { 0.0 } }
+}
+
+/// Particles as the mesh has them: connected pieces of `Phase2`, of which `clipped` touch the
+/// mesh's bounding box (particles cut by the border, each a separate piece).
+struct ParticleStats {
+    pieces: usize,
+    clipped: usize,
+    fraction: f64,
+}
+
+impl ParticleStats {
+    /// `24` without clipped pieces, else `4 whole + 4 clipped at the border (8 pieces)`.
+    fn describe(&self) -> String {
+        if self.clipped == 0 {
+            self.pieces.to_string()
+        } else {
+            format!("{} whole + {} clipped at the border ({} pieces)", self.pieces - self.clipped, self.clipped, self.pieces)
+        }
+    }
+}
+
+/// Generated particles that cross the RVE border (their extent along x or y passes a side):
+/// each is meshed as several clipped pieces, its periodic images included.
+fn crossing_border(m: &Microstructure) -> usize {
+    let r = &m.rect;
+    m.particles
+        .iter()
+        .filter(|p| {
+            let (c, s) = (p.angle.cos(), p.angle.sin());
+            let ex = (p.a * c).hypot(p.b * s);
+            let ey = (p.a * s).hypot(p.b * c);
+            p.center[0] - ex < r.x0 || p.center[0] + ex > r.x1 || p.center[1] - ey < r.y0 || p.center[1] + ey > r.y1
+        })
+        .count()
 }
 
 /// The cracking zone from `[cohesive]`; `None` when insertion is off.
@@ -952,7 +999,13 @@ pub fn mesh(config: &Path, out: Option<PathBuf>) -> Result<ExitCode> {
             save(p, r)?;
         }
     }
-    let (particles, fraction) = particle_stats(&res.mesh);
+    let stats = particle_stats(&res.mesh);
+    let fraction = stats.fraction;
+    let generated = res.microstructure.as_ref().map(|m| (m.particles.len(), crossing_border(m)));
+    let particles = match generated {
+        Some((n, k)) if k > 0 => format!("{}; generated {n}, {k} of them crossing the border", stats.describe()),
+        _ => stats.describe(),
+    };
     eprintln!("multifrac mesh: {} (kind = \"{}\")", src.path, raw.geometry.kind());
     if let (Some(seg), Job::Pipeline(PrepConfig { source: PrepSource::Image { segment, .. }, .. })) = (&res.segmentation, &job) {
         segmentation_report(seg, segment, raw.output.png.then(|| with_suffix(&out, "_segmentation.png")));

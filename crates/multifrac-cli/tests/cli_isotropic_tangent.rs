@@ -22,8 +22,12 @@ fn homogenize(rve: &Path, tangent: &str) -> serde_json::Value {
 }
 
 fn matrix(v: &serde_json::Value) -> [[f64; 3]; 3] {
+    matrix_at(v, "C")
+}
+
+fn matrix_at(v: &serde_json::Value, key: &str) -> [[f64; 3]; 3] {
     let mut c = [[0.0; 3]; 3];
-    for (i, row) in v["C"].as_array().unwrap().iter().enumerate() {
+    for (i, row) in v[key].as_array().unwrap_or_else(|| panic!("no {key} in {v}")).iter().enumerate() {
         for (j, x) in row.as_array().unwrap().iter().enumerate() {
             c[i][j] = x.as_f64().unwrap();
         }
@@ -56,7 +60,7 @@ fn homogeneous_rve_fit_is_its_tangent_and_its_material() {
         std::fs::write(&rve, format!("mesh = \"square.inp\"\nplane = \"{plane}\"\n[materials.m]\nmodel = \"elastic\"\nE = {e}\nnu = {nu}\n[assign]\nSquare = \"m\"\n")).unwrap();
         let (aniso, iso) = (homogenize(&rve, "condensation"), homogenize(&rve, "isotropic"));
         let scale = e;
-        assert!(max_difference(&matrix(&aniso), &matrix(&iso)) < 1e-12 * scale, "{plane}: fit differs from the isotropic C*");
+        assert!(max_difference(&matrix(&aniso), &matrix_at(&iso, "C_isotropic")) < 1e-12 * scale, "{plane}: fit differs from the isotropic C*");
         let fit = &iso["isotropic"];
         assert!((fit["E"].as_f64().unwrap() - e).abs() < 1e-9 * e, "{plane}: E* = {}", fit["E"]);
         assert!((fit["nu"].as_f64().unwrap() - nu).abs() < 1e-12, "{plane}: ν* = {}", fit["nu"]);
@@ -70,7 +74,10 @@ fn circle_cell_fit_matches_the_anisotropic_tangent() {
     let rve = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/beam_fe2_elastic/rve_circle.toml");
     let aniso = matrix(&homogenize(&rve, "condensation"));
     let iso = homogenize(&rve, "isotropic");
-    let c = matrix(&iso);
+    // Issue 33: "C" stays the anisotropic C* (bit for bit), the fit is "C_isotropic" beside it.
+    assert_eq!(matrix(&iso), aniso, "--tangent isotropic must keep \"C\" anisotropic");
+    assert!(homogenize(&rve, "condensation")["C_isotropic"].is_null());
+    let c = matrix_at(&iso, "C_isotropic");
     assert!(max_difference(&c, &fit_plane_strain(&aniso)) < 1e-9 * aniso[0][0], "the fit is not eqs. 4.10–4.14 of C*");
     let d = max_difference(&c, &aniso);
     assert!(d < 0.01 * aniso[0][0], "isotropic and anisotropic C* differ by {d} (|C11| = {})", aniso[0][0]);

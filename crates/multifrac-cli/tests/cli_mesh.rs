@@ -379,3 +379,41 @@ fn bad_inputs_exit_2_naming_file_line_and_key() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+// Issue 33 ("count = 6 reported as particles: 8"): the mesh report counts whole particles and
+// pieces clipped at the border apart. Setup: 6 generated circles at fraction 0.3 (seed 5). The
+// expectation is derived from the generated layout itself (multifrac_pre::generate with the same
+// keys), not from the mesh: a circle inside the cell is one whole piece; one crossing a side of
+// the periodic cell is cut into 2 pieces (itself and its image), one crossing a corner into 4.
+// Expected: `particles: W whole + C clipped at the border (W + C pieces); generated 6, K of them
+// crossing the border`, with W, C and K so counted (the seed is chosen so that K > 0).
+#[test]
+fn generated_particles_report_whole_and_clipped_pieces() {
+    use multifrac_pre::generate::{generate, GeneratorConfig};
+    let dir = workdir("clipped");
+    let cfg = dir.join("six.toml");
+    std::fs::write(
+        &cfg,
+        "[geometry]\nkind = \"generate\"\nwidth = 1.0\ncount = 6\ntarget_fraction = 0.3\nmin_gap = 0.02\nseed = 5\n[mesh]\nmax_size = 0.05\n[output]\npng = false\n",
+    )
+    .unwrap();
+    let o = mesh_cmd(&cfg, &dir.join("six.inp"));
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    let m = generate(&GeneratorConfig::circles(1.0, 6, 0.3, 0.02, 5)).unwrap();
+    let (mut whole, mut clipped, mut crossing) = (0, 0, 0);
+    for p in &m.particles {
+        let r = p.a;
+        let cx = usize::from(p.center[0] - r < 0.0 || p.center[0] + r > 1.0);
+        let cy = usize::from(p.center[1] - r < 0.0 || p.center[1] + r > 1.0);
+        if cx + cy == 0 {
+            whole += 1;
+        } else {
+            crossing += 1;
+            clipped += (1 + cx) * (1 + cy);
+        }
+    }
+    assert!(crossing > 0, "seed 5 gives no crossing particle: pick another");
+    let expected = format!("particles: {whole} whole + {clipped} clipped at the border ({} pieces); generated 6, {crossing} of them crossing the border", whole + clipped);
+    assert!(err.contains(&expected), "expected {expected:?} in:\n{err}");
+}

@@ -125,6 +125,32 @@ fn bad_inputs_name_file_line_and_key() {
     }
 }
 
+/// Issue 33: an element that no `[assign]` set covers is named with the sets it is in.
+/// Setup: the beam with its first triangle moved from `Beam` into a set `Corner` (and, in the
+/// second case, into no set). Expected: exit 2 naming `assign`, the element label, and `Corner`
+/// (or "no element set of the mesh").
+#[test]
+fn unassigned_element_names_its_sets() {
+    for (name, corner) in [("in-corner", true), ("in-none", false)] {
+        let dir = tmpdir(&format!("unassigned-{name}"));
+        let mut mesh = beam(40, 8, 100.0, 20.0);
+        mesh.element_sets.get_mut("Beam").unwrap().retain(|&c| c != 0);
+        if corner {
+            mesh.element_sets.insert("Corner".into(), vec![0]);
+        }
+        write_inp_file(&dir.join("beam.inp"), &mesh, Plane::Stress).unwrap();
+        std::fs::write(dir.join("beam.toml"), BEAM_CONFIG).unwrap();
+        let o = bin().args(["check", dir.join("beam.toml").to_str().unwrap()]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        let label = mesh.cell_labels[0];
+        let expected = if corner { "it is in element set `Corner`, which [assign] does not name".to_string() } else { "it is in no element set of the mesh".to_string() };
+        for n in ["beam.toml", "`assign`", &format!("element {label} (triangle) is in no assigned element set"), &expected] {
+            assert!(err.contains(n), "{name}: {err:?} lacks {n:?}");
+        }
+    }
+}
+
 /// A homogeneous RVE (one material everywhere) must return its own C (exact for any BC), and
 /// `bifurcation` chained on that JSON gives det Q = μ(λ+2μ) (plane strain, isotropic).
 #[test]
