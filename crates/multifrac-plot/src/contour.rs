@@ -26,6 +26,9 @@ pub struct TriContour {
     pub segments: Vec<([[f64; 2]; 2], f64)>,
     /// Fixed colour-bar range (e.g. damage 0–1); `None`: the range of the values.
     pub limits: Option<(f64, f64)>,
+    /// Black segments drawn over everything, off the colour scale (the cracked interfaces of
+    /// the global mesh).
+    pub marks: Vec<[[f64; 2]; 2]>,
 }
 
 /// Blue → cyan → green → yellow → red, the usual FE contour scale; `t` in [0, 1].
@@ -135,6 +138,7 @@ impl Drawing for TriContour {
             let colour = |v: f64| colour_map((v - lo) / (hi - lo));
             chart.draw_series(self.segments.iter().map(|(p, v)| PathElement::new(vec![(p[0][0], p[0][1]), (p[1][0], p[1][1])], colour(*v).stroke_width(2))))?;
         }
+        chart.draw_series(self.marks.iter().map(|p| PathElement::new(vec![(p[0][0], p[0][1]), (p[1][0], p[1][1])], BLACK.stroke_width(3))))?;
         if let Some((lo, hi)) = range {
             draw_colour_bar(&bar, lo, hi, &self.field_label)?;
         }

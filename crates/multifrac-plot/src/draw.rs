@@ -120,6 +120,25 @@ pub struct Panel {
     pub equal_aspect: bool,
     /// Concentric reference circles (radii) drawn in light grey, for polar plots.
     pub circles: Vec<f64>,
+    /// Horizontal reference lines (y, label), dashed dark grey, the label at the line's right end
+    /// (e.g. the localization tolerance).
+    pub hlines: Vec<(f64, String)>,
+}
+
+/// Legend rows that fit beside a panel; with more labelled series than palette colours the
+/// series are told apart by a colour ramp in their order instead (a colour bar by label).
+const MAX_LEGEND_ROWS: usize = PALETTE.len();
+
+/// The colour of series `i` of `n`: the palette, or with more than [`MAX_LEGEND_ROWS`] series a
+/// ramp from blue (first) through green to red (last), so that no two series share a colour.
+pub(crate) fn series_colour(i: usize, n: usize) -> RGBColor {
+    if n <= MAX_LEGEND_ROWS {
+        return PALETTE[i % PALETTE.len()];
+    }
+    let t = if n > 1 { i as f64 / (n - 1) as f64 } else { 0.0 };
+    let lerp = |a: f64, b: f64, u: f64| (a + (b - a) * u).round() as u8;
+    let (a, b, u) = if t < 0.5 { ((31.0, 119.0, 180.0), (44.0, 160.0, 44.0), 2.0 * t) } else { ((44.0, 160.0, 44.0), (214.0, 39.0, 40.0), 2.0 * t - 1.0) };
+    RGBColor(lerp(a.0, b.0, u), lerp(a.1, b.1, u), lerp(a.2, b.2, u))
 }
 
 /// Tick label text: plain for ordinary magnitudes, scientific for very large/small ones;
@@ -168,6 +187,10 @@ impl Panel {
             x0 = x0.min(v);
             x1 = x1.max(v);
         }
+        for &(v, _) in self.hlines.iter().filter(|v| v.0.is_finite()) {
+            y0 = y0.min(v);
+            y1 = y1.max(v);
+        }
         for &r in &self.circles {
             x0 = x0.min(-r);
             x1 = x1.max(r);
@@ -191,6 +214,18 @@ impl Panel {
             area.margin(0, 0, pad, pad)
         } else {
             area.clone()
+        };
+        // The legend goes in a strip right of the chart, never over the curves.
+        let labelled: Vec<usize> = (0..self.series.len()).filter(|&i| !self.series[i].label.is_empty()).collect();
+        let n = self.series.len();
+        let (area, legend) = if labelled.is_empty() {
+            (area, None)
+        } else {
+            let (w, _) = area.dim_in_pixel();
+            let longest = labelled.iter().map(|&i| self.series[i].label.chars().count()).max().unwrap_or(0) as u32;
+            let strip = if n > MAX_LEGEND_ROWS { 150 } else { (44 + 8 * longest).clamp(90, w / 3) };
+            let (a, b) = area.split_horizontally(w.saturating_sub(strip));
+            (a, Some(b))
         };
         let ((x0, x1), (y0, y1)) = self.ranges();
         let mut chart = ChartBuilder::on(&area).caption(&self.title, (FONT, 21)).margin(12).x_label_area_size(45).y_label_area_size(75).build_cartesian_2d(x0..x1, y0..y1)?;
@@ -219,27 +254,61 @@ impl Panel {
         for &v in self.vlines.iter().filter(|v| v.is_finite()) {
             chart.draw_series(DashedLineSeries::new(vec![(v, y0), (v, y1)], 6, 4, red.stroke_width(1)))?;
         }
-        let mut labelled = false;
-        for (i, s) in self.series.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
-            let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(finite).collect();
-            if matches!(s.style, SeriesStyle::Line | SeriesStyle::LineAndMarkers) {
-                let ann = chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?;
-                if !s.label.is_empty() {
-                    labelled = true;
-                    ann.label(&s.label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-                }
-            }
-            if matches!(s.style, SeriesStyle::Markers | SeriesStyle::LineAndMarkers) {
-                let ann = chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
-                if s.style == SeriesStyle::Markers && !s.label.is_empty() {
-                    labelled = true;
-                    ann.label(&s.label).legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
-                }
+        let dark = RGBColor(90, 90, 90);
+        for (v, label) in self.hlines.iter().filter(|v| v.0.is_finite()) {
+            chart.draw_series(DashedLineSeries::new(vec![(x0, *v), (x1, *v)], 8, 5, dark.stroke_width(2)))?;
+            if !label.is_empty() {
+                // Just under the line (text hangs from its anchor), clear of the y axis.
+                chart.draw_series(std::iter::once(Text::new(label.clone(), (x0 + 0.55 * (x1 - x0), *v), (FONT, 15).into_font().color(&dark))))?;
             }
         }
-        if labelled {
-            chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font((FONT, 15)).position(SeriesLabelPosition::UpperRight).draw()?;
+        for (i, s) in self.series.iter().enumerate() {
+            let color = series_colour(i, n);
+            let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(finite).collect();
+            if matches!(s.style, SeriesStyle::Line | SeriesStyle::LineAndMarkers) {
+                chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?;
+            }
+            if matches!(s.style, SeriesStyle::Markers | SeriesStyle::LineAndMarkers) {
+                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
+            }
+        }
+        if let Some(strip) = legend {
+            self.draw_legend(&strip, &labelled)?;
+        }
+        Ok(())
+    }
+
+    /// The legend in its strip: one row per labelled series (a line or marker in its colour
+    /// and the label), or with more than [`MAX_LEGEND_ROWS`] series a colour bar from the first
+    /// label (top) to the last (bottom).
+    fn draw_legend<DB: DrawingBackend>(&self, strip: &DrawingArea<DB, Shift>, labelled: &[usize]) -> Result<(), DrawError> {
+        let n = self.series.len();
+        let font = (FONT, 15).into_font();
+        let top = 40;
+        if n > MAX_LEGEND_ROWS {
+            let (_, h) = strip.dim_in_pixel();
+            let bar_h = (h as i32 - 2 * top - 40).max(40);
+            for k in 0..bar_h {
+                let c = series_colour((k as usize * (n - 1)) / (bar_h as usize).max(1), n);
+                strip.draw(&PathElement::new(vec![(8, top + 20 + k), (26, top + 20 + k)], c.stroke_width(1)))?;
+            }
+            strip.draw(&Text::new(format!("{n} series"), (8, top - 2), font.clone()))?;
+            let first = &self.series[labelled[0]].label;
+            let last = &self.series[*labelled.last().unwrap_or(&0)].label;
+            strip.draw(&Text::new(first.clone(), (32, top + 14), font.clone()))?;
+            strip.draw(&Text::new(last.clone(), (32, top + 8 + bar_h), font))?;
+            return Ok(());
+        }
+        for (row, &i) in labelled.iter().enumerate() {
+            let s = &self.series[i];
+            let color = series_colour(i, n);
+            let y = top + 22 * row as i32;
+            if s.style == SeriesStyle::Markers {
+                strip.draw(&Circle::new((18, y), 4, color.filled()))?;
+            } else {
+                strip.draw(&PathElement::new(vec![(6, y), (30, y)], color.stroke_width(2)))?;
+            }
+            strip.draw(&Text::new(s.label.clone(), (36, y - 9), font.clone()))?;
         }
         Ok(())
     }

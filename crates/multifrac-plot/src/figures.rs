@@ -3,7 +3,7 @@
 
 use crate::contour::{plot_contour, TriContour};
 use crate::draw::{plot_panels, Figure, Panel, Series, SeriesStyle};
-use crate::results::{elements_in_order, BifurcationRow, CurvePoint, Elimination, LoadStep, SolverStep, TangentRow};
+use crate::results::{elements_in_order, BifurcationRow, CurveMeaning, CurvePoint, Elimination, LoadStep, SolverStep, TangentRow};
 use crate::vtu::{VtuMesh, VTK_QUAD, VTK_TRIANGLE};
 use crate::PlotError;
 use std::path::{Path, PathBuf};
@@ -20,12 +20,34 @@ pub struct FigureEntry {
     pub figure: Figure,
 }
 
+/// A compact table the report shows after the figures, instead of one figure per element
+/// (the localized and eliminated points that were not watched).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SummaryTable {
+    pub id: String,
+    pub title: String,
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
 /// Figures written so far and notes on what was skipped and why.
 #[derive(Debug, Default)]
 pub(crate) struct Figures {
     pub dir: PathBuf,
     pub entries: Vec<FigureEntry>,
     pub notes: Vec<String>,
+    pub tables: Vec<SummaryTable>,
+}
+
+/// The elements that get their own figures: the watched ones present, else the first present
+/// (a run without `[output] watch` still shows one). The rest go to a table.
+pub(crate) fn shown(present: &[String], watched: &[String]) -> Vec<String> {
+    let w: Vec<String> = present.iter().filter(|e| watched.contains(e)).cloned().collect();
+    if w.is_empty() {
+        present.first().cloned().into_iter().collect()
+    } else {
+        w
+    }
 }
 
 /// Element labels become part of file names: keep them to a safe character set.
@@ -47,33 +69,47 @@ impl Figures {
     }
 
     /// Load against displacement, eliminations as red markers on the curve and dashed lines.
-    pub(crate) fn load_displacement(&mut self, ld: &[LoadStep], eliminated: Option<&[Elimination]>) -> Result<(), PlotError> {
+    /// Under indirect control (a `relative_displacement` column) the abscissa is the controlled
+    /// w; the axis title says what is plotted (`meaning`, from the run's config).
+    pub(crate) fn load_displacement(&mut self, ld: &[LoadStep], eliminated: Option<&[Elimination]>, meaning: &CurveMeaning) -> Result<(), PlotError> {
+        let relative = ld.iter().all(|r| r.relative_displacement.is_some()) && !ld.is_empty();
+        let x_of = |r: &LoadStep| if relative { r.relative_displacement.unwrap_or(f64::NAN) } else { r.displacement };
+        let (x_label, what) = if relative {
+            let w = meaning.relative.clone().unwrap_or_else(|| "relative displacement w".into());
+            (format!("|{w}| (controlled)"), format!("the controlled relative displacement {w} (column relative_displacement)"))
+        } else {
+            match &meaning.displacement {
+                Some(d) => (format!("|{d}|"), d.clone()),
+                None => ("|displacement|".into(), "displacement".into()),
+            }
+        };
         // |load| against |displacement|: a beam pressed down has both negative, and a curve in
         // the third quadrant reads badly; the caption states the signs of the file.
-        let curve = Series { label: "load".into(), points: ld.iter().map(|r| (r.displacement.abs(), r.load.abs())).collect(), style: SeriesStyle::Line };
+        let curve = Series { label: "load".into(), points: ld.iter().map(|r| (x_of(r).abs(), r.load.abs())).collect(), style: SeriesStyle::Line };
         let peak = ld.iter().max_by(|a, b| a.load.abs().total_cmp(&b.load.abs()));
         let signs = match peak {
-            Some(p) if p.load < 0.0 || p.displacement < 0.0 => format!(
-                " Absolute values: at the peak load_displacement.csv has displacement {} and load {} (negative: against the axis).",
-                if p.displacement < 0.0 { "< 0" } else { "≥ 0" },
+            Some(p) if p.load < 0.0 || x_of(p) < 0.0 => format!(
+                " Absolute values: at the peak load_displacement.csv has {} {} and load {} (negative: against the axis).",
+                if relative { "relative_displacement" } else { "displacement" },
+                if x_of(p) < 0.0 { "< 0" } else { "≥ 0" },
                 if p.load < 0.0 { "< 0" } else { "≥ 0" }
             ),
             _ => " Absolute values (both positive in load_displacement.csv).".into(),
         };
         let mut series = vec![curve];
         let mut vlines = Vec::new();
-        let mut caption = format!("Load against prescribed displacement.{signs}");
+        let mut caption = format!("Load against {what}.{signs}");
         if let Some(el) = eliminated {
             let mut steps: Vec<usize> = el.iter().map(|e| e.step).collect();
             steps.sort_unstable();
             steps.dedup();
-            let events: Vec<(f64, f64)> = steps.iter().filter_map(|s| ld.iter().find(|r| r.step == *s)).map(|r| (r.displacement.abs(), r.load.abs())).collect();
+            let events: Vec<(f64, f64)> = steps.iter().filter_map(|s| ld.iter().find(|r| r.step == *s)).map(|r| (x_of(r).abs(), r.load.abs())).collect();
             if events.len() < steps.len() {
                 self.notes.push(format!("{} elimination step(s) are not in load_displacement.csv and are not marked", steps.len() - events.len()));
             }
             vlines = events.iter().map(|p| p.0).collect();
             caption = format!(
-                "Load against prescribed displacement; red markers and dashed lines: steps with \
+                "Load against {what}; red markers and dashed lines: steps with \
                  element elimination ({} elements in {} steps).{signs}",
                 el.len(),
                 events.len()
@@ -84,9 +120,16 @@ impl Figures {
         } else {
             self.notes.push("eliminated.csv not found: no elimination events marked".into());
         }
-        let panel = Panel { x_label: "|displacement|".into(), y_label: "|load|".into(), series, vlines, ..Panel::default() };
+        let title = if relative {
+            "Load against the controlled relative displacement"
+        } else if meaning.displacement.as_deref().is_some_and(|d| d.starts_with("prescribed")) {
+            "Load against prescribed displacement"
+        } else {
+            "Load against displacement"
+        };
+        let panel = Panel { x_label, y_label: meaning.load.as_ref().map_or("|load|".to_string(), |l| format!("|load| ({l})")), series, vlines, ..Panel::default() };
         let name = "load_displacement".to_string();
-        let fig = plot_panels(&self.stem(&name), "Load against prescribed displacement", &[panel])?;
+        let fig = plot_panels(&self.stem(&name), title, &[panel])?;
         self.push(name, caption, fig);
         Ok(())
     }
@@ -132,6 +175,11 @@ impl Figures {
         const DIAG: [usize; 3] = [0, 4, 8];
         const OFF: [usize; 6] = [1, 3, 2, 6, 5, 7];
         let present = elements_in_order(rows.iter().map(|r| r.element.as_str()));
+        if present.is_empty() {
+            // A single-scale run writes the header only: no empty chart.
+            self.notes.push("tangents.csv has no rows (no linked points): C* figures skipped".into());
+            return Ok(());
+        }
         let mut chosen: Vec<String> = present.iter().filter(|e| watched.contains(e)).cloned().collect();
         let why = if chosen.is_empty() {
             let first_eliminated = eliminated.and_then(|el| el.iter().map(|e| e.element.clone()).find(|e| present.contains(e)));
@@ -210,31 +258,69 @@ impl Figures {
         Ok(())
     }
 
-    /// Localization indicator min_θ det Q / det Q₀ against time, one series per element.
-    pub(crate) fn det_ratio(&mut self, rows: &[BifurcationRow]) -> Result<(), PlotError> {
-        let series: Vec<Series> = elements_in_order(rows.iter().map(|r| r.element.as_str()))
-            .into_iter()
+    /// Localization indicator min_θ det Q / det Q₀ against time, one series per element, with
+    /// the tolerance drawn; beyond ten elements the lines are coloured by element order (a
+    /// colour bar from the first label to the last) instead of a legend.
+    pub(crate) fn det_ratio(&mut self, rows: &[BifurcationRow], tolerance: Option<f64>) -> Result<(), PlotError> {
+        let elements = elements_in_order(rows.iter().map(|r| r.element.as_str()));
+        if elements.is_empty() {
+            self.notes.push("bifurcation.csv has no rows (no linked points): localization figure skipped".into());
+            return Ok(());
+        }
+        let series: Vec<Series> = elements
+            .iter()
             .map(|el| {
-                let pts = rows.iter().filter(|r| r.element == el).map(|r| (r.time, r.det_ratio)).collect();
+                let pts = rows.iter().filter(|r| &r.element == el).map(|r| (r.time, r.det_ratio)).collect();
                 Series::line(format!("element {el}"), pts)
             })
             .collect();
-        let panel = Panel { x_label: "time".into(), y_label: "min det Q / initial det Q".into(), series, ..Panel::default() };
+        let hlines = tolerance.map(|t| vec![(t, format!("tolerance {t}"))]).unwrap_or_default();
+        let many = series.len() > crate::draw::PALETTE.len();
+        let panel = Panel { x_label: "time".into(), y_label: "min det Q / initial det Q".into(), series, hlines, ..Panel::default() };
         let name = "det_ratio".to_string();
         let fig = plot_panels(&self.stem(&name), "Localization indicator", &[panel])?;
+        let colours = if many {
+            format!(" Lines coloured by element label order, from blue (element {}) through green to red (element {}).", elements[0], elements[elements.len() - 1])
+        } else {
+            String::new()
+        };
+        let tol = tolerance.map_or(String::new(), |t| format!(" (dashed: {t})"));
         self.push(
             name,
-            "Ratio of the minimum of det Q(θ) to its initial value against time, per linked element; \
-             the RVE localizes where it falls to the tolerance."
-                .into(),
+            format!(
+                "Ratio of the minimum of det Q(θ) to its initial value against time, for the {} linked element(s); \
+                 the RVE localizes where it falls to the tolerance{tol}.{colours}",
+                elements.len()
+            ),
             fig,
         );
         Ok(())
     }
 
-    /// det Q(θ) at the chosen steps, cartesian and polar, one pair of figures per element.
-    pub(crate) fn det_q_curves(&mut self, pts: &[CurvePoint]) -> Result<(), PlotError> {
-        for el in elements_in_order(pts.iter().map(|p| p.element.as_str())) {
+    /// det Q(θ) at the chosen steps, cartesian and polar, one pair of figures per watched
+    /// element (else the first); the other elements' curves (each point at its localization)
+    /// go to a table: element, step, min det Q and its θ.
+    pub(crate) fn det_q_curves(&mut self, pts: &[CurvePoint], watched: &[String]) -> Result<(), PlotError> {
+        let present = elements_in_order(pts.iter().map(|p| p.element.as_str()));
+        let show = shown(&present, watched);
+        let mut rows = Vec::new();
+        for el in present.iter().filter(|e| !show.contains(e)) {
+            let mine: Vec<&CurvePoint> = pts.iter().filter(|p| &p.element == el).collect();
+            let last = mine.iter().map(|p| p.step).max().unwrap_or(0);
+            let min = mine.iter().filter(|p| p.step == last).min_by(|a, b| a.det_q.total_cmp(&b.det_q));
+            if let Some(m) = min {
+                rows.push(vec![el.clone(), last.to_string(), format!("{:.4e}", m.det_q), format!("{:.1}", m.theta_deg)]);
+            }
+        }
+        if !rows.is_empty() {
+            self.tables.push(SummaryTable {
+                id: "detq_table".into(),
+                title: format!("det Q(θ) of the {} other linked points with curves (not watched)", rows.len()),
+                header: vec!["element".into(), "step".into(), "min det Q".into(), "θ at min [deg]".into()],
+                rows,
+            });
+        }
+        for el in show {
             let mine: Vec<&CurvePoint> = pts.iter().filter(|p| p.element == el).collect();
             let mut steps: Vec<usize> = mine.iter().map(|p| p.step).collect();
             steps.sort_unstable();
@@ -302,7 +388,20 @@ impl Figures {
         let mut c = TriContour { field_label: "σ_xx".into(), points: mesh.points.clone(), ..TriContour::default() };
         let mut values = Vec::new();
         let mut removed = 0;
+        // Cohesive elements at or past CRACK_DAMAGE: the crack, drawn black along their mid-lines.
+        let damage = mesh.cell_array("damage");
+        let mut interfaces = 0;
         for (cell, &v) in sxx.iter().enumerate() {
+            if mesh.types[cell] == VTK_QUAD {
+                interfaces += 1;
+                if damage.is_some_and(|d| d.values[cell * d.components] >= CRACK_DAMAGE) {
+                    let n = mesh.cell(cell);
+                    let p = |i: usize| mesh.points[n[i]];
+                    let mid = |a: [f64; 2], b: [f64; 2]| [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+                    c.marks.push([mid(p(0), p(3)), mid(p(1), p(2))]);
+                }
+                continue;
+            }
             if mesh.types[cell] != VTK_TRIANGLE {
                 continue;
             }
@@ -319,7 +418,8 @@ impl Figures {
         c.title = format!("σ_xx, {stem}");
         let name = "global_sigma_xx".to_string();
         let fig = plot_contour(&self.stem(&name), &c)?;
-        self.push(name, format!("σ_xx on the global mesh at the last written step ({stem}); {removed} eliminated element(s) removed."), fig);
+        let cracks = if interfaces > 0 { format!(" Black: the {} of {interfaces} cohesive elements with damage ≥ {CRACK_DAMAGE}.", c.marks.len()) } else { String::new() };
+        self.push(name, format!("σ_xx on the global mesh at the last written step ({stem}); {removed} eliminated element(s) removed.{cracks}"), fig);
         Ok(())
     }
 
@@ -424,6 +524,42 @@ impl Figures {
             ),
             fig,
         );
+        Ok(())
+    }
+}
+
+impl Figures {
+    /// One table row per RVE that has a VTU series but no contour figure: element, step of
+    /// elimination (if any), its last file, cohesive elements, how many are cracked (damage ≥
+    /// [`CRACK_DAMAGE`]) and the largest damage.
+    pub(crate) fn rve_table(&mut self, rves: &[(String, PathBuf)], eliminated: Option<&[Elimination]>) -> Result<(), PlotError> {
+        if rves.is_empty() {
+            return Ok(());
+        }
+        let mut rows = Vec::new();
+        for (element, path) in rves {
+            let mesh = VtuMesh::read(path)?;
+            let damage = mesh.cell_array("damage");
+            let quads: Vec<usize> = (0..mesh.n_cells()).filter(|&c| mesh.types[c] == VTK_QUAD).collect();
+            let d = |c: usize| damage.map_or(f64::NAN, |a| a.values[c * a.components]);
+            let cracked = quads.iter().filter(|&&c| d(c) >= CRACK_DAMAGE).count();
+            let largest = quads.iter().map(|&c| d(c)).fold(f64::NAN, f64::max);
+            let step = eliminated.and_then(|el| el.iter().find(|e| &e.element == element)).map_or("—".to_string(), |e| e.step.to_string());
+            rows.push(vec![
+                element.clone(),
+                step,
+                file_stem(path),
+                quads.len().to_string(),
+                cracked.to_string(),
+                if largest.is_finite() { format!("{largest:.3}") } else { "—".into() },
+            ]);
+        }
+        self.tables.push(SummaryTable {
+            id: "rve_table".into(),
+            title: format!("The {} other RVEs with VTU files (not watched; set [output] watch for their figures)", rows.len()),
+            header: ["element", "eliminated at step", "last file", "cohesive elements", &format!("damage ≥ {CRACK_DAMAGE}"), "largest damage"].map(String::from).to_vec(),
+            rows,
+        });
         Ok(())
     }
 }

@@ -53,7 +53,7 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
         figs.notes.push(format!("{file} not found: {what} skipped"));
     };
     match &ld {
-        Some(rows) => figs.load_displacement(rows, eliminated.as_deref())?,
+        Some(rows) => figs.load_displacement(rows, eliminated.as_deref(), &results::curve_meaning(dir))?,
         None => missing(&mut figs, "load_displacement.csv", "load–displacement figure"),
     }
     match &solver_steps {
@@ -67,12 +67,13 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
         }
         None => missing(&mut figs, "tangents.csv", "C* figures"),
     }
+    let watched = results::watched(dir);
     match &bifurcation {
-        Some(rows) => figs.det_ratio(rows)?,
+        Some(rows) => figs.det_ratio(rows, results::localization_tolerance(dir))?,
         None => missing(&mut figs, "bifurcation.csv", "det ratio figure"),
     }
     match &curves {
-        Some(rows) => figs.det_q_curves(rows)?,
+        Some(rows) => figs.det_q_curves(rows, &watched)?,
         None => missing(&mut figs, "bifurcation_curves.csv", "det Q(θ) figures"),
     }
     let vtk = dir.join(layout::VTK_DIR);
@@ -91,9 +92,19 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
         if rves.is_empty() {
             missing(&mut figs, "rve_*.pvd / vtk/rve_*_*.vtu", "RVE contours");
         }
-        for (element, path) in rves {
-            figs.rve_contour(&element, &path)?;
+        // Contours for the watched RVEs (else the first); every other RVE (each written at its
+        // localization) is one row of a table.
+        let labels: Vec<String> = rves.iter().map(|(e, _)| e.clone()).collect();
+        let show = figures::shown(&labels, &watched);
+        let mut others = Vec::new();
+        for (element, path) in &rves {
+            if show.contains(element) {
+                figs.rve_contour(element, path)?;
+            } else {
+                others.push((element.clone(), path.clone()));
+            }
         }
+        figs.rve_table(&others, eliminated.as_deref())?;
     } else {
         missing(&mut figs, "vtk/", "contour figures");
     }
@@ -108,6 +119,7 @@ pub fn plot_results_dir(dir: &Path) -> Result<PlotReport, PlotError> {
             summary: summary.as_ref(),
             config,
             figures: &figs.entries,
+            tables: &figs.tables,
             notes: &figs.notes,
             steps: ld.as_deref(),
             eliminated: eliminated.as_deref(),

@@ -1,7 +1,7 @@
 //! `report.html`: one self-contained page (figures inlined as base64 PNG data URIs, inline
 //! CSS, no external references) with the inputs, the summary, the figures and the step table.
 
-use crate::figures::FigureEntry;
+use crate::figures::{FigureEntry, SummaryTable};
 use crate::results::{Elimination, LoadStep};
 use crate::PlotError;
 use std::fmt::Write as _;
@@ -91,6 +91,7 @@ pub(crate) struct ReportInput<'a> {
     pub summary: Option<&'a serde_json::Map<String, serde_json::Value>>,
     pub config: Option<String>,
     pub figures: &'a [FigureEntry],
+    pub tables: &'a [SummaryTable],
     pub notes: &'a [String],
     pub steps: Option<&'a [LoadStep]>,
     pub eliminated: Option<&'a [Elimination]>,
@@ -107,6 +108,11 @@ pub(crate) fn write_report(dir: &Path, r: &ReportInput) -> Result<PathBuf, PlotE
          <title>{t}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n<h1>{t}</h1>\n",
         t = escape(&r.title)
     );
+    // First things first: the load–displacement figure opens the report.
+    let first = r.figures.iter().position(|f| f.name == "load_displacement");
+    if let Some(k) = first {
+        figure(&mut h, &r.figures[k])?;
+    }
     h.push_str("<h2 id=\"summary\">Summary</h2>\n");
     match r.summary {
         Some(m) => {
@@ -140,16 +146,25 @@ pub(crate) fn write_report(dir: &Path, r: &ReportInput) -> Result<PathBuf, PlotE
     if r.figures.is_empty() {
         h.push_str("<p>No figures could be drawn from this directory.</p>\n");
     }
-    for f in r.figures {
-        let png = std::fs::read(&f.figure.png).map_err(|e| PlotError::io(&f.figure.png, e))?;
-        let _ = writeln!(
-            h,
-            "<figure id=\"{id}\">\n<img src=\"data:image/png;base64,{data}\" alt=\"{alt}\">\n\
-             <figcaption>{alt}</figcaption>\n</figure>",
-            id = escape(&f.name),
-            data = base64(&png),
-            alt = escape(&f.caption)
-        );
+    for (k, f) in r.figures.iter().enumerate() {
+        if Some(k) != first {
+            figure(&mut h, f)?;
+        }
+    }
+    for t in r.tables {
+        let _ = writeln!(h, "<h3 id=\"{}\">{}</h3>\n<div class=\"steps\">\n<table>\n<thead>\n<tr>", escape(&t.id), escape(&t.title));
+        for c in &t.header {
+            let _ = write!(h, "<th>{}</th>", escape(c));
+        }
+        h.push_str("</tr>\n</thead>\n<tbody>\n");
+        for row in &t.rows {
+            h.push_str("<tr>");
+            for c in row {
+                let _ = write!(h, "<td>{}</td>", escape(c));
+            }
+            h.push_str("</tr>\n");
+        }
+        h.push_str("</tbody>\n</table>\n</div>\n");
     }
     if !r.notes.is_empty() {
         h.push_str("<h2 id=\"notes\">Notes</h2>\n<ul>\n");
@@ -186,6 +201,20 @@ pub(crate) fn write_report(dir: &Path, r: &ReportInput) -> Result<PathBuf, PlotE
     let path = dir.join(multifrac::io::layout::REPORT);
     std::fs::write(&path, h).map_err(|e| PlotError::io(&path, e))?;
     Ok(path)
+}
+
+/// One figure: the PNG inlined, its caption under it.
+fn figure(h: &mut String, f: &FigureEntry) -> Result<(), PlotError> {
+    let png = std::fs::read(&f.figure.png).map_err(|e| PlotError::io(&f.figure.png, e))?;
+    let _ = writeln!(
+        h,
+        "<figure id=\"{id}\">\n<img src=\"data:image/png;base64,{data}\" alt=\"{alt}\">\n\
+         <figcaption>{alt}</figcaption>\n</figure>",
+        id = escape(&f.name),
+        data = base64(&png),
+        alt = escape(&f.caption)
+    );
+    Ok(())
 }
 
 #[cfg(test)]

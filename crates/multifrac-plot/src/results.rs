@@ -14,6 +14,55 @@ pub(crate) struct LoadStep {
     pub time: f64,
     pub displacement: f64,
     pub load: f64,
+    /// The controlled relative displacement w (`[arc_length.relative]` runs only).
+    pub relative_displacement: Option<f64>,
+}
+
+/// What the columns of `load_displacement.csv` measure, from the run's `config.toml` copy: the
+/// axis titles of the load–displacement figure.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(crate) struct CurveMeaning {
+    /// `displacement`: e.g. "prescribed u_y of node set Load" (time control) or "mean
+    /// displacement of node set Right along the load" (arc length); `None` when unknown.
+    pub displacement: Option<String>,
+    /// `relative_displacement`: "w = (ū(CrackRight) − ū(CrackLeft))·(1, 0)".
+    pub relative: Option<String>,
+    /// `load`: "sum of the reactions of node set Load" (time control) or "λ × reference force
+    /// of node set Right" (arc length).
+    pub load: Option<String>,
+}
+
+/// [`CurveMeaning`] of the run in `dir`; empty when its config copy is absent or unreadable.
+pub(crate) fn curve_meaning(dir: &Path) -> CurveMeaning {
+    let Ok(text) = std::fs::read_to_string(dir.join(layout::CONFIG_COPY)) else { return CurveMeaning::default() };
+    let Ok(doc) = text.parse::<toml::Table>() else { return CurveMeaning::default() };
+    let control = doc.get("analysis").and_then(|a| a.get("control")).and_then(|c| c.as_str()).unwrap_or("time");
+    let first_of = |key: &str| doc.get(key).and_then(|v| v.as_array()).and_then(|a| a.first()).and_then(|t| t.as_table());
+    let nset = |t: &toml::Table| t.get("nset").and_then(|v| v.as_str()).unwrap_or("?").to_string();
+    let load = if control == "arc_length" { first_of("load").map(|t| format!("λ × reference force of node set {}", nset(t))) } else { None };
+    let displacement = if control == "arc_length" {
+        first_of("load").map(|t| format!("mean displacement of node set {} along its load", nset(t)))
+    } else {
+        // The first [[bc]] with a non-zero value is the one the curve follows.
+        doc.get("bc").and_then(|v| v.as_array()).and_then(|a| {
+            a.iter().filter_map(|b| b.as_table()).find_map(|t| {
+                ["ux", "uy"]
+                    .iter()
+                    .find(|k| t.get(**k).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64))).is_some_and(|v| v != 0.0))
+                    .map(|k| format!("prescribed u_{} of node set {}", &k[1..], nset(t)))
+            })
+        })
+    };
+    let relative = doc.get("arc_length").and_then(|a| a.get("relative")).and_then(|r| r.as_table()).map(|r| {
+        let name = |k: &str| r.get(k).and_then(|v| v.as_str()).unwrap_or("?").to_string();
+        let dir = r
+            .get("direction")
+            .and_then(|d| d.as_array())
+            .map(|d| d.iter().map(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)).map_or("?".into(), |x| format!("{x}"))).collect::<Vec<_>>().join(", "));
+        format!("w = (ū({}) − ū({}))·({})", name("to"), name("from"), dir.unwrap_or_else(|| "?".into()))
+    });
+    let load = load.or_else(|| displacement.as_ref().and_then(|d| d.split_once("of node set ")).map(|(_, set)| format!("sum of the reactions of node set {set}")));
+    CurveMeaning { displacement, relative, load }
 }
 
 /// One row of `tangents.csv`: C* row-major `[C11, C12, C13, C21, …, C33]`.
@@ -77,10 +126,21 @@ fn read_optional<T>(dir: &Path, name: &str, row: impl Fn(&CsvTable, &[usize], us
 }
 
 pub(crate) fn load_displacement(dir: &Path) -> Result<Option<Vec<LoadStep>>, PlotError> {
+    let path = dir.join(layout::LOAD_DISPLACEMENT.file);
+    // The optional column of indirect control, looked up by name.
+    let relative = if path.is_file() { CsvTable::read(&path)?.column(layout::RELATIVE_DISPLACEMENT).ok() } else { None };
     read_optional(
         dir,
         layout::LOAD_DISPLACEMENT.file,
-        |t, c, r| Ok(LoadStep { step: t.usize(r, c[0])?, time: t.f64(r, c[1])?, displacement: t.f64(r, c[2])?, load: t.f64(r, c[3])? }),
+        |t, c, r| {
+            Ok(LoadStep {
+                step: t.usize(r, c[0])?,
+                time: t.f64(r, c[1])?,
+                displacement: t.f64(r, c[2])?,
+                load: t.f64(r, c[3])?,
+                relative_displacement: relative.map(|k| t.f64(r, k)).transpose()?,
+            })
+        },
         layout::LOAD_DISPLACEMENT.columns,
     )
 }
@@ -107,6 +167,16 @@ pub(crate) fn watched(dir: &Path) -> Vec<String> {
     let Ok(doc) = text.parse::<toml::Table>() else { return Vec::new() };
     let list = doc.get("output").and_then(|o| o.get("watch")).and_then(|w| w.as_array());
     list.map(|a| a.iter().filter_map(|v| v.as_integer()).map(|v| v.to_string()).collect()).unwrap_or_default()
+}
+
+/// `[localization] tolerance` of the run's `config.toml` copy, or the default 0.01 of an FE²
+/// run; `None` without a copy or for a single-scale run.
+pub(crate) fn localization_tolerance(dir: &Path) -> Option<f64> {
+    let text = std::fs::read_to_string(dir.join(layout::CONFIG_COPY)).ok()?;
+    let doc = text.parse::<toml::Table>().ok()?;
+    let given = doc.get("localization").and_then(|l| l.get("tolerance")).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
+    let fe2 = doc.get("analysis").and_then(|a| a.get("kind")).and_then(|k| k.as_str()) == Some("fe2");
+    given.or(fe2.then_some(0.01))
 }
 
 pub(crate) fn solver_steps(dir: &Path) -> Result<Option<Vec<SolverStep>>, PlotError> {

@@ -564,3 +564,110 @@ fn figures_follow_the_runs_pvd_index() {
     assert!(caption("rve_7").contains("rve_7_00000"), "{}", caption("rve_7"));
     std::fs::remove_dir_all(&d).ok();
 }
+
+// Issue 33, the controlled quantity: a run under `[arc_length.relative]` whose
+// load_displacement.csv has `relative_displacement` (0 … 0.03) beside a `displacement` of
+// 0 … 300. Expected: the figure plots load against w — its SVG has the tick 0.03 and none of
+// the displacement's ticks (300) — with an axis title and caption naming w as the config
+// defines it, (ū(CrackRight) − ū(CrackLeft))·(1, 0), and saying it is the controlled quantity;
+// the load axis says it is λ × the reference force of the [[load]] set.
+#[test]
+fn relative_displacement_is_the_abscissa_under_indirect_control() {
+    let d = temp_dir("relative");
+    write(
+        &d.join("config.toml"),
+        "[analysis]\nkind = \"single\"\ncontrol = \"arc_length\"\n[arc_length.relative]\nfrom = \"CrackLeft\"\nto = \"CrackRight\"\ndirection = [1.0, 0.0]\n[[load]]\nnset = \"Right\"\ntx = 3.0\n",
+    );
+    let mut ld = String::from("step,time,displacement,load,relative_displacement\n");
+    for s in 0..=6 {
+        let _ = writeln!(ld, "{s},{},{},{},{}", 0.1 * s as f64, 50.0 * s as f64, 10.0 * (6 - s) as f64 * s as f64, 0.005 * s as f64);
+    }
+    write(&d.join("load_displacement.csv"), &ld);
+    let rep = plot_results_dir(&d).unwrap();
+    let fig = rep.figures.iter().find(|f| f.name == "load_displacement").unwrap();
+    let w = "w = (ū(CrackRight) − ū(CrackLeft))·(1, 0)";
+    assert!(fig.caption.contains(w) && fig.caption.contains("controlled"), "{}", fig.caption);
+    let svg = std::fs::read_to_string(d.join("figures/load_displacement.svg")).unwrap();
+    // The text elements' contents (plotters puts each on its own line inside <text>).
+    let texts: Vec<&str> = svg.split("<text").skip(1).filter_map(|t| t.split_once('>').and_then(|(_, rest)| rest.split_once("</text>")).map(|(inner, _)| inner.trim())).collect();
+    assert!(texts.iter().any(|t| t.contains(w)), "axis title without w: {texts:?}");
+    assert!(texts.contains(&"0.03"), "no tick 0.03 on the w axis: {texts:?}");
+    assert!(texts.contains(&"|load| (λ × reference force of node set Right)"), "load axis title: {texts:?}");
+    assert!(!texts.contains(&"300") && !texts.contains(&"200"), "ticks of the displacement column drawn: {texts:?}");
+    std::fs::remove_dir_all(&d).ok();
+}
+
+// Issue 33, a report that scales. Setup: the full directory with 32 linked points in
+// bifurcation.csv (FE² run: default tolerance 0.01), RVE series for elements 7 (watched) and 9
+// (eliminated, not watched). Expected: the det-ratio figure has its tolerance line (dark grey
+// 90,90,90 dashes) and, with 32 > 10 series, colours by label order with the range in the
+// caption; no RVE figure for element 9 but a table row for it; the report opens with the
+// load–displacement figure (its image comes before the summary heading).
+#[test]
+fn report_scales_with_many_points_and_opens_with_the_curve() {
+    let d = full_dir("scales", &[38, 39, 40, 41], 10);
+    let mut bf = String::from("step,time,element,det_min,theta_min_deg,det_ratio\n");
+    for s in 0..20 {
+        for el in 0..32 {
+            let r = (1.0 - 0.002 * (el + 1) as f64 * s as f64).max(0.001);
+            let _ = writeln!(bf, "{s},{},{},{},0,{r}", 0.1 * s as f64, 100 + el, r * 1e7);
+        }
+    }
+    write(&d.join("bifurcation.csv"), &bf);
+    write(&d.join("vtk/rve_9_00014.vtu"), &rve_vtu(3));
+    let rep = plot_results_dir(&d).unwrap();
+    let names: Vec<&str> = rep.figures.iter().map(|f| f.name.as_str()).collect();
+    assert!(names.contains(&"rve_7") && !names.contains(&"rve_9"), "{names:?}");
+    let ratio = rep.figures.iter().find(|f| f.name == "det_ratio").unwrap();
+    assert!(ratio.caption.contains("32 linked element(s)") && ratio.caption.contains("element 100") && ratio.caption.contains("element 131"), "{}", ratio.caption);
+    assert!(ratio.caption.contains("(dashed: 0.01)"), "{}", ratio.caption);
+    let p = check_figure(&d, "det_ratio");
+    assert!(p.count([90, 90, 90]) > 200, "tolerance line not drawn");
+    let html = std::fs::read_to_string(&rep.report).unwrap();
+    check_balanced(&html);
+    let first_img = html.find("<img").unwrap();
+    assert!(first_img < html.find("id=\"summary\"").unwrap(), "the report does not open with a figure");
+    assert!(html[..first_img + 200].contains("load_displacement"), "the first figure is not the load–displacement one");
+    let table = &html[html.find("id=\"rve_table\"").expect("no RVE table")..];
+    assert!(table.contains("<td>9</td><td>14</td>"), "element 9 (eliminated at step 14) not in the table");
+    std::fs::remove_dir_all(&d).ok();
+}
+
+// Issue 33, no empty figures: a single-scale run writes tangents.csv and bifurcation.csv with
+// their headers only. Expected: no C* figure and no localization figure (they would be blank),
+// a note for each.
+#[test]
+fn single_scale_report_has_no_empty_fe2_figures() {
+    let d = temp_dir("single");
+    write(&d.join("config.toml"), "[analysis]\nkind = \"single\"\n");
+    write(&d.join("load_displacement.csv"), "step,time,displacement,load\n0,0,0,0\n1,0.1,0.1,2\n");
+    write(&d.join("tangents.csv"), "step,time,element,C11,C12,C13,C21,C22,C23,C31,C32,C33\n");
+    write(&d.join("bifurcation.csv"), "step,time,element,det_min,theta_min_deg,det_ratio\n");
+    let rep = plot_results_dir(&d).unwrap();
+    let names: Vec<&str> = rep.figures.iter().map(|f| f.name.as_str()).collect();
+    assert_eq!(names, ["load_displacement"]);
+    assert!(rep.notes.iter().any(|n| n.contains("tangents.csv has no rows")), "{:?}", rep.notes);
+    assert!(rep.notes.iter().any(|n| n.contains("bifurcation.csv has no rows")), "{:?}", rep.notes);
+    std::fs::remove_dir_all(&d).ok();
+}
+
+// Issue 33, cracks in the global contour: a single-scale run's global VTU with cohesive quads
+// (the RVE-like test mesh: a column of 10 interfaces at x = 0.5, `cracked` of them at damage 1,
+// the rest 0.2). Expected: the σ_xx contour's caption counts the interfaces at ≥ 0.99 (4 of 10,
+// then 0 of 10), and the figure with 4 cracked has more pure-black pixels than the one with none
+// (the cracked mid-lines drawn black, 3 px wide: each of the 4 spans ~1/10 of the mesh height).
+#[test]
+fn global_contour_draws_cracked_interfaces_black() {
+    let mut black = Vec::new();
+    for cracked in [4, 0] {
+        let d = temp_dir(&format!("global-cracks-{cracked}"));
+        write(&d.join("load_displacement.csv"), "step,time,displacement,load\n0,0,0,0\n1,0.1,0.1,2\n");
+        write(&d.join("vtk/global_00001.vtu"), &rve_vtu(cracked));
+        let rep = plot_results_dir(&d).unwrap();
+        let fig = rep.figures.iter().find(|f| f.name == "global_sigma_xx").unwrap();
+        assert!(fig.caption.contains(&format!("Black: the {cracked} of 10 cohesive elements with damage ≥ 0.99")), "{}", fig.caption);
+        black.push(check_figure(&d, "global_sigma_xx").count([0, 0, 0]));
+        std::fs::remove_dir_all(&d).ok();
+    }
+    assert!(black[0] > black[1] + 300, "black pixels with cracks {} vs without {}", black[0], black[1]);
+}
