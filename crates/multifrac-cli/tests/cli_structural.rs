@@ -75,7 +75,8 @@ fn forced_non_convergence_stops_cleanly_with_intact_outputs() {
 
     let pvd = read_pvd(&out.join("global.pvd")).unwrap();
     assert_eq!(pvd.len(), k + 1);
-    let cells = read_mesh(&example("notched_beam/beam.inp")).unwrap().mesh.cells.iter().filter(|c| matches!(c, multifrac::mesh::Cell::Tri3(_))).count();
+    // Every cell of the mesh, its cohesive ligament included (issue 33: the crack in the VTU).
+    let cells = read_mesh(&example("notched_beam/beam.inp")).unwrap().mesh.num_cells();
     for (s, (_, file)) in pvd.iter().enumerate() {
         assert_eq!(file, &format!("vtk/global_{s:05}.vtu"));
         assert_eq!(read_mesh(&out.join(file)).unwrap().mesh.num_cells(), cells);

@@ -9,7 +9,7 @@ use crate::geometry::Rect;
 use crate::mesher::{mesh_geometry, mesh_stats, Geometry, MeshConfig, MeshStats, MATRIX_SET};
 use crate::renumber::{renumber_rcm, RcmReport};
 use crate::segment::{segment_file_for_mesh, SegmentConfig, Segmentation};
-use crate::sets::{add_boundary_sets, bounding_rect};
+use crate::sets::{add_boundary_sets, add_missing_boundary_sets, bounding_rect};
 use multifrac::mesh::Mesh;
 use multifrac::voigt::Plane;
 use std::path::{Path, PathBuf};
@@ -146,7 +146,11 @@ pub fn run(cfg: &PrepConfig) -> Result<PrepOutput, PreError> {
         None => (mesh, None),
     };
     let tol = 1e-9 * rect.width().max(rect.height());
-    add_boundary_sets(&mut mesh, &rect, tol);
+    if matches!(cfg.source, Source::Import { .. }) {
+        add_missing_boundary_sets(&mut mesh, &rect, tol);
+    } else {
+        add_boundary_sets(&mut mesh, &rect, tol);
+    }
     if cfg.mesh.periodic && !matches!(cfg.source, Source::Import { .. }) {
         // The guarantee, checked by the pairing the solver itself will use.
         let (lo, hi) = ([rect.x0, rect.y0], [rect.x1, rect.y1]);
