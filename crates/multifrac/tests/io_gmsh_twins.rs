@@ -1,6 +1,7 @@
 //! Cross-check against Gmsh itself (issue 33): Gmsh (the `gmsh` Python package) meshes one model
-//! and writes it twice, as `-format msh22` and as `msh41`; our reader must give the same mesh
-//! from both. Runs when `import gmsh` works; with MULTIFRAC_CROSSCHECK=1 (`.ci/run`, which
+//! and writes it three times, as 2.2 ASCII, 2.2 binary and 4.1 ASCII; our reader must give the
+//! same mesh from the three (the binary one as the ASCII 2.2 one, coordinates to the 16 digits
+//! Gmsh's ASCII keeps, in every test). Runs when `import gmsh` works; with MULTIFRAC_CROSSCHECK=1 (`.ci/run`, which
 //! installs gmsh) a missing gmsh is a failure instead of a skip.
 use std::path::Path;
 use std::process::Command;
@@ -49,6 +50,7 @@ gmsh.model.addPhysicalGroup(0, pin, name="Pin")
 gmsh.option.setNumber("Mesh.MeshSizeMax", 0.4)
 gmsh.model.mesh.generate(2)
 gmsh.option.setNumber("Mesh.MshFileVersion", 2.2); gmsh.write(out + "/twin22.msh")
+gmsh.option.setNumber("Mesh.Binary", 1); gmsh.write(out + "/twin22b.msh"); gmsh.option.setNumber("Mesh.Binary", 0)
 gmsh.option.setNumber("Mesh.MshFileVersion", 4.1); gmsh.write(out + "/twin41.msh")
 gmsh.finalize()
 "#;
@@ -60,7 +62,16 @@ fn twins(name: &str, multi: bool) -> (Mesh, Mesh) {
     assert!(o.status.success(), "gmsh failed: {}", String::from_utf8_lossy(&o.stderr));
     let v22 = std::fs::read_to_string(dir.join("twin22.msh")).unwrap();
     assert!(v22.starts_with("$MeshFormat\n2.2 0 8"), "not a 2.2 file");
-    (read_mesh(&dir.join("twin22.msh")).unwrap().mesh, read_mesh(&dir.join("twin41.msh")).unwrap().mesh)
+    let binary = read_mesh(&dir.join("twin22b.msh")).unwrap().mesh;
+    let ascii = read_mesh(&dir.join("twin22.msh")).unwrap().mesh;
+    // Gmsh's ASCII files round coordinates to 16 significant digits (1.2000000000000002 is
+    // written 1.2); its binary file has them exactly. Everything else is equal.
+    assert_eq!(binary.nodes.len(), ascii.nodes.len());
+    for (b, a) in binary.nodes.iter().zip(&ascii.nodes) {
+        assert!((0..2).all(|k| (b[k] - a[k]).abs() <= 1e-15 * b[k].abs().max(1.0)), "binary {b:?} vs ASCII {a:?}");
+    }
+    assert_eq!(Mesh { nodes: ascii.nodes.clone(), ..binary }, ascii, "Gmsh's binary 2.2 file differs from its ASCII 2.2 file");
+    (ascii, read_mesh(&dir.join("twin41.msh")).unwrap().mesh)
 }
 
 /// Counts of `m` for failure messages: nodes, cells, and each set's size.

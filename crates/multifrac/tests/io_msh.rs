@@ -246,8 +246,8 @@ fn gmsh22_reads_as_its_41_twin() {
     assert_eq!(read_mesh(&path).unwrap().mesh, twin);
 }
 
-// Errors of the 2.2 reader name file:line and what was expected; binary files are refused with
-// the way to save them as ASCII; malformed variants never panic.
+// Errors of the 2.2 reader name file:line and what was expected; a binary 4.1 file is refused
+// with the way to save it as ASCII; malformed variants never panic.
 #[test]
 fn gmsh22_errors_and_binary() {
     let text = gmsh22(&sample_mesh(), false);
@@ -263,14 +263,15 @@ fn gmsh22_errors_and_binary() {
     assert_has(&error(&dup), &["element label 40", "expected unique"]);
     let bad_z = text.replacen("\n5 1.0 0.0 0\n", "\n5 1.0 0.0 2\n", 1);
     assert_has(&error(&bad_z), &[&format!("t.msh:{}", at("5 1.0")), "node 5 has z = 2"]);
-    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join("io_msh_binary22.msh");
-    let mut bin = b"$MeshFormat\n2.2 1 8\n".to_vec();
+    // A binary 4.1 file is refused, naming the way to save it as ASCII.
+    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join("io_msh_binary41.msh");
+    let mut bin = b"$MeshFormat\n4.1 1 8\n".to_vec();
     bin.extend_from_slice(&1i32.to_le_bytes());
     bin.extend_from_slice(b"\n$EndMeshFormat\n$Nodes\n1\n");
     bin.extend_from_slice(&[0xff, 0xfe, 0x00, 0x80]);
     std::fs::write(&path, &bin).unwrap();
     let e = read_msh(&path).unwrap_err().to_string();
-    assert_has(&e, &["io_msh_binary22.msh:2", "file type 1", "ASCII", "Mesh.Binary = 0"]);
+    assert_has(&e, &["io_msh_binary41.msh:2", "file type 1", "ASCII", "Mesh.Binary = 0"]);
     for cut in 0..text.len() {
         let _ = parse_msh(&text[..cut], "p.msh");
     }
@@ -279,5 +280,83 @@ fn gmsh22_errors_and_binary() {
         let g = format!("{} 99999999999999999999 -1 \"", lines[k]);
         garbled[k] = &g;
         let _ = parse_msh(&garbled.join("\n"), "p.msh");
+    }
+}
+
+/// The Gmsh 2.2 *binary* form of the ASCII 2.2 text `ascii` (as `gmsh22` writes it): the same
+/// sections, `2.2 1 8` and the check value 1, nodes as `i32 tag, 3 × f64`, elements in blocks of
+/// consecutive rows with the same type and tag count (`i32 type, count, ntags`, then per element
+/// `i32` tag, tags, nodes), little-endian.
+fn binary22(ascii: &str) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut lines = ascii.lines();
+    while let Some(line) = lines.next() {
+        match line {
+            "2.2 0 8" => {
+                out.extend_from_slice(b"2.2 1 8\n");
+                out.extend_from_slice(&1i32.to_le_bytes());
+                out.push(b'\n');
+            }
+            "$Nodes" | "$Elements" => {
+                out.extend_from_slice(format!("{line}\n").as_bytes());
+                let n: usize = lines.next().unwrap().parse().unwrap();
+                out.extend_from_slice(format!("{n}\n").as_bytes());
+                let rows: Vec<Vec<&str>> = (0..n).map(|_| lines.next().unwrap().split(' ').collect()).collect();
+                if line == "$Nodes" {
+                    for r in &rows {
+                        out.extend_from_slice(&r[0].parse::<i32>().unwrap().to_le_bytes());
+                        for v in &r[1..4] {
+                            out.extend_from_slice(&v.parse::<f64>().unwrap().to_le_bytes());
+                        }
+                    }
+                } else {
+                    let mut k = 0;
+                    while k < rows.len() {
+                        let key = (rows[k][1], rows[k][2]);
+                        let m = rows[k..].iter().take_while(|r| (r[1], r[2]) == key).count();
+                        for v in [key.0.parse::<i32>().unwrap(), m as i32, key.1.parse::<i32>().unwrap()] {
+                            out.extend_from_slice(&v.to_le_bytes());
+                        }
+                        for r in &rows[k..k + m] {
+                            // Row: tag type ntags tags… nodes…; type and ntags are the block's.
+                            for v in std::iter::once(r[0]).chain(r[3..].iter().copied()) {
+                                out.extend_from_slice(&v.parse::<i32>().unwrap().to_le_bytes());
+                            }
+                        }
+                        k += m;
+                    }
+                }
+                out.push(b'\n');
+            }
+            _ => out.extend_from_slice(format!("{line}\n").as_bytes()),
+        }
+    }
+    out
+}
+
+// Source: the Gmsh 2.2 binary format (as Gmsh documents it: ASCII section headers and counts,
+// little-endian i32 tags and f64 coordinates, element blocks of one type and tag count).
+// Setup: the sample mesh's 2.2 text (copies of multi-set cells at the end) turned into binary
+// here. Expected: read_msh gives exactly the mesh of the ASCII text (and of the 4.1 twin); a
+// file whose check value is big-endian (16777216), and every prefix of the file, give errors or
+// meshes, never a panic.
+#[test]
+fn gmsh22_binary_reads_as_its_ascii_twin() {
+    let mesh = sample_mesh();
+    let ascii = gmsh22(&mesh, false);
+    let bin = binary22(&ascii);
+    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join("io_msh_binary22_twin.msh");
+    std::fs::write(&path, &bin).unwrap();
+    let read = read_msh(&path).unwrap();
+    assert_eq!(read.mesh, parse_msh(&ascii, "t22.msh").unwrap().mesh);
+    assert_eq!(read.mesh, mesh);
+    let mut big = bin.clone();
+    let at = big.windows(8).position(|w| w == b"2.2 1 8\n").unwrap() + 8;
+    big[at..at + 4].copy_from_slice(&1i32.to_be_bytes());
+    std::fs::write(&path, &big).unwrap();
+    assert_has(&read_msh(&path).unwrap_err().to_string(), &["endianness check value 16777216", "little-endian"]);
+    for cut in (0..bin.len()).step_by(3) {
+        std::fs::write(&path, &bin[..cut]).unwrap();
+        let _ = read_msh(&path);
     }
 }

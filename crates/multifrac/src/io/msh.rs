@@ -14,7 +14,8 @@
 //! - Gmsh 2.2 (also 2.0, 2.1) ASCII is read to the same mesh as the 4.1 file of the same model:
 //!   each element's first tag is its physical group; the copies Gmsh writes of an element in
 //!   several groups become one cell in each of them.
-//! - Binary files (file type 1) are refused with a message saying how to save them as ASCII.
+//! - Gmsh 2.2 binary (file type 1, little-endian) is read through its ASCII form; binary 4.1 is
+//!   refused with a message saying how to save it as ASCII.
 use std::collections::{BTreeMap, HashMap};
 use std::io::Write;
 use std::path::Path;
@@ -26,10 +27,14 @@ use crate::mesh::{Cell, Mesh, MeshError};
 pub fn read_msh(path: &Path) -> Result<MeshFile, MeshError> {
     let bytes = std::fs::read(path).map_err(super::io_error(path))?;
     let name = path.display().to_string();
+    if let Some(text) = binary22_as_ascii(&bytes, &name)? {
+        return parse_msh(&text, &format!("{name} (binary 2.2; lines of its ASCII form)"));
+    }
     match String::from_utf8(bytes) {
         Ok(text) => parse_msh(&text, &name),
         Err(e) => {
-            // A binary file: its ASCII header says so; parse that for the error it gives.
+            // A binary file of another version: its ASCII header says so; parse that for the
+            // error it gives.
             let bytes = e.into_bytes();
             let head = bytes.iter().position(|&b| b == b'\n').and_then(|a| bytes[a + 1..].iter().position(|&b| b == b'\n').map(|b| a + 1 + b)).unwrap_or(0);
             match std::str::from_utf8(&bytes[..head]) {
@@ -37,6 +42,135 @@ pub fn read_msh(path: &Path) -> Result<MeshFile, MeshError> {
                 _ => Err(MeshError::Invalid { at: super::Location::whole(&name), found: "a file that is not UTF-8 text".into(), expected: "a Gmsh 4.1 or 2.2 ASCII file".into() }),
             }
         }
+    }
+}
+
+/// A Gmsh 2.2 *binary* file (`$MeshFormat` `2.2 1 8`, little-endian) rewritten as its ASCII
+/// form, which [`parse_msh`] then reads (so both give the same mesh and checks); `None` when the
+/// file is not binary 2.x. `$Nodes` holds `tag:i32 x y z:f64` per node, `$Elements` blocks of
+/// `type num ntags:i32` then per element `tag:i32`, `ntags × i32`, the nodes (`i32` each).
+fn binary22_as_ascii(bytes: &[u8], name: &str) -> Result<Option<String>, MeshError> {
+    let bad = |found: String, expected: &str| MeshError::Invalid { at: super::Location::whole(name), found, expected: expected.to_string() };
+    let mut r = ByteReader { bytes, pos: 0 };
+    if r.line() != Some("$MeshFormat") {
+        return Ok(None);
+    }
+    let Some(format) = r.line() else { return Ok(None) };
+    let f: Vec<&str> = format.split_whitespace().collect();
+    if !(f.len() == 3 && f[0].starts_with("2") && f[1] == "1") {
+        return Ok(None);
+    }
+    if f[2] != "8" {
+        return Err(bad(format!("binary data size {}", f[2]), "8 (doubles)"));
+    }
+    match r.i32() {
+        Some(1) => {}
+        Some(v) => return Err(bad(format!("endianness check value {v}"), "1 (a little-endian file)")),
+        None => return Err(bad("a file that ends in $MeshFormat".into(), "the binary check value 1")),
+    }
+    let mut out = format!("$MeshFormat\n{} 0 8\n", f[0]);
+    let truncated = |section: &str| bad(format!("binary ${section} data cut short"), &format!("the counts of ${section} matching its data"));
+    while let Some(line) = r.line() {
+        if line.is_empty() {
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+        match line {
+            "$Nodes" => {
+                let n = r.count().ok_or_else(|| truncated("Nodes"))?;
+                if n.saturating_mul(28) > r.left() {
+                    return Err(truncated("Nodes"));
+                }
+                out.push_str(&format!("{n}\n"));
+                for _ in 0..n {
+                    let (tag, x, y, z) = (r.i32(), r.f64(), r.f64(), r.f64());
+                    let (Some(tag), Some(x), Some(y), Some(z)) = (tag, x, y, z) else { return Err(truncated("Nodes")) };
+                    out.push_str(&format!("{tag} {x:?} {y:?} {z:?}\n"));
+                }
+            }
+            "$Elements" => {
+                let n = r.count().ok_or_else(|| truncated("Elements"))?;
+                if n.saturating_mul(8) > r.left() {
+                    return Err(truncated("Elements"));
+                }
+                out.push_str(&format!("{n}\n"));
+                let mut done = 0usize;
+                while done < n {
+                    let (ty, m, ntags) = (r.i32(), r.i32(), r.i32());
+                    let (Some(ty), Some(m), Some(ntags)) = (ty, m, ntags) else { return Err(truncated("Elements")) };
+                    let nodes = match ty {
+                        15 => 1,
+                        1 => 2,
+                        2 => 3,
+                        3 => 4,
+                        _ => return Err(bad(format!("binary element type {ty}"), "1 (line), 2 (triangle), 3 (quad = COH2D4) or 15 (point)")),
+                    };
+                    let (Ok(m), Ok(ntags)) = (usize::try_from(m), usize::try_from(ntags)) else {
+                        return Err(bad(format!("element block of {m} elements with {ntags} tags"), "non-negative counts"));
+                    };
+                    if m == 0 || m > n - done || m.saturating_mul(4 * (1 + ntags + nodes)) > r.left() {
+                        return Err(truncated("Elements"));
+                    }
+                    for _ in 0..m {
+                        let mut row = vec![];
+                        for _ in 0..1 + ntags + nodes {
+                            row.push(r.i32().ok_or_else(|| truncated("Elements"))?);
+                        }
+                        out.push_str(&format!("{} {ty} {ntags}", row[0]));
+                        for v in &row[1..] {
+                            out.push_str(&format!(" {v}"));
+                        }
+                        out.push('\n');
+                    }
+                    done += m;
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(Some(out))
+}
+
+/// Reads a binary Gmsh file: ASCII lines (without their `\n`) and little-endian numbers.
+struct ByteReader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> ByteReader<'a> {
+    fn left(&self) -> usize {
+        self.bytes.len() - self.pos
+    }
+
+    /// The next line as text, trimmed; `None` at the end or on bytes that are not UTF-8.
+    fn line(&mut self) -> Option<&'a str> {
+        if self.pos >= self.bytes.len() {
+            return None;
+        }
+        let rest = &self.bytes[self.pos..];
+        let end = rest.iter().position(|&b| b == b'\n').unwrap_or(rest.len());
+        self.pos += (end + 1).min(rest.len());
+        std::str::from_utf8(&rest[..end]).ok().map(str::trim)
+    }
+
+    /// An ASCII count on its own line.
+    fn count(&mut self) -> Option<usize> {
+        self.line()?.parse().ok()
+    }
+
+    fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
+        let b = self.bytes.get(self.pos..self.pos + N)?.try_into().ok()?;
+        self.pos += N;
+        Some(b)
+    }
+
+    fn i32(&mut self) -> Option<i32> {
+        self.take::<4>().map(i32::from_le_bytes)
+    }
+
+    fn f64(&mut self) -> Option<f64> {
+        self.take::<8>().map(f64::from_le_bytes)
     }
 }
 
