@@ -1,4 +1,4 @@
-//! Gmsh `.msh` 4.1 ASCII.
+//! Gmsh `.msh` 4.1 ASCII (read and written) and 2.2 ASCII (read).
 //!
 //! Mapping (chosen so that every mesh round-trips):
 //! - node tags = node labels, element tags of triangles (type 2) and quads (type 3) = cell
@@ -11,19 +11,170 @@
 //! - On reading, dimension-1 physical groups (line elements, type 1, as Gmsh writes boundary
 //!   curves) also become node sets: the nodes of their lines. Groups without a name are called
 //!   `physical_<tag>`.
+//! - Gmsh 2.2 (also 2.0, 2.1) ASCII is read to the same mesh as the 4.1 file of the same model:
+//!   each element's first tag is its physical group; the copies Gmsh writes of an element in
+//!   several groups become one cell in each of them.
+//! - Gmsh 2.2 binary (file type 1, little-endian) is read through its ASCII form; binary 4.1 is
+//!   refused with a message saying how to save it as ASCII.
 use std::collections::{BTreeMap, HashMap};
 use std::io::Write;
 use std::path::Path;
 
-use super::{check_for_writing, read_text, write_file, writer_error, MeshFile, SourceMap};
+use super::{check_for_writing, write_file, writer_error, MeshFile, SourceMap};
 use crate::mesh::{Cell, Mesh, MeshError};
 
-/// Reads a Gmsh 4.1 ASCII file.
+/// Reads a Gmsh 4.1 or 2.2 ASCII file.
 pub fn read_msh(path: &Path) -> Result<MeshFile, MeshError> {
-    parse_msh(&read_text(path)?, &path.display().to_string())
+    let bytes = std::fs::read(path).map_err(super::io_error(path))?;
+    let name = path.display().to_string();
+    if let Some(text) = binary22_as_ascii(&bytes, &name)? {
+        return parse_msh(&text, &format!("{name} (binary 2.2; lines of its ASCII form)"));
+    }
+    match String::from_utf8(bytes) {
+        Ok(text) => parse_msh(&text, &name),
+        Err(e) => {
+            // A binary file of another version: its ASCII header says so; parse that for the
+            // error it gives.
+            let bytes = e.into_bytes();
+            let head = bytes.iter().position(|&b| b == b'\n').and_then(|a| bytes[a + 1..].iter().position(|&b| b == b'\n').map(|b| a + 1 + b)).unwrap_or(0);
+            match std::str::from_utf8(&bytes[..head]) {
+                Ok(h) if h.trim_start().starts_with("$MeshFormat") => parse_msh(&format!("{h}\n$EndMeshFormat\n"), &name),
+                _ => Err(MeshError::Invalid { at: super::Location::whole(&name), found: "a file that is not UTF-8 text".into(), expected: "a Gmsh 4.1 or 2.2 ASCII file".into() }),
+            }
+        }
+    }
 }
 
-/// Parses Gmsh 4.1 ASCII text; `source_name` is used in messages.
+/// A Gmsh 2.2 *binary* file (`$MeshFormat` `2.2 1 8`, little-endian) rewritten as its ASCII
+/// form, which [`parse_msh`] then reads (so both give the same mesh and checks); `None` when the
+/// file is not binary 2.x. `$Nodes` holds `tag:i32 x y z:f64` per node, `$Elements` blocks of
+/// `type num ntags:i32` then per element `tag:i32`, `ntags × i32`, the nodes (`i32` each).
+fn binary22_as_ascii(bytes: &[u8], name: &str) -> Result<Option<String>, MeshError> {
+    let bad = |found: String, expected: &str| MeshError::Invalid { at: super::Location::whole(name), found, expected: expected.to_string() };
+    let mut r = ByteReader { bytes, pos: 0 };
+    if r.line() != Some("$MeshFormat") {
+        return Ok(None);
+    }
+    let Some(format) = r.line() else { return Ok(None) };
+    let f: Vec<&str> = format.split_whitespace().collect();
+    if !(f.len() == 3 && f[0].starts_with("2") && f[1] == "1") {
+        return Ok(None);
+    }
+    if f[2] != "8" {
+        return Err(bad(format!("binary data size {}", f[2]), "8 (doubles)"));
+    }
+    match r.i32() {
+        Some(1) => {}
+        Some(v) => return Err(bad(format!("endianness check value {v}"), "1 (a little-endian file)")),
+        None => return Err(bad("a file that ends in $MeshFormat".into(), "the binary check value 1")),
+    }
+    let mut out = format!("$MeshFormat\n{} 0 8\n", f[0]);
+    let truncated = |section: &str| bad(format!("binary ${section} data cut short"), &format!("the counts of ${section} matching its data"));
+    while let Some(line) = r.line() {
+        if line.is_empty() {
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+        match line {
+            "$Nodes" => {
+                let n = r.count().ok_or_else(|| truncated("Nodes"))?;
+                if n.saturating_mul(28) > r.left() {
+                    return Err(truncated("Nodes"));
+                }
+                out.push_str(&format!("{n}\n"));
+                for _ in 0..n {
+                    let (tag, x, y, z) = (r.i32(), r.f64(), r.f64(), r.f64());
+                    let (Some(tag), Some(x), Some(y), Some(z)) = (tag, x, y, z) else { return Err(truncated("Nodes")) };
+                    out.push_str(&format!("{tag} {x:?} {y:?} {z:?}\n"));
+                }
+            }
+            "$Elements" => {
+                let n = r.count().ok_or_else(|| truncated("Elements"))?;
+                if n.saturating_mul(8) > r.left() {
+                    return Err(truncated("Elements"));
+                }
+                out.push_str(&format!("{n}\n"));
+                let mut done = 0usize;
+                while done < n {
+                    let (ty, m, ntags) = (r.i32(), r.i32(), r.i32());
+                    let (Some(ty), Some(m), Some(ntags)) = (ty, m, ntags) else { return Err(truncated("Elements")) };
+                    let nodes = match ty {
+                        15 => 1,
+                        1 => 2,
+                        2 => 3,
+                        3 => 4,
+                        _ => return Err(bad(format!("binary element type {ty}"), "1 (line), 2 (triangle), 3 (quad = COH2D4) or 15 (point)")),
+                    };
+                    let (Ok(m), Ok(ntags)) = (usize::try_from(m), usize::try_from(ntags)) else {
+                        return Err(bad(format!("element block of {m} elements with {ntags} tags"), "non-negative counts"));
+                    };
+                    if m == 0 || m > n - done || m.saturating_mul(4 * (1 + ntags + nodes)) > r.left() {
+                        return Err(truncated("Elements"));
+                    }
+                    for _ in 0..m {
+                        let mut row = vec![];
+                        for _ in 0..1 + ntags + nodes {
+                            row.push(r.i32().ok_or_else(|| truncated("Elements"))?);
+                        }
+                        out.push_str(&format!("{} {ty} {ntags}", row[0]));
+                        for v in &row[1..] {
+                            out.push_str(&format!(" {v}"));
+                        }
+                        out.push('\n');
+                    }
+                    done += m;
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(Some(out))
+}
+
+/// Reads a binary Gmsh file: ASCII lines (without their `\n`) and little-endian numbers.
+struct ByteReader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> ByteReader<'a> {
+    fn left(&self) -> usize {
+        self.bytes.len() - self.pos
+    }
+
+    /// The next line as text, trimmed; `None` at the end or on bytes that are not UTF-8.
+    fn line(&mut self) -> Option<&'a str> {
+        if self.pos >= self.bytes.len() {
+            return None;
+        }
+        let rest = &self.bytes[self.pos..];
+        let end = rest.iter().position(|&b| b == b'\n').unwrap_or(rest.len());
+        self.pos += (end + 1).min(rest.len());
+        std::str::from_utf8(&rest[..end]).ok().map(str::trim)
+    }
+
+    /// An ASCII count on its own line.
+    fn count(&mut self) -> Option<usize> {
+        self.line()?.parse().ok()
+    }
+
+    fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
+        let b = self.bytes.get(self.pos..self.pos + N)?.try_into().ok()?;
+        self.pos += N;
+        Some(b)
+    }
+
+    fn i32(&mut self) -> Option<i32> {
+        self.take::<4>().map(i32::from_le_bytes)
+    }
+
+    fn f64(&mut self) -> Option<f64> {
+        self.take::<8>().map(f64::from_le_bytes)
+    }
+}
+
+/// Parses Gmsh 4.1 or 2.2 ASCII text; `source_name` is used in messages.
 pub fn parse_msh(text: &str, source_name: &str) -> Result<MeshFile, MeshError> {
     let lines: Vec<(usize, &str)> = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).collect();
     let map = SourceMap::new(source_name);
@@ -55,13 +206,32 @@ pub fn parse_msh(text: &str, source_name: &str) -> Result<MeshFile, MeshError> {
     let mut t = format.tokens(&map);
     let version = t.word("version")?;
     let file_type = t.int("file type")?;
-    if version != "4.1" || file_type != 0 {
-        return Err(invalid(&map, format.start + 1, format!("format version {version}, file type {file_type}"), "version 4.1, file type 0 (ASCII)"));
+    let legacy = matches!(version, "2" | "2.0" | "2.1" | "2.2");
+    if (version != "4.1" && !legacy) || file_type != 0 {
+        return Err(invalid(
+            &map,
+            format.start + 1,
+            format!("format version {version}, file type {file_type}"),
+            "version 4.1 or 2.2, file type 0 (ASCII; binary files: save with Mesh.Binary = 0, e.g. `gmsh in.msh -save -format msh22 -o out.msh`)",
+        ));
     }
     let names = match sections.get("PhysicalNames") {
         Some(s) => physical_names(s, &map)?,
         None => HashMap::new(),
     };
+    if legacy {
+        let Some(nodes) = sections.get("Nodes") else {
+            return Err(invalid(&map, 1, "no $Nodes section".into(), "$Nodes"));
+        };
+        let Some(elements) = sections.get("Elements") else {
+            return Err(invalid(&map, 1, "no $Elements section".into(), "$Elements"));
+        };
+        let mut reader = Reader { map, mesh: Mesh::default(), node_index: HashMap::new(), cell_index: HashMap::new() };
+        reader.nodes_v2(nodes)?;
+        reader.elements_v2(elements, &names)?;
+        let Reader { map, mesh, .. } = reader;
+        return map.finish(mesh, Vec::new(), None);
+    }
     let entities = match sections.get("Entities") {
         Some(s) => read_entities(s, &map)?,
         None => HashMap::new(),
@@ -389,6 +559,11 @@ fn read_entities(section: &Section, map: &SourceMap) -> Result<HashMap<(i64, i64
     Ok(physicals)
 }
 
+/// Element sets being read: name → (line of first member, cell positions).
+type ElementSets = BTreeMap<String, (usize, Vec<usize>)>;
+/// Node sets being read: name → (line of first member, (node tag, line) of each member).
+type NodeSets = BTreeMap<String, (usize, Vec<(u64, usize)>)>;
+
 struct Reader {
     map: SourceMap,
     mesh: Mesh,
@@ -426,6 +601,11 @@ impl Reader {
                 new_nodes.push((tag, tag_line, [x, y]));
             }
         }
+        self.add_nodes(new_nodes)
+    }
+
+    /// Adds nodes (tag, line, position) in order; a tag seen before is an error.
+    fn add_nodes(&mut self, new_nodes: Vec<(u64, usize, [f64; 2])>) -> Result<(), MeshError> {
         for (tag, line, x) in new_nodes {
             if let Some(&first) = self.node_index.get(&tag) {
                 let first = self.map.at(self.map.nodes[first]);
@@ -451,8 +631,8 @@ impl Reader {
             let tag = tag.unsigned_abs();
             i64::try_from(tag).ok().and_then(|t| names.get(&(dim, t))).cloned().unwrap_or_else(|| format!("physical_{tag}"))
         };
-        let mut element_sets: BTreeMap<String, (usize, Vec<usize>)> = BTreeMap::new();
-        let mut node_sets: BTreeMap<String, (usize, Vec<(u64, usize)>)> = BTreeMap::new();
+        let mut element_sets = ElementSets::new();
+        let mut node_sets = NodeSets::new();
         let mut cells = Vec::new();
         for _ in 0..blocks {
             let dim = t.int("entity dimension")?;
@@ -489,6 +669,12 @@ impl Reader {
                 }
             }
         }
+        self.install(cells, element_sets, node_sets)
+    }
+
+    /// Adds the cells read (tag, line, type, nodes) and the sets: element sets by cell
+    /// position in `cells`, node sets by node tag with the line that named it.
+    fn install(&mut self, cells: Vec<(u64, usize, i64, [u64; 4])>, element_sets: ElementSets, node_sets: NodeSets) -> Result<(), MeshError> {
         for (tag, line, ty, nodes) in cells {
             if let Some(&first) = self.cell_index.get(&tag) {
                 let first = self.map.at(self.map.cells[first]);
@@ -523,5 +709,91 @@ impl Reader {
             self.mesh.node_sets.insert(name, members);
         }
         Ok(())
+    }
+
+    /// Gmsh 2.x `$Nodes`: the count, then `tag x y z` per node.
+    fn nodes_v2(&mut self, section: &Section) -> Result<(), MeshError> {
+        let mut t = section.tokens(&self.map);
+        let n = t.bounded_count("number of nodes", 4)?;
+        let mut new_nodes = Vec::with_capacity(n);
+        for _ in 0..n {
+            let tag = t.tag("node tag")?;
+            let line = t.line();
+            let x = t.number("x coordinate")?;
+            let y = t.number("y coordinate")?;
+            let z = t.number("z coordinate")?;
+            if z != 0.0 {
+                return Err(invalid(&self.map, t.line(), format!("node {tag} has z = {z}"), "a 2D mesh (z = 0)"));
+            }
+            new_nodes.push((tag, line, [x, y]));
+        }
+        self.add_nodes(new_nodes)
+    }
+
+    /// Gmsh 2.x `$Elements`: the count, then `tag type ntags tags… nodes…` per element, the
+    /// first tag the physical group (0: none). An element in several physical groups is
+    /// written once per group (Gmsh gives each copy a new tag): a triangle or quad with the
+    /// type and nodes of an earlier one is that cell, added to the copy's group, so the cells
+    /// and sets are those of the 4.1 file of the same model; the cell keeps its first tag.
+    fn elements_v2(&mut self, section: &Section, names: &HashMap<(i64, i64), String>) -> Result<(), MeshError> {
+        let map = &self.map;
+        let mut t = section.tokens(map);
+        let n = t.bounded_count("number of elements", 4)?;
+        let mut element_sets = ElementSets::new();
+        let mut node_sets = NodeSets::new();
+        let mut cells: Vec<(u64, usize, i64, [u64; 4])> = Vec::new();
+        let mut seen: HashMap<(i64, [u64; 4]), usize> = HashMap::new();
+        let mut tag_of: HashMap<u64, usize> = HashMap::new();
+        for _ in 0..n {
+            let tag = t.tag("element tag")?;
+            let line = t.line();
+            let ty = t.int("element type")?;
+            let (dim, nodes_per) = match ty {
+                15 => (0, 1),
+                1 => (1, 2),
+                2 => (2, 3),
+                3 => (2, 4),
+                _ => return Err(invalid(map, line, format!("element type {ty}"), "1 (line), 2 (triangle), 3 (quad = COH2D4) or 15 (point)")),
+            };
+            let ntags = t.bounded_count("number of tags", 1)?;
+            let mut physical = 0i64;
+            for k in 0..ntags {
+                let v = t.int("element tag value")?;
+                if k == 0 {
+                    physical = v;
+                }
+            }
+            let mut nodes = [0u64; 4];
+            for node in nodes.iter_mut().take(nodes_per) {
+                *node = t.tag("node tag")?;
+            }
+            let group = (physical != 0).then(|| {
+                let p = physical.unsigned_abs();
+                i64::try_from(p).ok().and_then(|p| names.get(&(dim, p))).cloned().unwrap_or_else(|| format!("physical_{p}"))
+            });
+            if dim == 2 {
+                let cell = match seen.get(&(ty, nodes)) {
+                    Some(&c) => c,
+                    None => {
+                        if let Some(&c) = tag_of.get(&tag) {
+                            let first = map.at(cells[c].1);
+                            return Err(MeshError::DuplicateLabel { at: map.at(line), kind: "element", label: tag, first });
+                        }
+                        cells.push((tag, line, ty, nodes));
+                        seen.insert((ty, nodes), cells.len() - 1);
+                        tag_of.insert(tag, cells.len() - 1);
+                        cells.len() - 1
+                    }
+                };
+                if let Some(g) = group {
+                    let set = element_sets.entry(g).or_insert((line, Vec::new()));
+                    set.1.push(cell);
+                }
+            } else if let Some(g) = group {
+                let set = node_sets.entry(g).or_insert((line, Vec::new()));
+                set.1.extend(nodes[..nodes_per].iter().map(|&n| (n, line)));
+            }
+        }
+        self.install(cells, element_sets, node_sets)
     }
 }
