@@ -369,7 +369,11 @@ pub struct IsotropicFit {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BorderSeams {
     pub seams: usize,
+    /// Seams per interface: matrix–matrix, matrix–particle, particle–particle.
+    pub by_interface: [usize; 3],
     pub ghost_nodes: usize,
+    /// Border nodes tied to their periodic image (particles whole across the border).
+    pub tied_nodes: usize,
     /// Label of the node whose displacement fixes the rigid motion.
     pub anchor_node: u64,
 }
@@ -386,7 +390,15 @@ impl Homogenized {
             "bc": self.bc.name(),
             "dt": self.dt,
             "isotropic": self.isotropic.map(|i| serde_json::json!({ "bulk": i.bulk, "shear": i.shear, "E": i.e, "nu": i.nu })),
-            "border_cohesive": self.border_cohesive.map(|b| serde_json::json!({ "seams": b.seams, "ghost_nodes": b.ghost_nodes, "anchor_node": b.anchor_node })),
+            "border_cohesive": self.border_cohesive.map(|b| serde_json::json!({
+                "seams": b.seams,
+                "matrix_matrix": b.by_interface[0],
+                "matrix_particle": b.by_interface[1],
+                "particle_particle": b.by_interface[2],
+                "ghost_nodes": b.ghost_nodes,
+                "tied_nodes": b.tied_nodes,
+                "anchor_node": b.anchor_node,
+            })),
         })
     }
 }
@@ -467,7 +479,13 @@ pub fn homogenize(rve: &Path, options: &HomogenizeOptions) -> Result<Homogenized
         bc: def.boundary_condition(),
         dt,
         isotropic,
-        border_cohesive: def.border_cohesive().map(|b| BorderSeams { seams: b.cells.len(), ghost_nodes: b.ghosts.len(), anchor_node: def.mesh().node_labels[b.anchor] }),
+        border_cohesive: def.border_cohesive().map(|b| BorderSeams {
+            seams: b.cells.len(),
+            by_interface: multifrac::seams::Interface::ALL.map(|k| b.kinds.iter().filter(|&&x| x == k).count()),
+            ghost_nodes: b.ghosts.len(),
+            tied_nodes: b.tied.len(),
+            anchor_node: def.mesh().node_labels[b.anchor],
+        }),
     })
 }
 

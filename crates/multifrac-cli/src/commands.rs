@@ -180,8 +180,17 @@ pub fn tile(cell: &Path, nx: usize, ny: usize, output: &Path, plane: PlaneChoice
     }
     let block = multifrac::tiling::tile_periodic_cell(&mf.mesh, nx, ny).map_err(|e| BadInput::in_file(cell.display(), e))?;
     multifrac::io::write_mesh(output, &block, mf.plane.unwrap_or(plane.into())).map_err(Error::Mesh)?;
-    let seams = block.element_set(multifrac::seams::SEAM_SET).map_or(0, |s| s.len());
-    eprintln!("{} tiled {nx} × {ny} → {} ({} nodes, {} elements, {seams} cohesive elements between tiles)", cell.display(), output.display(), block.num_nodes(), block.num_cells());
+    let count = |k: multifrac::seams::Interface| block.element_set(k.seam_set()).map_or(0, |s| s.len());
+    let by: Vec<String> = multifrac::seams::Interface::ALL.into_iter().filter(|&k| count(k) > 0).map(|k| format!("{} {}", count(k), k.seam_set())).collect();
+    let seams: usize = multifrac::seams::Interface::ALL.into_iter().map(count).sum();
+    let by = if by.is_empty() { String::new() } else { format!(": {}", by.join(", ")) };
+    eprintln!(
+        "{} tiled {nx} × {ny} → {} ({} nodes, {} elements, {seams} cohesive elements between tiles{by})",
+        cell.display(),
+        output.display(),
+        block.num_nodes(),
+        block.num_cells()
+    );
     Ok(())
 }
 

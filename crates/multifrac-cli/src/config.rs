@@ -2,10 +2,11 @@
 //! objects. Validation errors name the file, the line and the key.
 use crate::choices::{BcChoice, PlaneChoice};
 use crate::input::{BadInput, Source};
-use multifrac::homogenize::{BoundaryCondition, RveDefinition};
+use multifrac::homogenize::{BoundaryCondition, RveDefinition, RveError, SeamLaws};
 use multifrac::material::{AllenSearcy, BulkLaw, CohesiveLaw, Material, MaterialError, RateIndependent, Softening, Viscoelastic};
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::{CellRole, ModelSpec};
+use multifrac::seams::Interface;
 use multifrac::voigt::{Plane, Tangent};
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -107,10 +108,16 @@ pub struct RawRve {
     /// in a run, where it is the minimal problem; stress-driven in `homogenize`).
     #[serde(default)]
     pub bc: BcChoice,
-    /// A cohesive material of `[materials]` for seams across the periodic border (only with
-    /// `bc = "periodic"`): the cell becomes one tile of its tiling and cracks may cross the border.
+    /// Cohesive seams across the periodic border (only with `bc = "periodic"`): the cell
+    /// becomes one tile of its tiling and cracks may cross the border. Seams follow the phases
+    /// as inside the cell (matrix–matrix, matrix–particle; particle–particle only when the
+    /// mesh has `ParticleCohesive`; other particle border nodes stay tied to their images).
+    /// `"NAME"`: that cohesive material on every seam; `true`: each interface the law
+    /// `[assign]` gives its set inside the cell (`Cohesive`, `Adhesive`, `ParticleCohesive`);
+    /// a table `{ Cohesive = "czm", Adhesive = "adh" }`: those, the others from `[assign]`.
+    /// Checked in [`build_rve_on`] (a toml value here, so the message can say what is expected).
     #[serde(default)]
-    pub border_cohesive: Option<String>,
+    pub border_cohesive: Option<toml::Value>,
     pub materials: BTreeMap<String, RawMaterial>,
     pub assign: BTreeMap<String, String>,
 }
@@ -217,12 +224,18 @@ pub fn build_rve_on(src: &Source, prefix: &str, raw: &RawRve, mesh: Mesh, what: 
     let roles = check_all_assigned(src, &mesh, &a.roles)?;
     let table = prefix.trim_end_matches('.');
     let bc = BoundaryCondition::from(raw.bc);
-    let border = raw.border_cohesive.as_ref().map(|name| border_law(src, table, &materials, name, bc)).transpose()?;
+    let border = raw.border_cohesive.as_ref().map(|value| border_laws(src, table, &materials, &raw.assign, value, bc)).transpose()?.flatten();
     let def = RveDefinition::new(ModelSpec { mesh, plane, thickness: raw.thickness, bulk_laws: a.bulk, cohesive_laws: a.cohesive, roles })
         .map_err(|e| BadInput::in_file(&src.path, e))?;
     match border {
-        // The seams replace the edge ties of the periodic BC (with_border_cohesive makes it periodic).
-        Some(law) => def.with_border_cohesive(law).map_err(|e| src.error(table, "border_cohesive", format!("{e} ({what})"))),
+        // The seams replace the edge ties of the periodic BC (with_border_seams makes it periodic).
+        Some(laws) => def.with_border_seams(laws).map_err(|e| {
+            let hint = match &e {
+                RveError::NoSeamLaw { cell_set, .. } => format!(": name one, border_cohesive = {{ {cell_set} = \"…\" }}, or give `{cell_set}` a cohesive law in [assign]"),
+                _ => String::new(),
+            };
+            src.error(table, "border_cohesive", format!("{e}{hint} ({what})"))
+        }),
         None => def.with_boundary_condition(bc).map_err(|e| src.error(table, "bc", format!("{e} ({what})"))),
     }
 }
@@ -230,19 +243,62 @@ pub fn build_rve_on(src: &Source, prefix: &str, raw: &RawRve, mesh: Mesh, what: 
 /// The `model` values of the cohesive laws, for messages.
 const COHESIVE_MODELS: &str = "model = \"exponential\", \"bilinear\" or \"allen_searcy\"";
 
-/// The law named by `border_cohesive = "NAME"`: a cohesive material of `[materials]`, and only
-/// with the periodic boundary condition.
-fn border_law(src: &Source, table: &str, materials: &BTreeMap<String, Material>, name: &str, bc: BoundaryCondition) -> Result<CohesiveLaw, BadInput> {
-    if bc != BoundaryCondition::Periodic {
-        return Err(src.error(table, "border_cohesive", format!("needs bc = \"periodic\" (bc is \"{}\"): the seams join the border to its periodic images", bc.name())));
+/// What `border_cohesive` may be, for messages.
+const BORDER_FORMS: &str =
+    "a cohesive material name, true (the [assign] laws of the sets Cohesive, Adhesive, ParticleCohesive) or false, or a table such as { Cohesive = \"czm\", Adhesive = \"adh\" }";
+
+/// The seams' laws of `border_cohesive` (only with the periodic boundary condition); `None`
+/// for `false`. A material name is that law for every interface; `true` the law `[assign]`
+/// gives each interface's set inside the cell; a table names laws by those set names, the
+/// missing ones from `[assign]`. An interface left without a law is reported by
+/// [`RveDefinition::with_border_seams`] only if the border has seams of it.
+fn border_laws(
+    src: &Source,
+    table: &str,
+    materials: &BTreeMap<String, Material>,
+    assign: &BTreeMap<String, String>,
+    value: &toml::Value,
+    bc: BoundaryCondition,
+) -> Result<Option<SeamLaws>, BadInput> {
+    let key = "border_cohesive";
+    if bc != BoundaryCondition::Periodic && value.as_bool() != Some(false) {
+        return Err(src.error(table, key, format!("needs bc = \"periodic\" (bc is \"{}\"): the seams join the border to its periodic images", bc.name())));
     }
-    match materials.get(name) {
+    let law = |name: &str, what: &str| match materials.get(name) {
         Some(Material::Cohesive(law)) => Ok(law.clone()),
-        Some(Material::Bulk(_)) => Err(src.error(table, "border_cohesive", format!("material `{name}` is a bulk material: expected a cohesive law ({COHESIVE_MODELS})"))),
+        Some(Material::Bulk(_)) => Err(src.error(table, key, format!("{what}material `{name}` is a bulk material: expected a cohesive law ({COHESIVE_MODELS})"))),
         None => {
             let defined = materials.keys().cloned().collect::<Vec<_>>().join(", ");
-            Err(src.error(table, "border_cohesive", format!("material `{name}` is not defined under [materials] (defined: {defined})")))
+            Err(src.error(table, key, format!("{what}material `{name}` is not defined under [materials] (defined: {defined})")))
         }
+    };
+    // The [assign] law of each interface's set inside the cell, where it is a cohesive law.
+    let from_assign = || {
+        Interface::ALL.into_iter().fold(SeamLaws::default(), |laws, k| match assign.get(k.cell_set()).and_then(|m| materials.get(m)) {
+            Some(Material::Cohesive(law)) => laws.with(k, law.clone()),
+            _ => laws,
+        })
+    };
+    match value {
+        toml::Value::Boolean(false) => Ok(None),
+        toml::Value::Boolean(true) => Ok(Some(from_assign())),
+        toml::Value::String(name) => Ok(Some(SeamLaws::uniform(law(name, "")?))),
+        toml::Value::Table(t) => {
+            let mut laws = from_assign();
+            for (set, name) in t {
+                let kind = Interface::ALL.into_iter().find(|k| k.cell_set() == set).ok_or_else(|| {
+                    src.error(
+                        table,
+                        key,
+                        format!("`{set}` is not an interface set: expected Cohesive (matrix–matrix), Adhesive (matrix–particle) or ParticleCohesive (particle–particle)"),
+                    )
+                })?;
+                let name = name.as_str().ok_or_else(|| src.error(table, key, format!("`{set}` = {name}: expected a cohesive material name (a string)")))?;
+                laws = laws.with(kind, law(name, &format!("{set}: "))?);
+            }
+            Ok(Some(laws))
+        }
+        other => Err(src.error(table, key, format!("{other}: expected {BORDER_FORMS}"))),
     }
 }
 

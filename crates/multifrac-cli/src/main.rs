@@ -85,9 +85,12 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Tile a periodic cell mesh NX × NY times with cohesive elements between the tiles (set
-    /// BorderCohesive): the DNS specimen of an FE² run whose RVE is that cell with
-    /// bc = "periodic" and border_cohesive; node sets Left, Right, Bottom, Top, Corner.
+    /// Tile a periodic cell mesh NX × NY times with cohesive elements between the tiles by the
+    /// phases on both sides (sets BorderCohesive: matrix–matrix, BorderAdhesive:
+    /// matrix–particle, BorderParticleCohesive: particle–particle if the cell has
+    /// ParticleCohesive; otherwise particles are whole across tiles, their nodes merged): the
+    /// DNS specimen of an FE² run whose RVE is that cell with bc = "periodic" and
+    /// border_cohesive; node sets Left, Right, Bottom, Top, Corner.
     Tile {
         cell: PathBuf,
         #[arg(long)]

@@ -66,7 +66,9 @@ fn homogenize_reports_the_series_spring_tangent_of_a_seamed_cell() {
 
 /// Source: the config contract (README, "The command line": exit 2, the message names file, line,
 /// key and what was expected). Setup: `border_cohesive` with the default (affine) BC, naming an undefined
-/// material, naming a bulk material; `--bc affine` on a seamed file. Expected: exit 2 each time,
+/// material, naming a bulk material, a number, a table with a set that is no interface, with a
+/// bulk material, with a non-string value, `true` without an `[assign]` law for the seams' set;
+/// `--bc affine` on a seamed file. Expected: exit 2 each time,
 /// with `FILE:3: \`border_cohesive\`` (the key's line) and the reason, or `--bc` and the reason.
 #[test]
 fn bad_border_cohesive_values_are_located_errors() {
@@ -75,6 +77,21 @@ fn bad_border_cohesive_values_are_located_errors() {
         ("affine", "border_cohesive = \"seam\"", "needs bc = \"periodic\" (bc is \"affine\")"),
         ("unknown", "border_cohesive = \"glue\"\nbc = \"periodic\"", "material `glue` is not defined under [materials] (defined: matrix, seam)"),
         ("bulk", "border_cohesive = \"matrix\"\nbc = \"periodic\"", "material `matrix` is a bulk material: expected a cohesive law"),
+        ("number", "border_cohesive = 3\nbc = \"periodic\"", "3: expected a cohesive material name, true"),
+        (
+            "table_set",
+            "border_cohesive = { Matrix = \"seam\" }\nbc = \"periodic\"",
+            "`Matrix` is not an interface set: expected Cohesive (matrix–matrix), Adhesive (matrix–particle) or ParticleCohesive (particle–particle)",
+        ),
+        ("table_bulk", "border_cohesive = { Cohesive = \"matrix\" }\nbc = \"periodic\"", "Cohesive: material `matrix` is a bulk material"),
+        ("table_value", "border_cohesive = { Cohesive = 1 }\nbc = \"periodic\"", "`Cohesive` = 1: expected a cohesive material name (a string)"),
+        // `true` takes the laws of [assign]: this cell assigns no `Cohesive` set, and its border
+        // pairs are all matrix–matrix (no `Phase2`).
+        (
+            "assign_none",
+            "border_cohesive = true\nbc = \"periodic\"",
+            "border cohesive: 8 border edge pairs are matrix–matrix interfaces (seams in the set `BorderCohesive`; inside the cell the set `Cohesive`), but no law is given for them: name one, border_cohesive = { Cohesive = \"…\" }, or give `Cohesive` a cohesive law in [assign]",
+        ),
     ];
     for (name, keys, expected) in cases {
         let (code, _, err) = homogenize(&[rve(&dir, name, keys).to_str().unwrap()]);

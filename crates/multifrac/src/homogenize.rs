@@ -33,7 +33,10 @@
 //! A periodic cell may also carry cohesive seams across its border
 //! ([`RveDefinition::with_border_cohesive`], see [`crate::seams`]): ghost nodes tied to the
 //! Left/Bottom nodes by the periods replace the edge ties, so the cell is exactly one tile of its
-//! tiling and cracks may cross the border.
+//! tiling and cracks may cross the border. The seams follow the phases on the two sides
+//! (matrix–matrix, matrix–particle; particle–particle only when the particles crack, otherwise
+//! those border nodes stay tied to their periodic images), each interface with its own law
+//! ([`SeamLaws`]).
 use crate::assembly::Pattern;
 use crate::dof::dof;
 use crate::material::{BulkResponse, CohesiveLaw};
@@ -41,7 +44,7 @@ use crate::mesh::{Cell, Mesh};
 use crate::model::mean_strain::MeanStrain;
 use crate::model::{CellRole, Model, ModelError, ModelSpec, SolveCounts};
 use crate::periodic::{periodic_ties, PeriodicError};
-use crate::seams::{border_seams, SEAM_SET};
+use crate::seams::{border_seams, Interface, Phases};
 use crate::solver::{NewtonSettings, Singularity, SolverError};
 use crate::voigt::{isotropic_moduli, isotropic_tangent, Plane, Strain, Stress, Tangent};
 use nalgebra::{Matrix3, Vector3};
@@ -101,9 +104,13 @@ pub enum RveError {
     NoNodes,
     #[error("border cohesive: the RVE already has cohesive seams across its border")]
     SeamsPresent,
-    #[error("border cohesive: the mesh already has an element set `{SEAM_SET}`, the name of the seams' set; rename it")]
-    SeamSetTaken,
-    #[error("border cohesive: node {node} cannot be the anchor: it is the master of a ghost or used by no triangle")]
+    #[error("border cohesive: the mesh already has an element set `{set}`, the name of a seams' set; rename it")]
+    SeamSetTaken { set: &'static str },
+    #[error(
+        "border cohesive: {count} border edge pairs are {interface} interfaces (seams in the set `{seam_set}`; inside the cell the set `{cell_set}`), but no law is given for them"
+    )]
+    NoSeamLaw { count: usize, interface: &'static str, seam_set: &'static str, cell_set: &'static str },
+    #[error("border cohesive: node {node} cannot be the anchor: it is the master of a ghost, tied to its periodic image or used by no triangle")]
     AnchorNotFree { node: u64 },
     #[error("border cohesive: anchor index {index} is not a node of the mesh ({nodes} nodes)")]
     AnchorOutOfRange { index: usize, nodes: usize },
@@ -145,14 +152,45 @@ pub struct RveDefinition {
 /// The cohesive seams across the border of a periodic RVE (see [`crate::seams`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct BorderCohesive {
-    /// Index of the seams' law in the spec's `cohesive_laws` ([`ModelSpec::cohesive_laws`], role `CellRole::Cohesive(law)`).
-    pub law: usize,
-    /// The seam cells (also the element set [`SEAM_SET`]).
+    /// Per interface that has seams, the index of its law in the spec's `cohesive_laws`
+    /// ([`ModelSpec::cohesive_laws`], role `CellRole::Cohesive(law)`), in [`Interface::ALL`] order.
+    pub laws: Vec<(Interface, usize)>,
+    /// The seam cells (also the element sets [`Interface::seam_set`]).
     pub cells: Vec<usize>,
+    /// The interface of each seam cell.
+    pub kinds: Vec<Interface>,
+    /// Border nodes tied to their periodic image (particle–particle border edges of a cell
+    /// whose particles do not crack), roots of the tie classes not counted.
+    pub tied: Vec<usize>,
     /// The ghost nodes (images of Left/Bottom nodes on the Right/Top side).
     pub ghosts: Vec<usize>,
     /// The node prescribed at ε̄·(x − origin), which removes the rigid translation.
     pub anchor: usize,
+}
+
+/// The seams' cohesive law per interface ([`RveDefinition::with_border_seams`]): an interface
+/// that has seams on the border needs one; the others are not used.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SeamLaws {
+    laws: [Option<CohesiveLaw>; 3],
+}
+
+impl SeamLaws {
+    /// `law` for every interface (`border_cohesive = "NAME"`).
+    pub fn uniform(law: CohesiveLaw) -> SeamLaws {
+        SeamLaws { laws: [Some(law.clone()), Some(law.clone()), Some(law)] }
+    }
+
+    /// The same laws with `law` for the seams of `interface`.
+    pub fn with(mut self, interface: Interface, law: CohesiveLaw) -> SeamLaws {
+        self.laws[interface.index()] = Some(law);
+        self
+    }
+
+    /// The law of `interface`'s seams, if given.
+    pub fn get(&self, interface: Interface) -> Option<&CohesiveLaw> {
+        self.laws[interface.index()].as_ref()
+    }
 }
 
 impl RveDefinition {
@@ -191,32 +229,60 @@ impl RveDefinition {
 
     /// The same RVE as a periodic cell whose border carries cohesive elements of `law` to its
     /// periodic images (`border_cohesive`; [`crate::seams`] explains the construction): one tile
-    /// of its tiling, in which cracks may cross the border. The boundary condition becomes
-    /// [`BoundaryCondition::Periodic`]; the edge ties of [`Self::with_boundary_condition`] are not
-    /// used (border duplicates are independent). The seams get `law` appended to the cohesive
-    /// laws, new node and cell labels after the largest ones, and the element set
-    /// `BorderCohesive`. The anchor is the node closest to the box centre that is not the master
-    /// of a ghost; σ̄ and C* do not depend on that choice. Errors: unmatched border edges (naming
-    /// the edge), a definition that already has seams or a set named `BorderCohesive`.
+    /// of its tiling, in which cracks may cross the border. `law` serves every interface;
+    /// which border edge pairs get seams follows the mesh's sets ([`Phases::from_sets`]: a
+    /// particle–particle pair is tied, not seamed, unless the particles crack; a mesh without
+    /// `Phase2` gets a seam on every pair). See [`Self::with_border_seams`].
     pub fn with_border_cohesive(self, law: CohesiveLaw) -> Result<RveDefinition, RveError> {
-        self.border_cohesive_with(law, None)
+        self.border_cohesive_with(SeamLaws::uniform(law), None)
     }
 
     /// As [`Self::with_border_cohesive`] with a chosen anchor node (0-based index of a node of
-    /// the mesh that a triangle uses and that is not on a Left/Bottom edge paired with a seam).
+    /// the mesh that a triangle uses, that is not on a Left/Bottom edge paired with a seam and
+    /// not tied to its periodic image).
     pub fn with_border_cohesive_anchored(self, law: CohesiveLaw, anchor: usize) -> Result<RveDefinition, RveError> {
-        self.border_cohesive_with(law, Some(anchor))
+        self.border_cohesive_with(SeamLaws::uniform(law), Some(anchor))
     }
 
-    fn border_cohesive_with(self, law: CohesiveLaw, anchor: Option<usize>) -> Result<RveDefinition, RveError> {
+    /// The same RVE as a periodic cell with cohesive seams across its border where the
+    /// material can crack, each interface with its law from `laws`: the interface of a border
+    /// edge pair is the one its two triangles form ([`Phases::from_sets`]), as inside the cell;
+    /// particle–particle pairs of a cell whose particles do not crack are tied
+    /// (`u(x⁺) = u(x⁻) + ε̄·(x⁺ − x⁻)`), so a particle cut by the border is whole across it. The
+    /// boundary condition becomes [`BoundaryCondition::Periodic`]; the edge ties of
+    /// [`Self::with_boundary_condition`] are not used (border duplicates are independent). Each
+    /// interface with seams gets its law appended to the cohesive laws (in [`Interface::ALL`]
+    /// order), its seams new cell labels after the largest ones and the element set
+    /// [`Interface::seam_set`] (`BorderCohesive`, `BorderAdhesive`, `BorderParticleCohesive`);
+    /// ghosts get node labels after the largest ones. The anchor is the node closest to the box
+    /// centre that is neither the master of a ghost nor tied; σ̄ and C* do not depend on that
+    /// choice. Errors: unmatched border edges (naming the edge), an interface with seams but no
+    /// law, a definition that already has seams or one of the seam sets.
+    pub fn with_border_seams(self, laws: SeamLaws) -> Result<RveDefinition, RveError> {
+        self.border_cohesive_with(laws, None)
+    }
+
+    /// As [`Self::with_border_seams`] with a chosen anchor node (see
+    /// [`Self::with_border_cohesive_anchored`]).
+    pub fn with_border_seams_anchored(self, laws: SeamLaws, anchor: usize) -> Result<RveDefinition, RveError> {
+        self.border_cohesive_with(laws, Some(anchor))
+    }
+
+    fn border_cohesive_with(self, laws: SeamLaws, anchor: Option<usize>) -> Result<RveDefinition, RveError> {
         if self.border.is_some() {
             return Err(RveError::SeamsPresent);
         }
         let mesh = &self.spec.mesh;
-        if mesh.element_set(SEAM_SET).is_some() {
-            return Err(RveError::SeamSetTaken);
+        if let Some(k) = Interface::ALL.into_iter().find(|k| mesh.element_set(k.seam_set()).is_some()) {
+            return Err(RveError::SeamSetTaken { set: k.seam_set() });
         }
-        let seams = border_seams(mesh, self.lo, self.hi)?;
+        let seams = border_seams(mesh, self.lo, self.hi, &Phases::from_sets(mesh))?;
+        for kind in seams.interfaces() {
+            if laws.get(kind).is_none() {
+                let count = seams.kinds.iter().filter(|&&k| k == kind).count();
+                return Err(RveError::NoSeamLaw { count, interface: kind.name(), seam_set: kind.seam_set(), cell_set: kind.cell_set() });
+            }
+        }
         let label = |n: usize| mesh.node_labels.get(n).copied().unwrap_or(n as u64 + 1);
         let anchor = match anchor {
             Some(a) if seams.can_anchor(mesh, a) => a,
@@ -228,9 +294,16 @@ impl RveDefinition {
         };
         let RveDefinition { mut spec, origin, lo, hi, .. } = self;
         let cells = seams.add_to(&mut spec.mesh);
-        spec.cohesive_laws.push(law);
-        let k = spec.cohesive_laws.len() - 1;
-        spec.roles.extend(cells.iter().map(|_| CellRole::Cohesive(k)));
+        // One law per interface that has seams, appended in Interface::ALL order (a cell
+        // without particles gets exactly the one law it got before seams followed the phases).
+        let mut law_of = [usize::MAX; 3];
+        let mut used = Vec::new();
+        for kind in seams.interfaces() {
+            spec.cohesive_laws.push(laws.get(kind).cloned().expect("checked above"));
+            law_of[kind.index()] = spec.cohesive_laws.len() - 1;
+            used.push((kind, law_of[kind.index()]));
+        }
+        spec.roles.extend(seams.kinds.iter().map(|k| CellRole::Cohesive(law_of[k.index()])));
         let mut def = RveDefinition::new(spec)?;
         // The ghosts sit on the box (to round-off): keep the cell's own box and origin.
         (def.lo, def.hi, def.origin) = (lo, hi, origin);
@@ -238,7 +311,8 @@ impl RveDefinition {
         def.pattern = Arc::new(Pattern::with_node_map(&def.spec.mesh, ties.node_map));
         def.levers = dof_levers(ties.levers);
         def.bc = BoundaryCondition::Periodic;
-        def.border = Some(BorderCohesive { law: k, cells, ghosts: (seams.num_nodes..seams.num_nodes + seams.ghosts.len()).collect(), anchor });
+        let ghosts = (seams.num_nodes..seams.num_nodes + seams.ghosts.len()).collect();
+        def.border = Some(BorderCohesive { laws: used, cells, kinds: seams.kinds.clone(), tied: seams.ties.iter().map(|t| t.node).collect(), ghosts, anchor });
         Ok(def)
     }
 

@@ -1,13 +1,15 @@
 //! The `nx × ny` tiling of a periodic cell: the direct numerical simulation (DNS) specimen an
-//! FE² run with that cell as its RVE stands for. Shifted copies of the cell, no node shared
-//! between tiles, and on every edge between two neighbouring tiles a cohesive element — the
-//! seams of `border_cohesive` (see [`crate::seams`]), whose ghost nodes are here the real
-//! nodes of the neighbouring tile. A periodic RVE with `border_cohesive` is exactly one tile of
-//! this tiling repeated without end, so the tiling differs from FE² only by what its finite
-//! size and outer boundary add.
+//! FE² run with that cell as its RVE stands for. Shifted copies of the cell and, on every edge
+//! between two neighbouring tiles, what the cell's `border_cohesive` puts on its border (see
+//! [`crate::seams`]): a cohesive element of the interface the two sides form (its ghost nodes
+//! are here the real nodes of the neighbouring tile), or, between two particle triangles of a
+//! cell whose particles do not crack, no element: the two tiles share those nodes, so a particle
+//! cut by the cell border is whole across the tile border. A periodic RVE with `border_cohesive`
+//! is exactly one tile of this tiling repeated without end, so the tiling differs from FE² only
+//! by what its finite size and outer boundary add.
 use crate::mesh::{Cell, Mesh};
 use crate::periodic::PeriodicError;
-use crate::seams::{border_seams, SEAM_SET};
+use crate::seams::{border_seams, Interface, Phases};
 use std::collections::BTreeMap;
 
 /// Node sets of the tiling's outer sides (every node on the side, duplicates included).
@@ -19,30 +21,58 @@ pub const CORNER_SET: &str = "Corner";
 /// Tiles `cell` (a periodic mesh: opposite edges meshed alike, as for `bc = "periodic"`)
 /// `nx` times along x and `ny` times along y. Tile `(i, j)` is the cell shifted by
 /// `(i·Lx, j·Ly)`; its cells keep their element-set names (so one `[assign]` serves cell and
-/// tiling), the inter-tile cohesive elements form the set [`SEAM_SET`] (as in the cell with
-/// `border_cohesive`), and the node sets are the block's [`SIDE_SETS`] and [`CORNER_SET`].
-/// The cell's own node sets are dropped (their meaning does not survive the tiling). Labels
-/// are renumbered 1, 2, … in tile order.
+/// tiling). Between two tiles, by the phases of the two triangles ([`Phases::from_sets`]: set
+/// `Phase2` particles, the rest matrix): matrix–matrix edges get a cohesive element in the set
+/// [`SEAM_SET`](crate::seams::SEAM_SET) (`BorderCohesive`, always present), matrix–particle edges one in
+/// `BorderAdhesive`, particle–particle edges one in `BorderParticleCohesive` when the cell's
+/// particles crack (set `ParticleCohesive`) and otherwise none: the nodes of the right (upper)
+/// tile's edge are merged into those of the left (lower) tile's. The node sets are the block's
+/// [`SIDE_SETS`] and [`CORNER_SET`]; the cell's own node sets are dropped (their meaning does
+/// not survive the tiling). Nodes are numbered in tile order, merged ones left out; labels are
+/// renumbered 1, 2, ….
 pub fn tile_periodic_cell(cell: &Mesh, nx: usize, ny: usize) -> Result<Mesh, PeriodicError> {
     if nx == 0 || ny == 0 {
         return Err(PeriodicError::NoTiles { nx, ny });
     }
     let (lo, hi) = triangle_box(cell).ok_or(PeriodicError::EmptyCell)?;
-    let seams = border_seams(cell, lo, hi)?;
+    let seams = border_seams(cell, lo, hi, &Phases::from_sets(cell))?;
     let period = [hi[0] - lo[0], hi[1] - lo[1]];
     let (n, c) = (cell.num_nodes(), cell.num_cells());
     let tile = |i: usize, j: usize| j * nx + i;
-    let mut out = Mesh::default();
+    // Neighbour of tile (i, j) across its Right (axis 0) or Top (axis 1) edge, if in the block.
+    let next = |i: usize, j: usize, axis: usize| {
+        let (ni, nj) = if axis == 0 { (i + 1, j) } else { (i, j + 1) };
+        (ni < nx && nj < ny).then(|| tile(ni, nj))
+    };
+    let mut nodes: Vec<[f64; 2]> = Vec::with_capacity(nx * ny * n);
+    let mut cells: Vec<Cell> = Vec::with_capacity(nx * ny * (c + seams.cells.len()));
     for j in 0..ny {
         for i in 0..nx {
             let shift = [i as f64 * period[0], j as f64 * period[1]];
-            out.nodes.extend(cell.nodes.iter().map(|p| [p[0] + shift[0], p[1] + shift[1]]));
+            nodes.extend(cell.nodes.iter().map(|p| [p[0] + shift[0], p[1] + shift[1]]));
             let base = tile(i, j) * n;
-            out.cells.extend(cell.cells.iter().map(|cl| match cl {
+            cells.extend(cell.cells.iter().map(|cl| match cl {
                 Cell::Tri3(t) => Cell::Tri3(t.map(|v| v + base)),
                 Cell::Cohesive4(q) => Cell::Cohesive4(q.map(|v| v + base)),
             }));
         }
+    }
+    // Tied (particle–particle) edges: the Right (Top) node of a tile is the Left (Bottom) node
+    // of its neighbour. `merged[v]` is the node v becomes; a chain (a particle over a tile
+    // corner) ends at the lowest index, which a pass in increasing order resolves.
+    let mut merged: Vec<usize> = (0..nodes.len()).collect();
+    for j in 0..ny {
+        for i in 0..nx {
+            for p in &seams.pairs {
+                if let Some(t) = next(i, j, p.axis) {
+                    let (a, b) = (tile(i, j) * n + p.plus, t * n + p.minus);
+                    union(&mut merged, a, b);
+                }
+            }
+        }
+    }
+    for v in 0..merged.len() {
+        merged[v] = find(&mut merged, v);
     }
     let mut sets: BTreeMap<String, Vec<usize>> = BTreeMap::new();
     for (name, members) in &cell.element_sets {
@@ -50,27 +80,44 @@ pub fn tile_periodic_cell(cell: &Mesh, nx: usize, ny: usize) -> Result<Mesh, Per
         sets.insert(name.clone(), all);
     }
     // Seam `[own_hi, own_lo, ghost_lo, ghost_hi]` (Right edge) or `[own_lo, own_hi, ghost_hi,
-    // ghost_lo]` (Top edge): own nodes in this tile, each ghost the master's node in the
-    // neighbour to the right (above). Seams on the block's outer Right/Top sides have no
+    // ghost_lo]` (Top edge): own nodes in this tile, each ghost the node it is the image of in
+    // the neighbour to the right (above). Seams on the block's outer Right/Top sides have no
     // neighbour and are left out.
-    let mut seam_cells = Vec::new();
+    let mut seam_sets: [Vec<usize>; 3] = Default::default();
     for j in 0..ny {
         for i in 0..nx {
-            for s in &seams.cells {
-                let ghost = s[2] - seams.num_nodes;
-                let axis = usize::from(seams.ghosts[ghost].lever[1] != 0.0);
-                let (ni, nj) = if axis == 0 { (i + 1, j) } else { (i, j + 1) };
-                if ni >= nx || nj >= ny {
-                    continue;
-                }
-                let (own, next) = (tile(i, j) * n, tile(ni, nj) * n);
-                let map = |v: usize| if v < seams.num_nodes { own + v } else { next + seams.ghosts[v - seams.num_nodes].master };
-                seam_cells.push(out.cells.len());
-                out.cells.push(Cell::Cohesive4(s.map(map)));
+            for (s, kind) in seams.cells.iter().zip(&seams.kinds) {
+                let Some(t) = next(i, j, seams.ghosts[s[2] - seams.num_nodes].axis) else { continue };
+                let (own, other) = (tile(i, j) * n, t * n);
+                let map = |v: usize| if v < seams.num_nodes { own + v } else { other + seams.ghosts[v - seams.num_nodes].of };
+                seam_sets[kind.index()].push(cells.len());
+                cells.push(Cell::Cohesive4(s.map(map)));
             }
         }
     }
-    sets.insert(SEAM_SET.to_string(), seam_cells);
+    for kind in Interface::ALL {
+        let members = std::mem::take(&mut seam_sets[kind.index()]);
+        if kind == Interface::MatrixMatrix || !members.is_empty() {
+            sets.insert(kind.seam_set().to_string(), members);
+        }
+    }
+    // Renumber the nodes that remain (the merge targets), in order.
+    let mut index = vec![usize::MAX; nodes.len()];
+    let mut out = Mesh::default();
+    for (v, p) in nodes.iter().enumerate() {
+        if merged[v] == v {
+            index[v] = out.nodes.len();
+            out.nodes.push(*p);
+        }
+    }
+    let renumber = |v: usize| index[merged[v]];
+    out.cells = cells
+        .into_iter()
+        .map(|cl| match cl {
+            Cell::Tri3(t) => Cell::Tri3(t.map(renumber)),
+            Cell::Cohesive4(q) => Cell::Cohesive4(q.map(renumber)),
+        })
+        .collect();
     out.element_sets = sets;
     out.node_labels = (1..=out.nodes.len() as u64).collect();
     out.cell_labels = (1..=out.cells.len() as u64).collect();
@@ -87,6 +134,25 @@ pub fn tile_periodic_cell(cell: &Mesh, nx: usize, ny: usize) -> Result<Mesh, Per
     }
     out.node_sets.insert(CORNER_SET.to_string(), corner);
     Ok(out)
+}
+
+/// Root of `v` in the merge forest (path halving).
+fn find(parent: &mut [usize], mut v: usize) -> usize {
+    while parent[v] != v {
+        parent[v] = parent[parent[v]];
+        v = parent[v];
+    }
+    v
+}
+
+/// Joins the classes of `a` and `b`; the lower root survives, so every class ends at its
+/// lowest node (which keeps the tile order of the remaining nodes).
+fn union(parent: &mut [usize], a: usize, b: usize) {
+    let (ra, rb) = (find(parent, a), find(parent, b));
+    if ra != rb {
+        let (keep, drop) = (ra.min(rb), ra.max(rb));
+        parent[drop] = keep;
+    }
 }
 
 /// Bounding box of the nodes used by triangles (a mesh may carry unused nodes).
@@ -120,6 +186,7 @@ mod tests {
     use super::*;
     use crate::element::CohesiveGeometry;
     use crate::mesh::unit_square_grid;
+    use crate::seams::SEAM_SET;
 
     /// Expected: 6 tiles × 9 nodes and 8 triangles; seams on the inner edges only: 2 per
     /// vertical tile interface ((3 − 1) × 2 interfaces) and 2 per horizontal one (3 × (2 − 1)):
@@ -149,6 +216,37 @@ mod tests {
         assert!(xs("Top", 1).iter().all(|&y| y == 2.0) && xs("Top", 1).len() == 9);
         assert_eq!(t.node_sets[CORNER_SET].iter().map(|&v| t.nodes[v]).collect::<Vec<_>>(), vec![[0.0, 0.0]]);
         assert_eq!(t.node_labels.last(), Some(&54));
+    }
+
+    /// Setup: the 2 × 2 grid, (a) all particles (set `Phase2`), tiled 2 × 2; (b) its top row of
+    /// squares particles, tiled 2 × 1. Expected: (a) a conforming 4 × 4 grid, 25 nodes (the
+    /// 36 − 11 merged ones: 3 per inner vertical tile border and row of tiles, 3 per inner
+    /// horizontal one and column, the block centre counted once), 32 triangles, no seam, the
+    /// set `BorderCohesive` empty, 5 nodes on each side; (b) the upper Right–Left pair tied (2
+    /// nodes merged: 16 nodes), one matrix–matrix seam between the tiles (the lower pair) and no
+    /// `BorderAdhesive` (its pairs are on the block's outer Top/Bottom sides).
+    #[test]
+    fn particles_are_whole_across_tiles() {
+        let mut cell = unit_square_grid(2);
+        cell.element_sets.insert("Phase2".into(), (0..8).collect());
+        let t = tile_periodic_cell(&cell, 2, 2).unwrap();
+        assert_eq!((t.num_nodes(), t.num_cells(), t.element_sets[SEAM_SET].len()), (25, 32, 0));
+        let mut xs: Vec<[f64; 2]> = t.nodes.clone();
+        xs.sort_by(|a, b| a[1].total_cmp(&b[1]).then(a[0].total_cmp(&b[0])));
+        xs.dedup();
+        assert_eq!(xs.len(), 25, "no two nodes at one position");
+        for set in SIDE_SETS {
+            assert_eq!(t.node_sets[set].len(), 5, "{set}");
+        }
+
+        let mut cell = unit_square_grid(2);
+        cell.element_sets.insert("Phase2".into(), vec![4, 5, 6, 7]);
+        let t = tile_periodic_cell(&cell, 2, 1).unwrap();
+        assert_eq!(t.num_nodes(), 16);
+        assert_eq!(t.element_sets[SEAM_SET].len(), 1);
+        assert!(!t.element_sets.contains_key("BorderAdhesive"));
+        let Cell::Cohesive4(q) = t.cells[t.element_sets[SEAM_SET][0]] else { panic!("seam is cohesive") };
+        assert_eq!(q.map(|v| t.nodes[v]), [[1.0, 0.5], [1.0, 0.0], [1.0, 0.0], [1.0, 0.5]]);
     }
 
     #[test]

@@ -9,6 +9,7 @@ use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition};
 use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::{CellRole, ModelSpec};
+use multifrac::seams::{border_seams, Interface, Phases};
 use multifrac::voigt::{isotropic_tangent, Plane, Strain, Tangent};
 
 fn bilinear(sigma_c: f64, g_c: f64, k0: f64) -> CohesiveLaw {
@@ -482,7 +483,7 @@ fn seam_bookkeeping_and_errors() {
         .with_border_cohesive(law.clone())
         .unwrap();
     let b = def.border_cohesive().unwrap().clone();
-    assert_eq!((b.law, def.spec().cohesive_laws.len(), &def.spec().cohesive_laws[0]), (0, 1, &law));
+    assert_eq!((b.laws.clone(), def.spec().cohesive_laws.len(), &def.spec().cohesive_laws[0]), (vec![(Interface::MatrixMatrix, 0)], 1, &law));
     assert_eq!(b.cells, (32..40).collect::<Vec<_>>());
     assert_eq!(def.mesh().element_sets["BorderCohesive"], b.cells);
     assert!(b.cells.iter().all(|&c| def.spec().roles[c] == CellRole::Cohesive(0) && matches!(def.mesh().cells[c], Cell::Cohesive4(_))));
@@ -506,4 +507,31 @@ fn seam_bookkeeping_and_errors() {
         .expect("set name taken")
         .to_string();
     assert!(err.contains("already has an element set `BorderCohesive`"), "{err}");
+}
+
+/// Source: issue 30 — the main job's cell (examples/meshes/rve_circle_periodic.inp, one circle
+/// that does not touch the border) must keep the seams it had before seams followed the phases,
+/// so the main job's results stay as they were. Expected: the cell has particles (a non-empty
+/// Phase2), and the seams by phases are exactly those of a seam on every border edge pair
+/// (same cells, ghosts, order), all matrix–matrix, nothing tied; its 2 × 2 tiling merges no node.
+#[test]
+fn the_main_jobs_cell_keeps_a_matrix_seam_on_every_border_edge() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/meshes/rve_circle_periodic.inp");
+    let mesh = multifrac::io::read_mesh(&path).unwrap().mesh;
+    assert!(mesh.element_set("Phase2").is_some_and(|s| !s.is_empty()));
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in &mesh.nodes {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let phased = border_seams(&mesh, lo, hi, &Phases::from_sets(&mesh)).unwrap();
+    let plain = border_seams(&mesh, lo, hi, &Phases::all_matrix(&mesh)).unwrap();
+    assert!(!phased.cells.is_empty());
+    assert_eq!(phased, plain);
+    assert!(phased.kinds.iter().all(|&k| k == Interface::MatrixMatrix) && phased.ties.is_empty() && phased.pairs.is_empty());
+    let tiled = multifrac::tiling::tile_periodic_cell(&mesh, 2, 2).unwrap();
+    assert_eq!(tiled.num_nodes(), 4 * mesh.num_nodes());
+    assert!(!tiled.element_sets.contains_key("BorderAdhesive"));
 }
