@@ -45,8 +45,11 @@ fn adhesive_law() -> CohesiveLaw {
 }
 
 /// The unit periodic cell whose border cuts three particles, with cohesive elements (see the
-/// file header). Element sets Phase1, Phase2, Cohesive, Adhesive.
-fn cut_cell() -> Mesh {
+/// file header; element sets Phase1, Phase2, Cohesive, Adhesive) or, `inner = false`, without
+/// (Phase1, Phase2: matrix and particles share their nodes, so every point where a particle
+/// boundary meets the border is a node tied across the border on its particle side and
+/// carrying a seam on its matrix side).
+fn cut_cell_with(inner: bool) -> Mesh {
     let r = Rect::new(1.0, 1.0);
     let circle = |c: [f64; 2], radius: f64| -> Vec<[f64; 2]> {
         (0..20).map(|k| std::f64::consts::TAU * k as f64 / 20.0).map(|t| [c[0] + radius * t.cos(), c[1] + radius * t.sin()]).collect()
@@ -69,9 +72,17 @@ fn cut_cell() -> Mesh {
     particles.push(vec![[0.2, 0.88], [0.32, 0.88], [0.32, 1.0], [0.2, 1.0]]);
     let cfg = MeshConfig { periodic: true, min_boundary_segments: 8, ..MeshConfig::new(0.14) };
     let (mesh, _) = mesh_geometry(&Geometry { rect: r, particles }, &cfg).expect("meshes");
+    if !inner {
+        return mesh;
+    }
     let (mesh, report) = insert_cohesive(&mesh, &CohesiveConfig::default()).expect("cohesive insertion");
     assert!(report.cohesive > 0 && report.adhesive > 0 && report.particle_cohesive == 0, "{report:?}");
     mesh
+}
+
+/// [`cut_cell_with`] with the cohesive elements.
+fn cut_cell() -> Mesh {
+    cut_cell_with(true)
 }
 
 /// Roles by element sets, as an `[assign]` would give them: Phase1 → matrix (bulk 0), Phase2 →
@@ -191,7 +202,7 @@ fn whole_particle_tiling(cell: &Mesh) -> Mesh {
                     }
                 } else {
                     let set = if pe || pf { "Adhesive" } else { "Cohesive" };
-                    sets.get_mut(set).unwrap().push(cells.len());
+                    sets.entry(set.to_string()).or_default().push(cells.len());
                     cells.push(Cell::Cohesive4(if axis == 0 { [e1, e0, f0, f1] } else { [e0, e1, f1, f0] }));
                 }
             }
@@ -288,7 +299,25 @@ fn max_damage(rve: &Rve) -> f64 {
 /// tell the two materials apart.
 #[test]
 fn a_cell_cut_by_its_border_is_one_tile_of_its_material() {
-    let cell = cut_cell();
+    one_tile_of_its_material(cut_cell(), "cohesive", 0.5, false);
+}
+
+/// Source and expected as [`a_cell_cut_by_its_border_is_one_tile_of_its_material`], on the same
+/// cell without inner cohesive elements: matrix and particle triangles share nodes, so the
+/// nodes where a particle boundary meets the border are tied to their images (particle side)
+/// and are the own nodes of a matrix–matrix seam or the masters of its ghosts (matrix side) —
+/// the mixed case of docs/method.md — and the corner particle ties all four corners. Only the
+/// seams can damage here (> 0.2 asserted).
+#[test]
+fn a_cell_with_nodes_tied_on_one_side_and_seamed_on_the_other_is_one_tile() {
+    one_tile_of_its_material(cut_cell_with(false), "no inner cohesive", 0.2, true);
+}
+
+/// The checks of the two tests above on `cell` (`what` names it); `min_damage`: the damage the
+/// strain history must reach; `mixed`: whether some seam node (own, or a ghost's master) must
+/// be in a tie class.
+fn one_tile_of_its_material(cell: Mesh, what: &str, min_damage: f64, mixed: bool) {
+    eprintln!("{what}:");
     let reference = whole_particle_tiling(&cell);
     // The old construction: a seam on every border edge pair.
     let old = border_seams(&cell, [0.0, 0.0], [1.0, 1.0], &Phases::all_matrix(&cell)).unwrap();
@@ -303,12 +332,17 @@ fn a_cell_cut_by_its_border_is_one_tile_of_its_material() {
         new.kinds.iter().filter(|&&k| k == Interface::MatrixParticle).count(),
         new.ties.len()
     );
+    let n = new.num_nodes;
+    let seam_nodes = new.cells.iter().flatten().map(|&v| if v < n { v } else { new.ghosts[v - n].master });
+    let tied_in_seams = seam_nodes.filter(|&v| new.is_tied(v)).count();
+    eprintln!("seam nodes in a tie class: {tied_in_seams}");
+    assert_eq!(tied_in_seams > 0, mixed, "{tied_in_seams} seam nodes tied");
     assert!(inside_old > 0, "the border cuts no particle");
     assert_eq!(inside_new, 0);
     assert_eq!(faces_inside_particles(&reference), 0);
 
     // `multifrac tile` of the cell, through the binary.
-    let dir = tmpdir("seams-cut-particles");
+    let dir = tmpdir(&format!("seams-cut-particles-{}", what.replace(' ', "-")));
     multifrac::io::write_inp_file(&dir.join("cell.inp"), &cell, Plane::Strain).unwrap();
     let o = bin().args(["tile", dir.join("cell.inp").to_str().unwrap(), "--nx", "2", "--ny", "2", "--out", dir.join("block.inp").to_str().unwrap()]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -339,7 +373,7 @@ fn a_cell_cut_by_its_border_is_one_tile_of_its_material() {
     }
     let damage = max_damage(&rves[0]);
     eprintln!("worst: cell {:.2e}, tile {:.2e}; max damage {damage:.3}", worst[0], worst[1]);
-    assert!(damage > 0.5, "the history did not damage the cell ({damage})");
+    assert!(damage > min_damage, "the history did not damage the cell ({damage})");
 
     // The old construction, for contrast: a seam on every border edge pair, the matrix–matrix
     // law also where the border runs through a particle (what `border_cohesive = "czm"` built).
