@@ -5,7 +5,7 @@
 //! cell, independence of the anchor node, and the errors.
 mod common_rve;
 use common_rve::{inclusion_cell, inclusion_roles, rel_diff, tight_newton};
-use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition};
+use multifrac::homogenize::{BoundaryCondition, Rve, RveDefinition, SeamLaws};
 use multifrac::material::{BulkLaw, CohesiveLaw, RateIndependent, Softening};
 use multifrac::mesh::{Cell, Mesh};
 use multifrac::model::{CellRole, ModelSpec};
@@ -534,4 +534,68 @@ fn the_main_jobs_cell_keeps_a_matrix_seam_on_every_border_edge() {
     let tiled = multifrac::tiling::tile_periodic_cell(&mesh, 2, 2).unwrap();
     assert_eq!(tiled.num_nodes(), 4 * mesh.num_nodes());
     assert!(!tiled.element_sets.contains_key("BorderAdhesive"));
+}
+
+/// Source: issue 30 / docs/method.md — particle–particle border edge pairs of a cell whose
+/// particles do not crack are tied, u(x⁺) = u(x⁻) + ε̄·(x⁺ − x⁻), "as under plain periodic BCs".
+/// Setup: the debonding inclusion cell of common_rve (its own inner interface law, bilinear
+/// σ_c = 0.01) with every triangle in `Phase2`, so that every border pair is particle–particle:
+/// `with_border_seams` puts no seam and ties the whole border (the four corners one class),
+/// against the same cell under `bc = "periodic"` (edge ties, corners on ε̄·x). ε̄ up to
+/// (5, 1, 2)·1e-3 in 10 committed steps, damaging the inner interface. Expected: no seam, the
+/// 17 Right/Top/corner nodes of the 32 on the border tied (the rest are the class roots); σ̄ and C* equal to 1e-10 at every step (the same
+/// periodic problem; the two differ only in which node holds the translation). And a cell that
+/// has seams of an interface without a law is refused, naming the interface and its sets.
+#[test]
+fn tied_particle_borders_are_plain_periodic_and_a_missing_law_is_named() {
+    let interface = bilinear(0.01, 2.5e-5, 100.0);
+    let mesh = inclusion_cell(0.5, 0.25, 8, 3, 6, true);
+    let roles = inclusion_roles(&mesh);
+    let spec = |mesh: Mesh| ModelSpec {
+        mesh,
+        plane: Plane::Strain,
+        thickness: 1.0,
+        bulk_laws: vec![BulkLaw::elastic(1.0, 0.3).unwrap(), BulkLaw::elastic(10.0, 0.2).unwrap()],
+        cohesive_laws: vec![interface.clone()],
+        roles: roles.clone(),
+    };
+    let mut all_particles = mesh.clone();
+    let triangles: Vec<usize> = (0..mesh.num_cells()).filter(|&c| matches!(mesh.cells[c], Cell::Tri3(_))).collect();
+    all_particles.element_sets.insert("Phase2".into(), triangles);
+    let tied = RveDefinition::new(spec(all_particles)).unwrap().with_border_seams(SeamLaws::default()).unwrap();
+    let plain = RveDefinition::new(spec(mesh.clone())).unwrap().with_boundary_condition(BoundaryCondition::Periodic).unwrap();
+    let b = tied.border_cohesive().unwrap();
+    let on_border = (0..mesh.num_nodes()).filter(|&n| mesh.nodes[n].iter().any(|&x| (x.abs() - 0.5).abs() < 1e-12)).count();
+    // The slaves: the Right and Top nodes between the corners and three of the four corners
+    // (the Left/Bottom nodes and one corner are the roots): (n − 2) + (n − 2) + 3 of the 4(n − 1)
+    // border nodes, n = 9 per side.
+    assert!(b.cells.is_empty() && b.ghosts.is_empty() && b.laws.is_empty());
+    assert_eq!((b.tied.len(), on_border), (7 + 7 + 3, 32));
+    let (mut a, mut p) = (tied.instantiate(), plain.instantiate());
+    a.set_newton(tight_newton());
+    p.set_newton(tight_newton());
+    let step = Strain::new(5e-4, 1e-4, 2e-4);
+    let mut worst: f64 = 0.0;
+    for k in 0..=10 {
+        let e = k as f64 * step;
+        compare_fresh(&mut a, &mut p, &e);
+        let ra = a.evaluate(&e, 1.0).unwrap();
+        p.evaluate(&e, 1.0).unwrap();
+        let scale = (ra.tangent.norm() * e.norm()).max(f64::MIN_POSITIVE);
+        let (ds, dc) = compare(&a, &p, scale);
+        assert!(ds <= 1e-10 && dc <= 1e-10, "step {k}: |Δσ̄| {ds:e}, |ΔC*| {dc:e}");
+        worst = worst.max(ds).max(dc);
+        a.commit(&e);
+        p.commit(&e);
+    }
+    let interface_cells = &mesh.element_sets["Interface"];
+    let damage = damage_of(&a, interface_cells);
+    eprintln!("{} border nodes tied of {on_border}; worst difference {worst:.2e}; interface damage {damage:.3}", b.tied.len());
+    assert!(damage > 0.3, "interface not damaged ({damage})");
+
+    let err = RveDefinition::new(spec(mesh)).unwrap().with_border_seams(SeamLaws::default()).err().expect("no law for the seams").to_string();
+    assert!(
+        err.contains("border edge pairs are matrix–matrix interfaces (seams in the set `BorderCohesive`; inside the cell the set `Cohesive`), but no law is given for them"),
+        "{err}"
+    );
 }
