@@ -58,8 +58,8 @@ pub fn tile_periodic_cell(cell: &Mesh, nx: usize, ny: usize) -> Result<Mesh, Per
         }
     }
     // Tied (particle–particle) edges: the Right (Top) node of a tile is the Left (Bottom) node
-    // of its neighbour. `merged[v]` is the node v becomes; a chain (a particle over a tile
-    // corner) ends at the lowest index, which a pass in increasing order resolves.
+    // of its neighbour. `merged[v]` ends as the node v becomes: the lowest index of its class
+    // (a particle over a tile corner joins the four corner copies into one class).
     let mut merged: Vec<usize> = (0..nodes.len()).collect();
     for j in 0..ny {
         for i in 0..nx {
