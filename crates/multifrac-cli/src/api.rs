@@ -417,8 +417,11 @@ impl Default for HomogenizeOptions {
 /// The virgin RVE's homogenized response (`multifrac homogenize` prints it as JSON).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Homogenized {
-    /// C* in Voigt notation (rows and columns xx, yy, xy); the isotropic fit with `Isotropic`.
+    /// C* in Voigt notation (rows and columns xx, yy, xy), always the anisotropic one (so that
+    /// `multifrac bifurcation` of the output sees the directional softening).
     pub c: [[f64; 3]; 3],
+    /// With [`TangentChoice::Isotropic`]: the isotropic fit of C* (what a run's global model gets).
+    pub c_isotropic: Option<[[f64; 3]; 3]>,
     pub area: f64,
     /// Area fraction of each element set.
     pub volume_fractions: BTreeMap<String, f64>,
@@ -446,7 +449,11 @@ pub struct IsotropicFit {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BorderSeams {
     pub seams: usize,
+    /// Seams per interface: matrix–matrix, matrix–particle, particle–particle.
+    pub by_interface: [usize; 3],
     pub ghost_nodes: usize,
+    /// Border nodes tied to their periodic image (particles whole across the border).
+    pub tied_nodes: usize,
     /// Label of the node whose displacement fixes the rigid motion.
     pub anchor_node: u64,
 }
@@ -456,6 +463,7 @@ impl Homogenized {
     pub fn to_json(&self) -> serde_json::Value {
         serde_json::json!({
             "C": self.c,
+            "C_isotropic": self.c_isotropic,
             "area": self.area,
             "volume_fractions": self.volume_fractions,
             "plane": if self.plane == Plane::Strain { "strain" } else { "stress" },
@@ -463,7 +471,15 @@ impl Homogenized {
             "bc": self.bc.name(),
             "dt": self.dt,
             "isotropic": self.isotropic.map(|i| serde_json::json!({ "bulk": i.bulk, "shear": i.shear, "E": i.e, "nu": i.nu })),
-            "border_cohesive": self.border_cohesive.map(|b| serde_json::json!({ "seams": b.seams, "ghost_nodes": b.ghost_nodes, "anchor_node": b.anchor_node })),
+            "border_cohesive": self.border_cohesive.map(|b| serde_json::json!({
+                "seams": b.seams,
+                "matrix_matrix": b.by_interface[0],
+                "matrix_particle": b.by_interface[1],
+                "particle_particle": b.by_interface[2],
+                "ghost_nodes": b.ghost_nodes,
+                "tied_nodes": b.tied_nodes,
+                "anchor_node": b.anchor_node,
+            })),
         })
     }
 }
@@ -534,9 +550,11 @@ pub fn homogenize(rve: &Path, options: &HomogenizeOptions) -> Result<Homogenized
         let (_, e, nu) = isotropic_projection(&c, def.plane());
         IsotropicFit { bulk, shear, e, nu }
     });
-    let c = form.deliver(&c);
+    let array = |c: &Tangent| -> [[f64; 3]; 3] { std::array::from_fn(|i| std::array::from_fn(|j| c[(i, j)])) };
+    let c_isotropic = (form == TangentForm::Isotropic).then(|| array(&form.deliver(&c)));
     Ok(Homogenized {
-        c: std::array::from_fn(|i| std::array::from_fn(|j| c[(i, j)])),
+        c: array(&c),
+        c_isotropic,
         area: def.area(),
         volume_fractions: def.volume_fractions().into_iter().collect(),
         plane: def.plane(),
@@ -544,7 +562,13 @@ pub fn homogenize(rve: &Path, options: &HomogenizeOptions) -> Result<Homogenized
         bc: def.boundary_condition(),
         dt,
         isotropic,
-        border_cohesive: def.border_cohesive().map(|b| BorderSeams { seams: b.cells.len(), ghost_nodes: b.ghosts.len(), anchor_node: def.mesh().node_labels[b.anchor] }),
+        border_cohesive: def.border_cohesive().map(|b| BorderSeams {
+            seams: b.cells.len(),
+            by_interface: multifrac::seams::Interface::ALL.map(|k| b.kinds.iter().filter(|&&x| x == k).count()),
+            ghost_nodes: b.ghosts.len(),
+            tied_nodes: b.tied.len(),
+            anchor_node: def.mesh().node_labels[b.anchor],
+        }),
     })
 }
 

@@ -119,6 +119,16 @@ pub trait RunOutput {
     /// was reported after it.
     fn resume(&mut self, cursor: &OutputCursor, time: f64) -> Result<(), RunError>;
     fn curve_point(&mut self, p: &CurvePoint) -> Result<(), RunError>;
+    /// Said before [`RunOutput::start`] by a run under indirect displacement control, whose
+    /// curve points then come with the controlled relative displacement through
+    /// [`RunOutput::relative_curve_point`].
+    fn records_relative_displacement(&mut self) {}
+    /// A curve point with the relative displacement w that the control prescribes; by default
+    /// w is dropped.
+    fn relative_curve_point(&mut self, p: &CurvePoint, relative_displacement: f64) -> Result<(), RunError> {
+        let _ = relative_displacement;
+        self.curve_point(p)
+    }
     fn step_work(&mut self, w: &StepWork) -> Result<(), RunError>;
     fn tangent(&mut self, r: &TangentRecord) -> Result<(), RunError>;
     fn bifurcation(&mut self, r: &BifurcationRecord) -> Result<(), RunError>;
@@ -147,6 +157,8 @@ pub struct ResultsDir {
     open: Option<Open>,
     /// The last step whose records are complete on disk.
     last_step: Option<usize>,
+    /// `load_displacement.csv` has the `relative_displacement` column.
+    relative: bool,
 }
 
 /// The files of a started or resumed run.
@@ -248,7 +260,7 @@ impl ResultsDir {
     /// The results directory `dir`; nothing is written before [`RunOutput::start`] or
     /// [`RunOutput::resume`].
     pub fn new(dir: &Path) -> ResultsDir {
-        ResultsDir { dir: dir.to_path_buf(), open: None, last_step: None }
+        ResultsDir { dir: dir.to_path_buf(), open: None, last_step: None, relative: false }
     }
 
     /// The run ended on `error`: `summary.json` says `"failed"`, with the error and the last
@@ -299,7 +311,11 @@ impl RunOutput for ResultsDir {
     fn start(&mut self) -> Result<(), RunError> {
         let vtk = self.dir.join(layout::VTK_DIR);
         std::fs::create_dir_all(&vtk).map_err(io_err(&vtk))?;
-        let csv = layout::CSV_FILES.iter().map(|c| create_csv(&self.dir, c)).collect::<Result<_, _>>()?;
+        let relative = self.relative;
+        let csv = layout::CSV_FILES
+            .iter()
+            .map(|c| create_csv(&self.dir, if relative && c.file == layout::LOAD_DISPLACEMENT.file { &layout::LOAD_DISPLACEMENT_RELATIVE } else { c }))
+            .collect::<Result<_, _>>()?;
         self.open = Some(Open { csv, global_pvd: PvdSeries::new(&self.dir.join(layout::GLOBAL_PVD)), rve_pvd: Vec::new(), frames: Vec::new() });
         self.running()
     }
@@ -326,6 +342,17 @@ impl RunOutput for ResultsDir {
 
     fn curve_point(&mut self, p: &CurvePoint) -> Result<(), RunError> {
         self.row(&layout::LOAD_DISPLACEMENT, format_args!("{},{},{},{}", p.step, p.time, p.displacement, p.load))
+    }
+
+    fn records_relative_displacement(&mut self) {
+        self.relative = true;
+    }
+
+    fn relative_curve_point(&mut self, p: &CurvePoint, w: f64) -> Result<(), RunError> {
+        if !self.relative {
+            return self.curve_point(p);
+        }
+        self.row(&layout::LOAD_DISPLACEMENT, format_args!("{},{},{},{},{w}", p.step, p.time, p.displacement, p.load))
     }
 
     fn step_work(&mut self, w: &StepWork) -> Result<(), RunError> {
@@ -373,7 +400,8 @@ impl RunOutput for ResultsDir {
     fn global_frame(&mut self, step: usize, time: f64, model: &Model) -> Result<(), RunError> {
         let name = format!("{}/global_{step:05}.vtu", layout::VTK_DIR);
         self.open()?.frames.push((None, time, name.clone()));
-        write_model_vtu(&self.dir.join(&name), model, true)?;
+        // Every cell: cohesive elements too, with their damage, opening and traction.
+        write_model_vtu(&self.dir.join(&name), model, false)?;
         Ok(())
     }
 
