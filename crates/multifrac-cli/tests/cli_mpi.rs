@@ -231,7 +231,9 @@ fn softening_main_job(dir: &Path) -> PathBuf {
         ("time = 5.0", "time = 1.75".to_string()),
         ("steps = 100", "steps = 14".to_string()),
         ("tolerance = 0.01", "tolerance = 0.35".to_string()),
-        ("stop_after_simultaneous = 6", "stop_after_simultaneous = 100".to_string()),
+        // The main job stops on simultaneous eliminations by area since bdd9d29: 1.0 (all of
+        // the linked area at once) never stops these 14 steps.
+        ("stop_after_simultaneous_fraction = 0.15", "stop_after_simultaneous_fraction = 1.0".to_string()),
         ("vtk_every = 10", "vtk_every = 2".to_string()),
         ("\"../meshes/", format!("\"{}/", ex.join("../meshes").canonicalize().unwrap().display())),
         ("file = \"rve_", format!("file = \"{}/rve_", ex.display())),
