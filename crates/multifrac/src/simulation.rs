@@ -549,9 +549,7 @@ impl Simulation {
             };
             let frac = t / end_time;
             self.apply_loads(frac);
-            let mut timed_pool = self.pool.as_mut().map(|p| TimedPool { inner: p.as_mut() as &mut dyn PointPool, wall: &mut clocks.rve_pool });
-            let pool = timed_pool.as_mut().map(|p| p as &mut dyn PointPool);
-            match timed(&mut clocks.advance, || self.model.advance(h, &newton, pool)) {
+            match self.advance_timed(h, clocks) {
                 Ok(info) => break (info, t, frac),
                 // A failed step (its converged sub-steps stay committed) is retried from the
                 // committed time, shorter than the shortest sub-step its cut-backs tried, while
@@ -585,19 +583,26 @@ impl Simulation {
         Ok((info, t, frac))
     }
 
+    /// [`Model::advance`] by `h` under the run's Newton settings, its wall time and the RVE
+    /// pool's booked into `clocks`.
+    fn advance_timed(&mut self, h: f64, clocks: &mut Clocks) -> Result<StepInfo, SolverError> {
+        let newton = self.settings.newton;
+        let mut timed_pool = self.pool.as_mut().map(|p| TimedPool { inner: p.as_mut() as &mut dyn PointPool, wall: &mut clocks.rve_pool });
+        let pool = timed_pool.as_mut().map(|p| p as &mut dyn PointPool);
+        timed(&mut clocks.advance, || self.model.advance(h, &newton, pool))
+    }
+
     /// Advances from the committed time to `t_end` in sub-steps of length `h` (the last one
     /// shorter), each with the configured cut-backs; the loads follow the time. The deeper
     /// retry of a fixed step whose own cut-backs failed: it reaches Δt/2^(2·max_cutbacks + 1).
     fn finish_in_substeps(&mut self, t_end: f64, h: f64, clocks: &mut Clocks) -> Result<StepInfo, SolverError> {
-        let (end_time, newton) = (self.settings.end_time, self.settings.newton);
+        let end_time = self.settings.end_time;
         let mut info = StepInfo::default();
         while self.model.time() < t_end * (1.0 - 1e-12) {
             let t0 = self.model.time();
             let t1 = if t0 + h >= t_end * (1.0 - 1e-12) { t_end } else { t0 + h };
             self.apply_loads(t1 / end_time);
-            let mut timed_pool = self.pool.as_mut().map(|p| TimedPool { inner: p.as_mut() as &mut dyn PointPool, wall: &mut clocks.rve_pool });
-            let pool = timed_pool.as_mut().map(|p| p as &mut dyn PointPool);
-            let sub = timed(&mut clocks.advance, || self.model.advance(t1 - t0, &newton, pool))?;
+            let sub = self.advance_timed(t1 - t0, clocks)?;
             info.iterations += sub.iterations;
             info.cutbacks += sub.cutbacks;
             info.substeps += sub.substeps;

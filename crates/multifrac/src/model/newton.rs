@@ -497,8 +497,8 @@ impl Model {
     /// of Π) — after a micro snap-back, the branch the cell jumps to. The shifted factors are
     /// not the tangent: they are never reused, corrected or used for condensation.
     /// A non-symmetric tangent (no Cholesky) takes the first shift with `r0·du > 0`. `None`
-    /// when none of the [`SHIFT_TRIALS`] shifts gives one (`du` is then undefined, and the caller goes on along
-    /// the Newton direction).
+    /// when none of the [`SHIFT_TRIALS`] shifts gives one (`du` is then undefined, and the
+    /// caller goes on along the Newton direction).
     fn shifted_descent(&mut self, r0: &[f64], du: &mut [f64], start: f64) -> Result<Option<f64>, SolverError> {
         let scale = self.pattern.diagonal_scale(&self.values, &self.constraints);
         let symmetric = self.pattern.is_symmetric(&self.values, 1e-12);
